@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.18)
+project(flashmat VERSION 0.1.0 LANGUAGES CXX)
+
+# Release by default: the network and the generators are far too slow in Debug.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(FLASHMAT_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(FLASHMAT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(FLASHMAT_BUILD_SERVICE "Build the HTTP server and the CLI client" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(FlashmatTargets)
+
+# Torch: Debian's CPU LibTorch by default; point CMAKE_PREFIX_PATH at a CUDA LibTorch
+# (python3 -c 'import torch; print(torch.utils.cmake_prefix_path)') to build for a GPU.
+find_package(Torch REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EXIF REQUIRED IMPORTED_TARGET libexif)
+
+# Default model shipped in the repository; the core, server and CLI load it unless told otherwise.
+set(FLASHMAT_DEFAULT_MODEL "${CMAKE_CURRENT_SOURCE_DIR}/models/default.safetensors"
+    CACHE FILEPATH "Weights loaded when no --model is given")
+
+add_subdirectory(core)
+if(FLASHMAT_BUILD_SERVICE)
+  pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+  find_package(nlohmann_json 3 REQUIRED)
+  find_package(SQLite3 REQUIRED)
+  add_subdirectory(proto)
+  add_subdirectory(server)
+  add_subdirectory(client)
+endif()
+if(FLASHMAT_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(FLASHMAT_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

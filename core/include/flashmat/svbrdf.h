@@ -1,0 +1,57 @@
+// The SVBRDF type every module shares: four maps as float tensors in linear values, and the
+// conversion to and from the network's 9-channel encoding.
+//
+// Conventions (see docs/conventions.md):
+//   - Tensors are [B,C,H,W], float32, on any device. Row 0 is the top of the image (+y).
+//   - normal: unit vectors in tangent space, +z out of the plane, OpenGL convention (+y up).
+//   - diffuse, specular: linear albedo in [0,1]; roughness in [0,1] (alpha = roughness^2).
+//   - Network encoding: 9 channels in [-1,1]: (nx, ny) slopes, diffuse RGB, roughness,
+//     specular RGB. The normal is normalize(kNormalSlopeScale * x, kNormalSlopeScale * y, 1);
+//     the other maps are (t + 1) / 2.
+#pragma once
+
+#include <ATen/ATen.h>
+
+namespace flashmat {
+
+// Scale on the network's normal channels before normalising (the follow-up code's 3): lets a
+// tanh output reach slopes up to ~72 degrees instead of 45.
+constexpr double kNormalSlopeScale = 3.0;
+
+struct Svbrdf {
+  at::Tensor normal;     // [B,3,H,W] unit vectors
+  at::Tensor diffuse;    // [B,3,H,W] linear albedo
+  at::Tensor roughness;  // [B,1,H,W]
+  at::Tensor specular;   // [B,3,H,W] linear albedo
+
+  int64_t batch() const { return diffuse.size(0); }
+  int64_t height() const { return diffuse.size(2); }
+  int64_t width() const { return diffuse.size(3); }
+
+  Svbrdf to(const at::TensorOptions& options) const;
+  // Batch elements [start, start + length).
+  Svbrdf slice(int64_t start, int64_t length) const;
+  // Throws Error(kInvalidArgument) when shapes or channel counts disagree.
+  void check() const;
+};
+
+// Concatenate along the batch dimension.
+Svbrdf cat(const std::vector<Svbrdf>& parts);
+
+// A flat, constant material: useful for tests and for the naive baseline.
+Svbrdf constant_svbrdf(int64_t batch, int64_t height, int64_t width, double diffuse,
+                       double roughness, double specular,
+                       const at::TensorOptions& options = at::kFloat);
+
+// Maps -> [B,9,H,W] in [-1,1], the network's target encoding (inverse of decode_network, up to
+// clamping of slopes steeper than the encoding can express).
+at::Tensor encode_network(const Svbrdf& maps);
+// Network output (after tanh) [B,9,H,W] -> maps.
+Svbrdf decode_network(const at::Tensor& encoded);
+
+// Maps in [0,1] for metrics and display: [B,10,H,W] = normal (n+1)/2, diffuse, roughness,
+// specular.
+at::Tensor to_unit_interval(const Svbrdf& maps);
+Svbrdf from_unit_interval(const at::Tensor& packed);
+
+}  // namespace flashmat

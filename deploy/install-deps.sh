@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package flashmat needs to build, test and run.
+# Idempotent: packages already present are left alone. Needs root (or sudo).
+set -euo pipefail
+
+PACKAGES=(
+  build-essential g++ cmake pkg-config ninja-build git
+  libtorch-dev            # LibTorch (CPU): network, renderer, training
+  libcpp-httplib-dev      # HTTP server and client (compiled library, found via pkg-config)
+  nlohmann-json3-dev      # JSON for the API contract and weights metadata
+  libopencv-dev           # image decode/encode, resizing
+  libsqlite3-dev          # capture store
+  libgtest-dev libgmock-dev  # tests
+  libbenchmark-dev        # benchmarks
+  libexif-dev             # EXIF orientation and focal length
+  libopenblas0-openmp     # fast BLAS (the default libblas.so.3 is the slow reference one)
+  zlib1g-dev              # maps.zip
+  curl                    # used by the README's main command and the deploy tests
+)
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "install-deps: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# Point libblas.so.3 / liblapack.so.3 at OpenBLAS (OpenMP build) instead of the reference BLAS.
+arch=$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || echo x86_64-linux-gnu)
+for lib in libblas.so.3 liblapack.so.3; do
+  cand="/usr/lib/$arch/openblas-openmp/$lib"
+  if [ -e "$cand" ]; then
+    $SUDO update-alternatives --set "$lib-$arch" "$cand" >/dev/null 2>&1 || true
+  fi
+done
+echo "install-deps: all packages present"

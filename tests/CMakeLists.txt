@@ -1,0 +1,8 @@
+flashmat_add_test(photo ${CMAKE_CURRENT_SOURCE_DIR}/photo flashmat::photo)
+flashmat_add_test(maps ${CMAKE_CURRENT_SOURCE_DIR}/maps flashmat::maps)
+flashmat_add_test(render ${CMAKE_CURRENT_SOURCE_DIR}/render flashmat::render)
+flashmat_add_test(synth ${CMAKE_CURRENT_SOURCE_DIR}/synth flashmat::synth)
+flashmat_add_test(nn ${CMAKE_CURRENT_SOURCE_DIR}/nn flashmat::core)
+if(FLASHMAT_BUILD_SERVICE AND TARGET flashmat_service)
+  flashmat_add_test(service ${CMAKE_CURRENT_SOURCE_DIR}/service flashmat_service flashmat_proto)
+endif()
