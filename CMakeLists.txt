@@ -14,7 +14,6 @@ option(FLASHMAT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(FLASHMAT_BUILD_SERVICE "Build the HTTP server and the CLI client" ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
-include(FlashmatTargets)
 
 # Torch: Debian's CPU LibTorch by default; point CMAKE_PREFIX_PATH at a CUDA LibTorch
 # (python3 -c 'import torch; print(torch.utils.cmake_prefix_path)') to build for a GPU.
@@ -23,15 +22,18 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EXIF REQUIRED IMPORTED_TARGET libexif)
+include(FlashmatTargets)  # after find_package(Torch): it builds the torch PCH
 
 # Default model shipped in the repository; the core, server and CLI load it unless told otherwise.
 set(FLASHMAT_DEFAULT_MODEL "${CMAKE_CURRENT_SOURCE_DIR}/models/default.safetensors"
     CACHE FILEPATH "Weights loaded when no --model is given")
 
+# nlohmann-json: the weights file header (core/nn) and the service's JSON.
+find_package(nlohmann_json 3 REQUIRED)
+
 add_subdirectory(core)
 if(FLASHMAT_BUILD_SERVICE)
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-  find_package(nlohmann_json 3 REQUIRED)
   find_package(SQLite3 REQUIRED)
   add_subdirectory(proto)
   add_subdirectory(server)

@@ -5,15 +5,13 @@
 #   synth   procedural materials, mixing and synthetic flash photos
 #   nn      network, rendering loss, weights, training, evaluation, inference
 flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
-  DEPS ${OpenCV_LIBS} PkgConfig::EXIF)
-target_include_directories(flashmat_photo SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+  DEPS ${OpenCV_LIBS} PkgConfig::EXIF SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
 flashmat_add_module(maps ${CMAKE_CURRENT_SOURCE_DIR}/src/maps TORCH DEPS ${OpenCV_LIBS})
 flashmat_add_module(render ${CMAKE_CURRENT_SOURCE_DIR}/src/render TORCH DEPS flashmat_maps)
 flashmat_add_module(synth ${CMAKE_CURRENT_SOURCE_DIR}/src/synth TORCH DEPS flashmat_render)
 flashmat_add_module(nn ${CMAKE_CURRENT_SOURCE_DIR}/src/nn TORCH
-  DEPS flashmat_synth flashmat_photo Threads::Threads)
-target_compile_definitions(flashmat_nn PUBLIC
-  FLASHMAT_DEFAULT_MODEL="${FLASHMAT_DEFAULT_MODEL}")
+  DEPS flashmat_synth flashmat_photo Threads::Threads
+  DEFINES FLASHMAT_DEFAULT_MODEL="${FLASHMAT_DEFAULT_MODEL}")
 
 add_library(flashmat_core INTERFACE)
 target_link_libraries(flashmat_core INTERFACE flashmat_nn flashmat_synth flashmat_render
@@ -27,4 +25,5 @@ foreach(main ${tool_mains})
   string(REPLACE "_main" "" tool ${stem})
   add_executable(flashmat-${tool} ${main})
   target_link_libraries(flashmat-${tool} PRIVATE flashmat_core flashmat_warnings)
+  flashmat_use_torch_pch(flashmat-${tool})
 endforeach()

@@ -1,0 +1,99 @@
+// SVBRDF container helpers and the network's 9-channel encoding (see svbrdf.h).
+#include "flashmat/svbrdf.h"
+
+#include <string>
+
+#include "flashmat/error.h"
+
+namespace flashmat {
+namespace {
+
+void expect_channels(const at::Tensor& t, int64_t channels, const char* name) {
+  if (!t.defined() || t.dim() != 4 || t.size(1) != channels) {
+    throw Error(ErrorCode::kInvalidArgument,
+                std::string("SVBRDF map '") + name + "' must be [B," + std::to_string(channels) +
+                    ",H,W], got " + (t.defined() ? std::to_string(t.dim()) + "-d tensor"
+                                                 : std::string("an undefined tensor")));
+  }
+}
+
+}  // namespace
+
+Svbrdf Svbrdf::to(const at::TensorOptions& options) const {
+  return {normal.to(options), diffuse.to(options), roughness.to(options), specular.to(options)};
+}
+
+Svbrdf Svbrdf::slice(int64_t start, int64_t length) const {
+  return {normal.narrow(0, start, length), diffuse.narrow(0, start, length),
+          roughness.narrow(0, start, length), specular.narrow(0, start, length)};
+}
+
+void Svbrdf::check() const {
+  expect_channels(normal, 3, "normal");
+  expect_channels(diffuse, 3, "diffuse");
+  expect_channels(roughness, 1, "roughness");
+  expect_channels(specular, 3, "specular");
+  for (const at::Tensor* t : {&normal, &roughness, &specular}) {
+    if (t->size(0) != diffuse.size(0) || t->size(2) != diffuse.size(2) ||
+        t->size(3) != diffuse.size(3)) {
+      throw Error(ErrorCode::kInvalidArgument, "SVBRDF maps disagree in batch or size");
+    }
+  }
+}
+
+Svbrdf cat(const std::vector<Svbrdf>& parts) {
+  std::vector<at::Tensor> n, d, r, s;
+  for (const Svbrdf& p : parts) {
+    n.push_back(p.normal);
+    d.push_back(p.diffuse);
+    r.push_back(p.roughness);
+    s.push_back(p.specular);
+  }
+  return {at::cat(n, 0), at::cat(d, 0), at::cat(r, 0), at::cat(s, 0)};
+}
+
+Svbrdf constant_svbrdf(int64_t batch, int64_t height, int64_t width, double diffuse,
+                       double roughness, double specular, const at::TensorOptions& options) {
+  at::Tensor normal = at::zeros({batch, 3, height, width}, options);
+  normal.select(1, 2).fill_(1.0);
+  return {normal, at::full({batch, 3, height, width}, diffuse, options),
+          at::full({batch, 1, height, width}, roughness, options),
+          at::full({batch, 3, height, width}, specular, options)};
+}
+
+at::Tensor encode_network(const Svbrdf& maps) {
+  // Slopes: n = normalize(k x, k y, 1)  =>  x = nx / (k nz). Near-grazing normals clamp.
+  at::Tensor nz = maps.normal.narrow(1, 2, 1).clamp_min(1e-3);
+  at::Tensor slopes = (maps.normal.narrow(1, 0, 2) / (kNormalSlopeScale * nz)).clamp(-1.0, 1.0);
+  auto to_signed = [](const at::Tensor& t) { return t.clamp(0.0, 1.0) * 2.0 - 1.0; };
+  return at::cat({slopes, to_signed(maps.diffuse), to_signed(maps.roughness),
+                  to_signed(maps.specular)},
+                 1);
+}
+
+Svbrdf decode_network(const at::Tensor& encoded) {
+  if (encoded.dim() != 4 || encoded.size(1) != 9) {
+    throw Error(ErrorCode::kInvalidArgument, "network output must be [B,9,H,W]");
+  }
+  at::Tensor slopes = encoded.narrow(1, 0, 2) * kNormalSlopeScale;
+  at::Tensor normal = at::cat({slopes, at::ones_like(encoded.narrow(1, 0, 1))}, 1);
+  normal = normal / normal.norm(2, 1, true);
+  auto to_unit = [](const at::Tensor& t) { return (t + 1.0) * 0.5; };
+  return {normal, to_unit(encoded.narrow(1, 2, 3)), to_unit(encoded.narrow(1, 5, 1)),
+          to_unit(encoded.narrow(1, 6, 3))};
+}
+
+at::Tensor to_unit_interval(const Svbrdf& maps) {
+  return at::cat({(maps.normal + 1.0) * 0.5, maps.diffuse, maps.roughness, maps.specular}, 1);
+}
+
+Svbrdf from_unit_interval(const at::Tensor& packed) {
+  if (packed.dim() != 4 || packed.size(1) != 10) {
+    throw Error(ErrorCode::kInvalidArgument, "packed maps must be [B,10,H,W]");
+  }
+  at::Tensor normal = packed.narrow(1, 0, 3) * 2.0 - 1.0;
+  normal = normal / normal.norm(2, 1, true).clamp_min(1e-8);
+  return {normal, packed.narrow(1, 3, 3), packed.narrow(1, 6, 1), packed.narrow(1, 7, 3)};
+}
+
+}  // namespace flashmat
