@@ -1,10 +1,15 @@
-# Google Benchmark programs: bench/<name>_bench.cpp -> bench_<name>. Run by hand, never in CI;
-# results go to docs/benchmarks.md.
-file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
-foreach(src ${benches})
-  get_filename_component(stem ${src} NAME_WE)
-  string(REPLACE "_bench" "" name ${stem})
+# Google Benchmark programs, run by hand and never in CI; results go to docs/benchmarks.md.
+# bench/<name>_bench.cpp -> bench_<name>, linked only against the modules it measures.
+function(flashmat_add_bench name)
+  set(src ${CMAKE_CURRENT_SOURCE_DIR}/${name}_bench.cpp)
+  if(NOT EXISTS ${src})
+    return()
+  endif()
   add_executable(bench_${name} ${src})
-  target_link_libraries(bench_${name} PRIVATE flashmat_core benchmark::benchmark flashmat_warnings)
+  target_link_libraries(bench_${name} PRIVATE ${ARGN} benchmark::benchmark flashmat_warnings)
   flashmat_use_torch_pch(bench_${name})
-endforeach()
+endfunction()
+
+flashmat_add_bench(render flashmat::render)
+flashmat_add_bench(synth flashmat::synth)
+flashmat_add_bench(nn flashmat::core)

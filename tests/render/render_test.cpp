@@ -129,6 +129,49 @@ TEST(FlashGeometry, WhiteLambertianUnderFlashRendersOne) {
   EXPECT_NEAR(g.flash_intensity() / (M_PI * d * d), 1.0, 1e-12);
 }
 
+TEST(RenderFused, AgreesWithTensorPath) {
+  at::manual_seed(11);
+  const int64_t b = 3, n = 17;
+  Svbrdf maps = constant_svbrdf(b, n, n, 0.5, 0.5, 0.04);
+  maps.normal = at::randn({b, 3, n, n}) * 0.3;
+  maps.normal.select(1, 2).add_(1.0);
+  maps.normal = maps.normal / maps.normal.norm(2, 1, true);
+  maps.diffuse = at::rand({b, 3, n, n});
+  maps.roughness = at::rand({b, 1, n, n});
+  maps.specular = at::rand({b, 3, n, n});
+  using K = Emitter::Kind;
+  const std::vector<std::pair<Light, Camera>> scenes = {
+      {{{K::kPoint, at::randn({b, 3}) + at::tensor({0.f, 0.f, 2.f})}, at::rand({b, 3}) * 5},
+       {K::kPoint, at::randn({b, 3}) + at::tensor({0.f, 0.f, 2.f})}},
+      {{{K::kDirectional, at::rand({b, 3}) + 0.1}, at::rand({b, 1})},
+       {K::kDirectional, vec3(0.1, 0.2, 1.0)}},
+  };
+  for (const auto& [light, camera] : scenes) {
+    // Forward values, then gradients of a non-linear scalar for every map.
+    Svbrdf a = maps, b2 = maps;
+    for (Svbrdf* m : {&a, &b2}) {
+      for (at::Tensor* t : {&m->normal, &m->diffuse, &m->roughness, &m->specular}) {
+        *t = t->clone().requires_grad_(true);
+      }
+    }
+    at::Tensor fused = render(a, light, camera);
+    at::Tensor reference = render_tensor_ops(b2, light, camera);
+    EXPECT_TRUE(at::allclose(fused, reference, 1e-4, 1e-5))
+        << (fused - reference).abs().max().item<float>();
+    (fused + 0.01).log().sum().backward();
+    (reference + 0.01).log().sum().backward();
+    const char* names[] = {"normal", "diffuse", "roughness", "specular"};
+    at::Tensor* ga[] = {&a.normal, &a.diffuse, &a.roughness, &a.specular};
+    at::Tensor* gb[] = {&b2.normal, &b2.diffuse, &b2.roughness, &b2.specular};
+    for (int k = 0; k < 4; ++k) {
+      at::Tensor x = ga[k]->grad(), y = gb[k]->grad();
+      const double scale = y.abs().max().item<double>();
+      EXPECT_LT((x - y).abs().max().item<double>(), 1e-3 * scale + 1e-4)
+          << names[k] << ": max |grad| " << scale;
+    }
+  }
+}
+
 TEST(Render, RejectsMalformedEmitter) {
   Svbrdf maps = constant_svbrdf(1, 2, 2, 0.5, 0.5, 0.04);
   Light light{{Emitter::Kind::kPoint, at::zeros({1, 2})}, at::ones({1, 1})};
@@ -147,6 +190,8 @@ TEST(Render, GradientsMatchFiniteDifferencesForEveryMap) {
   at::Tensor spec = leaf(at::rand({1, 3, n, n}, at::kDouble) * 0.5);
   Light light{{Emitter::Kind::kPoint, vec3(0.3, -0.2, 1.5, at::kDouble)}, at::full({1, 1}, 5.0, at::kDouble)};
   Camera camera{Emitter::Kind::kPoint, vec3(-0.1, 0.2, 2.0, at::kDouble)};
+  // Analytic gradients from the fused backward kernel, numeric ones from the fused forward;
+  // the tensor-ops path is compared with both in RenderFused.AgreesWithTensorPath.
   auto f = [&](const at::Tensor& nm, const at::Tensor& d, const at::Tensor& r, const at::Tensor& s) {
     return render({nm, d, r, s}, light, camera).log1p().sum();
   };

@@ -38,7 +38,13 @@ at::Tensor directions_to(const Emitter& emitter, int64_t height, int64_t width,
                          at::Tensor* distance_sq = nullptr);
 
 // Radiance [B,3,H,W] reflected towards the camera: BRDF * cos * intensity (/ d^2 for points).
+// Differentiable with respect to the maps. On CPU with float/double maps it runs fused kernels
+// (forward and hand-derived backward); elsewhere it is `render_tensor_ops`.
 at::Tensor render(const Svbrdf& maps, const Light& light, const Camera& camera);
+
+// The same rendering written as plain tensor operations over ggx.h: any device and dtype,
+// differentiable with respect to everything (lights and cameras included). Slower on CPU.
+at::Tensor render_tensor_ops(const Svbrdf& maps, const Light& light, const Camera& camera);
 
 // The capture scene: camera above the plane centre looking straight down with a field of view
 // that just covers the plane, and the flash a small offset away in the camera's plane.

@@ -5,6 +5,7 @@
 
 #include "flashmat/error.h"
 #include "flashmat/ggx.h"
+#include "render_fused.h"
 
 namespace flashmat {
 
@@ -35,6 +36,17 @@ at::Tensor directions_to(const Emitter& emitter, int64_t height, int64_t width,
 }
 
 at::Tensor render(const Svbrdf& maps, const Light& light, const Camera& camera) {
+  const int64_t h = maps.height(), w = maps.width();
+  if (!light.emitter.where.defined() || light.emitter.where.dim() != 2 ||
+      light.emitter.where.size(1) != 3 || !camera.where.defined() || camera.where.dim() != 2 ||
+      camera.where.size(1) != 3) {
+    throw Error(ErrorCode::kInvalidArgument, "light and camera positions must be [B,3]");
+  }
+  if (detail::can_render_fused(maps, light)) return detail::render_fused(maps, light, camera);
+  return render_tensor_ops(maps, light, camera);
+}
+
+at::Tensor render_tensor_ops(const Svbrdf& maps, const Light& light, const Camera& camera) {
   const int64_t h = maps.height(), w = maps.width();
   at::Tensor light_dist_sq;
   at::Tensor l = directions_to(light.emitter, h, w, &light_dist_sq);
