@@ -32,6 +32,10 @@ struct PhotoOptions {
   double target_fov_degrees = kTrainingFovDegrees;
   int64_t max_pixels = 50'000'000;            // declared width*height above this is refused
   int min_crop_pixels = 64;                   // crop side below this is refused (too small)
+  // JPEG only: let libjpeg shrink 2, 4 or 8 times while decoding, keeping at least four times
+  // the output resolution in the crop. About 4x faster on 12 MP photos; the first shrink
+  // averages sRGB codes rather than light (differences ~0.001 mean, ~0.02 max in linear).
+  bool fast_decode = false;
 };
 
 struct PhotoInfo {
@@ -41,12 +45,31 @@ struct PhotoInfo {
   double fov_degrees = 0;      // field of view used for the crop (longer side)
   std::string fov_source;      // "exif", "focal-length", "fov", or "default"
   int crop_side = 0;           // side of the square crop in source pixels
+  // The camera's field of view is narrower than the target: the whole shorter side was used,
+  // so the prepared square covers less than target_fov_degrees.
+  bool crop_clamped = false;
+  std::optional<double> exif_focal_length_35mm;  // as found in EXIF, whether used or not
 };
 
 struct PreparedPhoto {
   cv::Mat linear;  // output_size x output_size, CV_32FC3, RGB order, linear values in [0,1]
   PhotoInfo info;
 };
+
+// Format and declared size from the header, after a walk over the JPEG markers or PNG chunks
+// (under a millisecond for a 12 MP photo; no pixel is decoded). Throws kEmptyInput,
+// kNotAnImage, or kCorruptImage for an unreadable header or a truncated file.
+struct ImageHeader {
+  std::string format;  // "jpeg" or "png"
+  int width = 0, height = 0;  // as stored, before EXIF orientation
+};
+ImageHeader read_image_header(const std::vector<uint8_t>& bytes);
+
+// Full-resolution decode with the EXIF orientation applied: CV_32FC3, RGB, values in [0,1] as
+// stored (sRGB-encoded for ordinary photos). Refuses width*height > max_pixels before decoding.
+// Fills format, width, height, exif_orientation and exif_focal_length_35mm of `info` if given.
+cv::Mat decode_image(const std::vector<uint8_t>& bytes, int64_t max_pixels = 50'000'000,
+                     PhotoInfo* info = nullptr);
 
 // Decodes and prepares; throws flashmat::Error on any bad input.
 PreparedPhoto prepare_photo(const std::vector<uint8_t>& bytes, const PhotoOptions& options = {});

@@ -1,0 +1,42 @@
+// Transfer functions and the field-of-view helper: small pure functions shared by the
+// photo pipeline and its callers.
+#include <algorithm>
+#include <cmath>
+
+#include "flashmat/error.h"
+#include "flashmat/photo.h"
+
+namespace flashmat {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+}  // namespace
+
+float srgb_to_linear(float v) {
+  // Clamp first so NaN and out-of-range values cannot leak through the power.
+  const float c = std::isnan(v) ? 0.0f : std::clamp(v, 0.0f, 1.0f);
+  return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
+}
+
+float linear_to_srgb(float v) {
+  const float c = std::isnan(v) ? 0.0f : std::clamp(v, 0.0f, 1.0f);
+  return c <= 0.0031308f ? c * 12.92f : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+}
+
+float log_transform(float linear) {
+  static const float kLogMin = std::log(0.01f);
+  static const float kLogRange = std::log(1.01f) - std::log(0.01f);
+  const float x = std::isnan(linear) ? 0.0f : std::max(linear, 0.0f);
+  return (std::log(x + 0.01f) - kLogMin) / kLogRange * 2.0f - 1.0f;
+}
+
+double fov_from_focal_length_35mm(double focal_mm) {
+  if (!(focal_mm > 0) || !std::isfinite(focal_mm)) {
+    throw Error(ErrorCode::kInvalidArgument,
+                "35 mm-equivalent focal length must be positive, got " + std::to_string(focal_mm));
+  }
+  // Longer side of the 36x24 mm frame: half-width 18 mm.
+  return 2.0 * std::atan(18.0 / focal_mm) * 180.0 / kPi;
+}
+
+}  // namespace flashmat
