@@ -6,3 +6,7 @@ flashmat_add_test(nn ${CMAKE_CURRENT_SOURCE_DIR}/nn TORCH flashmat::core)
 if(FLASHMAT_BUILD_SERVICE AND TARGET flashmat_service)
   flashmat_add_test(service ${CMAKE_CURRENT_SOURCE_DIR}/service flashmat_service flashmat_proto)
 endif()
+# tests/synth runs the flashmat-synth tool end to end.
+if(TARGET test_synth AND TARGET flashmat-synth)
+  add_dependencies(test_synth flashmat-synth)
+endif()

@@ -1,0 +1,93 @@
+// Synthetic training data: procedural materials (materials.h), perturbed, mixed in pairs and
+// randomly oriented, rendered as phone flash photos with camera effects. The trainer draws
+// batches on the fly; `flashmat-synth` writes them to disk in the paper's dataset format.
+//
+// The photo simulation: a flash rendering (render.h) with the flash at a random offset from
+// the lens, exposure and white-balance jitter, shot and read noise, clipping to [0,1], 8-bit
+// quantisation of the sRGB-encoded value (returned linear), and optional JPEG compression.
+//
+// Everything random comes from the caller's CPU generator, so a seed reproduces a batch
+// exactly whatever the device. A Synthesizer is immutable after construction: `next` is safe
+// to call from several threads at once, each with its own generator.
+#pragma once
+
+#include <ATen/ATen.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flashmat/materials.h"
+#include "flashmat/svbrdf.h"
+
+namespace flashmat {
+
+struct CameraEffects {
+  double max_flash_offset = 0.3;  // flash offset from the lens, uniform in a disc (plane units)
+  double exposure_stops = 0.5;    // exposure scale 2^U(-stops, +stops)
+  double white_balance = 0.05;    // std of the per-channel log gains (mean gain 1)
+  double shot_noise_max = 2e-3;   // shot-noise variance per unit signal, log-uniform up to this
+  double read_noise_max = 4e-3;   // read-noise std, log-uniform up to this
+  bool quantize = true;           // 8-bit sRGB quantisation (the LDR photo a phone stores)
+  double jpeg_probability = 0.0;  // share of samples JPEG-compressed (CPU round trip)
+  int jpeg_quality_min = 70;      // JPEG quality drawn uniformly in [min, max]
+  int jpeg_quality_max = 95;
+};
+
+struct SynthConfig {
+  int64_t size = 256;                // output maps and photos are size x size
+  std::vector<std::string> classes;  // class names to draw from, uniformly; empty = all nine
+  double mix_probability = 0.3;      // share of samples that blend two materials
+  bool dihedral = true;              // random 90-degree rotations and mirror flips
+  CameraEffects camera;
+  std::string device = "cpu";  // where the batch is built: "cpu" or "cuda[:N]"
+
+  // Throws Error(kInvalidArgument) naming the offending field.
+  void validate() const;
+};
+
+struct SynthesisBatch {
+  at::Tensor photo;      // [B,3,S,S] linear, in [0,1], 8-bit quantised in sRGB when enabled
+  Svbrdf maps;           // [B,*,S,S] the ground truth
+  at::Tensor class_ids;  // [B] int64: class of each sample's main material
+};
+
+class Synthesizer {
+ public:
+  // Validates the configuration and builds one generator per class.
+  explicit Synthesizer(SynthConfig config);
+
+  // A batch of `batch` fresh samples, on the configured device.
+  SynthesisBatch next(int64_t batch, at::Generator& gen) const;
+
+  const SynthConfig& config() const { return config_; }
+  const std::vector<int>& class_ids() const { return class_ids_; }
+
+ private:
+  SynthConfig config_;
+  std::vector<int> class_ids_;                                  // the classes drawn from
+  std::vector<std::unique_ptr<MaterialGenerator>> generators_;  // indexed by class id
+};
+
+// Convenience: one batch without keeping a Synthesizer.
+SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generator& gen);
+
+// Random 90-degree rotations and flips [B] (codes 0-7) applied to maps, with the normals'
+// tangent components transformed to match (rendering commutes with the transform).
+Svbrdf apply_dihedral(const Svbrdf& maps, const std::vector<int>& codes);
+
+// The photo a phone would store of `maps` under its flash, with the effects above.
+at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& effects,
+                                at::Generator& gen);
+
+// A CPU generator seeded with `seed` (tools, tests, benchmarks).
+at::Generator make_cpu_generator(uint64_t seed);
+
+// Process-wide glibc malloc tuning for programs that churn through megabyte-sized CPU tensors
+// (synthesis, CPU training): by default glibc hands freed large blocks back to the kernel and
+// the next tensor faults them in again, which made synthesis 3-10x slower on the development
+// VM. Keeps freed memory in the process instead. Call once, early, from main(); a no-op
+// elsewhere than glibc. Returns false if glibc refused a setting.
+bool keep_freed_memory_in_process();
+
+}  // namespace flashmat

@@ -1,0 +1,121 @@
+// The phone-photo simulation of synth.h: flash rendering plus camera effects.
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "flashmat/error.h"
+#include "flashmat/map_io.h"
+#include "flashmat/render.h"
+#include "flashmat/synth.h"
+
+namespace flashmat {
+namespace {
+
+at::Tensor uniform(int64_t n, double lo, double hi, at::Generator& gen) {
+  return at::rand({n}, gen, at::kFloat) * (hi - lo) + lo;
+}
+
+// Log-uniform in [max / 10^decades, max].
+at::Tensor log_uniform(int64_t n, double max, double decades, at::Generator& gen) {
+  return at::pow(10.0, uniform(n, -decades, 0.0, gen)) * max;
+}
+
+// JPEG round trip of 8-bit RGB codes [3,H,W] (uint8, CPU).
+at::Tensor jpeg_round_trip(const at::Tensor& codes, int quality) {
+  const int h = int(codes.size(1)), w = int(codes.size(2));
+  at::Tensor hwc = codes.permute({1, 2, 0}).contiguous();
+  cv::Mat rgb(h, w, CV_8UC3, hwc.data_ptr<uint8_t>()), bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  std::vector<uint8_t> bytes;
+  if (!cv::imencode(".jpg", bgr, bytes, {cv::IMWRITE_JPEG_QUALITY, quality})) {
+    throw Error(ErrorCode::kIoError, "JPEG encoding of a synthetic photo failed");
+  }
+  cv::Mat decoded = cv::imdecode(bytes, cv::IMREAD_COLOR);
+  if (decoded.empty() || decoded.rows != h || decoded.cols != w) {
+    throw Error(ErrorCode::kIoError, "JPEG decoding of a synthetic photo failed");
+  }
+  cv::cvtColor(decoded, rgb, cv::COLOR_BGR2RGB);
+  return at::from_blob(rgb.data, {h, w, 3}, at::kByte).permute({2, 0, 1}).clone();
+}
+
+// Quantisation by table lookup, indexed by sqrt(x): the square root spreads the dark end much
+// as the sRGB curve does, so kSteps entries land within ~0.03 of a code of exact rounding, at
+// a fraction of the cost of evaluating the curve per pixel.
+constexpr int64_t kSteps = 16384;
+
+// 8-bit sRGB code of each table entry.
+const at::Tensor& srgb_code_table() {
+  static const at::Tensor table = [] {
+    at::Tensor s = at::arange(kSteps, at::kFloat) / double(kSteps - 1);
+    return (linear_to_srgb(s * s) * 255.0).round().to(at::kByte);
+  }();
+  return table;
+}
+
+// Linear value of each 8-bit sRGB code.
+const at::Tensor& srgb_decode_table() {
+  static const at::Tensor table = srgb_to_linear(at::arange(256, at::kFloat) / 255.0);
+  return table;
+}
+
+// Linear value after 8-bit quantisation, for each table entry.
+const at::Tensor& quantised_table() {
+  static const at::Tensor table =
+      srgb_decode_table().index_select(0, srgb_code_table().to(at::kLong));
+  return table;
+}
+
+}  // namespace
+
+at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at::Generator& gen) {
+  at::NoGradGuard no_grad;
+  const int64_t B = maps.batch(), H = maps.height(), W = maps.width();
+  const at::TensorOptions options = maps.diffuse.options();
+
+  // All draws first, in a fixed order, whatever the options enable.
+  at::Tensor radius = uniform(B, 0, 1, gen).sqrt() * fx.max_flash_offset;
+  at::Tensor angle = uniform(B, 0, 2 * M_PI, gen);
+  at::Tensor exposure = at::pow(2.0, uniform(B, -fx.exposure_stops, fx.exposure_stops, gen));
+  at::Tensor log_wb = at::randn({B, 3}, gen, at::kFloat) * fx.white_balance;
+  at::Tensor shot = log_uniform(B, fx.shot_noise_max, 2.0, gen);
+  at::Tensor read = log_uniform(B, fx.read_noise_max, 1.5, gen);
+  at::Tensor jpeg_u = uniform(B, 0, 1, gen);
+  at::Tensor quality = uniform(B, fx.jpeg_quality_min, fx.jpeg_quality_max + 1, gen)
+                           .floor()
+                           .clamp_max(fx.jpeg_quality_max);
+  at::Tensor noise = at::randn({B, 3, H, W}, gen, at::kFloat).to(options);
+
+  FlashGeometry geometry;
+  at::Tensor where = at::stack({radius * at::cos(angle), radius * at::sin(angle),
+                                at::full({B}, geometry.camera_distance(), at::kFloat)},
+                               1);
+  Light flash{{Emitter::Kind::kPoint, where.to(options)},
+              at::full({B, 1}, geometry.flash_intensity(), options)};
+  at::Tensor x = render(maps, flash, geometry.camera(B, options));
+
+  // White balance keeps the mean log gain at zero so it does not act as exposure.
+  at::Tensor gains = at::exp(log_wb - log_wb.mean(1, true)) * exposure.view({B, 1});
+  x = x * gains.view({B, 3, 1, 1}).to(options);
+  at::Tensor variance = x.clamp_min(0.0) * shot.view({B, 1, 1, 1}).to(options) +
+                        read.square().view({B, 1, 1, 1}).to(options);
+  x = (x + variance.sqrt() * noise).clamp(0.0, 1.0);
+  if (!fx.quantize) return x;
+
+  at::Tensor index = (x.sqrt_() * double(kSteps - 1) + 0.5).to(at::kLong).flatten();
+  const at::Device device = options.device();
+  at::Tensor photo = quantised_table().to(device).index_select(0, index).view({B, 3, H, W});
+  auto ju = jpeg_u.accessor<float, 1>();
+  auto jq = quality.accessor<float, 1>();
+  const int64_t per_sample = 3 * H * W;
+  for (int64_t b = 0; b < B; ++b) {
+    if (ju[b] >= fx.jpeg_probability) continue;
+    at::Tensor mine = index.narrow(0, b * per_sample, per_sample).cpu();
+    at::Tensor codes = srgb_code_table().index_select(0, mine).view({3, H, W});
+    at::Tensor decoded = jpeg_round_trip(codes, int(jq[b])).flatten().to(at::kLong);
+    photo[b].copy_(srgb_decode_table().index_select(0, decoded).view({3, H, W}).to(device));
+  }
+  return photo;
+}
+
+}  // namespace flashmat

@@ -1,0 +1,197 @@
+// Synthetic batches: class draws, generation grouped by class, mixing, orientation, photos.
+#include "flashmat/synth.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+#include <algorithm>
+#include <cmath>
+
+#include "flashmat/error.h"
+
+namespace flashmat {
+namespace {
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw Error(ErrorCode::kInvalidArgument, "SynthConfig: " + what);
+}
+
+at::Device parse_device(const std::string& name) {
+  try {
+    at::Device device(name);
+    if (device.is_cuda() && !at::hasCUDA()) {
+      throw Error(ErrorCode::kUnsupported,
+                  "SynthConfig: device '" + name + "' requested but this build has no CUDA");
+    }
+    return device;
+  } catch (const c10::Error&) {
+    throw Error(ErrorCode::kInvalidArgument, "SynthConfig: unknown device '" + name + "'");
+  }
+}
+
+Svbrdf index_select(const Svbrdf& m, const at::Tensor& index) {
+  return {m.normal.index_select(0, index), m.diffuse.index_select(0, index),
+          m.roughness.index_select(0, index), m.specular.index_select(0, index)};
+}
+
+at::Tensor long_index(const std::vector<int64_t>& v, const at::Device& device) {
+  return at::tensor(v, at::kLong).to(device);
+}
+
+// Generates one material per entry of `classes`, grouping equal classes into one call, and
+// returns them in entry order.
+Svbrdf generate_grouped(const std::vector<int>& classes,
+                        const std::vector<std::unique_ptr<MaterialGenerator>>& generators,
+                        int64_t size, at::Generator& gen, const at::TensorOptions& options) {
+  std::vector<Svbrdf> parts;
+  std::vector<int64_t> position(classes.size());
+  int64_t next = 0;
+  for (size_t c = 0; c < generators.size(); ++c) {
+    std::vector<int64_t> members;
+    for (size_t i = 0; i < classes.size(); ++i) {
+      if (classes[i] == int(c)) members.push_back(int64_t(i));
+    }
+    if (members.empty()) continue;
+    parts.push_back(generators[c]->generate(int64_t(members.size()), size, size, gen, options));
+    for (int64_t i : members) position[i] = next++;
+  }
+  if (parts.size() == 1) return parts[0];
+  return index_select(cat(parts), long_index(position, options.device()));
+}
+
+}  // namespace
+
+void SynthConfig::validate() const {
+  require(size >= 16 && size <= 4096, "size must be in [16, 4096]");
+  for (const auto& name : classes) {
+    try {
+      material_class_id(name);
+    } catch (const Error& e) {
+      require(false, std::string("classes: ") + e.what());
+    }
+  }
+  require(mix_probability >= 0 && mix_probability <= 1, "mix_probability must be in [0, 1]");
+  const CameraEffects& c = camera;
+  require(c.max_flash_offset >= 0 && c.max_flash_offset <= 2, "max_flash_offset not in [0, 2]");
+  require(c.exposure_stops >= 0 && c.exposure_stops <= 4, "exposure_stops not in [0, 4]");
+  require(c.white_balance >= 0 && c.white_balance <= 1, "white_balance not in [0, 1]");
+  require(c.shot_noise_max >= 0 && c.shot_noise_max <= 0.1, "shot_noise_max not in [0, 0.1]");
+  require(c.read_noise_max >= 0 && c.read_noise_max <= 0.2, "read_noise_max not in [0, 0.2]");
+  require(c.jpeg_probability >= 0 && c.jpeg_probability <= 1, "jpeg_probability not in [0, 1]");
+  require(c.jpeg_quality_min >= 1 && c.jpeg_quality_min <= c.jpeg_quality_max &&
+              c.jpeg_quality_max <= 100,
+          "JPEG qualities must satisfy 1 <= min <= max <= 100");
+  require(c.quantize || c.jpeg_probability == 0, "JPEG compression needs quantize");
+  parse_device(device);
+}
+
+Synthesizer::Synthesizer(SynthConfig config) : config_(std::move(config)) {
+  config_.validate();
+  for (const auto& name : material_class_names()) {
+    generators_.push_back(make_material_generator(name));
+  }
+  if (config_.classes.empty()) config_.classes = material_class_names();
+  for (const auto& name : config_.classes) class_ids_.push_back(material_class_id(name));
+}
+
+SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
+  if (batch < 1) throw Error(ErrorCode::kInvalidArgument, "Synthesizer: batch must be >= 1");
+  at::NoGradGuard no_grad;
+  const at::TensorOptions options =
+      at::TensorOptions().dtype(at::kFloat).device(parse_device(config_.device));
+  const int64_t n = int64_t(class_ids_.size());
+
+  // Every per-sample choice is drawn up front, so the random stream is fixed by the batch size.
+  at::Tensor u = at::rand({batch, 4}, gen, at::kDouble);
+  auto acc = u.accessor<double, 2>();
+  std::vector<int> primary(batch), secondary, codes(batch);
+  std::vector<int64_t> mixed;
+  for (int64_t b = 0; b < batch; ++b) {
+    primary[b] = class_ids_[std::min<int64_t>(n - 1, int64_t(acc[b][0] * n))];
+    if (acc[b][1] < config_.mix_probability) {
+      mixed.push_back(b);
+      secondary.push_back(class_ids_[std::min<int64_t>(n - 1, int64_t(acc[b][2] * n))]);
+    }
+    codes[b] = config_.dihedral ? std::min(7, int(acc[b][3] * 8)) : 0;
+  }
+
+  Svbrdf maps = generate_grouped(primary, generators_, config_.size, gen, options);
+  if (!mixed.empty()) {
+    const int64_t m = int64_t(mixed.size());
+    Svbrdf other = generate_grouped(secondary, generators_, config_.size, gen, options);
+    at::Tensor mask = random_mix_mask(m, config_.size, config_.size, gen, options);
+    at::Tensor index = long_index(mixed, options.device());
+    Svbrdf blend = mix_materials(index_select(maps, index), other, mask);
+    maps.normal = maps.normal.index_copy(0, index, blend.normal);
+    maps.diffuse = maps.diffuse.index_copy(0, index, blend.diffuse);
+    maps.roughness = maps.roughness.index_copy(0, index, blend.roughness);
+    maps.specular = maps.specular.index_copy(0, index, blend.specular);
+  }
+  maps = apply_dihedral(maps, codes);
+
+  SynthesisBatch out;
+  out.photo = simulate_flash_photo(maps, config_.camera, gen);
+  out.maps = std::move(maps);
+  out.class_ids = at::tensor(std::vector<int64_t>(primary.begin(), primary.end()), at::kLong)
+                      .to(options.device());
+  return out;
+}
+
+SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generator& gen) {
+  return Synthesizer(config).next(batch, gen);
+}
+
+Svbrdf apply_dihedral(const Svbrdf& maps, const std::vector<int>& codes) {
+  if (int64_t(codes.size()) != maps.batch()) {
+    throw Error(ErrorCode::kInvalidArgument, "apply_dihedral: one code per sample needed");
+  }
+  std::vector<Svbrdf> parts;
+  for (int64_t b = 0; b < maps.batch(); ++b) {
+    const int code = codes[b];
+    if (code < 0 || code > 7) throw Error(ErrorCode::kInvalidArgument, "dihedral code not in 0-7");
+    const bool transpose = code & 4, flip_x = code & 1, flip_y = code & 2;
+    if (transpose && maps.height() != maps.width()) {
+      throw Error(ErrorCode::kInvalidArgument, "apply_dihedral: transposes need square maps");
+    }
+    auto image = [&](at::Tensor t) {
+      if (transpose) t = t.transpose(2, 3);
+      if (flip_x) t = t.flip({3});
+      if (flip_y) t = t.flip({2});
+      return t;
+    };
+    Svbrdf one = maps.slice(b, 1);
+    at::Tensor n = image(one.normal);
+    at::Tensor nx = n.narrow(1, 0, 1), ny = n.narrow(1, 1, 1), nz = n.narrow(1, 2, 1);
+    // Pixel (row, col) -> (col, row) maps plane (x, y) to (-y, -x); flips negate one axis.
+    if (transpose) std::tie(nx, ny) = std::make_tuple(-ny, -nx);
+    if (flip_x) nx = -nx;
+    if (flip_y) ny = -ny;
+    parts.push_back(
+        {at::cat({nx, ny, nz}, 1), image(one.diffuse), image(one.roughness), image(one.specular)});
+  }
+  Svbrdf out = cat(parts);
+  return {out.normal.contiguous(), out.diffuse.contiguous(), out.roughness.contiguous(),
+          out.specular.contiguous()};
+}
+
+at::Generator make_cpu_generator(uint64_t seed) {
+  return at::make_generator<at::CPUGeneratorImpl>(seed);
+}
+
+bool keep_freed_memory_in_process() {
+#if defined(__GLIBC__)
+  // Blocks up to 32 MiB (glibc's maximum) come from the heap, the heap is never trimmed, and
+  // every thread shares the main heap (per-thread arenas unmap their memory when they shrink).
+  const bool mmap_ok = mallopt(M_MMAP_THRESHOLD, 32 << 20) == 1;
+  const bool trim_ok = mallopt(M_TRIM_THRESHOLD, 1 << 30) == 1;
+  const bool arena_ok = mallopt(M_ARENA_MAX, 1) == 1;
+  return mmap_ok && trim_ok && arena_ok;
+#else
+  return true;
+#endif
+}
+
+}  // namespace flashmat

@@ -1,0 +1,352 @@
+// flashmat-synth: writes synthetic training samples in the paper's dataset format (one PNG per
+// sample: input | normal | diffuse | roughness | specular), contact sheets of the procedural
+// material classes, or the generators' parameter tables.
+//
+// Sample i depends only on --seed and i (chunks of kChunk samples each get their own seeded
+// generator), so the output is the same for any --threads.
+#include <torch/torch.h>
+
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "flashmat/error.h"
+#include "flashmat/map_io.h"
+#include "flashmat/materials.h"
+#include "flashmat/progress.h"
+#include "flashmat/synth.h"
+
+namespace fs = std::filesystem;
+using namespace flashmat;
+
+namespace {
+
+constexpr int64_t kChunk = 8;
+
+const char* kUsage = R"(usage:
+  flashmat-synth --count N --out DIR [--seed S] [--size 256] [--threads T]
+                 [--classes a,b,...] [--jpeg-prob P] [--mix-prob P] [--quiet]
+  flashmat-synth --contact-sheet DIR [--seed S] [--classes a,b,...] [--rows 4] [--tile 128]
+  flashmat-synth --list-parameters
+  flashmat-synth --stats [--seed S] [--classes a,b,...] [--rows 24] [--size 256]
+
+Writes N synthetic samples (flash photo and SVBRDF maps, 5 tiles side by side) into DIR;
+or one contact sheet DIR/materials-<class>.png per class (rows: samples; columns: input,
+normal, diffuse, roughness, specular; albedos sRGB-encoded for display); or the generators'
+parameters as Markdown tables; or 10/50/90th percentiles of normal tilt, roughness, diffuse
+and specular per class over --rows samples. Classes: paint plastic leather metal wood fabric
+stone tiles ground.
+)";
+
+struct Args {
+  int64_t count = -1;
+  std::string out, contact_sheet;
+  bool list_parameters = false, stats = false, quiet = false;
+  uint64_t seed = 0;
+  int64_t size = 256, threads = 2, rows = 0, tile = 128;  // rows 0: 4 per sheet, 24 for stats
+  std::vector<std::string> classes;
+  double jpeg_prob = 0.0, mix_prob = 0.3;
+};
+
+[[noreturn]] void usage_error(const std::string& message) {
+  std::cerr << "flashmat-synth: " << message << "\n\n" << kUsage;
+  std::exit(2);
+}
+
+int64_t parse_int(const std::string& flag, const std::string& v, int64_t lo, int64_t hi) {
+  size_t used = 0;
+  int64_t x = 0;
+  try {
+    x = std::stoll(v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != v.size() || v.empty() || x < lo || x > hi) {
+    usage_error(flag + " expects an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                "], got '" + v + "'");
+  }
+  return x;
+}
+
+double parse_real(const std::string& flag, const std::string& v, double lo, double hi) {
+  size_t used = 0;
+  double x = 0;
+  try {
+    x = std::stod(v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != v.size() || v.empty() || !(x >= lo && x <= hi)) {
+    std::ostringstream msg;
+    msg << flag << " expects a number in [" << lo << ", " << hi << "], got '" << v << "'";
+    usage_error(msg.str());
+  }
+  return x;
+}
+
+Args parse(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) usage_error(flag + " needs a value");
+      return argv[++i];
+    };
+    if (flag == "--count")
+      a.count = parse_int(flag, value(), 1, 100'000'000);
+    else if (flag == "--out")
+      a.out = value();
+    else if (flag == "--seed")
+      a.seed = uint64_t(parse_int(flag, value(), 0, INT64_MAX));
+    else if (flag == "--size")
+      a.size = parse_int(flag, value(), 16, 4096);
+    else if (flag == "--threads")
+      a.threads = parse_int(flag, value(), 1, 256);
+    else if (flag == "--jpeg-prob")
+      a.jpeg_prob = parse_real(flag, value(), 0, 1);
+    else if (flag == "--mix-prob")
+      a.mix_prob = parse_real(flag, value(), 0, 1);
+    else if (flag == "--contact-sheet")
+      a.contact_sheet = value();
+    else if (flag == "--rows")
+      a.rows = parse_int(flag, value(), 1, 64);
+    else if (flag == "--tile")
+      a.tile = parse_int(flag, value(), 16, 1024);
+    else if (flag == "--list-parameters")
+      a.list_parameters = true;
+    else if (flag == "--stats")
+      a.stats = true;
+    else if (flag == "--quiet")
+      a.quiet = true;
+    else if (flag == "--classes") {
+      std::stringstream ss(value());
+      for (std::string name; std::getline(ss, name, ',');) {
+        if (name.empty()) continue;
+        try {
+          material_class_id(name);
+        } catch (const Error& e) {
+          usage_error(std::string("--classes: ") + e.what());
+        }
+        a.classes.push_back(name);
+      }
+      if (a.classes.empty()) usage_error("--classes needs at least one class name");
+    } else if (flag == "--help" || flag == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    } else {
+      usage_error("unknown argument '" + flag + "'");
+    }
+  }
+  const int modes =
+      (a.count > 0 || !a.out.empty()) + !a.contact_sheet.empty() + a.list_parameters + a.stats;
+  if (modes != 1) {
+    usage_error("choose one of --count/--out, --contact-sheet, --list-parameters, --stats");
+  }
+  if (a.rows == 0) a.rows = a.stats ? 24 : 4;
+  if (!a.contact_sheet.empty() || a.list_parameters || a.stats) return a;
+  if (a.count <= 0) usage_error("--count is required with --out");
+  if (a.out.empty()) usage_error("--out is required with --count");
+  return a;
+}
+
+// splitmix64: independent, well-mixed seeds for the chunks of one run.
+uint64_t chunk_seed(uint64_t seed, uint64_t chunk) {
+  uint64_t z = seed + 0x9e3779b97f4a7c15ull * (chunk + 1);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
+void make_dir(const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) {
+    throw Error(ErrorCode::kIoError,
+                "cannot create directory " + dir.string() + ": " + ec.message());
+  }
+}
+
+int write_dataset(const Args& a) {
+  SynthConfig config;
+  config.size = a.size;
+  config.classes = a.classes;
+  config.mix_probability = a.mix_prob;
+  config.camera.jpeg_probability = a.jpeg_prob;
+  const Synthesizer synth(config);
+  make_dir(a.out);
+  const auto& names = material_class_names();
+  const int64_t chunks = (a.count + kChunk - 1) / kChunk;
+  std::atomic<int64_t> next_chunk{0}, done{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr failure;  // the first worker error; written once, under failure_mutex
+  std::mutex failure_mutex;
+
+  auto worker = [&] {
+    at::set_num_threads(1);  // parallelism is across workers: small tensors scale poorly
+    torch::NoGradGuard no_grad;
+    try {
+      for (int64_t c; !failed && (c = next_chunk++) < chunks;) {
+        const int64_t first = c * kChunk, n = std::min(kChunk, a.count - first);
+        at::Generator gen = make_cpu_generator(chunk_seed(a.seed, uint64_t(c)));
+        SynthesisBatch batch = synth.next(n, gen);
+        for (int64_t k = 0; k < n; ++k) {
+          char name[64];
+          const int64_t id = batch.class_ids[k].item<int64_t>();
+          std::snprintf(name, sizeof name, "%06lld-%s.png", static_cast<long long>(first + k),
+                        names[id].c_str());
+          write_dataset_sample(fs::path(a.out) / name, {batch.photo.slice(0, k, k + 1).cpu(),
+                                                        batch.maps.slice(k, 1).to(at::kCPU)});
+          ++done;
+        }
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(failure_mutex);
+      if (!failure) failure = std::current_exception();
+      failed = true;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int64_t t = 0; t < std::min(a.threads, chunks); ++t) pool.emplace_back(worker);
+  std::optional<ProgressBar> bar;
+  if (!a.quiet) bar.emplace(a.count, std::cerr, ProgressBar::Options{"synth", "samples"});
+  while (done < a.count && !failed) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (bar) bar->update(done);
+  }
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+  if (bar) {
+    bar->update(done);
+    bar->finish();
+  }
+  return 0;
+}
+
+// [3,H,W] display tile at `tile` px (area-averaged when smaller).
+at::Tensor display_tile(const at::Tensor& img, int64_t tile) {
+  at::Tensor x = img.unsqueeze(0).to(at::kFloat);
+  if (x.size(1) == 1) x = x.expand({1, 3, -1, -1});
+  if (x.size(2) != tile) x = at::adaptive_avg_pool2d(x, {tile, tile});
+  return x.squeeze(0);
+}
+
+// [3,H,W] in [0,1] -> PNG at maximum compression with 6 bits per channel (64 levels, scaled
+// to 0-252): the sheets live in docs/ and this halves their size at no visible cost.
+void write_sheet(const fs::path& path, const at::Tensor& rgb) {
+  at::Tensor levels = (rgb.clamp(0, 1) * 63.0).round() * 4.0;
+  at::Tensor hwc = levels.to(at::kByte).flip({0}).permute({1, 2, 0});
+  hwc = hwc.contiguous();
+  const cv::Mat bgr(int(hwc.size(0)), int(hwc.size(1)), CV_8UC3, hwc.data_ptr<uint8_t>());
+  if (!cv::imwrite(path.string(), bgr, {cv::IMWRITE_PNG_COMPRESSION, 9})) {
+    throw Error(ErrorCode::kIoError, "cannot write " + path.string());
+  }
+}
+
+int write_contact_sheets(const Args& a) {
+  make_dir(a.contact_sheet);
+  const std::vector<std::string> classes = a.classes.empty() ? material_class_names() : a.classes;
+  at::Generator gen = make_cpu_generator(a.seed);
+  for (const auto& name : classes) {
+    const auto generator = make_material_generator(name);
+    std::vector<at::Tensor> rows;
+    for (int64_t r = 0; r < a.rows; ++r) {
+      // One call per sample so per-call choices (noise scales) differ between rows too.
+      Svbrdf maps = generator->generate(1, 256, 256, gen);
+      at::Tensor photo = simulate_flash_photo(maps, CameraEffects{}, gen)[0];
+      at::Tensor row = at::cat({display_tile(linear_to_srgb(photo), a.tile),
+                                display_tile((maps.normal[0] + 1.0) * 0.5, a.tile),
+                                display_tile(linear_to_srgb(maps.diffuse[0]), a.tile),
+                                display_tile(maps.roughness[0], a.tile),
+                                display_tile(linear_to_srgb(maps.specular[0]), a.tile)},
+                               2);
+      rows.push_back(row);
+    }
+    const fs::path path = fs::path(a.contact_sheet) / ("materials-" + name + ".png");
+    write_sheet(path, at::cat(rows, 1));
+    std::cerr << "wrote " << path.string() << "\n";
+  }
+  return 0;
+}
+
+// Percentiles of what the generators produce, per class: the numbers docs/materials.md quotes.
+void print_statistics(const Args& a) {
+  at::Generator gen = make_cpu_generator(a.seed);
+  const at::Tensor q = at::tensor({0.1, 0.5, 0.9}, at::kFloat);
+  auto percentiles = [&](const at::Tensor& x) {
+    at::Tensor flat = x.flatten();
+    at::Tensor pick = at::randint(0, flat.numel(), {100000}, gen, at::kLong);
+    at::Tensor p = at::quantile(flat.index_select(0, pick), q);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.3f / %.3f / %.3f", p[0].item<float>(), p[1].item<float>(),
+                  p[2].item<float>());
+    return std::string(buf);
+  };
+  std::cout << "| class | tilt (degrees) | roughness | diffuse (mean RGB) | specular (mean RGB) |\n"
+            << "|---|---|---|---|---|\n";
+  const std::vector<std::string> classes = a.classes.empty() ? material_class_names() : a.classes;
+  for (const auto& name : classes) {
+    const auto generator = make_material_generator(name);
+    std::vector<Svbrdf> parts;
+    for (int64_t r = 0; r < a.rows; ++r)
+      parts.push_back(generator->generate(1, a.size, a.size, gen));
+    const Svbrdf m = cat(parts);
+    const at::Tensor tilt = at::acos(m.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
+    std::cout << "| " << name << " | " << percentiles(tilt) << " | " << percentiles(m.roughness)
+              << " | " << percentiles(m.diffuse.mean(1)) << " | " << percentiles(m.specular.mean(1))
+              << " |\n";
+  }
+}
+
+void list_parameters() {
+  for (const auto& name : material_class_names()) {
+    const auto g = make_material_generator(name);
+    std::cout << "### " << name
+              << "\n\n| parameter | range | limits | meaning |\n|---|---|---|---|\n";
+    for (const auto& p : g->parameters()) {
+      auto range = [](const ParameterRange& r) {
+        std::ostringstream s;
+        s << r.lo;
+        if (r.hi != r.lo) s << " .. " << r.hi;
+        return s.str();
+      };
+      std::cout << "| `" << p.name << "` | " << range(p.range) << " | " << range(p.limits) << " | "
+                << p.description << " |\n";
+    }
+    std::cout << "\n";
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Args args = parse(argc, argv);
+  keep_freed_memory_in_process();
+  try {
+    torch::NoGradGuard no_grad;
+    at::set_num_threads(int(args.threads));
+    if (args.list_parameters) {
+      list_parameters();
+      return 0;
+    }
+    if (args.stats) {
+      print_statistics(args);
+      return 0;
+    }
+    if (!args.contact_sheet.empty()) return write_contact_sheets(args);
+    return write_dataset(args);
+  } catch (const Error& e) {
+    std::cerr << "flashmat-synth: " << e.what() << " [" << error_code_name(e.code()) << "]\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "flashmat-synth: unexpected error: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,140 @@
+// Synthetic batches: configuration checks, determinism, LDR photos, orientation transforms.
+#include "flashmat/synth.h"
+
+#include <gtest/gtest.h>
+
+#include "flashmat/error.h"
+#include "flashmat/map_io.h"
+#include "flashmat/render.h"
+
+namespace flashmat {
+namespace {
+
+class SynthTest : public ::testing::Test {
+ protected:
+  void SetUp() override { at::set_num_threads(2); }
+};
+
+SynthConfig small_config() {
+  SynthConfig c;
+  c.size = 64;
+  return c;
+}
+
+ErrorCode code_of(const SynthConfig& c) {
+  try {
+    c.validate();
+  } catch (const Error& e) {
+    return e.code();
+  }
+  return ErrorCode::kUnsupported;  // "did not throw"
+}
+
+TEST_F(SynthTest, ValidateRejectsBadConfigurations) {
+  EXPECT_NO_THROW(small_config().validate());
+  SynthConfig c = small_config();
+  c.size = 4;
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c = small_config();
+  c.classes = {"wood", "unobtainium"};
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c = small_config();
+  c.mix_probability = 1.5;
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c = small_config();
+  c.camera.jpeg_quality_min = 90;
+  c.camera.jpeg_quality_max = 80;
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c = small_config();
+  c.device = "toaster";
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  EXPECT_THROW(Synthesizer{c}, Error);
+}
+
+TEST_F(SynthTest, SameSeedSameBatchDifferentSeedDifferent) {
+  Synthesizer s(small_config());
+  at::Generator a = make_cpu_generator(3), b = make_cpu_generator(3), c = make_cpu_generator(4);
+  SynthesisBatch x = s.next(5, a), y = s.next(5, b), z = s.next(5, c);
+  EXPECT_TRUE(at::equal(x.photo, y.photo));
+  EXPECT_TRUE(at::equal(x.maps.normal, y.maps.normal));
+  EXPECT_TRUE(at::equal(x.maps.diffuse, y.maps.diffuse));
+  EXPECT_TRUE(at::equal(x.class_ids, y.class_ids));
+  EXPECT_FALSE(at::equal(x.photo, z.photo));
+}
+
+TEST_F(SynthTest, PhotosAreLdrAndQuantisedToEightBitSrgb) {
+  Synthesizer s(small_config());
+  at::Generator gen = make_cpu_generator(9);
+  SynthesisBatch batch = s.next(6, gen);
+  ASSERT_EQ(batch.photo.sizes(), at::IntArrayRef({6, 3, 64, 64}));
+  EXPECT_NO_THROW(batch.maps.check());
+  EXPECT_EQ(batch.maps.batch(), 6);
+  EXPECT_GE(batch.photo.min().item<double>(), 0.0);
+  EXPECT_LE(batch.photo.max().item<double>(), 1.0);
+  at::Tensor codes = linear_to_srgb(batch.photo) * 255.0;
+  EXPECT_LT((codes - codes.round()).abs().max().item<double>(), 2e-3);
+  EXPECT_GT(batch.photo.mean().item<double>(), 0.005);  // not black
+  at::Tensor len = batch.maps.normal.square().sum(1).sqrt();
+  EXPECT_LT((len - 1).abs().max().item<double>(), 1e-4);
+}
+
+TEST_F(SynthTest, ClassIdsComeFromTheConfiguredClasses) {
+  SynthConfig c = small_config();
+  c.classes = {"wood", "metal"};
+  Synthesizer s(c);
+  at::Generator gen = make_cpu_generator(2);
+  SynthesisBatch batch = s.next(8, gen);
+  ASSERT_EQ(batch.class_ids.numel(), 8);
+  for (int64_t i = 0; i < 8; ++i) {
+    const int64_t id = batch.class_ids[i].item<int64_t>();
+    EXPECT_TRUE(id == material_class_id("wood") || id == material_class_id("metal")) << id;
+  }
+}
+
+TEST_F(SynthTest, JpegChangesThePhotoButNotTheMaps) {
+  SynthConfig plain = small_config(), jpeg = small_config();
+  jpeg.camera.jpeg_probability = 1.0;
+  jpeg.camera.jpeg_quality_min = jpeg.camera.jpeg_quality_max = 60;
+  at::Generator a = make_cpu_generator(5), b = make_cpu_generator(5);
+  SynthesisBatch x = Synthesizer(plain).next(3, a), y = Synthesizer(jpeg).next(3, b);
+  EXPECT_TRUE(at::equal(x.maps.diffuse, y.maps.diffuse));
+  const double diff = (x.photo - y.photo).abs().mean().item<double>();
+  EXPECT_GT(diff, 1e-4);
+  EXPECT_LT(diff, 0.05);
+  at::Tensor codes = linear_to_srgb(y.photo) * 255.0;
+  EXPECT_LT((codes - codes.round()).abs().max().item<double>(), 2e-3);
+}
+
+TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
+  CameraEffects ideal;
+  ideal.max_flash_offset = 0;
+  ideal.exposure_stops = 0;
+  ideal.white_balance = 0;
+  ideal.shot_noise_max = ideal.read_noise_max = 0;
+  ideal.quantize = false;
+  Svbrdf grey = constant_svbrdf(1, 32, 32, 0.5, 1.0, 0.0);
+  at::Generator gen = make_cpu_generator(1);
+  at::Tensor photo = simulate_flash_photo(grey, ideal, gen);
+  EXPECT_TRUE(at::allclose(photo, render_flash(grey).clamp(0, 1), 1e-5, 1e-6));
+  EXPECT_NEAR(photo.max().item<double>(), 0.5, 0.01);  // Lambertian 0.5 under the flash
+}
+
+TEST_F(SynthTest, DihedralTransformsCommuteWithFlashRendering) {
+  at::Generator gen = make_cpu_generator(4);
+  Svbrdf maps = make_material_generator("tiles")->generate(1, 32, 32, gen);
+  at::Tensor rendered = render_flash(maps);
+  for (int code = 0; code < 8; ++code) {
+    SCOPED_TRACE(code);
+    Svbrdf turned = apply_dihedral(maps, {code});
+    // Transform the rendering the same way by carrying it in a map slot.
+    Svbrdf carrier = maps;
+    carrier.diffuse = rendered;
+    at::Tensor expected = apply_dihedral(carrier, {code}).diffuse;
+    EXPECT_TRUE(at::allclose(render_flash(turned), expected, 1e-4, 1e-5));
+  }
+  EXPECT_THROW(apply_dihedral(maps, {9}), Error);
+  EXPECT_THROW(apply_dihedral(maps, {0, 1}), Error);
+}
+
+}  // namespace
+}  // namespace flashmat
