@@ -12,6 +12,7 @@ flashmat_add_module(synth ${CMAKE_CURRENT_SOURCE_DIR}/src/synth TORCH DEPS flash
 flashmat_add_module(nn ${CMAKE_CURRENT_SOURCE_DIR}/src/nn TORCH
   DEPS flashmat_synth flashmat_photo Threads::Threads
   DEFINES FLASHMAT_DEFAULT_MODEL="${FLASHMAT_DEFAULT_MODEL}")
+target_link_libraries(flashmat_nn PRIVATE nlohmann_json::nlohmann_json)  # weights file header
 
 add_library(flashmat_core INTERFACE)
 target_link_libraries(flashmat_core INTERFACE flashmat_nn flashmat_synth flashmat_render

@@ -19,6 +19,13 @@ struct PredictorOptions {
   int threads = 0;           // intra-op threads; 0 = all cores
   bool bf16 = true;          // bf16 autocast on CPU where it keeps accuracy
   std::string device = "cpu";  // "cpu" or "cuda"
+  // Width of the untrained fallback network: it only exercises the pipeline, so keep it cheap.
+  double untrained_width = 0.25;
+  uint64_t untrained_seed = 0;  // initialisation seed of the untrained fallback
+  // Keep freed memory mapped (glibc: no mmap for large blocks, no trimming; process-wide).
+  // A forward pass allocates ~1 GB of activations; returning it to the kernel after every call
+  // makes the next call fault every page in again, which costs more than the convolutions.
+  bool keep_memory = true;
 };
 
 struct StageTimings {
@@ -48,6 +55,16 @@ class Predictor {
 
   virtual bool trained() const = 0;           // false for an untrained fallback network
   virtual std::string description() const = 0;  // model name, width, steps, source file
+
+  // Monte Carlo dropout (extension): `samples` forward passes with the training dropout on,
+  // returning the mean prediction in `maps` and the per-pixel standard deviation of the
+  // samples in [0,1] map units (normal as (n+1)/2), averaged over the 10 channels, in
+  // `uncertainty` [1,1,H,W]. samples must be in [2, 64]; throws Error(kInvalidArgument).
+  // Dropout masks come from torch's global generator (seed it with at::manual_seed).
+  virtual Prediction predict_with_uncertainty(const at::Tensor& linear_input, int samples,
+                                              at::Tensor* uncertainty) const = 0;
+  // Stride the input sides must be multiples of (2^depth; 256 for the paper's network).
+  virtual int64_t input_stride() const = 0;
 };
 
 // cv::Mat CV_32FC3 RGB linear -> [1,3,H,W] float tensor (copy).

@@ -1,0 +1,121 @@
+// Network benchmarks: inference at 256x256 through the Predictor (the service's path) and one
+// training step at batch 8, for the paper's width (1.0) and smaller ones, fp32 and bf16, on 1
+// and 2 intra-op threads. Peak resident memory (ru_maxrss, whole process so far) is reported
+// as a counter. Example:
+//   bench_nn --benchmark_filter='Inference' --benchmark_min_time=3
+// FLASHMAT_BENCH_NO_KEEP_MEMORY=1 runs the inference without the allocator setting of
+// PredictorOptions::keep_memory (run it in its own process: that setting is process-wide).
+#include <benchmark/benchmark.h>
+#include <sys/resource.h>
+
+#include <cstdlib>
+
+#include <torch/torch.h>
+
+#include "flashmat/inference.h"
+#include "flashmat/loss.h"
+#include "flashmat/network.h"
+#include "flashmat/synth.h"
+
+namespace flashmat {
+namespace {
+
+double peak_rss_mb() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss / 1024.0;
+}
+
+// Args: width in thousandths, threads, bf16.
+void BM_Inference256(benchmark::State& state) {
+  PredictorOptions o;
+  o.model_path = "/nonexistent/bench.safetensors";
+  o.allow_untrained = true;
+  o.untrained_width = state.range(0) / 1000.0;
+  o.threads = static_cast<int>(state.range(1));
+  o.bf16 = state.range(2) != 0;
+  o.keep_memory = std::getenv("FLASHMAT_BENCH_NO_KEEP_MEMORY") == nullptr;
+  auto predictor = Predictor::load(o);
+  auto gen = make_cpu_generator(1);
+  const at::Tensor x = at::rand({1, 3, 256, 256}, gen);
+  predictor->predict(x);  // warm-up: oneDNN kernels, allocator
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(predictor->predict(x).maps.diffuse.data_ptr());
+  }
+  state.counters["peak_rss_MB"] = peak_rss_mb();
+}
+BENCHMARK(BM_Inference256)
+    ->ArgNames({"width_milli", "threads", "bf16"})
+    ->ArgsProduct({{1000, 500, 250}, {1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// Accuracy of bf16 autocast against float32 on the same random-weight network and input:
+// max and mean absolute difference of the decoded maps in [0,1] units (normal as (n+1)/2).
+// Arg: width in thousandths.
+void BM_Bf16Accuracy(benchmark::State& state) {
+  at::set_num_threads(2);
+  NetworkConfig c;
+  c.width = state.range(0) / 1000.0;
+  UNet net(c);
+  net->eval();
+  auto gen = make_cpu_generator(3);
+  const at::Tensor x = at::rand({1, 3, 256, 256}, gen);
+  at::NoGradGuard no_grad;
+  at::Tensor diff;
+  for (auto _ : state) {
+    const at::Tensor fp32 = to_unit_interval(net->predict(x, false));
+    at::Tensor bf16;
+    {
+      ScopedCpuAutocast autocast(true);
+      bf16 = to_unit_interval(net->predict(x, false));
+    }
+    diff = (fp32 - bf16).abs();
+  }
+  state.counters["max_abs_diff"] = diff.max().item<double>();
+  state.counters["mean_abs_diff"] = diff.mean().item<double>();
+  state.counters["diffuse_max_abs_diff"] = diff.narrow(1, 3, 3).max().item<double>();
+  state.counters["normal_max_abs_diff"] = diff.narrow(1, 0, 3).max().item<double>();
+}
+BENCHMARK(BM_Bf16Accuracy)->ArgNames({"width_milli"})->Arg(1000)->Arg(500)->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
+
+// Args: width in thousandths, threads, bf16. One Adam step at batch 8, 256x256, paper loss.
+void BM_TrainStep(benchmark::State& state) {
+  at::set_num_threads(static_cast<int>(state.range(1)));
+  const bool bf16 = state.range(2) != 0;
+  NetworkConfig c;
+  c.width = state.range(0) / 1000.0;
+  UNet net(c);
+  net->train();
+  torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(2e-5).betas({0.5, 0.999}));
+  auto gen = make_cpu_generator(2);
+  const at::Tensor x = at::rand({8, 3, 256, 256}, gen);
+  const Svbrdf target = constant_svbrdf(8, 256, 256, 0.4, 0.5, 0.04);
+  auto step = [&] {
+    adam.zero_grad();
+    at::Tensor prediction;
+    {
+      ScopedCpuAutocast autocast(bf16);
+      prediction = net->forward_linear(x);
+    }
+    at::Tensor loss = training_loss(decode_network(prediction), target, {}, gen);
+    loss.backward();
+    adam.step();
+    return loss.item<double>();
+  };
+  step();  // warm-up
+  for (auto _ : state) benchmark::DoNotOptimize(step());
+  state.counters["peak_rss_MB"] = peak_rss_mb();
+}
+BENCHMARK(BM_TrainStep)
+    ->ArgNames({"width_milli", "threads", "bf16"})
+    ->ArgsProduct({{1000, 250}, {2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(2);
+
+}  // namespace
+}  // namespace flashmat
+
+BENCHMARK_MAIN();

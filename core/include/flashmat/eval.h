@@ -1,0 +1,80 @@
+// Evaluation as in the paper's Table 1: RMSE of each map in [0,1] (normal as (n+1)/2, diffuse,
+// specular, roughness) and the re-rendering RMSE, averaged over a fixed set of point lights,
+// on a procedural test set with a fixed seed or on a dataset folder. Methods are functions
+// from photos to maps, so the network and the built-in baselines are measured the same way:
+//   "naive": diffuse = the linear input, flat normal, roughness 0.5, specular 0.04;
+//   "mean maps": the average maps of the training distribution (per-channel means of
+//     generated samples with a fixed seed), whatever the input.
+// Re-rendering: the capture camera (render.h FlashGeometry) and each of the
+// kEvaluationLights point lights (intensity pi d^2 for the light's distance d to the plane
+// centre); renders clipped to [0,1] (an LDR image) before the RMSE. Per-sample RMSEs are
+// averaged over samples.
+#pragma once
+
+#include <array>
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <ATen/ATen.h>
+
+#include "flashmat/network.h"
+#include "flashmat/svbrdf.h"
+#include "flashmat/synth.h"
+
+namespace flashmat {
+
+// A batch of photos [B,3,S,S] (linear) -> predicted maps.
+using MapPredictor = std::function<Svbrdf(const at::Tensor& photos)>;
+
+struct EvalSet {
+  at::Tensor photos;  // [N,3,S,S] linear, CPU
+  Svbrdf maps;        // ground truth, CPU
+  std::string source; // "procedural seed N" or the dataset path
+  int64_t size() const { return photos.defined() ? photos.size(0) : 0; }
+};
+
+// `samples` procedural samples drawn with `seed` (a seed never used for training).
+EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed);
+// The first `max_samples` files of a dataset folder (0 = all), centre-cropped to `resolution`.
+// Throws kIoError for a missing or empty folder, kInvalidArgument for tiles that are too small.
+EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples = 0);
+
+struct EvalMetrics {
+  double normal = 0, diffuse = 0, roughness = 0, specular = 0;  // map RMSE in [0,1]
+  double rendering = 0;  // re-rendering RMSE over kEvaluationLights
+  int64_t samples = 0;
+};
+
+// The fixed point-light positions of the re-rendering metric (plane units; the camera is at
+// (0, 0, 2.14)): the flash itself, four lights on a ring and three low, grazing ones.
+extern const std::vector<std::array<double, 3>> kEvaluationLights;
+// Renders [B,3,H,W] of maps under evaluation light `index` seen by the capture camera,
+// clipped to [0,1].
+at::Tensor evaluation_render(const Svbrdf& maps, size_t index);
+
+// Runs `method` over the set in batches of `batch` and averages the metrics.
+EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch = 8);
+
+MapPredictor naive_baseline();
+MapPredictor constant_maps_baseline(const Svbrdf& mean_maps);  // mean_maps: [1,*,1,1]
+// Per-channel means of `samples` generated training maps (normal renormalised).
+Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t seed);
+// The network (eval mode, deterministic), optionally under CPU bf16 autocast.
+MapPredictor network_method(UNet net, bool bf16 = false);
+
+// Results as JSON {"set": ..., "samples": N, "methods": {name: {metric: value}}} and as a
+// markdown table (one row per method, the paper's columns).
+std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>& results,
+                         const std::string& set_description);
+std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetrics>>& results);
+
+// Contact sheet PNG: one row per sample (up to `rows`): input, then for the ground truth and
+// each method its four maps and renders under two novel lights (kEvaluationLights 2 and 6).
+// Tiles `tile` pixels; images sRGB-encoded for display, maps shown as stored. Throws kIoError.
+void write_contact_sheet(const std::string& path, const EvalSet& set,
+                         const std::vector<std::pair<std::string, MapPredictor>>& methods,
+                         int rows = 4, int tile = 128);
+
+}  // namespace flashmat

@@ -1,0 +1,238 @@
+// Evaluation metrics, baselines and reports; see eval.h.
+#include "flashmat/eval.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "flashmat/error.h"
+#include "flashmat/map_io.h"
+#include "flashmat/render.h"
+
+namespace flashmat {
+
+const std::vector<std::array<double, 3>> kEvaluationLights = {
+    {0.0, 0.0, 2.1445},                                             // the flash
+    {0.8, 0.8, 2.0},   {-0.8, 0.8, 2.0}, {-0.8, -0.8, 2.0}, {0.8, -0.8, 2.0},  // ring
+    {1.6, 0.0, 0.9},   {0.0, 1.6, 0.9},  {-1.2, -1.2, 1.0},            // low, grazing
+};
+
+EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed) {
+  if (samples < 1) throw Error(ErrorCode::kInvalidArgument, "evaluation needs >= 1 sample");
+  SynthConfig c = config;
+  c.device = "cpu";
+  Synthesizer synth(c);
+  at::Generator gen = make_cpu_generator(seed);
+  std::vector<at::Tensor> photos;
+  std::vector<Svbrdf> maps;
+  for (int64_t done = 0; done < samples; done += 8) {
+    SynthesisBatch b = synth.next(std::min<int64_t>(8, samples - done), gen);
+    photos.push_back(b.photo);
+    maps.push_back(b.maps);
+  }
+  return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed)};
+}
+
+EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples) {
+  DatasetFolder folder(dir);
+  if (folder.size() == 0) throw Error(ErrorCode::kIoError, "dataset folder " + dir + " is empty");
+  const size_t n = max_samples > 0 ? std::min<size_t>(folder.size(), size_t(max_samples))
+                                   : folder.size();
+  std::vector<at::Tensor> photos;
+  std::vector<Svbrdf> maps;
+  for (size_t i = 0; i < n; ++i) {
+    DatasetSample s = folder.load(i);
+    const int64_t size = s.input.size(2);
+    if (size < resolution) {
+      throw Error(ErrorCode::kInvalidArgument, folder.path(i).string() + ": tiles of " +
+                                                   std::to_string(size) + " px are smaller than " +
+                                                   std::to_string(resolution));
+    }
+    const int64_t o = (size - resolution) / 2;
+    auto crop = [&](const at::Tensor& t) {
+      return t.narrow(2, o, resolution).narrow(3, o, resolution);
+    };
+    photos.push_back(crop(s.input));
+    maps.push_back({crop(s.maps.normal), crop(s.maps.diffuse), crop(s.maps.roughness),
+                    crop(s.maps.specular)});
+  }
+  return {at::cat(photos, 0).contiguous(), cat(maps), dir};
+}
+
+at::Tensor evaluation_render(const Svbrdf& maps, size_t index) {
+  const auto& p = kEvaluationLights.at(index);
+  const auto opts = maps.diffuse.options();
+  const int64_t b = maps.batch();
+  const FlashGeometry geometry;
+  Light light{{Emitter::Kind::kPoint, at::tensor({p[0], p[1], p[2]}, opts).view({1, 3}).expand({b, 3})},
+              at::full({b, 1}, M_PI * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), opts)};
+  return render(maps, light, geometry.camera(b, opts)).clamp(0.0, 1.0);
+}
+
+EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch) {
+  if (set.size() == 0 || batch < 1) {
+    throw Error(ErrorCode::kInvalidArgument, "evaluation needs samples and a batch >= 1");
+  }
+  at::NoGradGuard no_grad;
+  EvalMetrics m;
+  auto rmse = [](const at::Tensor& a, const at::Tensor& b) {  // per sample [B]
+    return (a - b).square().flatten(1).mean(1).sqrt();
+  };
+  for (int64_t start = 0; start < set.size(); start += batch) {
+    const int64_t len = std::min(batch, set.size() - start);
+    const Svbrdf gt = set.maps.slice(start, len);
+    Svbrdf pred = method(set.photos.narrow(0, start, len)).to(at::kFloat);
+    pred.check();
+    m.normal += rmse((pred.normal + 1) * 0.5, (gt.normal + 1) * 0.5).sum().item<double>();
+    m.diffuse += rmse(pred.diffuse, gt.diffuse).sum().item<double>();
+    m.roughness += rmse(pred.roughness, gt.roughness).sum().item<double>();
+    m.specular += rmse(pred.specular, gt.specular).sum().item<double>();
+    for (size_t l = 0; l < kEvaluationLights.size(); ++l) {
+      m.rendering += rmse(evaluation_render(pred, l), evaluation_render(gt, l)).sum().item<double>() /
+                     double(kEvaluationLights.size());
+    }
+  }
+  const double n = double(set.size());
+  m.normal /= n;
+  m.diffuse /= n;
+  m.roughness /= n;
+  m.specular /= n;
+  m.rendering /= n;
+  m.samples = set.size();
+  return m;
+}
+
+MapPredictor naive_baseline() {
+  return [](const at::Tensor& photos) {
+    Svbrdf maps = constant_svbrdf(photos.size(0), photos.size(2), photos.size(3), 0.0, 0.5,
+                                  0.04, photos.options().dtype(at::kFloat));
+    maps.diffuse = photos.to(at::kFloat).clamp(0.0, 1.0);
+    return maps;
+  };
+}
+
+MapPredictor constant_maps_baseline(const Svbrdf& mean) {
+  return [mean](const at::Tensor& photos) {
+    const auto size = std::vector<int64_t>{photos.size(0), -1, photos.size(2), photos.size(3)};
+    return Svbrdf{mean.normal.expand(size).contiguous(), mean.diffuse.expand(size).contiguous(),
+                  mean.roughness.expand(size).contiguous(), mean.specular.expand(size).contiguous()};
+  };
+}
+
+Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t seed) {
+  const EvalSet set = procedural_eval_set(config, samples, seed);
+  auto mean = [](const at::Tensor& t) { return t.mean({0, 2, 3}, true); };
+  at::Tensor n = mean(set.maps.normal);
+  return {n / n.norm(2, 1, true).clamp_min(1e-6), mean(set.maps.diffuse),
+          mean(set.maps.roughness), mean(set.maps.specular)};
+}
+
+MapPredictor network_method(UNet net, bool bf16) {
+  net->eval();
+  return [net, bf16](const at::Tensor& photos) {
+    at::NoGradGuard no_grad;
+    at::Tensor encoded;
+    {
+      ScopedCpuAutocast autocast(bf16);
+      encoded = net.ptr()->forward_linear(photos, false);
+    }
+    return decode_network(encoded.to(at::kFloat));
+  };
+}
+
+std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>& results,
+                         const std::string& set_description) {
+  nlohmann::json methods = nlohmann::json::object();
+  int64_t samples = 0;
+  for (const auto& [name, m] : results) {
+    methods[name] = {{"rmse_rendering", m.rendering}, {"rmse_normal", m.normal},
+                     {"rmse_diffuse", m.diffuse},     {"rmse_specular", m.specular},
+                     {"rmse_roughness", m.roughness}};
+    samples = m.samples;
+  }
+  nlohmann::json j = {{"set", set_description},
+                      {"samples", samples},
+                      {"lights", kEvaluationLights.size()},
+                      {"methods", methods}};
+  return j.dump(2);
+}
+
+std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetrics>>& results) {
+  std::ostringstream s;
+  s << "| method | re-rendering | normal | diffuse | specular | roughness |\n"
+    << "|---|---|---|---|---|---|\n";
+  char buf[160];
+  for (const auto& [name, m] : results) {
+    std::snprintf(buf, sizeof buf, "| %s | %.4f | %.4f | %.4f | %.4f | %.4f |\n", name.c_str(),
+                  m.rendering, m.normal, m.diffuse, m.specular, m.roughness);
+    s << buf;
+  }
+  return s.str();
+}
+
+namespace {
+
+// [C,H,W] in [0,1] -> tile x tile BGR 8-bit.
+cv::Mat to_tile(const at::Tensor& chw, int tile, bool srgb) {
+  at::Tensor t = chw.to(at::kCPU, at::kFloat).clamp(0, 1);
+  if (t.size(0) == 1) t = t.expand({3, -1, -1});
+  if (srgb) t = linear_to_srgb(t);
+  t = (t * 255).round().to(at::kByte).permute({1, 2, 0}).contiguous();
+  cv::Mat rgb(int(t.size(0)), int(t.size(1)), CV_8UC3, t.data_ptr()), bgr, out;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  cv::resize(bgr, out, {tile, tile}, 0, 0, cv::INTER_AREA);
+  return out;
+}
+
+}  // namespace
+
+void write_contact_sheet(const std::string& path, const EvalSet& set,
+                         const std::vector<std::pair<std::string, MapPredictor>>& methods,
+                         int rows, int tile) {
+  at::NoGradGuard no_grad;
+  const int n = int(std::min<int64_t>(rows, set.size()));
+  if (n < 1 || tile < 16) throw Error(ErrorCode::kInvalidArgument, "contact sheet: nothing to draw");
+  const int groups = 1 + int(methods.size()), per_group = 6, header = 24;
+  const int cols = 1 + groups * per_group;
+  cv::Mat sheet(header + n * tile, cols * tile, CV_8UC3, cv::Scalar(255, 255, 255));
+  auto label = [&](const std::string& text, int col) {
+    cv::putText(sheet, text, {col * tile + 4, 16}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  };
+  label("input", 0);
+  std::vector<std::string> names = {"ground truth"};
+  for (const auto& m : methods) names.push_back(m.first);
+  const char* parts[] = {"normal", "diffuse", "rough", "spec", "light A", "light B"};
+  for (int g = 0; g < groups; ++g) {
+    for (int p = 0; p < per_group; ++p) {
+      label(p == 0 ? names[g] + ": " + parts[p] : parts[p], 1 + g * per_group + p);
+    }
+  }
+  const at::Tensor photos = set.photos.narrow(0, 0, n);
+  std::vector<Svbrdf> all = {set.maps.slice(0, n)};
+  for (const auto& m : methods) all.push_back(m.second(photos).to(at::kFloat));
+  for (int g = 0; g < groups; ++g) {
+    const Svbrdf& maps = all[g];
+    const at::Tensor a = evaluation_render(maps, 2), b = evaluation_render(maps, 6);
+    for (int r = 0; r < n; ++r) {
+      const std::vector<std::pair<at::Tensor, bool>> tiles = {
+          {(maps.normal[r] + 1) * 0.5, false}, {maps.diffuse[r], false},
+          {maps.roughness[r], false},          {maps.specular[r], false},
+          {a[r], true},                        {b[r], true}};
+      for (int p = 0; p < per_group; ++p) {
+        to_tile(tiles[p].first, tile, tiles[p].second)
+            .copyTo(sheet(cv::Rect((1 + g * per_group + p) * tile, header + r * tile, tile, tile)));
+      }
+    }
+  }
+  for (int r = 0; r < n; ++r) {
+    to_tile(photos[r], tile, true).copyTo(sheet(cv::Rect(0, header + r * tile, tile, tile)));
+  }
+  if (!cv::imwrite(path, sheet)) throw Error(ErrorCode::kIoError, "cannot write " + path);
+}
+
+}  // namespace flashmat

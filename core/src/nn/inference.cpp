@@ -1,0 +1,162 @@
+// Predictor over a loaded UNet; see inference.h.
+#include "flashmat/inference.h"
+
+#include <chrono>
+#include <filesystem>
+#include <sstream>
+
+#include "flashmat/error.h"
+#include "flashmat/network.h"
+#include "flashmat/weights.h"
+
+namespace flashmat {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// Immutable after construction; `predict` only reads the module (see inference.h).
+class NetworkPredictor final : public Predictor {
+ public:
+  NetworkPredictor(UNet net, bool trained, std::string description, at::Device device,
+                   bool bf16)
+      : net_(std::move(net)),
+        trained_(trained),
+        description_(std::move(description)),
+        device_(device),
+        bf16_(bf16 && device.is_cpu()) {
+    net_->eval();
+    net_->to(device_);
+  }
+
+  Prediction predict(const at::Tensor& linear_input) const override {
+    return run(linear_input, /*dropout=*/false);
+  }
+
+  Prediction predict_photo(const std::vector<uint8_t>& bytes,
+                           const PhotoOptions& photo_options) const override {
+    const auto t0 = Clock::now();
+    PreparedPhoto prepared = prepare_photo(bytes, photo_options);
+    const double prepare_ms = ms_since(t0);
+    Prediction p = predict(image_to_tensor(prepared.linear));
+    p.photo = prepared.info;
+    p.timings.prepare_ms = prepare_ms;
+    p.timings.total_ms += prepare_ms;
+    return p;
+  }
+
+  Prediction predict_with_uncertainty(const at::Tensor& linear_input, int samples,
+                                      at::Tensor* uncertainty) const override {
+    if (samples < 2 || samples > 64) {
+      throw Error(ErrorCode::kInvalidArgument, "uncertainty samples must be in [2, 64], got " +
+                                                   std::to_string(samples));
+    }
+    std::vector<at::Tensor> unit;
+    Prediction first;
+    for (int i = 0; i < samples; ++i) {
+      Prediction p = run(linear_input, /*dropout=*/true);
+      unit.push_back(to_unit_interval(p.maps));
+      if (i == 0) first = std::move(p);
+    }
+    at::NoGradGuard no_grad;
+    const at::Tensor stack = at::stack(unit, 0);  // [S,B,10,H,W]
+    first.maps = from_unit_interval(stack.mean(0));
+    if (uncertainty) *uncertainty = stack.std(0, /*unbiased=*/true).mean(1, /*keepdim=*/true);
+    return first;
+  }
+
+  bool trained() const override { return trained_; }
+  std::string description() const override { return description_; }
+  int64_t input_stride() const override { return net_->config().stride(); }
+
+ private:
+  Prediction run(const at::Tensor& linear_input, bool dropout) const {
+    const auto t0 = Clock::now();
+    check_network_input(net_->config(), linear_input);
+    if (!linear_input.is_floating_point()) {
+      throw Error(ErrorCode::kInvalidArgument, "input image must be a floating-point tensor");
+    }
+    at::NoGradGuard no_grad;
+    Prediction out;
+    out.input = linear_input.to(at::kCPU, at::kFloat).clamp(0.0, 1.0);
+    at::Tensor encoded;
+    {
+      ScopedCpuAutocast autocast(bf16_);
+      encoded = net_.ptr()->forward_linear(out.input.to(device_), dropout);
+    }
+    const auto t1 = Clock::now();
+    out.maps = decode_network(encoded.to(at::kCPU, at::kFloat));
+    out.timings.inference_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    out.timings.decode_ms = ms_since(t1);
+    out.timings.total_ms = ms_since(t0);
+    return out;
+  }
+
+  UNet net_;
+  bool trained_;
+  std::string description_;
+  at::Device device_;
+  bool bf16_;
+};
+
+std::string describe(const NetworkConfig& c) {
+  std::ostringstream s;
+  s << "flashmat-unet width " << c.width << " depth " << c.depth;
+  return s.str();
+}
+
+}  // namespace
+
+std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
+  if (options.device != "cpu" && options.device.rfind("cuda", 0) != 0) {
+    throw Error(ErrorCode::kInvalidArgument,
+                "device must be \"cpu\" or \"cuda\", got \"" + options.device + "\"");
+  }
+  if (options.device != "cpu" && !torch::cuda::is_available()) {
+    throw Error(ErrorCode::kUnsupported, "device " + options.device +
+                                             " requested but this build has no usable CUDA");
+  }
+  if (options.threads < 0) {
+    throw Error(ErrorCode::kInvalidArgument, "threads must be >= 0");
+  }
+  if (options.threads > 0) at::set_num_threads(options.threads);
+  if (options.keep_memory) keep_freed_memory();
+  const at::Device device(options.device);
+
+  const std::string path = options.model_path.empty() ? FLASHMAT_DEFAULT_MODEL : options.model_path;
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    if (!options.allow_untrained) {
+      throw Error(ErrorCode::kIoError, "model file " + path + " not found (train one with "
+                                       "flashmat-train, or allow the untrained fallback)");
+    }
+    NetworkConfig config;
+    config.width = options.untrained_width;
+    UNet net(config);
+    net->initialize(options.untrained_seed);
+    std::string description = "untrained " + describe(config) + " (seed " +
+                              std::to_string(options.untrained_seed) + "; no model at " + path +
+                              ")";
+    return std::make_unique<NetworkPredictor>(std::move(net), false, std::move(description),
+                                              device, options.bf16);
+  }
+  ModelInfo info;
+  UNet net = load_model(path, &info);
+  std::string description = describe(info.config) + ", " + std::to_string(info.training_steps) +
+                            " steps, " + path;
+  return std::make_unique<NetworkPredictor>(std::move(net), true, std::move(description), device,
+                                            options.bf16);
+}
+
+at::Tensor image_to_tensor(const cv::Mat& rgb_linear) {
+  if (rgb_linear.empty() || rgb_linear.type() != CV_32FC3) {
+    throw Error(ErrorCode::kInvalidArgument, "image must be a non-empty CV_32FC3 matrix");
+  }
+  cv::Mat m = rgb_linear.isContinuous() ? rgb_linear : rgb_linear.clone();
+  at::Tensor hwc = at::from_blob(m.data, {m.rows, m.cols, 3}, at::kFloat);
+  return hwc.permute({2, 0, 1}).unsqueeze(0).contiguous();  // the copy owns its memory
+}
+
+}  // namespace flashmat

@@ -1,0 +1,94 @@
+// The rendering loss; see loss.h.
+#include "flashmat/loss.h"
+
+#include <cmath>
+
+#include "flashmat/error.h"
+
+namespace flashmat {
+namespace {
+
+constexpr double kLogEps = 0.01;
+
+at::Tensor log_radiance(const at::Tensor& r) { return (r + kLogEps).log(); }
+
+}  // namespace
+
+at::Tensor sample_cosine_hemisphere(int64_t n, at::Generator& gen, double max_sin_sq) {
+  if (n < 0 || !(max_sin_sq > 0.0 && max_sin_sq <= 1.0)) {
+    throw Error(ErrorCode::kInvalidArgument, "hemisphere sampler: bad count or radius");
+  }
+  const auto opts = at::TensorOptions(at::kFloat);
+  at::Tensor r_sq = at::rand({n}, gen, opts) * max_sin_sq;
+  at::Tensor phi = at::rand({n}, gen, opts) * (2.0 * M_PI);
+  at::Tensor r = r_sq.sqrt();
+  at::Tensor z = (1.0 - r_sq).clamp_min(0.0).sqrt();
+  return at::stack({r * phi.cos(), r * phi.sin(), z}, 1);
+}
+
+std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOptions& options,
+                                          at::Generator& gen, const at::TensorOptions& tensor) {
+  if (batch < 1 || options.diffuse_configs < 0 || options.specular_configs < 0 ||
+      options.diffuse_configs + options.specular_configs < 1) {
+    throw Error(ErrorCode::kInvalidArgument, "rendering loss needs a batch and >= 1 scene");
+  }
+  const auto cpu = at::TensorOptions(at::kFloat);
+  std::vector<LossScene> scenes;
+  for (int i = 0; i < options.diffuse_configs; ++i) {
+    at::Tensor v = sample_cosine_hemisphere(batch, gen);
+    at::Tensor l = sample_cosine_hemisphere(batch, gen);
+    LossScene s;
+    s.camera = {Emitter::Kind::kDirectional, v.to(tensor)};
+    s.light = {{Emitter::Kind::kDirectional, l.to(tensor)}, at::full({batch, 1}, M_PI, tensor)};
+    scenes.push_back(std::move(s));
+  }
+  const at::Tensor mirror = at::tensor({-1.0f, -1.0f, 1.0f}, cpu).view({1, 3});
+  for (int i = 0; i < options.specular_configs; ++i) {
+    at::Tensor v = sample_cosine_hemisphere(batch, gen);
+    at::Tensor l = v * mirror;
+    at::Tensor shift = at::cat({at::rand({batch, 2}, gen, cpu) * 2.0 - 1.0,
+                                at::zeros({batch, 1}, cpu)}, 1);
+    at::Tensor dv = at::empty({batch, 1}, cpu).normal_(0.5, 0.75, gen).exp_();
+    at::Tensor dl = at::empty({batch, 1}, cpu).normal_(0.5, 0.75, gen).exp_();
+    LossScene s;
+    s.camera = {Emitter::Kind::kPoint, (shift + v * dv).to(tensor)};
+    s.light = {{Emitter::Kind::kPoint, (shift + l * dl).to(tensor)},
+               (dl.square() * M_PI).to(tensor)};
+    scenes.push_back(std::move(s));
+  }
+  return scenes;
+}
+
+at::Tensor render_scenes(const Svbrdf& maps, const std::vector<LossScene>& scenes) {
+  std::vector<at::Tensor> out;
+  out.reserve(scenes.size());
+  for (const auto& s : scenes) out.push_back(render(maps, s.light, s.camera));
+  return at::stack(out, 1);
+}
+
+at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
+                          const std::vector<LossScene>& scenes) {
+  at::Tensor target_log;
+  {
+    at::NoGradGuard no_grad;  // the ground truth needs no gradient
+    target_log = log_radiance(render_scenes(target, scenes));
+  }
+  return (log_radiance(render_scenes(prediction, scenes)) - target_log).abs().mean();
+}
+
+at::Tensor map_l1_loss(const Svbrdf& p, const Svbrdf& t) {
+  auto l1 = [](const at::Tensor& a, const at::Tensor& b) { return (a - b).abs().mean(); };
+  return l1(p.normal, t.normal) + l1(log_radiance(p.diffuse), log_radiance(t.diffuse)) +
+         l1(p.roughness, t.roughness) + l1(log_radiance(p.specular), log_radiance(t.specular));
+}
+
+at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
+                         const RenderingLossOptions& options, at::Generator& gen) {
+  const auto scenes = sample_loss_scenes(prediction.batch(), options, gen,
+                                         prediction.diffuse.options().requires_grad(false));
+  at::Tensor loss = rendering_loss(prediction, target, scenes);
+  if (options.map_weight > 0) loss = loss + options.map_weight * map_l1_loss(prediction, target);
+  return loss;
+}
+
+}  // namespace flashmat

@@ -1,0 +1,328 @@
+// safetensors reading and writing, and model files; see weights.h.
+#include "flashmat/weights.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "flashmat/error.h"
+
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
+              "safetensors data is little-endian; this code copies host bytes");
+
+namespace flashmat {
+namespace {
+
+constexpr uint64_t kMaxHeaderBytes = 100u << 20;  // the reference implementation's limit
+constexpr const char* kFormat = "flashmat-unet/1";
+
+at::ScalarType scalar_type(WeightsDtype d) {
+  switch (d) {
+    case WeightsDtype::kF32: return at::kFloat;
+    case WeightsDtype::kF16: return at::kHalf;
+    case WeightsDtype::kBF16: return at::kBFloat16;
+  }
+  return at::kFloat;
+}
+
+std::string shape_str(const std::vector<int64_t>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+[[noreturn]] void bad(const std::string& origin, const std::string& what) {
+  throw Error(ErrorCode::kBadWeights, origin + ": " + what);
+}
+
+}  // namespace
+
+const char* weights_dtype_name(WeightsDtype d) {
+  switch (d) {
+    case WeightsDtype::kF32: return "F32";
+    case WeightsDtype::kF16: return "F16";
+    case WeightsDtype::kBF16: return "BF16";
+  }
+  return "?";
+}
+
+WeightsDtype parse_weights_dtype(const std::string& name) {
+  std::string n = name;
+  std::transform(n.begin(), n.end(), n.begin(), ::tolower);
+  if (n == "f32" || n == "fp32" || n == "float32") return WeightsDtype::kF32;
+  if (n == "f16" || n == "fp16" || n == "float16") return WeightsDtype::kF16;
+  if (n == "bf16" || n == "bfloat16") return WeightsDtype::kBF16;
+  throw Error(ErrorCode::kInvalidArgument,
+              "unknown weights dtype '" + name + "' (expected F32, F16 or BF16)");
+}
+
+const at::Tensor* WeightsFile::find(const std::string& name) const {
+  for (const auto& [n, t] : tensors) {
+    if (n == name) return &t;
+  }
+  return nullptr;
+}
+
+std::string encode_safetensors(const NamedTensors& tensors,
+                               const std::map<std::string, std::string>& metadata,
+                               WeightsDtype storage) {
+  nlohmann::json header = nlohmann::json::object();
+  if (!metadata.empty()) header["__metadata__"] = metadata;
+  std::vector<at::Tensor> data;
+  std::set<std::string> seen;
+  uint64_t offset = 0;
+  for (const auto& [name, tensor] : tensors) {
+    if (name.empty() || name == "__metadata__" || !seen.insert(name).second) {
+      throw Error(ErrorCode::kInvalidArgument, "tensor name '" + name + "' is empty, reserved "
+                                               "or repeated");
+    }
+    auto t = tensor.detach().to(at::kCPU).to(scalar_type(storage)).contiguous();
+    const uint64_t bytes = t.numel() * t.element_size();
+    header[name] = {{"dtype", weights_dtype_name(storage)},
+                    {"shape", t.sizes().vec()},
+                    {"data_offsets", {offset, offset + bytes}}};
+    offset += bytes;
+    data.push_back(t);
+  }
+  std::string json = header.dump();
+  json.append((8 - json.size() % 8) % 8, ' ');  // keeps the data 8-byte aligned
+  std::string out(8, '\0');
+  const uint64_t n = json.size();
+  std::memcpy(out.data(), &n, 8);
+  out += json;
+  out.reserve(out.size() + offset);
+  for (const auto& t : data) {
+    out.append(static_cast<const char*>(t.data_ptr()), t.numel() * t.element_size());
+  }
+  return out;
+}
+
+WeightsFile decode_safetensors(const std::string& bytes, const std::string& origin) {
+  if (bytes.size() < 8) bad(origin, "file too short for a safetensors header (" +
+                                        std::to_string(bytes.size()) + " bytes)");
+  uint64_t n = 0;
+  std::memcpy(&n, bytes.data(), 8);
+  if (n < 2 || n > kMaxHeaderBytes || n > bytes.size() - 8) {
+    bad(origin, "header length " + std::to_string(n) + " is not plausible for a file of " +
+                    std::to_string(bytes.size()) + " bytes (truncated or not safetensors)");
+  }
+  if (bytes[8] != '{') bad(origin, "header does not start with '{' (not safetensors)");
+  nlohmann::json header;
+  try {
+    header = nlohmann::json::parse(bytes.begin() + 8, bytes.begin() + 8 + n);
+  } catch (const nlohmann::json::exception& e) {
+    bad(origin, std::string("header is not valid JSON: ") + e.what());
+  }
+  if (!header.is_object()) bad(origin, "header is not a JSON object");
+
+  WeightsFile file;
+  const uint64_t data_size = bytes.size() - 8 - n;
+  const char* data = bytes.data() + 8 + n;
+  struct Span { uint64_t begin, end; std::string name; };
+  std::vector<Span> spans;
+  bool first = true;
+  for (const auto& [name, entry] : header.items()) {
+    if (name == "__metadata__") {
+      if (!entry.is_object()) bad(origin, "__metadata__ is not an object");
+      for (const auto& [k, v] : entry.items()) {
+        if (!v.is_string()) bad(origin, "metadata '" + k + "' is not a string");
+        file.metadata[k] = v.get<std::string>();
+      }
+      continue;
+    }
+    const std::string where = "tensor '" + name + "': ";
+    if (!entry.is_object() || !entry.contains("dtype") || !entry.contains("shape") ||
+        !entry.contains("data_offsets")) {
+      bad(origin, where + "entry needs dtype, shape and data_offsets");
+    }
+    if (!entry["dtype"].is_string()) bad(origin, where + "dtype is not a string");
+    const std::string dtype_name = entry["dtype"].get<std::string>();
+    WeightsDtype dtype;
+    if (dtype_name == "F32") dtype = WeightsDtype::kF32;
+    else if (dtype_name == "F16") dtype = WeightsDtype::kF16;
+    else if (dtype_name == "BF16") dtype = WeightsDtype::kBF16;
+    else bad(origin, where + "unsupported dtype " + dtype_name + " (expected F32, F16 or BF16)");
+    if (first) file.storage = dtype;
+    first = false;
+
+    const auto& shape_json = entry["shape"];
+    const auto& offsets = entry["data_offsets"];
+    if (!shape_json.is_array() || shape_json.size() > 8) bad(origin, where + "bad shape");
+    std::vector<int64_t> shape;
+    uint64_t numel = 1;
+    for (const auto& d : shape_json) {
+      if (!d.is_number_unsigned()) bad(origin, where + "shape entries must be non-negative integers");
+      const uint64_t v = d.get<uint64_t>();
+      if (v > data_size || (v && numel > data_size / v)) bad(origin, where + "shape too large");
+      numel *= v;
+      shape.push_back(static_cast<int64_t>(v));
+    }
+    if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() ||
+        !offsets[1].is_number_unsigned()) {
+      bad(origin, where + "data_offsets must be two non-negative integers");
+    }
+    const uint64_t begin = offsets[0].get<uint64_t>(), end = offsets[1].get<uint64_t>();
+    const uint64_t elem = dtype == WeightsDtype::kF32 ? 4 : 2;
+    if (begin > end || end > data_size) {
+      bad(origin, where + "data_offsets [" + std::to_string(begin) + ", " + std::to_string(end) +
+                      "] outside the " + std::to_string(data_size) + "-byte data (truncated?)");
+    }
+    if (end - begin != numel * elem) {
+      bad(origin, where + "shape " + shape_str(shape) + " " + dtype_name + " needs " +
+                      std::to_string(numel * elem) + " bytes, offsets give " +
+                      std::to_string(end - begin));
+    }
+    auto raw = at::empty(shape, at::TensorOptions(scalar_type(dtype)));
+    if (numel) std::memcpy(raw.data_ptr(), data + begin, numel * elem);
+    file.tensors.emplace_back(name, raw.to(at::kFloat));
+    spans.push_back({begin, end, name});
+  }
+  // The buffer must be covered exactly: no holes, no overlaps, nothing trailing.
+  std::vector<size_t> order(spans.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return spans[a].begin != spans[b].begin ? spans[a].begin < spans[b].begin
+                                            : spans[a].end < spans[b].end;
+  });
+  uint64_t cursor = 0;
+  for (size_t i : order) {
+    if (spans[i].begin != cursor) {
+      bad(origin, "tensor '" + spans[i].name + "' starts at byte " +
+                      std::to_string(spans[i].begin) + ", expected " + std::to_string(cursor) +
+                      " (overlapping or missing data)");
+    }
+    cursor = spans[i].end;
+  }
+  if (cursor != data_size) {
+    bad(origin, std::to_string(data_size - cursor) + " trailing bytes after the last tensor");
+  }
+  NamedTensors sorted;
+  for (size_t i : order) sorted.push_back(std::move(file.tensors[i]));
+  file.tensors = std::move(sorted);
+  return file;
+}
+
+void write_safetensors(const std::string& path, const NamedTensors& tensors,
+                       const std::map<std::string, std::string>& metadata, WeightsDtype storage) {
+  const std::string bytes = encode_safetensors(tensors, metadata, storage);
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.flush();
+    if (!out) {
+      std::remove(tmp.c_str());
+      throw Error(ErrorCode::kIoError, "cannot write " + tmp);
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw Error(ErrorCode::kIoError, "cannot rename " + tmp + " to " + path);
+  }
+}
+
+WeightsFile read_safetensors(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorCode::kIoError, "cannot open weights file " + path);
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw Error(ErrorCode::kIoError, "cannot read weights file " + path);
+  return decode_safetensors(buffer.str(), path);
+}
+
+NamedTensors module_tensors(const torch::nn::Module& module) {
+  NamedTensors out;
+  for (const auto& item : module.named_parameters(/*recurse=*/true)) {
+    out.emplace_back(item.key(), item.value().detach().to(at::kCPU, at::kFloat).clone());
+  }
+  for (const auto& item : module.named_buffers(/*recurse=*/true)) {
+    out.emplace_back(item.key(), item.value().detach().to(at::kCPU, at::kFloat).clone());
+  }
+  return out;
+}
+
+void load_module_tensors(torch::nn::Module& module, const WeightsFile& file,
+                         const std::string& origin) {
+  std::map<std::string, at::Tensor> targets;
+  for (const auto& item : module.named_parameters(true)) targets[item.key()] = item.value();
+  for (const auto& item : module.named_buffers(true)) targets[item.key()] = item.value();
+  for (const auto& [name, t] : file.tensors) {
+    if (!targets.count(name)) bad(origin, "unexpected tensor '" + name + "' (not in the model)");
+  }
+  for (const auto& [name, target] : targets) {
+    const at::Tensor* src = file.find(name);
+    if (!src) bad(origin, "missing tensor '" + name + "', expected shape " +
+                              shape_str(target.sizes().vec()));
+    if (src->sizes() != target.sizes()) {
+      bad(origin, "tensor '" + name + "': expected shape " + shape_str(target.sizes().vec()) +
+                      ", got " + shape_str(src->sizes().vec()));
+    }
+  }
+  torch::NoGradGuard no_grad;
+  for (auto& [name, target] : targets) target.copy_(*file.find(name));
+}
+
+void save_model(const std::string& path, UNet& net, const ModelInfo& info,
+                WeightsDtype storage) {
+  std::map<std::string, std::string> meta = info.extra;
+  meta["format"] = kFormat;
+  meta["architecture"] = network_config_to_json(net->config());
+  meta["input_transform"] = kInputTransformDescription;
+  meta["training_steps"] = std::to_string(info.training_steps);
+  meta["generator_version"] = info.generator_version;
+  meta["evaluation"] = info.evaluation;
+  meta["description"] = info.description;
+  meta["storage_dtype"] = weights_dtype_name(storage);
+  write_safetensors(path, module_tensors(*net), meta, storage);
+}
+
+UNet model_from_weights(const WeightsFile& file, const std::string& origin, ModelInfo* info) {
+  auto get = [&](const std::string& key) -> std::string {
+    auto it = file.metadata.find(key);
+    if (it == file.metadata.end()) bad(origin, "metadata has no '" + key + "'");
+    return it->second;
+  };
+  if (get("format") != kFormat) bad(origin, "format '" + get("format") + "', expected " + kFormat);
+  auto transform = file.metadata.find("input_transform");
+  if (transform != file.metadata.end() && transform->second != kInputTransformDescription) {
+    bad(origin, "input transform '" + transform->second + "' differs from this build's '" +
+                    kInputTransformDescription + "'");
+  }
+  ModelInfo parsed;
+  try {
+    parsed.config = network_config_from_json(get("architecture"));
+  } catch (const Error& e) {
+    bad(origin, e.what());
+  }
+  auto steps = file.metadata.find("training_steps");
+  if (steps != file.metadata.end() && !steps->second.empty()) {
+    try {
+      parsed.training_steps = std::stoll(steps->second);
+    } catch (const std::exception&) {
+      bad(origin, "training_steps '" + steps->second + "' is not an integer");
+    }
+  }
+  for (const auto& [k, v] : file.metadata) {
+    if (k == "generator_version") parsed.generator_version = v;
+    else if (k == "evaluation") parsed.evaluation = v;
+    else if (k == "description") parsed.description = v;
+    else if (k != "format" && k != "architecture" && k != "input_transform" &&
+             k != "training_steps" && k != "storage_dtype") parsed.extra[k] = v;
+  }
+  UNet net(parsed.config);
+  load_module_tensors(*net, file, origin);
+  net->eval();
+  if (info) *info = parsed;
+  return net;
+}
+
+UNet load_model(const std::string& path, ModelInfo* info) {
+  return model_from_weights(read_safetensors(path), path, info);
+}
+
+}  // namespace flashmat

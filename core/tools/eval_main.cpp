@@ -1,0 +1,142 @@
+// flashmat-eval: the paper's Table 1 metrics (eval.h) for a trained model and the built-in
+// baselines, on the fixed procedural test set or a dataset folder. Writes metrics.json,
+// metrics.md and contact_sheet.png into --out and prints the table.
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+
+#include <torch/torch.h>
+
+#include "flashmat/error.h"
+#include "flashmat/eval.h"
+#include "flashmat/train.h"
+#include "flashmat/weights.h"
+
+using namespace flashmat;
+
+namespace {
+
+const char* kUsage = R"(usage: flashmat-eval [options]
+  --model PATH        weights to evaluate (default: the shipped model)
+  --no-model          evaluate the baselines only
+  --dataset DIR       paper-format dataset folder (default: procedural test set)
+  --samples N         procedural samples, or dataset files (0 = all) (default 200)
+  --seed S            procedural test seed (default the reserved test seed)
+  --resolution S      (default 256)
+  --mean-samples N    generated samples for the mean-maps baseline (default 64)
+  --batch B           (default 8)
+  --threads T         intra-op threads (default 2)
+  --bf16              CPU bf16 autocast for the network
+  --rows R            contact sheet rows (default 4)
+  --out DIR           output folder (default eval)
+)";
+
+[[noreturn]] void usage_error(const std::string& message) {
+  std::cerr << "flashmat-eval: " << message << "\n\n" << kUsage;
+  std::exit(2);
+}
+
+template <typename T>
+T parse_number(const std::string& flag, const std::string& v, T lo, T hi) {
+  std::istringstream in(v);
+  T x{};
+  in >> x;
+  if (v.empty() || !in.eof() || in.fail() || !(x >= lo && x <= hi)) {
+    std::ostringstream msg;
+    msg << flag << " expects a number in [" << lo << ", " << hi << "], got '" << v << "'";
+    usage_error(msg.str());
+  }
+  return x;
+}
+
+struct Args {
+  std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval";
+  bool no_model = false, bf16 = false;
+  int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
+  int threads = 2;
+  uint64_t seed = kTestSeed;
+};
+
+Args parse(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) usage_error(flag + " needs a value");
+      return argv[++i];
+    };
+    if (flag == "--model") a.model = value();
+    else if (flag == "--no-model") a.no_model = true;
+    else if (flag == "--dataset") a.dataset = value();
+    else if (flag == "--samples") a.samples = parse_number<int64_t>(flag, value(), 0, 1'000'000);
+    else if (flag == "--seed") a.seed = parse_number<uint64_t>(flag, value(), 0, UINT64_MAX);
+    else if (flag == "--resolution") a.resolution = parse_number<int64_t>(flag, value(), 16, 2048);
+    else if (flag == "--mean-samples") a.mean_samples = parse_number<int64_t>(flag, value(), 1, 100000);
+    else if (flag == "--batch") a.batch = parse_number<int64_t>(flag, value(), 1, 1024);
+    else if (flag == "--threads") a.threads = parse_number(flag, value(), 1, 256);
+    else if (flag == "--bf16") a.bf16 = true;
+    else if (flag == "--rows") a.rows = parse_number<int64_t>(flag, value(), 1, 64);
+    else if (flag == "--out") a.out = value();
+    else if (flag == "--help" || flag == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    } else {
+      usage_error("unknown argument '" + flag + "'");
+    }
+  }
+  if (a.dataset.empty() && a.samples == 0) usage_error("--samples must be >= 1 for procedural data");
+  return a;
+}
+
+void write_text(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+  if (!out) throw Error(ErrorCode::kIoError, "cannot write " + path.string());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Args a = parse(argc, argv);
+  try {
+    at::set_num_threads(a.threads);
+    keep_freed_memory();
+    SynthConfig synth;
+    synth.size = a.resolution;
+    const EvalSet set = a.dataset.empty() ? procedural_eval_set(synth, a.samples, a.seed)
+                                          : dataset_eval_set(a.dataset, a.resolution, a.samples);
+    std::vector<std::pair<std::string, MapPredictor>> methods;
+    if (!a.no_model) {
+      ModelInfo info;
+      UNet net = load_model(a.model, &info);
+      std::cerr << "model " << a.model << " (" << info.training_steps << " steps)\n";
+      methods.emplace_back("network", network_method(net, a.bf16));
+    }
+    methods.emplace_back("naive", naive_baseline());
+    // The training distribution's mean, from its own fixed seed (not the test seed).
+    methods.emplace_back("mean maps",
+                         constant_maps_baseline(training_mean_maps(synth, a.mean_samples, kValidationSeed + 7)));
+    std::vector<std::pair<std::string, EvalMetrics>> results;
+    for (const auto& [name, method] : methods) {
+      std::cerr << "evaluating " << name << " on " << set.size() << " samples\n";
+      results.emplace_back(name, evaluate(method, set, a.batch));
+    }
+    std::filesystem::create_directories(a.out);
+    const std::filesystem::path out(a.out);
+    write_text(out / "metrics.json", metrics_json(results, set.source) + "\n");
+    const std::string table = metrics_markdown(results);
+    write_text(out / "metrics.md", "RMSE on " + set.source + ", " + std::to_string(set.size()) +
+                                       " samples\n\n" + table);
+    write_contact_sheet((out / "contact_sheet.png").string(), set, methods, int(a.rows));
+    std::cout << table;
+    return 0;
+  } catch (const Error& e) {
+    std::cerr << "flashmat-eval: " << e.what() << " [" << error_code_name(e.code()) << "]\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "flashmat-eval: " << e.what() << "\n";
+    return 1;
+  }
+}

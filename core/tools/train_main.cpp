@@ -1,0 +1,137 @@
+// flashmat-train: trains the network (train.h) on procedural data or a dataset folder, with
+// checkpoints, exact resume, a CSV log, a loss plot and a final safetensors export. Ctrl-C
+// writes a checkpoint and exits; running the same command again resumes.
+#include <atomic>
+#include <csignal>
+#include <iostream>
+#include <sstream>
+#include <string>
+
+#include "flashmat/error.h"
+#include "flashmat/materials.h"
+#include "flashmat/train.h"
+
+using namespace flashmat;
+
+namespace {
+
+const char* kUsage = R"(usage: flashmat-train [options]
+  --out DIR              run folder: checkpoint.pt, log.csv, loss.png, model.safetensors
+                         (default runs/train); an existing checkpoint there is resumed
+  --dataset DIR          train on a paper-format dataset folder (default: procedural data)
+  --classes a,b,...      procedural classes (default all nine)
+  --width W              channel multiplier, 1.0 = the paper's 64 base filters (default 1.0)
+  --depth D              encoder levels, 2-8 (default 8)
+  --resolution S         training crop side (default 256)
+  --steps N              total steps (default 400000)
+  --batch B              batch size (default 8)
+  --lr X                 Adam learning rate (default 2e-5)
+  --beta1 X              Adam beta1 (default 0.5)
+  --loss paper|mixed     rendering loss, or rendering + 0.1 map L1 (default paper)
+  --bf16                 CPU bf16 autocast for the network
+  --device cpu|cuda      (default cpu)
+  --threads T            intra-op threads (default: torch's choice)
+  --seed S               weights, data and loss configurations (default 1)
+  --checkpoint-minutes M (default 15)
+  --log-every N          steps per log row (default 50)
+  --eval-every N         steps between validations (default 1000)
+  --eval-samples N       fixed validation set size (default 32)
+  --export-dtype F16|BF16|F32   storage of the final weights (default F16)
+  --no-resume            start over even if a checkpoint exists
+)";
+
+std::atomic<bool> g_stop{false};
+// First Ctrl-C: checkpoint and stop after the current step. A second one kills at once.
+extern "C" void on_signal(int sig) {
+  g_stop.store(true);
+  std::signal(sig, SIG_DFL);
+}
+
+[[noreturn]] void usage_error(const std::string& message) {
+  std::cerr << "flashmat-train: " << message << "\n\n" << kUsage;
+  std::exit(2);
+}
+
+template <typename T>
+T parse_number(const std::string& flag, const std::string& v, T lo, T hi) {
+  std::istringstream in(v);
+  T x{};
+  in >> x;
+  if (v.empty() || !in.eof() || in.fail() || !(x >= lo && x <= hi)) {
+    std::ostringstream msg;
+    msg << flag << " expects a number in [" << lo << ", " << hi << "], got '" << v << "'";
+    usage_error(msg.str());
+  }
+  return x;
+}
+
+TrainOptions parse(int argc, char** argv) {
+  TrainOptions o;
+  std::ostringstream command;
+  for (int i = 0; i < argc; ++i) command << (i ? " " : "") << argv[i];
+  o.description = command.str();
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) usage_error(flag + " needs a value");
+      return argv[++i];
+    };
+    if (flag == "--out") o.output_dir = value();
+    else if (flag == "--dataset") o.dataset_dir = value();
+    else if (flag == "--width") o.network.width = parse_number(flag, value(), 0.01, 4.0);
+    else if (flag == "--depth") o.network.depth = parse_number(flag, value(), 2, 8);
+    else if (flag == "--resolution") o.resolution = parse_number<int64_t>(flag, value(), 16, 2048);
+    else if (flag == "--steps") o.steps = parse_number<int64_t>(flag, value(), 1, 100'000'000);
+    else if (flag == "--batch") o.batch = parse_number<int64_t>(flag, value(), 1, 1024);
+    else if (flag == "--lr") o.learning_rate = parse_number(flag, value(), 1e-9, 1.0);
+    else if (flag == "--beta1") o.beta1 = parse_number(flag, value(), 0.0, 0.9999);
+    else if (flag == "--loss") o.loss = value();
+    else if (flag == "--bf16") o.bf16 = true;
+    else if (flag == "--device") o.device = value();
+    else if (flag == "--threads") o.threads = parse_number(flag, value(), 1, 256);
+    else if (flag == "--seed") o.seed = parse_number<uint64_t>(flag, value(), 0, UINT64_MAX);
+    else if (flag == "--checkpoint-minutes") o.checkpoint_minutes = parse_number(flag, value(), 0.01, 1e6);
+    else if (flag == "--log-every") o.log_every = parse_number<int64_t>(flag, value(), 1, 1'000'000);
+    else if (flag == "--eval-every") o.eval_every = parse_number<int64_t>(flag, value(), 1, 100'000'000);
+    else if (flag == "--eval-samples") o.eval_samples = parse_number<int64_t>(flag, value(), 0, 10000);
+    else if (flag == "--no-resume") o.resume = false;
+    else if (flag == "--export-dtype") {
+      try {
+        o.export_dtype = parse_weights_dtype(value());
+      } catch (const Error& e) {
+        usage_error(e.what());
+      }
+    } else if (flag == "--classes") {
+      std::stringstream ss(value());
+      for (std::string name; std::getline(ss, name, ',');) {
+        if (!name.empty()) o.synth.classes.push_back(name);
+      }
+    } else if (flag == "--help" || flag == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    } else {
+      usage_error("unknown argument '" + flag + "'");
+    }
+  }
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const TrainOptions options = parse(argc, argv);
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  try {
+    const TrainResult r = train(options, std::cerr, &g_stop);
+    if (r.interrupted) return 130;
+    std::cout << r.model_path << "\n";
+    return 0;
+  } catch (const Error& e) {
+    std::cerr << "flashmat-train: " << e.what() << " [" << error_code_name(e.code()) << "]\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "flashmat-train: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,87 @@
+// Evaluation: metrics against known answers, baselines, reports, the contact sheet.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <torch/torch.h>
+
+#include "flashmat/error.h"
+#include "flashmat/eval.h"
+
+namespace flashmat {
+namespace {
+
+EvalSet constant_set(double diffuse) {
+  EvalSet set;
+  set.maps = constant_svbrdf(3, 32, 32, diffuse, 0.5, 0.04);
+  set.photos = torch::full({3, 3, 32, 32}, 0.3);
+  set.source = "test";
+  return set;
+}
+
+TEST(Evaluate, PerfectPredictionScoresZeroAndErrorsAreRmse) {
+  const EvalSet set = constant_set(0.4);
+  EvalMetrics perfect = evaluate([&](const at::Tensor& p) {
+    return constant_svbrdf(p.size(0), 32, 32, 0.4, 0.5, 0.04);
+  }, set, 2);
+  EXPECT_EQ(perfect.samples, 3);
+  EXPECT_NEAR(perfect.diffuse + perfect.normal + perfect.roughness + perfect.specular, 0, 1e-7);
+  EXPECT_NEAR(perfect.rendering, 0, 1e-7);
+  EvalMetrics off = evaluate([&](const at::Tensor& p) {
+    return constant_svbrdf(p.size(0), 32, 32, 0.5, 0.7, 0.04);
+  }, set, 2);
+  EXPECT_NEAR(off.diffuse, 0.1, 1e-6);
+  EXPECT_NEAR(off.roughness, 0.2, 1e-6);
+  EXPECT_NEAR(off.specular, 0, 1e-7);
+  EXPECT_GT(off.rendering, 0.0);
+}
+
+TEST(Evaluate, NaiveBaselineUsesTheInputAsDiffuse) {
+  const EvalSet set = constant_set(0.3);  // photos are 0.3 everywhere
+  EvalMetrics m = evaluate(naive_baseline(), set);
+  EXPECT_NEAR(m.diffuse, 0.0, 1e-6);
+  EXPECT_NEAR(m.roughness, 0.0, 1e-6);
+  EXPECT_NEAR(m.normal, 0.0, 1e-6);
+}
+
+TEST(Evaluate, ProceduralSetIsFixedBySeedAndBaselinesRun) {
+  SynthConfig c;
+  c.size = 32;
+  EvalSet a = procedural_eval_set(c, 3, 5), b = procedural_eval_set(c, 3, 5);
+  EXPECT_EQ(a.size(), 3);
+  EXPECT_TRUE(a.photos.equal(b.photos));
+  EXPECT_FALSE(a.photos.equal(procedural_eval_set(c, 3, 6).photos));
+  Svbrdf mean = training_mean_maps(c, 4, 1);
+  EXPECT_EQ(mean.diffuse.sizes(), (std::vector<int64_t>{1, 3, 1, 1}));
+  EvalMetrics m = evaluate(constant_maps_baseline(mean), a);
+  EXPECT_GT(m.diffuse, 0.0);
+  EXPECT_LT(m.diffuse, 1.0);
+  UNet net(NetworkConfig{0.125, 2});
+  EvalMetrics n = evaluate(network_method(net), a);
+  EXPECT_TRUE(std::isfinite(n.rendering));
+}
+
+TEST(Evaluate, ReportsAndContactSheet) {
+  const EvalSet set = constant_set(0.4);
+  std::vector<std::pair<std::string, EvalMetrics>> results = {
+      {"naive", evaluate(naive_baseline(), set)}};
+  auto j = nlohmann::json::parse(metrics_json(results, set.source));
+  EXPECT_EQ(j["samples"], 3);
+  EXPECT_TRUE(j["methods"]["naive"].contains("rmse_rendering"));
+  const std::string md = metrics_markdown(results);
+  EXPECT_NE(md.find("| naive |"), std::string::npos);
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("flashmat_sheet_" + std::to_string(::getpid()) + ".png");
+  write_contact_sheet(path.string(), set, {{"naive", naive_baseline()}}, 2, 32);
+  cv::Mat sheet = cv::imread(path.string());
+  ASSERT_FALSE(sheet.empty());
+  EXPECT_EQ(sheet.cols, 32 * (1 + 2 * 6));
+  EXPECT_EQ(sheet.rows, 24 + 2 * 32);
+  std::filesystem::remove(path);
+  EXPECT_THROW(evaluate(naive_baseline(), EvalSet{}), Error);
+}
+
+}  // namespace
+}  // namespace flashmat

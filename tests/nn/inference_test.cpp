@@ -1,0 +1,190 @@
+// Predictor: loading, fallback, refusals, concurrent use, bf16, photos, uncertainty.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+#include <torch/torch.h>
+
+#include "flashmat/error.h"
+#include "flashmat/inference.h"
+#include "flashmat/weights.h"
+
+namespace flashmat {
+namespace {
+
+namespace fs = std::filesystem;
+
+class PredictorTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    at::set_num_threads(1);  // small tensors; several predicting threads in one test
+    dir_ = fs::temp_directory_path() / ("flashmat_inference_test_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+    NetworkConfig c;
+    c.width = 0.125;
+    c.depth = 6;
+    UNet net(c);
+    net->initialize(11);
+    ModelInfo info;
+    info.training_steps = 42;
+    save_model(model_path(), net, info, WeightsDtype::kF16);
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
+  static std::string model_path() { return (dir_ / "tiny.safetensors").string(); }
+
+  static PredictorOptions options(bool bf16 = false) {
+    PredictorOptions o;
+    o.model_path = model_path();
+    o.threads = 1;
+    o.bf16 = bf16;
+    return o;
+  }
+  static fs::path dir_;
+};
+fs::path PredictorTest::dir_;
+
+TEST_F(PredictorTest, LoadsAModelAndPredictsMaps) {
+  auto p = Predictor::load(options());
+  EXPECT_TRUE(p->trained());
+  EXPECT_NE(p->description().find("42 steps"), std::string::npos) << p->description();
+  EXPECT_EQ(p->input_stride(), 64);
+  Prediction r = p->predict(torch::rand({1, 3, 128, 128}));
+  r.maps.check();
+  EXPECT_EQ(r.maps.diffuse.sizes(), (std::vector<int64_t>{1, 3, 128, 128}));
+  EXPECT_EQ(r.input.sizes(), (std::vector<int64_t>{1, 3, 128, 128}));
+  EXPECT_GT(r.timings.inference_ms, 0.0);
+  EXPECT_GE(r.timings.total_ms, r.timings.inference_ms);
+  EXPECT_FALSE(r.maps.diffuse.requires_grad());
+}
+
+TEST_F(PredictorTest, MissingModelFallsBackOnlyWhenAllowed) {
+  PredictorOptions o = options();
+  o.model_path = (dir_ / "nope.safetensors").string();
+  try {
+    Predictor::load(o);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kIoError);
+  }
+  o.allow_untrained = true;
+  o.untrained_width = 0.125;
+  auto p = Predictor::load(o);
+  EXPECT_FALSE(p->trained());
+  EXPECT_NE(p->description().find("untrained"), std::string::npos);
+  EXPECT_EQ(p->predict(torch::rand({1, 3, 256, 256})).maps.width(), 256);
+  // Seeded: two fallbacks agree.
+  auto q = Predictor::load(o);
+  auto x = torch::rand({1, 3, 256, 256});
+  EXPECT_TRUE(p->predict(x).maps.diffuse.equal(q->predict(x).maps.diffuse));
+}
+
+TEST_F(PredictorTest, CorruptModelIsRefusedEvenWithFallback) {
+  const std::string path = (dir_ / "corrupt.safetensors").string();
+  {
+    std::ifstream in(model_path(), std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(path, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  PredictorOptions o = options();
+  o.model_path = path;
+  o.allow_untrained = true;
+  try {
+    Predictor::load(o);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kBadWeights) << e.what();
+  }
+}
+
+TEST_F(PredictorTest, RefusesBadInputsAndOptions) {
+  auto p = Predictor::load(options());
+  for (auto shape : {std::vector<int64_t>{1, 3, 100, 128}, std::vector<int64_t>{1, 1, 64, 64},
+                     std::vector<int64_t>{3, 64, 64}}) {
+    try {
+      p->predict(torch::rand(shape));
+      FAIL() << c10::str(shape);
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::kInvalidArgument);
+    }
+  }
+  PredictorOptions o = options();
+  o.device = "tpu";
+  EXPECT_THROW(Predictor::load(o), Error);
+  if (!torch::cuda::is_available()) {
+    o.device = "cuda";
+    try {
+      Predictor::load(o);
+      FAIL();
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::kUnsupported);
+    }
+  }
+  EXPECT_THROW(image_to_tensor(cv::Mat(4, 4, CV_8UC3)), Error);
+}
+
+TEST_F(PredictorTest, ConcurrentPredictionsMatchSequentialOnes) {
+  auto p = Predictor::load(options());
+  constexpr int kThreads = 4, kRepeats = 2;
+  std::vector<at::Tensor> inputs, expected;
+  for (int i = 0; i < kThreads; ++i) {
+    inputs.push_back(torch::rand({1, 3, 128, 128}));
+    expected.push_back(to_unit_interval(p->predict(inputs.back()).maps));
+  }
+  std::vector<at::Tensor> got(kThreads * kRepeats);
+  std::vector<std::thread> threads;
+  for (int i = 0; i < kThreads; ++i) {
+    threads.emplace_back([&, i] {
+      for (int r = 0; r < kRepeats; ++r) {
+        got[i * kRepeats + r] = to_unit_interval(p->predict(inputs[i]).maps);
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  for (int i = 0; i < kThreads * kRepeats; ++i) {
+    ASSERT_TRUE(got[i].defined());
+    EXPECT_TRUE(got[i].allclose(expected[i / kRepeats], 1e-5, 1e-6)) << i;
+  }
+}
+
+TEST_F(PredictorTest, Bf16StaysCloseToFp32) {
+  auto fp32 = Predictor::load(options(false));
+  auto bf16 = Predictor::load(options(true));
+  auto x = torch::rand({1, 3, 128, 128});
+  auto a = to_unit_interval(fp32->predict(x).maps), b = to_unit_interval(bf16->predict(x).maps);
+  EXPECT_LT((a - b).abs().max().item<double>(), 0.02);
+  EXPECT_LT((a - b).abs().mean().item<double>(), 0.003);
+}
+
+TEST_F(PredictorTest, PredictsFromPhotoBytes) {
+  auto p = Predictor::load(options());
+  cv::Mat bgr(300, 400, CV_8UC3, cv::Scalar(60, 120, 200));
+  std::vector<uint8_t> png;
+  cv::imencode(".png", bgr, png);
+  PhotoOptions po;
+  po.output_size = 128;
+  Prediction r = p->predict_photo(png, po);
+  EXPECT_EQ(r.maps.width(), 128);
+  EXPECT_EQ(r.photo.format, "png");
+  EXPECT_GT(r.timings.prepare_ms, 0.0);
+  // RGB order: the red channel (200 in BGR's last slot) is the brightest.
+  EXPECT_GT(r.input[0][0].mean().item<double>(), r.input[0][2].mean().item<double>());
+  po.output_size = 100;  // not a multiple of the stride
+  EXPECT_THROW(p->predict_photo(png, po), Error);
+}
+
+TEST_F(PredictorTest, UncertaintyFromMonteCarloDropout) {
+  auto p = Predictor::load(options());
+  at::Tensor sigma;
+  Prediction r = p->predict_with_uncertainty(torch::rand({1, 3, 64, 64}), 4, &sigma);
+  r.maps.check();
+  ASSERT_TRUE(sigma.defined());
+  EXPECT_EQ(sigma.sizes(), (std::vector<int64_t>{1, 1, 64, 64}));
+  EXPECT_GT(sigma.mean().item<double>(), 0.0);
+  EXPECT_THROW(p->predict_with_uncertainty(torch::rand({1, 3, 64, 64}), 1, &sigma), Error);
+}
+
+}  // namespace
+}  // namespace flashmat

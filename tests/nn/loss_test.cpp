@@ -1,0 +1,136 @@
+// The rendering loss and its cosine-weighted direction sampler.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <torch/torch.h>
+
+#include "flashmat/error.h"
+#include "flashmat/loss.h"
+#include "flashmat/synth.h"
+
+namespace flashmat {
+namespace {
+
+TEST(CosineHemisphere, DirectionsAreUnitAndAbove) {
+  auto gen = make_cpu_generator(1);
+  auto d = sample_cosine_hemisphere(10000, gen);
+  ASSERT_EQ(d.sizes(), (std::vector<int64_t>{10000, 3}));
+  EXPECT_LT((d.norm(2, 1) - 1).abs().max().item<double>(), 1e-5);
+  const double min_z = std::sqrt(1 - kMaxHemisphereSinSq);
+  EXPECT_GE(d.select(1, 2).min().item<double>(), min_z - 1e-6);
+}
+
+TEST(CosineHemisphere, MatchesTheCosineDensity) {
+  // Chi-square of counts in (theta, phi) cells against the density cos(theta)/pi restricted to
+  // sin^2(theta) <= kMaxHemisphereSinSq: a cell [t0,t1]x[p0,p1] has probability
+  // (sin^2 t1 - sin^2 t0) / max * (p1 - p0) / (2 pi).
+  constexpr int kTheta = 10, kPhi = 8, kN = 200000;
+  auto gen = make_cpu_generator(12345);
+  auto d = sample_cosine_hemisphere(kN, gen).to(at::kDouble);
+  auto theta = d.select(1, 2).clamp(-1, 1).acos();
+  auto phi = at::atan2(d.select(1, 1), d.select(1, 0)).add(2 * M_PI).fmod(2 * M_PI);
+  const double theta_max = std::asin(std::sqrt(kMaxHemisphereSinSq));
+  auto ti = (theta / theta_max * kTheta).floor().clamp(0, kTheta - 1).to(at::kLong);
+  auto pi = (phi / (2 * M_PI) * kPhi).floor().clamp(0, kPhi - 1).to(at::kLong);
+  auto counts = at::bincount(ti * kPhi + pi, {}, kTheta * kPhi).to(at::kDouble);
+  double chi2 = 0;
+  for (int i = 0; i < kTheta; ++i) {
+    const double s0 = std::sin(theta_max * i / kTheta), s1 = std::sin(theta_max * (i + 1) / kTheta);
+    const double p = (s1 * s1 - s0 * s0) / kMaxHemisphereSinSq / kPhi;
+    for (int j = 0; j < kPhi; ++j) {
+      const double expected = p * kN;
+      const double diff = counts[i * kPhi + j].item<double>() - expected;
+      chi2 += diff * diff / expected;
+    }
+  }
+  // 79 degrees of freedom: the 0.1 % critical value is ~124; a uniform-area sampler gives
+  // chi2 in the tens of thousands.
+  EXPECT_LT(chi2, 124.0);
+  EXPECT_GT(chi2, 30.0);  // suspiciously perfect agreement would mean a broken test
+
+  // Mean cos(theta) of the cosine density is 2/3 (slightly less with the radius limit).
+  EXPECT_NEAR(d.select(1, 2).mean().item<double>(), 2.0 / 3.0, 0.01);
+}
+
+TEST(LossScenes, FollowThePaperConfigurations) {
+  constexpr int64_t kBatch = 2000;
+  auto gen = make_cpu_generator(2);
+  auto scenes = sample_loss_scenes(kBatch, {}, gen, at::kFloat);
+  ASSERT_EQ(scenes.size(), 9u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(scenes[i].camera.kind, Emitter::Kind::kDirectional);
+    EXPECT_EQ(scenes[i].light.emitter.kind, Emitter::Kind::kDirectional);
+    EXPECT_NEAR(scenes[i].light.intensity.mean().item<double>(), M_PI, 1e-5);
+  }
+  std::vector<at::Tensor> log_distances;
+  for (int i = 3; i < 9; ++i) {
+    const auto& s = scenes[i];
+    EXPECT_EQ(s.camera.kind, Emitter::Kind::kPoint);
+    EXPECT_EQ(s.light.emitter.kind, Emitter::Kind::kPoint);
+    auto c = s.camera.where.to(at::kDouble), l = s.light.emitter.where.to(at::kDouble);
+    EXPECT_GT(c.select(1, 2).min().item<double>(), 0.0);
+    EXPECT_GT(l.select(1, 2).min().item<double>(), 0.0);
+    // Mirrored about the normal through one plane point p: (c - p) / c_z = -(l - p) / l_z in xy.
+    auto cz = c.narrow(1, 2, 1), lz = l.narrow(1, 2, 1);
+    auto p = (c.narrow(1, 0, 2) * lz + l.narrow(1, 0, 2) * cz) / (cz + lz);
+    EXPECT_LE(p.abs().max().item<double>(), 1.0 + 1e-5);  // the shift is U(-1,1)^2
+    EXPECT_GT(p.abs().max().item<double>(), 0.95);
+    auto dc = at::cat({c.narrow(1, 0, 2) - p, cz}, 1).norm(2, 1);
+    auto dl = at::cat({l.narrow(1, 0, 2) - p, lz}, 1).norm(2, 1);
+    log_distances.push_back(dc.log());
+    log_distances.push_back(dl.log());
+    // Intensity pi d_l^2: a texel at p facing the light receives the same as a directional one.
+    EXPECT_LT((s.light.intensity.squeeze(1).to(at::kDouble) / (dl.square() * M_PI) - 1)
+                  .abs().max().item<double>(), 1e-4);
+    // The camera and light distances are independent.
+    EXPECT_FALSE(dc.allclose(dl));
+  }
+  auto all = at::cat(log_distances);  // exp(N(0.5, 0.75)) distances
+  EXPECT_NEAR(all.mean().item<double>(), 0.5, 0.03);
+  EXPECT_NEAR(all.std().item<double>(), 0.75, 0.03);
+  // Fresh per sample: the samples of a batch get different configurations.
+  EXPECT_FALSE(scenes[0].camera.where[0].equal(scenes[0].camera.where[1]));
+}
+
+TEST(RenderingLoss, ZeroForIdenticalMapsAndPositiveOtherwise) {
+  auto gen = make_cpu_generator(3);
+  Svbrdf a = constant_svbrdf(2, 32, 32, 0.5, 0.4, 0.04);
+  Svbrdf b = constant_svbrdf(2, 32, 32, 0.2, 0.7, 0.3);
+  auto scenes = sample_loss_scenes(2, {}, gen, at::kFloat);
+  EXPECT_EQ(rendering_loss(a, a, scenes).item<double>(), 0.0);
+  EXPECT_GT(rendering_loss(a, b, scenes).item<double>(), 0.05);
+  EXPECT_EQ(map_l1_loss(a, a).item<double>(), 0.0);
+  // Map term: |0.5-0.2| on roughness + log ratios of the albedos.
+  const double expected = 0.3 + std::abs(std::log(0.51 / 0.21)) + std::abs(std::log(0.05 / 0.31));
+  EXPECT_NEAR(map_l1_loss(a, b).item<double>(), expected, 1e-5);
+  auto renders = render_scenes(a, scenes);
+  EXPECT_EQ(renders.sizes(), (std::vector<int64_t>{2, 9, 3, 32, 32}));
+  EXPECT_TRUE(at::isfinite(renders).all().item<bool>());
+}
+
+TEST(RenderingLoss, GradientsFlowToThePrediction) {
+  auto gen = make_cpu_generator(4);
+  Svbrdf target = constant_svbrdf(1, 16, 16, 0.5, 0.4, 0.04);
+  auto encoded = at::zeros({1, 9, 16, 16}).requires_grad_(true);
+  RenderingLossOptions options;
+  options.map_weight = 0.1;
+  training_loss(decode_network(encoded.tanh()), target, options, gen).backward();
+  ASSERT_TRUE(encoded.grad().defined());
+  for (int c = 0; c < 9; ++c) {
+    if (c < 2) continue;  // a flat target and flat start: the normal slope gradient is ~0
+    EXPECT_GT(encoded.grad().select(1, c).abs().sum().item<double>(), 0.0) << "channel " << c;
+  }
+}
+
+TEST(RenderingLoss, RefusesEmptyConfigurations) {
+  auto gen = make_cpu_generator(5);
+  RenderingLossOptions none;
+  none.diffuse_configs = 0;
+  none.specular_configs = 0;
+  EXPECT_THROW(sample_loss_scenes(1, none, gen, at::kFloat), Error);
+  EXPECT_THROW(sample_cosine_hemisphere(-1, gen), Error);
+}
+
+}  // namespace
+}  // namespace flashmat

@@ -1,0 +1,165 @@
+// Training runs: outputs, exact resume, stop requests, refusals, dataset input, the plot.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <opencv2/imgcodecs.hpp>
+#include <torch/torch.h>
+
+#include "flashmat/error.h"
+#include "flashmat/map_io.h"
+#include "flashmat/train.h"
+#include "flashmat/weights.h"
+
+namespace flashmat {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TrainTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    at::set_num_threads(1);  // bitwise-reproducible resumes
+    dir_ = fs::temp_directory_path() /
+           ("flashmat_train_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  TrainOptions tiny(const std::string& name, int64_t steps) const {
+    TrainOptions o;
+    o.network.width = 0.125;
+    o.network.depth = 4;
+    o.resolution = 32;
+    o.batch = 2;
+    o.steps = steps;
+    o.learning_rate = 1e-3;
+    o.eval_every = 2;
+    o.eval_samples = 2;
+    o.log_every = 1;
+    o.output_dir = (dir_ / name).string();
+    return o;
+  }
+  fs::path dir_;
+  std::ostringstream log_;
+};
+
+TEST_F(TrainTest, WritesCheckpointLogPlotAndWeights) {
+  const TrainResult r = train(tiny("run", 4), log_);
+  EXPECT_EQ(r.steps, 4);
+  EXPECT_FALSE(r.interrupted);
+  EXPECT_GT(r.validation_loss, 0.0);
+  const fs::path run = dir_ / "run";
+  for (const char* f : {"checkpoint.pt", "log.csv", "loss.png", "model.safetensors"}) {
+    EXPECT_TRUE(fs::exists(run / f)) << f;
+  }
+  std::ifstream csv(run / "log.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "step,train_loss,val_loss,samples_per_second,elapsed_seconds");
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 4);
+  ModelInfo info;
+  UNet net = load_model((run / "model.safetensors").string(), &info);
+  EXPECT_EQ(info.training_steps, 4);
+  EXPECT_EQ(info.config.depth, 4);
+  EXPECT_NE(info.evaluation.find("validation_rendering_loss"), std::string::npos);
+  EXPECT_EQ(info.generator_version, "flashmat-synth/1");
+  EXPECT_EQ(cv::imread((run / "loss.png").string()).cols, 760);
+}
+
+TEST_F(TrainTest, ResumeReproducesAnUninterruptedRun) {
+  train(tiny("straight", 4), log_);
+  train(tiny("split", 2), log_);
+  const TrainResult r = train(tiny("split", 4), log_);
+  EXPECT_EQ(r.start_step, 2);
+  EXPECT_EQ(r.steps, 4);
+  TrainOptions straight = tiny("straight", 4), split = tiny("split", 4);
+  UNet a = load_model(straight.output_dir + "/model.safetensors");
+  UNet b = load_model(split.output_dir + "/model.safetensors");
+  auto pa = a->named_parameters(), pb = b->named_parameters();
+  for (const auto& item : pa) {
+    EXPECT_TRUE(item.value().allclose(pb[item.key()], 0, 1e-6)) << item.key();
+  }
+  // The log keeps one row per step across the resume.
+  std::ifstream csv(split.output_dir + "/log.csv");
+  std::string line;
+  int rows = -1;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 4);
+}
+
+TEST_F(TrainTest, StopRequestWritesACheckpointAndReturns) {
+  std::atomic<bool> stop{true};
+  const TrainResult r = train(tiny("stopped", 10), log_, &stop);
+  EXPECT_TRUE(r.interrupted);
+  EXPECT_EQ(r.steps, 0);
+  EXPECT_TRUE(r.model_path.empty());
+  EXPECT_TRUE(fs::exists(dir_ / "stopped" / "checkpoint.pt"));
+  EXPECT_FALSE(fs::exists(dir_ / "stopped" / "model.safetensors"));
+}
+
+TEST_F(TrainTest, RefusesBadOptionsAndForeignCheckpoints) {
+  auto expect_invalid = [&](TrainOptions o) {
+    try {
+      train(o, log_);
+      FAIL();
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::kInvalidArgument) << e.what();
+    }
+  };
+  TrainOptions o = tiny("bad", 1);
+  o.resolution = 40;  // not a multiple of 16
+  expect_invalid(o);
+  o = tiny("bad", 1);
+  o.seed = kValidationSeed;
+  expect_invalid(o);
+  o = tiny("bad", 1);
+  o.loss = "l2";
+  expect_invalid(o);
+  train(tiny("other", 1), log_);
+  o = tiny("other", 2);
+  o.network.width = 0.25;  // the checkpoint there is for width 0.125
+  expect_invalid(o);
+}
+
+TEST_F(TrainTest, TrainsOnADatasetFolder) {
+  const fs::path data = dir_ / "dataset";
+  fs::create_directories(data);
+  for (int i = 0; i < 3; ++i) {
+    DatasetSample s;
+    s.input = torch::rand({1, 3, 40, 40});
+    s.maps = constant_svbrdf(1, 40, 40, 0.3 + 0.1 * i, 0.5, 0.04);
+    write_dataset_sample(data / ("s" + std::to_string(i) + ".png"), s);
+  }
+  auto source = make_dataset_source(data.string(), 32);
+  auto gen = make_cpu_generator(1);
+  SynthesisBatch b = source->next(4, gen);
+  EXPECT_EQ(b.photo.sizes(), (std::vector<int64_t>{4, 3, 32, 32}));
+  EXPECT_EQ(b.maps.roughness.sizes(), (std::vector<int64_t>{4, 1, 32, 32}));
+  TrainOptions o = tiny("data", 2);
+  o.dataset_dir = data.string();
+  EXPECT_EQ(train(o, log_).steps, 2);
+  EXPECT_THROW(make_dataset_source(data.string(), 64), Error);  // tiles too small
+  EXPECT_THROW(make_dataset_source((dir_ / "none").string(), 32), Error);
+}
+
+TEST(LossPlot, DrawsBothSeries) {
+  const fs::path p = fs::temp_directory_path() / ("flashmat_plot_" + std::to_string(::getpid()) + ".png");
+  plot_loss_curves(p.string(), {{1, 0.5}, {2, 0.4}, {3, 0.3}}, {{2, 0.45}});
+  cv::Mat img = cv::imread(p.string());
+  ASSERT_FALSE(img.empty());
+  EXPECT_EQ(img.rows, 460);
+  plot_loss_curves(p.string(), {}, {});  // empty series still give a valid plot
+  EXPECT_FALSE(cv::imread(p.string()).empty());
+  fs::remove(p);
+}
+
+}  // namespace
+}  // namespace flashmat
