@@ -7,6 +7,8 @@ PACKAGES=(
   build-essential g++ cmake pkg-config ninja-build git
   libtorch-dev            # LibTorch (CPU): network, renderer, training
   libcpp-httplib-dev      # HTTP server and client (compiled library, found via pkg-config)
+  libssl-dev libbrotli-dev  # headers httplib.h includes (its pkg-config Cflags enable TLS,
+                            # brotli); OpenSSL also gives the service SHA-256 and tokens
   nlohmann-json3-dev      # JSON for the API contract and weights metadata
   libopencv-dev           # image decode/encode, resizing
   libsqlite3-dev          # capture store
