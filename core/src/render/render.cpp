@@ -36,7 +36,6 @@ at::Tensor directions_to(const Emitter& emitter, int64_t height, int64_t width,
 }
 
 at::Tensor render(const Svbrdf& maps, const Light& light, const Camera& camera) {
-  const int64_t h = maps.height(), w = maps.width();
   if (!light.emitter.where.defined() || light.emitter.where.dim() != 2 ||
       light.emitter.where.size(1) != 3 || !camera.where.defined() || camera.where.dim() != 2 ||
       camera.where.size(1) != 3) {
