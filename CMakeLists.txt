@@ -29,9 +29,6 @@ include(FlashmatTargets)  # after find_package(Torch): it builds the torch PCH
 set(FLASHMAT_DEFAULT_MODEL "${CMAKE_CURRENT_SOURCE_DIR}/models/default.safetensors"
     CACHE FILEPATH "Weights loaded when no --model is given")
 
-# nlohmann-json: the weights file header (core/nn) and the service's JSON.
-find_package(nlohmann_json 3 REQUIRED)
-
 add_subdirectory(core)
 if(FLASHMAT_BUILD_SERVICE)
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)

@@ -5,11 +5,11 @@
 //   bench_nn --benchmark_filter='Inference' --benchmark_min_time=3
 // FLASHMAT_BENCH_NO_KEEP_MEMORY=1 runs the inference without the allocator setting of
 // PredictorOptions::keep_memory (run it in its own process: that setting is process-wide).
-#include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
 #include <cstdlib>
 
+#include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
 #include "flashmat/inference.h"
@@ -77,7 +77,11 @@ void BM_Bf16Accuracy(benchmark::State& state) {
   state.counters["diffuse_max_abs_diff"] = diff.narrow(1, 3, 3).max().item<double>();
   state.counters["normal_max_abs_diff"] = diff.narrow(1, 0, 3).max().item<double>();
 }
-BENCHMARK(BM_Bf16Accuracy)->ArgNames({"width_milli"})->Arg(1000)->Arg(500)->Iterations(1)
+BENCHMARK(BM_Bf16Accuracy)
+    ->ArgNames({"width_milli"})
+    ->Arg(1000)
+    ->Arg(500)
+    ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
 
 // Args: width in thousandths, threads, bf16. One Adam step at batch 8, 256x256, paper loss.

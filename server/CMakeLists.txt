@@ -1,0 +1,50 @@
+# The capture service.
+#   flashmat_service       everything but main: HTTP routes, SQLite store, job queue and workers,
+#                          metrics, the engine interface and the fake engines (torch-free, so the
+#                          service tests build and link fast).
+#   flashmat_engine_torch  the real engine over flashmat::Predictor and flashmat::render; the only
+#                          server code that sees torch. Built unless FLASHMAT_TORCH_ENGINE=OFF.
+#   flashmat-server        main: flags, `keys` subcommands, signals.
+find_package(OpenSSL REQUIRED)  # SHA-256 and random tokens (cpp-httplib links it anyway)
+find_package(ZLIB REQUIRED)     # CRC-32 for maps.zip
+
+file(GLOB service_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(flashmat_service STATIC ${service_srcs})
+add_library(flashmat::service ALIAS flashmat_service)
+target_include_directories(flashmat_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(flashmat_service
+  PUBLIC flashmat_proto flashmat_photo PkgConfig::HTTPLIB SQLite::SQLite3 Threads::Threads
+  PRIVATE OpenSSL::Crypto ZLIB::ZLIB flashmat_warnings)
+
+# The torch engine needs torch; OFF gives a server with only the fake engines (fast builds).
+option(FLASHMAT_TORCH_ENGINE "Build the server's torch engine" ON)
+set(build_torch_engine ${FLASHMAT_TORCH_ENGINE})
+if(build_torch_engine)
+  add_library(flashmat_engine_torch STATIC ${CMAKE_CURRENT_SOURCE_DIR}/torch/torch_engine.cpp)
+  target_link_libraries(flashmat_engine_torch PUBLIC flashmat_service flashmat_core
+                        PRIVATE flashmat_warnings)
+  flashmat_use_torch_pch(flashmat_engine_torch)
+  target_compile_definitions(flashmat_engine_torch PUBLIC FLASHMAT_HAS_TORCH_ENGINE=1)
+  set(FLASHMAT_TORCH_ENGINE_TARGET flashmat_engine_torch PARENT_SCOPE)
+  set(engine_lib flashmat_engine_torch)
+else()
+  message(STATUS "flashmat-server: torch engine off; only the fake engines")
+  set(engine_lib "")
+endif()
+
+add_executable(flashmat-server ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
+target_link_libraries(flashmat-server PRIVATE flashmat_service ${engine_lib} flashmat_warnings)
+
+# The service tests spawn flashmat-server and flashmat; make `--target test_service` build them.
+# test_service is created later (tests/), hence the deferred call.
+function(flashmat_service_test_deps)
+  if(TARGET test_service)
+    add_dependencies(test_service flashmat-server)
+    foreach(client flashmat flashmat-capture)
+      if(TARGET ${client})
+        add_dependencies(test_service ${client})
+      endif()
+    endforeach()
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL flashmat_service_test_deps)

@@ -9,6 +9,7 @@
 
 #include <torch/torch.h>
 
+#include "cli_args.h"
 #include "flashmat/error.h"
 #include "flashmat/eval.h"
 #include "flashmat/train.h"
@@ -33,23 +34,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --out DIR           output folder (default eval)
 )";
 
-[[noreturn]] void usage_error(const std::string& message) {
-  std::cerr << "flashmat-eval: " << message << "\n\n" << kUsage;
-  std::exit(2);
-}
-
-template <typename T>
-T parse_number(const std::string& flag, const std::string& v, T lo, T hi) {
-  std::istringstream in(v);
-  T x{};
-  in >> x;
-  if (v.empty() || !in.eof() || in.fail() || !(x >= lo && x <= hi)) {
-    std::ostringstream msg;
-    msg << flag << " expects a number in [" << lo << ", " << hi << "], got '" << v << "'";
-    usage_error(msg.str());
-  }
-  return x;
-}
+const cli::Tool kTool{"flashmat-eval", kUsage};
 
 struct Args {
   std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval";
@@ -64,29 +49,42 @@ Args parse(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string flag = argv[i];
     auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage_error(flag + " needs a value");
+      if (i + 1 >= argc) kTool.fail(flag + " needs a value");
       return argv[++i];
     };
-    if (flag == "--model") a.model = value();
-    else if (flag == "--no-model") a.no_model = true;
-    else if (flag == "--dataset") a.dataset = value();
-    else if (flag == "--samples") a.samples = parse_number<int64_t>(flag, value(), 0, 1'000'000);
-    else if (flag == "--seed") a.seed = parse_number<uint64_t>(flag, value(), 0, UINT64_MAX);
-    else if (flag == "--resolution") a.resolution = parse_number<int64_t>(flag, value(), 16, 2048);
-    else if (flag == "--mean-samples") a.mean_samples = parse_number<int64_t>(flag, value(), 1, 100000);
-    else if (flag == "--batch") a.batch = parse_number<int64_t>(flag, value(), 1, 1024);
-    else if (flag == "--threads") a.threads = parse_number(flag, value(), 1, 256);
-    else if (flag == "--bf16") a.bf16 = true;
-    else if (flag == "--rows") a.rows = parse_number<int64_t>(flag, value(), 1, 64);
-    else if (flag == "--out") a.out = value();
+    if (flag == "--model")
+      a.model = value();
+    else if (flag == "--no-model")
+      a.no_model = true;
+    else if (flag == "--dataset")
+      a.dataset = value();
+    else if (flag == "--samples")
+      a.samples = kTool.number<int64_t>(flag, value(), 0, 1'000'000);
+    else if (flag == "--seed")
+      a.seed = kTool.number<uint64_t>(flag, value(), 0, UINT64_MAX);
+    else if (flag == "--resolution")
+      a.resolution = kTool.number<int64_t>(flag, value(), 16, 2048);
+    else if (flag == "--mean-samples")
+      a.mean_samples = kTool.number<int64_t>(flag, value(), 1, 100000);
+    else if (flag == "--batch")
+      a.batch = kTool.number<int64_t>(flag, value(), 1, 1024);
+    else if (flag == "--threads")
+      a.threads = kTool.number(flag, value(), 1, 256);
+    else if (flag == "--bf16")
+      a.bf16 = true;
+    else if (flag == "--rows")
+      a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
+    else if (flag == "--out")
+      a.out = value();
     else if (flag == "--help" || flag == "-h") {
       std::cout << kUsage;
       std::exit(0);
     } else {
-      usage_error("unknown argument '" + flag + "'");
+      kTool.fail("unknown argument '" + flag + "'");
     }
   }
-  if (a.dataset.empty() && a.samples == 0) usage_error("--samples must be >= 1 for procedural data");
+  if (a.dataset.empty() && a.samples == 0)
+    kTool.fail("--samples must be >= 1 for procedural data");
   return a;
 }
 
@@ -116,8 +114,8 @@ int main(int argc, char** argv) {
     }
     methods.emplace_back("naive", naive_baseline());
     // The training distribution's mean, from its own fixed seed (not the test seed).
-    methods.emplace_back("mean maps",
-                         constant_maps_baseline(training_mean_maps(synth, a.mean_samples, kValidationSeed + 7)));
+    methods.emplace_back("mean maps", constant_maps_baseline(training_mean_maps(
+                                          synth, a.mean_samples, kValidationSeed + 7)));
     std::vector<std::pair<std::string, EvalMetrics>> results;
     for (const auto& [name, method] : methods) {
       std::cerr << "evaluating " << name << " on " << set.size() << " samples\n";

@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "cli_args.h"
 #include "flashmat/error.h"
 #include "flashmat/map_io.h"
 #include "flashmat/materials.h"
@@ -46,6 +47,8 @@ and specular per class over --rows samples. Classes: paint plastic leather metal
 stone tiles ground.
 )";
 
+const cli::Tool kTool{"flashmat-synth", kUsage};
+
 struct Args {
   int64_t count = -1;
   std::string out, contact_sheet;
@@ -56,70 +59,34 @@ struct Args {
   double jpeg_prob = 0.0, mix_prob = 0.3;
 };
 
-[[noreturn]] void usage_error(const std::string& message) {
-  std::cerr << "flashmat-synth: " << message << "\n\n" << kUsage;
-  std::exit(2);
-}
-
-int64_t parse_int(const std::string& flag, const std::string& v, int64_t lo, int64_t hi) {
-  size_t used = 0;
-  int64_t x = 0;
-  try {
-    x = std::stoll(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != v.size() || v.empty() || x < lo || x > hi) {
-    usage_error(flag + " expects an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                "], got '" + v + "'");
-  }
-  return x;
-}
-
-double parse_real(const std::string& flag, const std::string& v, double lo, double hi) {
-  size_t used = 0;
-  double x = 0;
-  try {
-    x = std::stod(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != v.size() || v.empty() || !(x >= lo && x <= hi)) {
-    std::ostringstream msg;
-    msg << flag << " expects a number in [" << lo << ", " << hi << "], got '" << v << "'";
-    usage_error(msg.str());
-  }
-  return x;
-}
-
 Args parse(int argc, char** argv) {
   Args a;
   for (int i = 1; i < argc; ++i) {
     const std::string flag = argv[i];
     auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage_error(flag + " needs a value");
+      if (i + 1 >= argc) kTool.fail(flag + " needs a value");
       return argv[++i];
     };
     if (flag == "--count")
-      a.count = parse_int(flag, value(), 1, 100'000'000);
+      a.count = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
     else if (flag == "--out")
       a.out = value();
     else if (flag == "--seed")
-      a.seed = uint64_t(parse_int(flag, value(), 0, INT64_MAX));
+      a.seed = uint64_t(kTool.number<int64_t>(flag, value(), 0, INT64_MAX));
     else if (flag == "--size")
-      a.size = parse_int(flag, value(), 16, 4096);
+      a.size = kTool.number<int64_t>(flag, value(), 16, 4096);
     else if (flag == "--threads")
-      a.threads = parse_int(flag, value(), 1, 256);
+      a.threads = kTool.number<int64_t>(flag, value(), 1, 256);
     else if (flag == "--jpeg-prob")
-      a.jpeg_prob = parse_real(flag, value(), 0, 1);
+      a.jpeg_prob = kTool.number<double>(flag, value(), 0, 1);
     else if (flag == "--mix-prob")
-      a.mix_prob = parse_real(flag, value(), 0, 1);
+      a.mix_prob = kTool.number<double>(flag, value(), 0, 1);
     else if (flag == "--contact-sheet")
       a.contact_sheet = value();
     else if (flag == "--rows")
-      a.rows = parse_int(flag, value(), 1, 64);
+      a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
     else if (flag == "--tile")
-      a.tile = parse_int(flag, value(), 16, 1024);
+      a.tile = kTool.number<int64_t>(flag, value(), 16, 1024);
     else if (flag == "--list-parameters")
       a.list_parameters = true;
     else if (flag == "--stats")
@@ -133,27 +100,27 @@ Args parse(int argc, char** argv) {
         try {
           material_class_id(name);
         } catch (const Error& e) {
-          usage_error(std::string("--classes: ") + e.what());
+          kTool.fail(std::string("--classes: ") + e.what());
         }
         a.classes.push_back(name);
       }
-      if (a.classes.empty()) usage_error("--classes needs at least one class name");
+      if (a.classes.empty()) kTool.fail("--classes needs at least one class name");
     } else if (flag == "--help" || flag == "-h") {
       std::cout << kUsage;
       std::exit(0);
     } else {
-      usage_error("unknown argument '" + flag + "'");
+      kTool.fail("unknown argument '" + flag + "'");
     }
   }
   const int modes =
       (a.count > 0 || !a.out.empty()) + !a.contact_sheet.empty() + a.list_parameters + a.stats;
   if (modes != 1) {
-    usage_error("choose one of --count/--out, --contact-sheet, --list-parameters, --stats");
+    kTool.fail("choose one of --count/--out, --contact-sheet, --list-parameters, --stats");
   }
   if (a.rows == 0) a.rows = a.stats ? 24 : 4;
   if (!a.contact_sheet.empty() || a.list_parameters || a.stats) return a;
-  if (a.count <= 0) usage_error("--count is required with --out");
-  if (a.out.empty()) usage_error("--out is required with --count");
+  if (a.count <= 0) kTool.fail("--count is required with --out");
+  if (a.out.empty()) kTool.fail("--out is required with --count");
   return a;
 }
 

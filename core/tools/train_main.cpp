@@ -7,6 +7,7 @@
 #include <sstream>
 #include <string>
 
+#include "cli_args.h"
 #include "flashmat/error.h"
 #include "flashmat/materials.h"
 #include "flashmat/train.h"
@@ -24,6 +25,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --depth D              encoder levels, 2-8 (default 8)
   --resolution S         training crop side (default 256)
   --steps N              total steps (default 400000)
+  --max-minutes M        wall-clock budget, counted across resumes: stop at M minutes and
+                         export as if done (default: none)
   --batch B              batch size (default 8)
   --lr X                 Adam learning rate (default 2e-5)
   --beta1 X              Adam beta1 (default 0.5)
@@ -40,29 +43,13 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --no-resume            start over even if a checkpoint exists
 )";
 
+const cli::Tool kTool{"flashmat-train", kUsage};
+
 std::atomic<bool> g_stop{false};
 // First Ctrl-C: checkpoint and stop after the current step. A second one kills at once.
 extern "C" void on_signal(int sig) {
   g_stop.store(true);
   std::signal(sig, SIG_DFL);
-}
-
-[[noreturn]] void usage_error(const std::string& message) {
-  std::cerr << "flashmat-train: " << message << "\n\n" << kUsage;
-  std::exit(2);
-}
-
-template <typename T>
-T parse_number(const std::string& flag, const std::string& v, T lo, T hi) {
-  std::istringstream in(v);
-  T x{};
-  in >> x;
-  if (v.empty() || !in.eof() || in.fail() || !(x >= lo && x <= hi)) {
-    std::ostringstream msg;
-    msg << flag << " expects a number in [" << lo << ", " << hi << "], got '" << v << "'";
-    usage_error(msg.str());
-  }
-  return x;
 }
 
 TrainOptions parse(int argc, char** argv) {
@@ -73,33 +60,54 @@ TrainOptions parse(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string flag = argv[i];
     auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage_error(flag + " needs a value");
+      if (i + 1 >= argc) kTool.fail(flag + " needs a value");
       return argv[++i];
     };
-    if (flag == "--out") o.output_dir = value();
-    else if (flag == "--dataset") o.dataset_dir = value();
-    else if (flag == "--width") o.network.width = parse_number(flag, value(), 0.01, 4.0);
-    else if (flag == "--depth") o.network.depth = parse_number(flag, value(), 2, 8);
-    else if (flag == "--resolution") o.resolution = parse_number<int64_t>(flag, value(), 16, 2048);
-    else if (flag == "--steps") o.steps = parse_number<int64_t>(flag, value(), 1, 100'000'000);
-    else if (flag == "--batch") o.batch = parse_number<int64_t>(flag, value(), 1, 1024);
-    else if (flag == "--lr") o.learning_rate = parse_number(flag, value(), 1e-9, 1.0);
-    else if (flag == "--beta1") o.beta1 = parse_number(flag, value(), 0.0, 0.9999);
-    else if (flag == "--loss") o.loss = value();
-    else if (flag == "--bf16") o.bf16 = true;
-    else if (flag == "--device") o.device = value();
-    else if (flag == "--threads") o.threads = parse_number(flag, value(), 1, 256);
-    else if (flag == "--seed") o.seed = parse_number<uint64_t>(flag, value(), 0, UINT64_MAX);
-    else if (flag == "--checkpoint-minutes") o.checkpoint_minutes = parse_number(flag, value(), 0.01, 1e6);
-    else if (flag == "--log-every") o.log_every = parse_number<int64_t>(flag, value(), 1, 1'000'000);
-    else if (flag == "--eval-every") o.eval_every = parse_number<int64_t>(flag, value(), 1, 100'000'000);
-    else if (flag == "--eval-samples") o.eval_samples = parse_number<int64_t>(flag, value(), 0, 10000);
-    else if (flag == "--no-resume") o.resume = false;
+    if (flag == "--out")
+      o.output_dir = value();
+    else if (flag == "--dataset")
+      o.dataset_dir = value();
+    else if (flag == "--width")
+      o.network.width = kTool.number(flag, value(), 0.01, 4.0);
+    else if (flag == "--depth")
+      o.network.depth = kTool.number(flag, value(), 2, 8);
+    else if (flag == "--resolution")
+      o.resolution = kTool.number<int64_t>(flag, value(), 16, 2048);
+    else if (flag == "--steps")
+      o.steps = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
+    else if (flag == "--max-minutes")
+      o.max_minutes = kTool.number(flag, value(), 0.0, 1e6);
+    else if (flag == "--batch")
+      o.batch = kTool.number<int64_t>(flag, value(), 1, 1024);
+    else if (flag == "--lr")
+      o.learning_rate = kTool.number(flag, value(), 1e-9, 1.0);
+    else if (flag == "--beta1")
+      o.beta1 = kTool.number(flag, value(), 0.0, 0.9999);
+    else if (flag == "--loss")
+      o.loss = value();
+    else if (flag == "--bf16")
+      o.bf16 = true;
+    else if (flag == "--device")
+      o.device = value();
+    else if (flag == "--threads")
+      o.threads = kTool.number(flag, value(), 1, 256);
+    else if (flag == "--seed")
+      o.seed = kTool.number<uint64_t>(flag, value(), 0, UINT64_MAX);
+    else if (flag == "--checkpoint-minutes")
+      o.checkpoint_minutes = kTool.number(flag, value(), 0.01, 1e6);
+    else if (flag == "--log-every")
+      o.log_every = kTool.number<int64_t>(flag, value(), 1, 1'000'000);
+    else if (flag == "--eval-every")
+      o.eval_every = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
+    else if (flag == "--eval-samples")
+      o.eval_samples = kTool.number<int64_t>(flag, value(), 0, 10000);
+    else if (flag == "--no-resume")
+      o.resume = false;
     else if (flag == "--export-dtype") {
       try {
         o.export_dtype = parse_weights_dtype(value());
       } catch (const Error& e) {
-        usage_error(e.what());
+        kTool.fail(e.what());
       }
     } else if (flag == "--classes") {
       std::stringstream ss(value());
@@ -110,7 +118,7 @@ TrainOptions parse(int argc, char** argv) {
       std::cout << kUsage;
       std::exit(0);
     } else {
-      usage_error("unknown argument '" + flag + "'");
+      kTool.fail("unknown argument '" + flag + "'");
     }
   }
   return o;

@@ -1,8 +1,7 @@
 // Evaluation: metrics against known answers, baselines, reports, the contact sheet.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <torch/torch.h>
@@ -23,15 +22,15 @@ EvalSet constant_set(double diffuse) {
 
 TEST(Evaluate, PerfectPredictionScoresZeroAndErrorsAreRmse) {
   const EvalSet set = constant_set(0.4);
-  EvalMetrics perfect = evaluate([&](const at::Tensor& p) {
-    return constant_svbrdf(p.size(0), 32, 32, 0.4, 0.5, 0.04);
-  }, set, 2);
+  EvalMetrics perfect = evaluate(
+      [&](const at::Tensor& p) { return constant_svbrdf(p.size(0), 32, 32, 0.4, 0.5, 0.04); }, set,
+      2);
   EXPECT_EQ(perfect.samples, 3);
   EXPECT_NEAR(perfect.diffuse + perfect.normal + perfect.roughness + perfect.specular, 0, 1e-7);
   EXPECT_NEAR(perfect.rendering, 0, 1e-7);
-  EvalMetrics off = evaluate([&](const at::Tensor& p) {
-    return constant_svbrdf(p.size(0), 32, 32, 0.5, 0.7, 0.04);
-  }, set, 2);
+  EvalMetrics off = evaluate(
+      [&](const at::Tensor& p) { return constant_svbrdf(p.size(0), 32, 32, 0.5, 0.7, 0.04); }, set,
+      2);
   EXPECT_NEAR(off.diffuse, 0.1, 1e-6);
   EXPECT_NEAR(off.roughness, 0.2, 1e-6);
   EXPECT_NEAR(off.specular, 0, 1e-7);

@@ -1,10 +1,9 @@
 // Predictor: loading, fallback, refusals, concurrent use, bf16, photos, uncertainty.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
 #include <thread>
 
+#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <torch/torch.h>
 

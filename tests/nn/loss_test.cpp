@@ -1,8 +1,7 @@
 // The rendering loss and its cosine-weighted direction sampler.
-#include <gtest/gtest.h>
-
 #include <cmath>
 
+#include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include "flashmat/error.h"
@@ -82,7 +81,10 @@ TEST(LossScenes, FollowThePaperConfigurations) {
     log_distances.push_back(dl.log());
     // Intensity pi d_l^2: a texel at p facing the light receives the same as a directional one.
     EXPECT_LT((s.light.intensity.squeeze(1).to(at::kDouble) / (dl.square() * M_PI) - 1)
-                  .abs().max().item<double>(), 1e-4);
+                  .abs()
+                  .max()
+                  .item<double>(),
+              1e-4);
     // The camera and light distances are independent.
     EXPECT_FALSE(dc.allclose(dl));
   }

@@ -1,6 +1,5 @@
 // The U-Net: architecture arithmetic, shapes, the global track, gradients, seeding.
 #include <gtest/gtest.h>
-
 #include <torch/torch.h>
 
 #include "flashmat/error.h"
@@ -20,11 +19,11 @@ int64_t reference_parameter_count(double width) {
   for (int k = 0; k < 8; ++k) n += (k == 0 ? 3 : enc[k - 1]) * enc[k] * 16;  // stride-2 convs
   for (int j = 0; j < 8; ++j) {
     const int64_t in = j == 0 ? enc[7] : dec[j - 1] + enc[7 - j];  // skip concatenation
-    n += in * dec[j] * 16 + dec[j] * dec[j] * 16;                   // two 4x4 convs
+    n += in * dec[j] * 16 + dec[j] * dec[j] * 16;                  // two 4x4 convs
   }
   for (int k = 1; k < 16; ++k) {
-    if (k != 7 && k != 15) n += 2 * c[k];  // instance norm scale and offset
-    n += c[k] * c[k];                      // injection FC, no bias
+    if (k != 7 && k != 15) n += 2 * c[k];             // instance norm scale and offset
+    n += c[k] * c[k];                                 // injection FC, no bias
     if (k < 15) n += 2 * c[k] * c[k + 1] + c[k + 1];  // global FC with bias
   }
   n += 3 * c[1] + c[1];  // global FC from the input mean
@@ -151,7 +150,8 @@ TEST(NetworkInput, LogTransformMapsZeroAndOneToTheEnds) {
   EXPECT_NEAR(t[1].item<double>(), 1.0, 1e-6);
   EXPECT_NEAR(t[2].item<double>(), -1.0, 1e-6);  // clamped
   EXPECT_NEAR(t[3].item<double>(), 1.0, 1e-6);
-  const double expect = (std::log(0.11) - std::log(0.01)) / (std::log(1.01) - std::log(0.01)) * 2 - 1;
+  const double expect =
+      (std::log(0.11) - std::log(0.01)) / (std::log(1.01) - std::log(0.01)) * 2 - 1;
   EXPECT_NEAR(t[4].item<double>(), expect, 1e-6);
 }
 

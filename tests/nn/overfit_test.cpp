@@ -1,6 +1,5 @@
 // End-to-end learning check: a tiny network overfits one batch under the rendering loss.
 #include <gtest/gtest.h>
-
 #include <torch/torch.h>
 
 #include "flashmat/loss.h"

@@ -1,11 +1,10 @@
 // Training runs: outputs, exact resume, stop requests, refusals, dataset input, the plot.
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <torch/torch.h>
 
@@ -151,7 +150,8 @@ TEST_F(TrainTest, TrainsOnADatasetFolder) {
 }
 
 TEST(LossPlot, DrawsBothSeries) {
-  const fs::path p = fs::temp_directory_path() / ("flashmat_plot_" + std::to_string(::getpid()) + ".png");
+  const fs::path p =
+      fs::temp_directory_path() / ("flashmat_plot_" + std::to_string(::getpid()) + ".png");
   plot_loss_curves(p.string(), {{1, 0.5}, {2, 0.4}, {3, 0.3}}, {{2, 0.45}});
   cv::Mat img = cv::imread(p.string());
   ASSERT_FALSE(img.empty());

@@ -1,11 +1,10 @@
 // safetensors files: round trips, refusal of damaged or mismatched files, model metadata.
-#include <gtest/gtest.h>
-
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
 
+#include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include "flashmat/error.h"
@@ -77,7 +76,8 @@ TEST(Safetensors, HeaderIsStandardJsonWithAlignedData) {
   EXPECT_EQ((8 + n) % 8, 0u);
   const std::string header = bytes.substr(8, n);
   EXPECT_NE(header.find(R"("w":{"data_offsets":[0,16],"dtype":"F32","shape":[2,2]})"),
-            std::string::npos) << header;
+            std::string::npos)
+      << header;
   EXPECT_NE(header.find(R"("__metadata__":{"m":"1"})"), std::string::npos) << header;
   EXPECT_EQ(bytes.size(), 8 + n + 16);
 }
@@ -94,19 +94,24 @@ TEST(Safetensors, RefusesGarbage) {
   expect_bad(std::string(64, '\xff'), "header length");
   expect_bad(with_header("[1,2]   ", ""), "not start with '{'");
   expect_bad(with_header("{\"a\":   ", ""), "not valid JSON");
-  expect_bad(with_header(R"({"w":{"dtype":"I64","shape":[1],"data_offsets":[0,8]}})", std::string(8, 0)),
-             "unsupported dtype I64");
-  expect_bad(with_header(R"({"w":{"dtype":"F32","shape":[3],"data_offsets":[0,8]}})", std::string(8, 0)),
-             "needs 12 bytes");
-  expect_bad(with_header(R"({"w":{"dtype":"F32","shape":[-1],"data_offsets":[0,4]}})", std::string(4, 0)),
-             "non-negative");
+  expect_bad(
+      with_header(R"({"w":{"dtype":"I64","shape":[1],"data_offsets":[0,8]}})", std::string(8, 0)),
+      "unsupported dtype I64");
+  expect_bad(
+      with_header(R"({"w":{"dtype":"F32","shape":[3],"data_offsets":[0,8]}})", std::string(8, 0)),
+      "needs 12 bytes");
+  expect_bad(
+      with_header(R"({"w":{"dtype":"F32","shape":[-1],"data_offsets":[0,4]}})", std::string(4, 0)),
+      "non-negative");
   expect_bad(with_header(R"({"w":{"dtype":"F32","shape":[1]}})", ""), "needs dtype");
   // Overlapping and holey buffers.
   expect_bad(with_header(R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]},)"
-                         R"("b":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})", std::string(8, 0)),
+                         R"("b":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})",
+                         std::string(8, 0)),
              "overlapping");
-  expect_bad(with_header(R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})", std::string(8, 0)),
-             "trailing");
+  expect_bad(
+      with_header(R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})", std::string(8, 0)),
+      "trailing");
   expect_bad(with_header(R"({"__metadata__":{"k":1}})", ""), "not a string");
   std::mt19937 rng(1);
   for (int i = 0; i < 50; ++i) {  // random bytes never crash the reader

@@ -29,9 +29,9 @@ namespace flashmat {
 using MapPredictor = std::function<Svbrdf(const at::Tensor& photos)>;
 
 struct EvalSet {
-  at::Tensor photos;  // [N,3,S,S] linear, CPU
-  Svbrdf maps;        // ground truth, CPU
-  std::string source; // "procedural seed N" or the dataset path
+  at::Tensor photos;   // [N,3,S,S] linear, CPU
+  Svbrdf maps;         // ground truth, CPU
+  std::string source;  // "procedural seed N" or the dataset path
   int64_t size() const { return photos.defined() ? photos.size(0) : 0; }
 };
 

@@ -14,11 +14,11 @@
 namespace flashmat {
 
 struct PredictorOptions {
-  std::string model_path;    // safetensors file; empty = the default model (models/)
+  std::string model_path;        // safetensors file; empty = the default model (models/)
   bool allow_untrained = false;  // no weights file found: run a seeded untrained network
-  int threads = 0;           // intra-op threads; 0 = all cores
-  bool bf16 = true;          // bf16 autocast on CPU where it keeps accuracy
-  std::string device = "cpu";  // "cpu" or "cuda"
+  int threads = 0;               // intra-op threads (process-wide); 0 = leave as is
+  bool bf16 = true;              // bf16 autocast on CPU where it keeps accuracy
+  std::string device = "cpu";    // "cpu" or "cuda"
   // Width of the untrained fallback network: it only exercises the pipeline, so keep it cheap.
   double untrained_width = 0.25;
   uint64_t untrained_seed = 0;  // initialisation seed of the untrained fallback
@@ -36,9 +36,9 @@ struct StageTimings {
 };
 
 struct Prediction {
-  Svbrdf maps;        // batch 1, on CPU, at the input's resolution
-  at::Tensor input;   // [1,3,H,W] linear input the network saw
-  PhotoInfo photo;    // when predicted from bytes
+  Svbrdf maps;       // batch 1, on CPU, at the input's resolution
+  at::Tensor input;  // [1,3,H,W] linear input the network saw
+  PhotoInfo photo;   // when predicted from bytes
   StageTimings timings;
 };
 
@@ -53,7 +53,7 @@ class Predictor {
   virtual Prediction predict_photo(const std::vector<uint8_t>& bytes,
                                    const PhotoOptions& photo_options) const = 0;
 
-  virtual bool trained() const = 0;           // false for an untrained fallback network
+  virtual bool trained() const = 0;             // false for an untrained fallback network
   virtual std::string description() const = 0;  // model name, width, steps, source file
 
   // Monte Carlo dropout (extension): `samples` forward passes with the training dropout on,

@@ -37,8 +37,8 @@
 namespace flashmat {
 
 struct NetworkConfig {
-  double width = 1.0;    // channel multiplier: 1.0 = the paper's 64 base filters
-  int depth = 8;         // encoder levels (= decoder levels), 2..8; inputs must be multiples of 2^depth
+  double width = 1.0;  // channel multiplier: 1.0 = the paper's 64 base filters
+  int depth = 8;  // encoder levels (= decoder levels), 2..8; inputs must be multiples of 2^depth
   int in_channels = 3;   // linear RGB photo
   int out_channels = 9;  // the svbrdf.h encoding
   double dropout = 0.5;  // on the three coarsest decoder layers, training only
@@ -94,8 +94,8 @@ class UNetImpl : public torch::nn::Module {
   NetworkConfig config_;
   std::vector<int64_t> channels_;
   std::vector<std::shared_ptr<Layer>> layers_;  // registered as enc1..encD, dec1..decD
-  torch::nn::Linear global_in_{nullptr};       // input mean -> first global vector
-  at::Tensor output_prior_;                    // [9] added before the tanh
+  torch::nn::Linear global_in_{nullptr};        // input mean -> first global vector
+  at::Tensor output_prior_;                     // [9] added before the tanh
 };
 TORCH_MODULE(UNet);
 

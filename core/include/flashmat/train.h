@@ -35,21 +35,24 @@ constexpr uint64_t kTestSeed = 0x7E57C0DEull;        // flashmat-eval's default 
 
 struct TrainOptions {
   // Data
-  std::string dataset_dir;  // paper-format PNG folder; empty = on-the-fly procedural data
-  SynthConfig synth;        // generator settings (its size is set to `resolution`)
-  int64_t resolution = 256; // training crop side; a multiple of the network's stride
+  std::string dataset_dir;   // paper-format PNG folder; empty = on-the-fly procedural data
+  SynthConfig synth;         // generator settings (its size is set to `resolution`)
+  int64_t resolution = 256;  // training crop side; a multiple of the network's stride
   std::string generator_version = "flashmat-synth/1";  // recorded in the weights metadata
   // Model and optimisation
   NetworkConfig network;
   int64_t batch = 8;
   double learning_rate = 2e-5;
   double beta1 = 0.5;
-  int64_t steps = 400000;     // total steps, including those of a resumed run
-  std::string loss = "paper"; // "paper" (rendering loss) or "mixed" (+ 0.1 map L1)
-  bool bf16 = false;          // CPU bf16 autocast for the network (the loss stays float32)
-  std::string device = "cpu"; // "cpu" or "cuda"
-  int threads = 0;            // intra-op threads; 0 = leave torch's default
-  uint64_t seed = 1;          // weights, data and loss configurations
+  int64_t steps = 400000;      // total steps, including those of a resumed run
+  // Wall-clock budget in minutes (0 = none), counted across resumes: when reached the run ends
+  // as if `steps` were done (weights exported), so candidates can be compared at equal time.
+  double max_minutes = 0;
+  std::string loss = "paper";  // "paper" (rendering loss) or "mixed" (+ 0.1 map L1)
+  bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
+  std::string device = "cpu";  // "cpu" or "cuda"
+  int threads = 0;             // intra-op threads; 0 = leave torch's default
+  uint64_t seed = 1;           // weights, data and loss configurations
   // Bookkeeping
   std::string output_dir = "runs/train";
   double checkpoint_minutes = 15;
@@ -58,7 +61,7 @@ struct TrainOptions {
   int64_t eval_samples = 32;  // size of the fixed validation set
   bool resume = true;         // continue from output_dir/checkpoint.pt when present
   WeightsDtype export_dtype = WeightsDtype::kF16;
-  std::string description;    // free text stored with the final weights (e.g. the command)
+  std::string description;  // free text stored with the final weights (e.g. the command)
 
   // Throws Error(kInvalidArgument) naming the offending field.
   void validate() const;
@@ -70,6 +73,7 @@ struct TrainResult {
   double last_train_loss = 0;   // mean over the last logging window
   double validation_loss = -1;  // last validation, -1 when none ran
   bool interrupted = false;     // stopped by the stop flag before `steps`
+  bool out_of_time = false;     // ended by max_minutes before `steps` (still exported)
   std::string model_path;       // exported weights, empty when interrupted
 };
 
@@ -97,8 +101,7 @@ std::unique_ptr<BatchSource> make_dataset_source(const std::string& dir, int64_t
 
 // Draws a loss curve: x = step, y = loss (log scale), train in blue, validation in red, with
 // axes, ticks and labels. Either series may be empty. Writes a PNG; throws kIoError.
-void plot_loss_curves(const std::string& path,
-                      const std::vector<std::pair<double, double>>& train,
+void plot_loss_curves(const std::string& path, const std::vector<std::pair<double, double>>& train,
                       const std::vector<std::pair<double, double>>& validation);
 
 }  // namespace flashmat

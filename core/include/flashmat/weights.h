@@ -69,9 +69,9 @@ void load_module_tensors(torch::nn::Module& module, const WeightsFile& file,
 struct ModelInfo {
   NetworkConfig config;
   int64_t training_steps = 0;
-  std::string generator_version;  // version of the data generator it was trained on
-  std::string evaluation;         // JSON with evaluation results, "" when none
-  std::string description;        // free text (e.g. the training command)
+  std::string generator_version;             // version of the data generator it was trained on
+  std::string evaluation;                    // JSON with evaluation results, "" when none
+  std::string description;                   // free text (e.g. the training command)
   std::map<std::string, std::string> extra;  // any other metadata, kept on round trips
 };
 

@@ -16,9 +16,9 @@
 namespace flashmat {
 
 const std::vector<std::array<double, 3>> kEvaluationLights = {
-    {0.0, 0.0, 2.1445},                                             // the flash
-    {0.8, 0.8, 2.0},   {-0.8, 0.8, 2.0}, {-0.8, -0.8, 2.0}, {0.8, -0.8, 2.0},  // ring
-    {1.6, 0.0, 0.9},   {0.0, 1.6, 0.9},  {-1.2, -1.2, 1.0},            // low, grazing
+    {0.0, 0.0, 2.1445},                                                         // the flash
+    {0.8, 0.8, 2.0},    {-0.8, 0.8, 2.0}, {-0.8, -0.8, 2.0}, {0.8, -0.8, 2.0},  // ring
+    {1.6, 0.0, 0.9},    {0.0, 1.6, 0.9},  {-1.2, -1.2, 1.0},                    // low, grazing
 };
 
 EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed) {
@@ -40,8 +40,8 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
 EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples) {
   DatasetFolder folder(dir);
   if (folder.size() == 0) throw Error(ErrorCode::kIoError, "dataset folder " + dir + " is empty");
-  const size_t n = max_samples > 0 ? std::min<size_t>(folder.size(), size_t(max_samples))
-                                   : folder.size();
+  const size_t n =
+      max_samples > 0 ? std::min<size_t>(folder.size(), size_t(max_samples)) : folder.size();
   std::vector<at::Tensor> photos;
   std::vector<Svbrdf> maps;
   for (size_t i = 0; i < n; ++i) {
@@ -57,8 +57,8 @@ EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max
       return t.narrow(2, o, resolution).narrow(3, o, resolution);
     };
     photos.push_back(crop(s.input));
-    maps.push_back({crop(s.maps.normal), crop(s.maps.diffuse), crop(s.maps.roughness),
-                    crop(s.maps.specular)});
+    maps.push_back(
+        {crop(s.maps.normal), crop(s.maps.diffuse), crop(s.maps.roughness), crop(s.maps.specular)});
   }
   return {at::cat(photos, 0).contiguous(), cat(maps), dir};
 }
@@ -68,8 +68,9 @@ at::Tensor evaluation_render(const Svbrdf& maps, size_t index) {
   const auto opts = maps.diffuse.options();
   const int64_t b = maps.batch();
   const FlashGeometry geometry;
-  Light light{{Emitter::Kind::kPoint, at::tensor({p[0], p[1], p[2]}, opts).view({1, 3}).expand({b, 3})},
-              at::full({b, 1}, M_PI * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), opts)};
+  Light light{
+      {Emitter::Kind::kPoint, at::tensor({p[0], p[1], p[2]}, opts).view({1, 3}).expand({b, 3})},
+      at::full({b, 1}, M_PI * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), opts)};
   return render(maps, light, geometry.camera(b, opts)).clamp(0.0, 1.0);
 }
 
@@ -92,8 +93,9 @@ EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t bat
     m.roughness += rmse(pred.roughness, gt.roughness).sum().item<double>();
     m.specular += rmse(pred.specular, gt.specular).sum().item<double>();
     for (size_t l = 0; l < kEvaluationLights.size(); ++l) {
-      m.rendering += rmse(evaluation_render(pred, l), evaluation_render(gt, l)).sum().item<double>() /
-                     double(kEvaluationLights.size());
+      m.rendering +=
+          rmse(evaluation_render(pred, l), evaluation_render(gt, l)).sum().item<double>() /
+          double(kEvaluationLights.size());
     }
   }
   const double n = double(set.size());
@@ -108,8 +110,8 @@ EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t bat
 
 MapPredictor naive_baseline() {
   return [](const at::Tensor& photos) {
-    Svbrdf maps = constant_svbrdf(photos.size(0), photos.size(2), photos.size(3), 0.0, 0.5,
-                                  0.04, photos.options().dtype(at::kFloat));
+    Svbrdf maps = constant_svbrdf(photos.size(0), photos.size(2), photos.size(3), 0.0, 0.5, 0.04,
+                                  photos.options().dtype(at::kFloat));
     maps.diffuse = photos.to(at::kFloat).clamp(0.0, 1.0);
     return maps;
   };
@@ -119,7 +121,8 @@ MapPredictor constant_maps_baseline(const Svbrdf& mean) {
   return [mean](const at::Tensor& photos) {
     const auto size = std::vector<int64_t>{photos.size(0), -1, photos.size(2), photos.size(3)};
     return Svbrdf{mean.normal.expand(size).contiguous(), mean.diffuse.expand(size).contiguous(),
-                  mean.roughness.expand(size).contiguous(), mean.specular.expand(size).contiguous()};
+                  mean.roughness.expand(size).contiguous(),
+                  mean.specular.expand(size).contiguous()};
   };
 }
 
@@ -127,8 +130,8 @@ Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t s
   const EvalSet set = procedural_eval_set(config, samples, seed);
   auto mean = [](const at::Tensor& t) { return t.mean({0, 2, 3}, true); };
   at::Tensor n = mean(set.maps.normal);
-  return {n / n.norm(2, 1, true).clamp_min(1e-6), mean(set.maps.diffuse),
-          mean(set.maps.roughness), mean(set.maps.specular)};
+  return {n / n.norm(2, 1, true).clamp_min(1e-6), mean(set.maps.diffuse), mean(set.maps.roughness),
+          mean(set.maps.specular)};
 }
 
 MapPredictor network_method(UNet net, bool bf16) {
@@ -149,8 +152,10 @@ std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>&
   nlohmann::json methods = nlohmann::json::object();
   int64_t samples = 0;
   for (const auto& [name, m] : results) {
-    methods[name] = {{"rmse_rendering", m.rendering}, {"rmse_normal", m.normal},
-                     {"rmse_diffuse", m.diffuse},     {"rmse_specular", m.specular},
+    methods[name] = {{"rmse_rendering", m.rendering},
+                     {"rmse_normal", m.normal},
+                     {"rmse_diffuse", m.diffuse},
+                     {"rmse_specular", m.specular},
                      {"rmse_roughness", m.roughness}};
     samples = m.samples;
   }
@@ -191,11 +196,12 @@ cv::Mat to_tile(const at::Tensor& chw, int tile, bool srgb) {
 }  // namespace
 
 void write_contact_sheet(const std::string& path, const EvalSet& set,
-                         const std::vector<std::pair<std::string, MapPredictor>>& methods,
-                         int rows, int tile) {
+                         const std::vector<std::pair<std::string, MapPredictor>>& methods, int rows,
+                         int tile) {
   at::NoGradGuard no_grad;
   const int n = int(std::min<int64_t>(rows, set.size()));
-  if (n < 1 || tile < 16) throw Error(ErrorCode::kInvalidArgument, "contact sheet: nothing to draw");
+  if (n < 1 || tile < 16)
+    throw Error(ErrorCode::kInvalidArgument, "contact sheet: nothing to draw");
   const int groups = 1 + int(methods.size()), per_group = 6, header = 24;
   const int cols = 1 + groups * per_group;
   cv::Mat sheet(header + n * tile, cols * tile, CV_8UC3, cv::Scalar(255, 255, 255));
@@ -219,10 +225,12 @@ void write_contact_sheet(const std::string& path, const EvalSet& set,
     const Svbrdf& maps = all[g];
     const at::Tensor a = evaluation_render(maps, 2), b = evaluation_render(maps, 6);
     for (int r = 0; r < n; ++r) {
-      const std::vector<std::pair<at::Tensor, bool>> tiles = {
-          {(maps.normal[r] + 1) * 0.5, false}, {maps.diffuse[r], false},
-          {maps.roughness[r], false},          {maps.specular[r], false},
-          {a[r], true},                        {b[r], true}};
+      const std::vector<std::pair<at::Tensor, bool>> tiles = {{(maps.normal[r] + 1) * 0.5, false},
+                                                              {maps.diffuse[r], false},
+                                                              {maps.roughness[r], false},
+                                                              {maps.specular[r], false},
+                                                              {a[r], true},
+                                                              {b[r], true}};
       for (int p = 0; p < per_group; ++p) {
         to_tile(tiles[p].first, tile, tiles[p].second)
             .copyTo(sheet(cv::Rect((1 + g * per_group + p) * tile, header + r * tile, tile, tile)));

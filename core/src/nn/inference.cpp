@@ -3,11 +3,11 @@
 
 #include <chrono>
 #include <filesystem>
-#include <sstream>
 
 #include "flashmat/error.h"
 #include "flashmat/network.h"
 #include "flashmat/weights.h"
+#include "train_internal.h"
 
 namespace flashmat {
 namespace {
@@ -20,8 +20,7 @@ double ms_since(Clock::time_point t0) {
 // Immutable after construction; `predict` only reads the module (see inference.h).
 class NetworkPredictor final : public Predictor {
  public:
-  NetworkPredictor(UNet net, bool trained, std::string description, at::Device device,
-                   bool bf16)
+  NetworkPredictor(UNet net, bool trained, std::string description, at::Device device, bool bf16)
       : net_(std::move(net)),
         trained_(trained),
         description_(std::move(description)),
@@ -50,8 +49,8 @@ class NetworkPredictor final : public Predictor {
   Prediction predict_with_uncertainty(const at::Tensor& linear_input, int samples,
                                       at::Tensor* uncertainty) const override {
     if (samples < 2 || samples > 64) {
-      throw Error(ErrorCode::kInvalidArgument, "uncertainty samples must be in [2, 64], got " +
-                                                   std::to_string(samples));
+      throw Error(ErrorCode::kInvalidArgument,
+                  "uncertainty samples must be in [2, 64], got " + std::to_string(samples));
     }
     std::vector<at::Tensor> unit;
     Prediction first;
@@ -101,12 +100,6 @@ class NetworkPredictor final : public Predictor {
   bool bf16_;
 };
 
-std::string describe(const NetworkConfig& c) {
-  std::ostringstream s;
-  s << "flashmat-unet width " << c.width << " depth " << c.depth;
-  return s.str();
-}
-
 }  // namespace
 
 std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
@@ -115,8 +108,8 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
                 "device must be \"cpu\" or \"cuda\", got \"" + options.device + "\"");
   }
   if (options.device != "cpu" && !torch::cuda::is_available()) {
-    throw Error(ErrorCode::kUnsupported, "device " + options.device +
-                                             " requested but this build has no usable CUDA");
+    throw Error(ErrorCode::kUnsupported,
+                "device " + options.device + " requested but this build has no usable CUDA");
   }
   if (options.threads < 0) {
     throw Error(ErrorCode::kInvalidArgument, "threads must be >= 0");
@@ -129,23 +122,24 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) {
     if (!options.allow_untrained) {
-      throw Error(ErrorCode::kIoError, "model file " + path + " not found (train one with "
-                                       "flashmat-train, or allow the untrained fallback)");
+      throw Error(ErrorCode::kIoError, "model file " + path +
+                                           " not found (train one with "
+                                           "flashmat-train, or allow the untrained fallback)");
     }
     NetworkConfig config;
     config.width = options.untrained_width;
     UNet net(config);
     net->initialize(options.untrained_seed);
-    std::string description = "untrained " + describe(config) + " (seed " +
+    std::string description = "untrained " + describe_network(config) + " (seed " +
                               std::to_string(options.untrained_seed) + "; no model at " + path +
                               ")";
-    return std::make_unique<NetworkPredictor>(std::move(net), false, std::move(description),
-                                              device, options.bf16);
+    return std::make_unique<NetworkPredictor>(std::move(net), false, std::move(description), device,
+                                              options.bf16);
   }
   ModelInfo info;
   UNet net = load_model(path, &info);
-  std::string description = describe(info.config) + ", " + std::to_string(info.training_steps) +
-                            " steps, " + path;
+  std::string description = describe_network(info.config) + ", " +
+                            std::to_string(info.training_steps) + " steps, " + path;
   return std::make_unique<NetworkPredictor>(std::move(net), true, std::move(description), device,
                                             options.bf16);
 }

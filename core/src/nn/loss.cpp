@@ -46,8 +46,8 @@ std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOpti
   for (int i = 0; i < options.specular_configs; ++i) {
     at::Tensor v = sample_cosine_hemisphere(batch, gen);
     at::Tensor l = v * mirror;
-    at::Tensor shift = at::cat({at::rand({batch, 2}, gen, cpu) * 2.0 - 1.0,
-                                at::zeros({batch, 1}, cpu)}, 1);
+    at::Tensor shift =
+        at::cat({at::rand({batch, 2}, gen, cpu) * 2.0 - 1.0, at::zeros({batch, 1}, cpu)}, 1);
     at::Tensor dv = at::empty({batch, 1}, cpu).normal_(0.5, 0.75, gen).exp_();
     at::Tensor dl = at::empty({batch, 1}, cpu).normal_(0.5, 0.75, gen).exp_();
     LossScene s;

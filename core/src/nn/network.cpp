@@ -53,10 +53,14 @@ void NetworkConfig::validate() const {
 }
 
 std::string network_config_to_json(const NetworkConfig& c) {
-  nlohmann::json j = {{"model", "flashmat-unet"},     {"width", c.width},
-                      {"depth", c.depth},             {"in_channels", c.in_channels},
-                      {"out_channels", c.out_channels}, {"dropout", c.dropout},
-                      {"prior_diffuse", c.prior_diffuse}, {"prior_roughness", c.prior_roughness},
+  nlohmann::json j = {{"model", "flashmat-unet"},
+                      {"width", c.width},
+                      {"depth", c.depth},
+                      {"in_channels", c.in_channels},
+                      {"out_channels", c.out_channels},
+                      {"dropout", c.dropout},
+                      {"prior_diffuse", c.prior_diffuse},
+                      {"prior_roughness", c.prior_roughness},
                       {"prior_specular", c.prior_specular}};
   return j.dump();
 }
@@ -118,9 +122,9 @@ ScopedCpuAutocast::~ScopedCpuAutocast() {
 void check_network_input(const NetworkConfig& config, const at::Tensor& input) {
   const int64_t s = config.stride();
   if (input.dim() != 4 || input.size(1) != config.in_channels) {
-    throw Error(ErrorCode::kInvalidArgument,
-                "network input must be [B," + std::to_string(config.in_channels) +
-                    ",H,W], got " + c10::str(input.sizes()));
+    throw Error(ErrorCode::kInvalidArgument, "network input must be [B," +
+                                                 std::to_string(config.in_channels) +
+                                                 ",H,W], got " + c10::str(input.sizes()));
   }
   if (input.size(0) < 1 || input.size(2) < s || input.size(3) < s || input.size(2) % s != 0 ||
       input.size(3) % s != 0) {
@@ -200,7 +204,8 @@ UNetImpl::UNetImpl(const NetworkConfig& config) : config_(config) {
           "conv2", torch::nn::Conv2d(Conv2dOptions(out, out, kKernel).bias(false)));
     } else {
       layer->conv = layer->register_module(
-          "conv", torch::nn::Conv2d(Conv2dOptions(in, out, kKernel).stride(2).padding(1).bias(false)));
+          "conv",
+          torch::nn::Conv2d(Conv2dOptions(in, out, kKernel).stride(2).padding(1).bias(false)));
     }
     if (layer->norm) {
       layer->norm_scale = layer->register_parameter("norm_scale", torch::ones({out}));
@@ -214,8 +219,8 @@ UNetImpl::UNetImpl(const NetworkConfig& config) : config_(config) {
       layer->global = layer->register_module(
           "global_fc", torch::nn::Linear(torch::nn::LinearOptions(2 * out, channels_[i + 1])));
     }
-    const std::string name = decoder ? "dec" + std::to_string(i - depth + 1)
-                                     : "enc" + std::to_string(i + 1);
+    const std::string name =
+        decoder ? "dec" + std::to_string(i - depth + 1) : "enc" + std::to_string(i + 1);
     layers_.push_back(register_module(name, layer));
   }
   output_prior_ = register_parameter("output_prior", torch::zeros({config_.out_channels}));
@@ -252,8 +257,8 @@ void UNetImpl::initialize(uint64_t seed) {
     auto pre = [](double v) { return std::atanh(2.0 * v - 1.0); };
     const double d = pre(config_.prior_diffuse), r = pre(config_.prior_roughness),
                  s = pre(config_.prior_specular);
-    const float values[9] = {0, 0, float(d), float(d), float(d), float(r), float(s), float(s),
-                             float(s)};
+    const float values[9] = {0,        0,        float(d), float(d), float(d),
+                             float(r), float(s), float(s), float(s)};
     output_prior_.copy_(torch::from_blob(const_cast<float*>(values), {9}, at::kFloat));
   }
 }

@@ -1,10 +1,13 @@
 // The training loop, checkpoints and logs; see train.h.
 #include "flashmat/train.h"
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -52,7 +55,6 @@ std::vector<CsvRow> read_log(const fs::path& path, int64_t up_to_step) {
   std::getline(in, line);  // header
   while (std::getline(in, line)) {
     CsvRow r{};
-    std::string val;
     std::istringstream s(line);
     std::string field;
     std::vector<std::string> f;
@@ -111,6 +113,7 @@ void TrainOptions::validate() const {
   require(learning_rate > 0 && learning_rate < 1, "learning rate must be in (0, 1)");
   require(beta1 >= 0 && beta1 < 1, "beta1 must be in [0, 1)");
   require(steps >= 1, "steps must be >= 1");
+  require(max_minutes >= 0, "max minutes must be >= 0");
   require(loss == "paper" || loss == "mixed", "loss must be \"paper\" or \"mixed\"");
   require(device == "cpu" || device.rfind("cuda", 0) == 0, "device must be cpu or cuda");
   require(threads >= 0, "threads must be >= 0");
@@ -125,8 +128,9 @@ void TrainOptions::validate() const {
 TrainResult train(const TrainOptions& options, std::ostream& log, const std::atomic<bool>* stop) {
   options.validate();
   if (options.device != "cpu" && !torch::cuda::is_available()) {
-    throw Error(ErrorCode::kUnsupported, "device " + options.device + " requested but CUDA is "
-                                         "not available in this build");
+    throw Error(ErrorCode::kUnsupported, "device " + options.device +
+                                             " requested but CUDA is "
+                                             "not available in this build");
   }
   if (options.threads > 0) at::set_num_threads(options.threads);
   keep_freed_memory();
@@ -148,14 +152,13 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   UNet net(options.network);
   net->initialize(stream_seed(options.seed, 0));
   net->to(device);
-  torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(options.learning_rate)
-                                                 .betas({options.beta1, 0.999})
-                                                 .eps(1e-8));
+  torch::optim::Adam adam(
+      net->parameters(),
+      torch::optim::AdamOptions(options.learning_rate).betas({options.beta1, 0.999}).eps(1e-8));
   at::Generator data_gen = make_cpu_generator(stream_seed(options.seed, 1));
   at::Generator loss_gen = make_cpu_generator(stream_seed(options.seed, 2));
   at::Generator dropout_gen = at::detail::getDefaultCPUGenerator();  // at::dropout's source
-  set_generator_state(dropout_gen,
-                      make_cpu_generator(stream_seed(options.seed, 3)).get_state());
+  set_generator_state(dropout_gen, make_cpu_generator(stream_seed(options.seed, 3)).get_state());
 
   TrainResult result;
   double elapsed_before = 0;
@@ -196,9 +199,11 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   log << "training " << describe_network(options.network) << " on " << source->describe()
       << ", batch " << options.batch << ", " << options.steps << " steps, " << options.device
       << (options.bf16 ? " bf16" : "") << "\n";
+  const bool interactive = &log == &std::cerr && isatty(STDERR_FILENO);
   ProgressBar::Options bar_options;
   bar_options.label = "train";
   bar_options.unit = "samples";
+  bar_options.interactive = interactive ? 1 : 0;
   ProgressBar bar((options.steps - result.start_step) * options.batch, log, bar_options);
   const auto start = Clock::now();
   auto last_checkpoint = start;
@@ -213,6 +218,10 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   while (step < options.steps) {
     if (stop && stop->load()) {
       result.interrupted = true;
+      break;
+    }
+    if (options.max_minutes > 0 && elapsed() >= options.max_minutes * 60) {
+      result.out_of_time = true;
       break;
     }
     SynthesisBatch batch = source->next(options.batch, data_gen);
@@ -233,7 +242,8 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
     ++window_steps;
     bar.add(options.batch);
 
-    const bool last = step == options.steps;
+    const bool last = step == options.steps ||
+                      (options.max_minutes > 0 && elapsed() >= options.max_minutes * 60);
     const bool do_eval = validation.size() > 0 && (step % options.eval_every == 0 || last);
     if (step % options.log_every == 0 || do_eval || last) {
       CsvRow row{step, window_loss / window_steps, -1, 0, elapsed()};
@@ -251,7 +261,8 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
       std::snprintf(buf, sizeof buf, "step %lld loss %.4f%s %.2f samples/s",
                     static_cast<long long>(step), row.train,
                     row.val >= 0 ? (" val " + std::to_string(row.val)).c_str() : "", row.rate);
-      log << "\r" << buf << "\x1b[K\n";
+      if (interactive) log << "\r\x1b[K";  // over the progress bar's line
+      log << buf << "\n";
       window_loss = 0;
       window_steps = 0;
       window_start = Clock::now();
@@ -264,6 +275,9 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   }
   bar.finish();
   result.steps = step;
+  if (result.out_of_time) {
+    log << "time budget of " << options.max_minutes << " min reached at step " << step << "\n";
+  }
   save(step, elapsed());
   if (!rows.empty()) plot_log(plot_path, rows);
   if (result.interrupted) {
@@ -274,8 +288,8 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   ModelInfo info;
   info.config = options.network;
   info.training_steps = step;
-  info.generator_version = options.dataset_dir.empty() ? options.generator_version
-                                                       : "dataset:" + options.dataset_dir;
+  info.generator_version =
+      options.dataset_dir.empty() ? options.generator_version : "dataset:" + options.dataset_dir;
   nlohmann::json evaluation = {{"validation_rendering_loss", result.validation_loss},
                                {"validation_samples", validation.size()},
                                {"validation_seed", kValidationSeed},

@@ -1,5 +1,5 @@
-// Pieces of the training loop shared by train.cpp, eval.cpp and the tests' friends:
-// checkpoints, the fixed validation set. Private to the nn module.
+// Pieces of the training loop (train.cpp) implemented in train_support.cpp: checkpoints, the
+// fixed validation set. Private to the nn module.
 #pragma once
 
 #include <memory>
@@ -19,7 +19,7 @@ struct Checkpoint {
   int64_t step = 0;
   double elapsed_seconds = 0;
   std::string network_json;
-  at::Tensor data_rng, loss_rng, dropout_rng;  // generator states
+  at::Tensor data_rng, loss_rng, dropout_rng;               // generator states
   std::shared_ptr<torch::serialize::InputArchive> archive;  // model and optimizer, when read
 };
 

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "flashmat/error.h"
+#include "flashmat/eval.h"
 #include "flashmat/map_io.h"
 #include "flashmat/train.h"
 #include "train_internal.h"
@@ -38,7 +39,8 @@ class DatasetSource final : public BatchSource {
  public:
   DatasetSource(const std::string& dir, int64_t resolution)
       : folder_(dir), dir_(dir), resolution_(resolution) {
-    if (folder_.size() == 0) throw Error(ErrorCode::kIoError, "dataset folder " + dir + " has no PNG files");
+    if (folder_.size() == 0)
+      throw Error(ErrorCode::kIoError, "dataset folder " + dir + " has no PNG files");
     const DatasetSample first = folder_.load(0);
     if (first.input.size(2) < resolution_) {
       throw Error(ErrorCode::kInvalidArgument,
@@ -114,7 +116,8 @@ void write_checkpoint(const std::string& path, const Checkpoint& cp, torch::nn::
     archive.save_to(tmp);
   } catch (const c10::Error& e) {
     std::remove(tmp.c_str());
-    throw Error(ErrorCode::kIoError, "cannot write checkpoint " + tmp + ": " + e.what_without_backtrace());
+    throw Error(ErrorCode::kIoError,
+                "cannot write checkpoint " + tmp + ": " + e.what_without_backtrace());
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
@@ -142,8 +145,8 @@ Checkpoint read_checkpoint(const std::string& path) {
     cp.archive->read("loss_rng", cp.loss_rng);
     cp.archive->read("dropout_rng", cp.dropout_rng);
   } catch (const c10::Error& e) {
-    throw Error(ErrorCode::kBadWeights, "cannot read checkpoint " + path + ": " +
-                                            e.what_without_backtrace());
+    throw Error(ErrorCode::kBadWeights,
+                "cannot read checkpoint " + path + ": " + e.what_without_backtrace());
   }
   return cp;
 }
@@ -168,19 +171,9 @@ void apply_checkpoint(const Checkpoint& cp, torch::nn::Module& model,
 ValidationSet make_validation_set(const SynthConfig& config, int64_t samples, uint64_t seed) {
   ValidationSet set;
   if (samples <= 0) return set;
-  SynthConfig c = config;
-  c.device = "cpu";
-  Synthesizer synth(c);
-  at::Generator gen = make_cpu_generator(seed);
-  std::vector<at::Tensor> photos;
-  std::vector<Svbrdf> maps;
-  for (int64_t done = 0; done < samples; done += 8) {
-    SynthesisBatch b = synth.next(std::min<int64_t>(8, samples - done), gen);
-    photos.push_back(b.photo);
-    maps.push_back(b.maps);
-  }
-  set.photos = at::cat(photos, 0);
-  set.maps = cat(maps);
+  EvalSet drawn = procedural_eval_set(config, samples, seed);
+  set.photos = drawn.photos;
+  set.maps = drawn.maps;
   at::Generator scene_gen = make_cpu_generator(seed + 1);
   set.scenes = sample_loss_scenes(samples, {}, scene_gen, at::kFloat);
   return set;

@@ -23,9 +23,12 @@ constexpr const char* kFormat = "flashmat-unet/1";
 
 at::ScalarType scalar_type(WeightsDtype d) {
   switch (d) {
-    case WeightsDtype::kF32: return at::kFloat;
-    case WeightsDtype::kF16: return at::kHalf;
-    case WeightsDtype::kBF16: return at::kBFloat16;
+    case WeightsDtype::kF32:
+      return at::kFloat;
+    case WeightsDtype::kF16:
+      return at::kHalf;
+    case WeightsDtype::kBF16:
+      return at::kBFloat16;
   }
   return at::kFloat;
 }
@@ -44,9 +47,12 @@ std::string shape_str(const std::vector<int64_t>& shape) {
 
 const char* weights_dtype_name(WeightsDtype d) {
   switch (d) {
-    case WeightsDtype::kF32: return "F32";
-    case WeightsDtype::kF16: return "F16";
-    case WeightsDtype::kBF16: return "BF16";
+    case WeightsDtype::kF32:
+      return "F32";
+    case WeightsDtype::kF16:
+      return "F16";
+    case WeightsDtype::kBF16:
+      return "BF16";
   }
   return "?";
 }
@@ -78,8 +84,9 @@ std::string encode_safetensors(const NamedTensors& tensors,
   uint64_t offset = 0;
   for (const auto& [name, tensor] : tensors) {
     if (name.empty() || name == "__metadata__" || !seen.insert(name).second) {
-      throw Error(ErrorCode::kInvalidArgument, "tensor name '" + name + "' is empty, reserved "
-                                               "or repeated");
+      throw Error(ErrorCode::kInvalidArgument, "tensor name '" + name +
+                                                   "' is empty, reserved "
+                                                   "or repeated");
     }
     auto t = tensor.detach().to(at::kCPU).to(scalar_type(storage)).contiguous();
     const uint64_t bytes = t.numel() * t.element_size();
@@ -103,8 +110,9 @@ std::string encode_safetensors(const NamedTensors& tensors,
 }
 
 WeightsFile decode_safetensors(const std::string& bytes, const std::string& origin) {
-  if (bytes.size() < 8) bad(origin, "file too short for a safetensors header (" +
-                                        std::to_string(bytes.size()) + " bytes)");
+  if (bytes.size() < 8)
+    bad(origin,
+        "file too short for a safetensors header (" + std::to_string(bytes.size()) + " bytes)");
   uint64_t n = 0;
   std::memcpy(&n, bytes.data(), 8);
   if (n < 2 || n > kMaxHeaderBytes || n > bytes.size() - 8) {
@@ -123,7 +131,10 @@ WeightsFile decode_safetensors(const std::string& bytes, const std::string& orig
   WeightsFile file;
   const uint64_t data_size = bytes.size() - 8 - n;
   const char* data = bytes.data() + 8 + n;
-  struct Span { uint64_t begin, end; std::string name; };
+  struct Span {
+    uint64_t begin, end;
+    std::string name;
+  };
   std::vector<Span> spans;
   bool first = true;
   for (const auto& [name, entry] : header.items()) {
@@ -143,10 +154,14 @@ WeightsFile decode_safetensors(const std::string& bytes, const std::string& orig
     if (!entry["dtype"].is_string()) bad(origin, where + "dtype is not a string");
     const std::string dtype_name = entry["dtype"].get<std::string>();
     WeightsDtype dtype;
-    if (dtype_name == "F32") dtype = WeightsDtype::kF32;
-    else if (dtype_name == "F16") dtype = WeightsDtype::kF16;
-    else if (dtype_name == "BF16") dtype = WeightsDtype::kBF16;
-    else bad(origin, where + "unsupported dtype " + dtype_name + " (expected F32, F16 or BF16)");
+    if (dtype_name == "F32")
+      dtype = WeightsDtype::kF32;
+    else if (dtype_name == "F16")
+      dtype = WeightsDtype::kF16;
+    else if (dtype_name == "BF16")
+      dtype = WeightsDtype::kBF16;
+    else
+      bad(origin, where + "unsupported dtype " + dtype_name + " (expected F32, F16 or BF16)");
     if (first) file.storage = dtype;
     first = false;
 
@@ -156,7 +171,8 @@ WeightsFile decode_safetensors(const std::string& bytes, const std::string& orig
     std::vector<int64_t> shape;
     uint64_t numel = 1;
     for (const auto& d : shape_json) {
-      if (!d.is_number_unsigned()) bad(origin, where + "shape entries must be non-negative integers");
+      if (!d.is_number_unsigned())
+        bad(origin, where + "shape entries must be non-negative integers");
       const uint64_t v = d.get<uint64_t>();
       if (v > data_size || (v && numel > data_size / v)) bad(origin, where + "shape too large");
       numel *= v;
@@ -256,8 +272,9 @@ void load_module_tensors(torch::nn::Module& module, const WeightsFile& file,
   }
   for (const auto& [name, target] : targets) {
     const at::Tensor* src = file.find(name);
-    if (!src) bad(origin, "missing tensor '" + name + "', expected shape " +
-                              shape_str(target.sizes().vec()));
+    if (!src)
+      bad(origin,
+          "missing tensor '" + name + "', expected shape " + shape_str(target.sizes().vec()));
     if (src->sizes() != target.sizes()) {
       bad(origin, "tensor '" + name + "': expected shape " + shape_str(target.sizes().vec()) +
                       ", got " + shape_str(src->sizes().vec()));
@@ -267,8 +284,7 @@ void load_module_tensors(torch::nn::Module& module, const WeightsFile& file,
   for (auto& [name, target] : targets) target.copy_(*file.find(name));
 }
 
-void save_model(const std::string& path, UNet& net, const ModelInfo& info,
-                WeightsDtype storage) {
+void save_model(const std::string& path, UNet& net, const ModelInfo& info, WeightsDtype storage) {
   std::map<std::string, std::string> meta = info.extra;
   meta["format"] = kFormat;
   meta["architecture"] = network_config_to_json(net->config());
@@ -308,11 +324,15 @@ UNet model_from_weights(const WeightsFile& file, const std::string& origin, Mode
     }
   }
   for (const auto& [k, v] : file.metadata) {
-    if (k == "generator_version") parsed.generator_version = v;
-    else if (k == "evaluation") parsed.evaluation = v;
-    else if (k == "description") parsed.description = v;
+    if (k == "generator_version")
+      parsed.generator_version = v;
+    else if (k == "evaluation")
+      parsed.evaluation = v;
+    else if (k == "description")
+      parsed.description = v;
     else if (k != "format" && k != "architecture" && k != "input_transform" &&
-             k != "training_steps" && k != "storage_dtype") parsed.extra[k] = v;
+             k != "training_steps" && k != "storage_dtype")
+      parsed.extra[k] = v;
   }
   UNet net(parsed.config);
   load_module_tensors(*net, file, origin);

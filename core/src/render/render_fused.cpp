@@ -81,74 +81,71 @@ struct Texel {
   }
 };
 
-template <typename T>
-void forward_kernel(const Scene<T>& sc, T* out) {
+// Calls body(texel, b, p, base3, I) for every texel (b: sample, p: pixel index in the plane,
+// base3: offset of the sample's 3-channel block, I: its light intensity); rows go to threads.
+template <typename T, typename Body>
+void for_each_texel(const Scene<T>& sc, Body&& body) {
   at::parallel_for(0, sc.batch * sc.h, 16, [&](int64_t begin, int64_t end) {
     for (int64_t row = begin; row < end; ++row) {
       const int64_t b = row / sc.h, i = row % sc.h, base3 = b * 3 * sc.plane;
       const T* I = sc.lip + sc.li_channels * b;
-      for (int64_t j = 0; j < sc.w; ++j) {
-        const Texel<T> t(sc, b, i, j);
-        const int64_t p = i * sc.w + j;
-        const T scale = t.nl * t.falloff, gd = t.G * t.D * T(0.25);
-        for (int c = 0; c < 3; ++c) {
-          const int64_t at_c = base3 + c * sc.plane + p;
-          const T spec = sc.sp[at_c];
-          const T F = spec + (1 - spec) * t.fresnel_w;
-          const T value = sc.dp[at_c] * (1 - spec) * T(M_1_PI) + F * gd;
-          out[at_c] = value * scale * I[sc.li_channels == 1 ? 0 : c];
-        }
-      }
+      for (int64_t j = 0; j < sc.w; ++j) body(Texel<T>(sc, b, i, j), b, i * sc.w + j, base3, I);
+    }
+  });
+}
+
+template <typename T>
+void forward_kernel(const Scene<T>& sc, T* out) {
+  for_each_texel(sc, [&](const Texel<T>& t, int64_t, int64_t p, int64_t base3, const T* I) {
+    const T scale = t.nl * t.falloff, gd = t.G * t.D * T(0.25);
+    for (int c = 0; c < 3; ++c) {
+      const int64_t at_c = base3 + c * sc.plane + p;
+      const T spec = sc.sp[at_c];
+      const T F = spec + (1 - spec) * t.fresnel_w;
+      const T value = sc.dp[at_c] * (1 - spec) * T(M_1_PI) + F * gd;
+      out[at_c] = value * scale * I[sc.li_channels == 1 ? 0 : c];
     }
   });
 }
 
 template <typename T>
 void backward_kernel(const Scene<T>& sc, const T* grad_out, T* gn, T* gd, T* gr, T* gs) {
-  at::parallel_for(0, sc.batch * sc.h, 16, [&](int64_t begin, int64_t end) {
-    for (int64_t row = begin; row < end; ++row) {
-      const int64_t b = row / sc.h, i = row % sc.h, base3 = b * 3 * sc.plane;
-      const T* I = sc.lip + sc.li_channels * b;
-      for (int64_t j = 0; j < sc.w; ++j) {
-        const Texel<T> t(sc, b, i, j);
-        const int64_t p = i * sc.w + j;
-        const T scale = t.nl * t.falloff;
-        // sum_c g_c I_c F_c / 4 (the specular lobe's weight) and the full per-texel value.
-        T spec_weight = 0, value_weight = 0;
-        for (int c = 0; c < 3; ++c) {
-          const int64_t at_c = base3 + c * sc.plane + p;
-          const T gi = grad_out[at_c] * I[sc.li_channels == 1 ? 0 : c];
-          const T spec = sc.sp[at_c], diff = sc.dp[at_c];
-          const T F = spec + (1 - spec) * t.fresnel_w;
-          spec_weight += gi * F * T(0.25);
-          value_weight += gi * (diff * (1 - spec) * T(M_1_PI) + F * t.G * t.D * T(0.25));
-          gd[at_c] = gi * scale * (1 - spec) * T(M_1_PI);
-          gs[at_c] = gi * scale * (-diff * T(M_1_PI) + (1 - t.fresnel_w) * t.G * t.D * T(0.25));
-        }
-        // Derivatives of D and G1 (zero where a max(0.001, .) clamp is active).
-        const bool q_free = t.q > T(0.001);
-        const T q3 = t.q * t.q * t.q;
-        const T dD_da2 = q_free ? T(1) / (T(M_PI) * t.q * t.q) - 2 * t.a2 * t.nh * t.nh / (T(M_PI) * q3)
-                                : T(1) / (T(M_PI) * T(1e-6));
-        const T dD_dnh = q_free ? -4 * t.a2 * t.nh * (t.a2 - 1) / (T(M_PI) * q3) : T(0);
-        const T dG1l_dm = t.m_l > T(0.001) ? -t.G1l * t.G1l : T(0);
-        const T dG1v_dm = t.m_v > T(0.001) ? -t.G1v * t.G1v : T(0);
-        // alpha: D through a2 = alpha^2, G1 through k = alpha / 2 and m = x (1 - k) + k.
-        const T dG_dalpha = T(0.5) * (dG1l_dm * (1 - t.nl) * t.G1v + t.G1l * dG1v_dm * (1 - t.nv));
-        const T dspec_dalpha = dG_dalpha * t.D + t.G * dD_da2 * 2 * t.alpha;
-        const T raw_rough = sc.rp[b * sc.plane + p];
-        gr[b * sc.plane + p] = raw_rough >= T(ggx::kMinRoughness)
-                                   ? spec_weight * scale * dspec_dalpha * 2 * raw_rough : T(0);
-        // Normal: through n.l (cosine factor and G1(l)), n.v (G1(v)) and n.h (D).
-        const T d_nl = t.nl_raw >= 0 ? value_weight * t.falloff +
-                                           spec_weight * scale * t.D * dG1l_dm * (1 - t.k) * t.G1v
-                                     : T(0);
-        const T d_nv = t.nv_raw >= 0 ? spec_weight * scale * t.D * t.G1l * dG1v_dm * (1 - t.k) : T(0);
-        const T d_nh = t.nh_raw >= 0 ? spec_weight * scale * t.G * dD_dnh : T(0);
-        for (int c = 0; c < 3; ++c) {
-          gn[base3 + c * sc.plane + p] = d_nl * t.l[c] + d_nv * t.v[c] + d_nh * t.hv[c];
-        }
-      }
+  for_each_texel(sc, [&](const Texel<T>& t, int64_t b, int64_t p, int64_t base3, const T* I) {
+    const T scale = t.nl * t.falloff;
+    // sum_c g_c I_c F_c / 4 (the specular lobe's weight) and the full per-texel value.
+    T spec_weight = 0, value_weight = 0;
+    for (int c = 0; c < 3; ++c) {
+      const int64_t at_c = base3 + c * sc.plane + p;
+      const T gi = grad_out[at_c] * I[sc.li_channels == 1 ? 0 : c];
+      const T spec = sc.sp[at_c], diff = sc.dp[at_c];
+      const T F = spec + (1 - spec) * t.fresnel_w;
+      spec_weight += gi * F * T(0.25);
+      value_weight += gi * (diff * (1 - spec) * T(M_1_PI) + F * t.G * t.D * T(0.25));
+      gd[at_c] = gi * scale * (1 - spec) * T(M_1_PI);
+      gs[at_c] = gi * scale * (-diff * T(M_1_PI) + (1 - t.fresnel_w) * t.G * t.D * T(0.25));
+    }
+    // Derivatives of D and G1 (zero where a max(0.001, .) clamp is active).
+    const bool q_free = t.q > T(0.001);
+    const T q3 = t.q * t.q * t.q;
+    const T dD_da2 = q_free ? T(1) / (T(M_PI) * t.q * t.q) - 2 * t.a2 * t.nh * t.nh / (T(M_PI) * q3)
+                            : T(1) / (T(M_PI) * T(1e-6));
+    const T dD_dnh = q_free ? -4 * t.a2 * t.nh * (t.a2 - 1) / (T(M_PI) * q3) : T(0);
+    const T dG1l_dm = t.m_l > T(0.001) ? -t.G1l * t.G1l : T(0);
+    const T dG1v_dm = t.m_v > T(0.001) ? -t.G1v * t.G1v : T(0);
+    // alpha: D through a2 = alpha^2, G1 through k = alpha / 2 and m = x (1 - k) + k.
+    const T dG_dalpha = T(0.5) * (dG1l_dm * (1 - t.nl) * t.G1v + t.G1l * dG1v_dm * (1 - t.nv));
+    const T dspec_dalpha = dG_dalpha * t.D + t.G * dD_da2 * 2 * t.alpha;
+    const T raw_rough = sc.rp[b * sc.plane + p];
+    gr[b * sc.plane + p] = raw_rough >= T(ggx::kMinRoughness)
+                               ? spec_weight * scale * dspec_dalpha * 2 * raw_rough : T(0);
+    // Normal: through n.l (cosine factor and G1(l)), n.v (G1(v)) and n.h (D).
+    const T d_nl = t.nl_raw >= 0 ? value_weight * t.falloff +
+                                       spec_weight * scale * t.D * dG1l_dm * (1 - t.k) * t.G1v
+                                 : T(0);
+    const T d_nv = t.nv_raw >= 0 ? spec_weight * scale * t.D * t.G1l * dG1v_dm * (1 - t.k) : T(0);
+    const T d_nh = t.nh_raw >= 0 ? spec_weight * scale * t.G * dD_dnh : T(0);
+    for (int c = 0; c < 3; ++c) {
+      gn[base3 + c * sc.plane + p] = d_nl * t.l[c] + d_nv * t.v[c] + d_nh * t.hv[c];
     }
   });
 }

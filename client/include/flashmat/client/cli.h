@@ -1,0 +1,47 @@
+// The `flashmat` command line: subcommands over ApiClient, batch and loadtest. `run_cli` is
+// the whole program minus main, so tests can run it in-process. Exit codes: 0 success, 1 a
+// request or capture failed, 2 bad usage.
+#pragma once
+
+#include <map>
+#include <ostream>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace flashmat::client {
+
+struct ParsedArgs {
+  std::vector<std::string> positional;
+  std::map<std::string, std::string> values;  // "--url" -> "http://..."
+  std::set<std::string> flags;                // "--wait"
+
+  std::string value(const std::string& name, const std::string& fallback = "") const;
+  bool flag(const std::string& name) const { return flags.count(name) > 0; }
+};
+
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Options may come anywhere; "--name=value" and "--name value" both work; "-o" is
+// "--output". Throws UsageError for unknown options or missing values.
+ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::string>& values,
+                      const std::set<std::string>& flags);
+
+// `flashmat capture` runs the network offline, without a server, in the flashmat-capture
+// helper next to this executable (which links the core and torch), so that every other
+// command starts in milliseconds instead of loading torch. Replaces the process; returns only
+// on failure.
+int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err);
+
+int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+
+// The options `flashmat capture` takes (shared with flashmat-capture).
+const std::set<std::string>& capture_values();
+const std::set<std::string>& capture_flags();
+
+std::string cli_usage();
+
+}  // namespace flashmat::client

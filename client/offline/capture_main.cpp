@@ -1,0 +1,98 @@
+// flashmat-capture (what `flashmat capture PHOTO -o DIR` runs): the whole capture in this
+// process, no server: prepare the photo, run flashmat::Predictor, write the maps
+// (flashmat/map_io), input.png and capture.json. The only client program that links torch.
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+#include "flashmat/client/api_client.h"
+#include "flashmat/client/cli.h"
+#include "flashmat/error.h"
+#include "flashmat/inference.h"
+#include "flashmat/map_io.h"
+
+namespace flashmat::client {
+namespace {
+
+int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err) {
+  namespace fsys = std::filesystem;
+  try {
+    const std::string photo_path = args.positional.at(0);
+    const std::string dir = args.value("--output");
+    std::vector<std::pair<std::string, std::string>> fields;
+    if (!args.value("--fov").empty()) fields.emplace_back("fov_degrees", args.value("--fov"));
+    if (!args.value("--focal-length").empty())
+      fields.emplace_back("focal_length_35mm", args.value("--focal-length"));
+    if (args.flag("--linear")) fields.emplace_back("linear", "true");
+    if (!args.value("--resolution").empty())
+      fields.emplace_back("resolution", args.value("--resolution"));
+    proto::CaptureParams params = proto::parse_capture_params(fields, 4096);
+
+    PredictorOptions po;
+    po.model_path = args.value("--model");
+    po.allow_untrained = args.flag("--allow-untrained");
+    po.threads = args.value("--threads").empty() ? 0 : std::stoi(args.value("--threads"));
+    if (po.threads > 0) at::set_num_threads(po.threads);
+    auto predictor = Predictor::load(po);
+
+    PhotoOptions photo;
+    photo.output_size = params.resolution;
+    photo.input_is_linear = params.linear;
+    photo.fov_degrees = params.fov_degrees;
+    photo.focal_length_35mm = params.focal_length_35mm;
+    Prediction p = predictor->predict_photo(read_file(photo_path), photo);
+
+    fsys::create_directories(dir);
+    write_maps(dir, p.maps);
+    PngOptions srgb;
+    srgb.srgb = true;
+    write_png(fsys::path(dir) / "input.png", p.input[0].clamp(0, 1), srgb);
+    nlohmann::json description = {{"photo", photo_path},
+                                  {"params", params},
+                                  {"model", predictor->description()},
+                                  {"model_trained", predictor->trained()},
+                                  {"timings_ms",
+                                   {{"prepare", p.timings.prepare_ms},
+                                    {"inference", p.timings.inference_ms},
+                                    {"decode", p.timings.decode_ms},
+                                    {"total", p.timings.total_ms}}},
+                                  {"photo_info",
+                                   {{"format", p.photo.format},
+                                    {"width", p.photo.width},
+                                    {"height", p.photo.height},
+                                    {"fov_degrees", p.photo.fov_degrees},
+                                    {"fov_source", p.photo.fov_source},
+                                    {"crop_side", p.photo.crop_side}}}};
+    std::ofstream(fsys::path(dir) / "capture.json") << description.dump(2) << "\n";
+    out << photo_path << "  done  " << static_cast<int>(p.timings.total_ms) << " ms"
+        << (predictor->trained() ? "" : "  (untrained model)") << "  saved to " << dir << "\n";
+    return 0;
+  } catch (const Error& e) {
+    err << "flashmat: error: " << e.what() << " (" << error_code_name(e.code()) << ")\n";
+    return 1;
+  } catch (const std::exception& e) {
+    err << "flashmat: error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace
+}  // namespace flashmat::client
+
+int main(int argc, char** argv) {
+  using namespace flashmat::client;
+  try {
+    ParsedArgs args = parse_args(std::vector<std::string>(argv + 1, argv + argc), capture_values(),
+                                 capture_flags());
+    if (args.positional.size() != 1 || args.value("--output").empty())
+      throw UsageError("needs PHOTO and -o DIR");
+    return offline_capture(args, std::cout, std::cerr);
+  } catch (const UsageError& e) {
+    std::cerr << "flashmat capture: " << e.what() << "\n"
+              << "usage: flashmat capture PHOTO -o DIR [--model FILE] [--allow-untrained]\n"
+                 "       [--fov DEG | --focal-length MM] [--linear] [--resolution N] "
+                 "[--threads N]\n";
+    return 2;
+  }
+}

@@ -1,0 +1,219 @@
+#include "flashmat/client/batch.h"
+
+#include <openssl/evp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+#include "flashmat/client/progress_bar.h"
+
+namespace flashmat::client {
+namespace {
+
+namespace fsys = std::filesystem;
+using nlohmann::json;
+
+std::string sha256_hex(const std::vector<uint8_t>& bytes, const std::string& extra) {
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int n = 0;
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
+  EVP_DigestUpdate(ctx, bytes.data(), bytes.size());
+  EVP_DigestUpdate(ctx, extra.data(), extra.size());
+  EVP_DigestFinal_ex(ctx, digest, &n);
+  EVP_MD_CTX_free(ctx);
+  static const char* kHex = "0123456789abcdef";
+  std::string out;
+  for (unsigned int i = 0; i < n; ++i) {
+    out += kHex[digest[i] >> 4];
+    out += kHex[digest[i] & 15];
+  }
+  return out;
+}
+
+// OUT/manifest.json, rewritten atomically after every change.
+class Manifest {
+ public:
+  explicit Manifest(std::string path) : path_(std::move(path)) {
+    if (fsys::exists(path_)) {
+      try {
+        auto bytes = read_file(path_);
+        data_ = json::parse(bytes.begin(), bytes.end());
+      } catch (const std::exception& e) {
+        throw std::runtime_error("cannot read manifest " + path_ + ": " + e.what() +
+                                 " (move it away to start over)");
+      }
+    }
+    if (!data_.is_object() || !data_.contains("items"))
+      data_ = {{"version", 1}, {"items", json::object()}};
+  }
+
+  json get(const std::string& file) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto& items = data_["items"];
+    return items.contains(file) ? items[file] : json::object();
+  }
+
+  void set(const std::string& file, const json& entry) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    data_["items"][file] = entry;
+    std::string text = data_.dump(2);
+    write_file_atomic(path_, text.data(), text.size());
+  }
+
+ private:
+  std::string path_;
+  std::mutex mutex_;  // guards data_ and the file
+  json data_;
+};
+
+bool outputs_present(const std::string& dir) {
+  for (const auto& m : proto::map_names())
+    if (!fsys::exists(fsys::path(dir) / (m + ".png"))) return false;
+  return fsys::exists(fsys::path(dir) / "capture.json");
+}
+
+}  // namespace
+
+std::vector<std::string> list_photos(const std::string& dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  fsys::directory_iterator it(dir, ec);
+  if (ec) throw std::runtime_error("cannot list " + dir + ": " + ec.message());
+  for (const auto& entry : it) {
+    if (!entry.is_regular_file()) continue;
+    std::string ext = entry.path().extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+    if (ext == ".jpg" || ext == ".jpeg" || ext == ".png")
+      out.push_back(entry.path().filename().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+void download_capture(ApiClient& api, const proto::CaptureResource& c, const std::string& dir,
+                      const RetryPolicy& retry) {
+  fsys::create_directories(dir);
+  auto save = [&](const std::string& path, const std::string& name) {
+    std::vector<uint8_t> bytes;
+    with_retries([&] { bytes = api.fetch(path); }, retry);
+    write_file_atomic((fsys::path(dir) / name).string(), bytes.data(), bytes.size());
+  };
+  for (const auto& m : proto::map_names()) save(proto::map_path(c.id, m), m + ".png");
+  save(proto::input_path(c.id), "input.png");
+  std::string text = json(c).dump(2);
+  // capture.json last: its presence means the folder is complete.
+  write_file_atomic((fsys::path(dir) / "capture.json").string(), text.data(), text.size());
+}
+
+BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::ostream& progress) {
+  ApiClient check_url(config);  // throws for a malformed URL before any thread starts
+  std::vector<std::string> files = list_photos(o.input_dir);
+  fsys::create_directories(o.output_dir);
+  Manifest manifest((fsys::path(o.output_dir) / "manifest.json").string());
+
+  // Output folder per photo: its stem, or its full name when two photos share a stem.
+  std::vector<std::string> out_names;
+  for (const auto& f : files) {
+    std::string stem = fsys::path(f).stem().string();
+    bool shared = std::count_if(files.begin(), files.end(), [&](const std::string& g) {
+                    return fsys::path(g).stem().string() == stem;
+                  }) > 1;
+    out_names.push_back(shared ? f : stem);
+  }
+
+  BatchReport report;
+  report.total = static_cast<int>(files.size());
+  std::mutex report_mutex;
+  ProgressBar bar(report.total, progress, "batch", o.progress_interactive);
+  std::atomic<size_t> next{0};
+  const std::string params_text = proto::canonical_params(o.params);
+
+  auto process = [&](ApiClient& api, size_t i) {
+    const std::string& file = files[i];
+    std::string out_dir = (fsys::path(o.output_dir) / out_names[i]).string();
+    auto bytes = read_file((fsys::path(o.input_dir) / file).string());
+    std::string sha = sha256_hex(bytes, "\n" + params_text);
+    json entry = manifest.get(file);
+    if (entry.value("sha256", "") != sha) entry = json{{"sha256", sha}};
+    if (entry.value("state", "") == "done" && outputs_present(out_dir)) return std::string("skip");
+
+    std::string id = entry.value("capture", "");
+    if (!id.empty()) {
+      try {
+        api.get(id);
+      } catch (const ClientError& e) {
+        if (e.status() != 404) throw;
+        id.clear();  // deleted on the server: upload again
+      }
+    }
+    if (id.empty()) {
+      UploadResult up;
+      with_retries(
+          [&] {
+            up = api.upload(bytes, sniff_content_type(bytes), o.params,
+                            "batch-" + sha.substr(0, 40));
+          },
+          o.retry);
+      id = up.capture.id;
+      entry["capture"] = id;
+      entry["state"] = "uploaded";
+      manifest.set(file, entry);
+    }
+    proto::CaptureResource c = api.wait(id, o.wait_timeout);
+    if (c.state == proto::CaptureState::kFailed) {
+      entry["state"] = "failed";
+      entry["error"] = c.error ? c.error->detail : "failed";
+      manifest.set(file, entry);
+      throw std::runtime_error(
+          "capture " + id + " failed: " +
+          (c.error ? c.error->detail + " (" + proto::problem_slug(c.error->type) + ")"
+                   : std::string("unknown error")));
+    }
+    download_capture(api, c, out_dir, o.retry);
+    entry["state"] = "done";
+    entry["output"] = out_names[i];
+    entry.erase("error");
+    manifest.set(file, entry);
+    return std::string("done");
+  };
+
+  auto worker = [&] {
+    ApiClient api(config);
+    for (size_t i = next++; i < files.size(); i = next++) {
+      std::string outcome, error;
+      try {
+        outcome = process(api, i);
+      } catch (const ClientError& e) {
+        error = describe(e);
+      } catch (const std::exception& e) {
+        error = e.what();
+      }
+      {
+        std::lock_guard<std::mutex> lock(report_mutex);
+        if (!error.empty()) {
+          ++report.failed;
+          report.failures.push_back({files[i], error});
+        } else if (outcome == "skip") {
+          ++report.skipped;
+        } else {
+          ++report.done;
+        }
+      }
+      bar.advance(!error.empty());
+    }
+  };
+  std::vector<std::thread> threads;
+  int n = std::max(1, std::min<int>(o.concurrency, std::max<int>(1, report.total)));
+  for (int t = 0; t < n; ++t) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  bar.finish();
+  std::sort(report.failures.begin(), report.failures.end(),
+            [](const BatchFailure& a, const BatchFailure& b) { return a.file < b.file; });
+  return report;
+}
+
+}  // namespace flashmat::client

@@ -1,0 +1,348 @@
+#include "flashmat/client/cli.h"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+
+#include "flashmat/client/api_client.h"
+#include "flashmat/client/batch.h"
+#include "flashmat/client/loadtest.h"
+#include "flashmat/error.h"
+
+namespace flashmat::client {
+namespace {
+
+namespace fsys = std::filesystem;
+
+const std::set<std::string> kConnection = {"--url", "--api-key", "--timeout"};
+const std::set<std::string> kParams = {"--fov", "--focal-length", "--resolution"};
+
+std::set<std::string> join(std::initializer_list<std::set<std::string>> sets) {
+  std::set<std::string> out;
+  for (const auto& s : sets) out.insert(s.begin(), s.end());
+  return out;
+}
+
+ClientConfig connection(const ParsedArgs& a) {
+  ClientConfig c = config_from_env();
+  c.url = a.value("--url", c.url);
+  c.api_key = a.value("--api-key", c.api_key);
+  return c;
+}
+
+int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi) {
+  std::string v = a.value(name);
+  if (v.empty()) return fallback;
+  try {
+    size_t used = 0;
+    int n = std::stoi(v, &used);
+    if (used == v.size() && n >= lo && n <= hi) return n;
+  } catch (const std::exception&) {
+  }
+  throw UsageError(name + " must be an integer from " + std::to_string(lo) + " to " +
+                   std::to_string(hi));
+}
+
+double to_double(const ParsedArgs& a, const std::string& name, double fallback) {
+  std::string v = a.value(name);
+  if (v.empty()) return fallback;
+  try {
+    size_t used = 0;
+    double d = std::stod(v, &used);
+    if (used == v.size() && d >= 0) return d;
+  } catch (const std::exception&) {
+  }
+  throw UsageError(name + " must be a non-negative number");
+}
+
+// Capture parameters through proto's own validation, so the CLI refuses what the server would.
+proto::CaptureParams capture_params(const ParsedArgs& a) {
+  std::vector<std::pair<std::string, std::string>> fields;
+  if (!a.value("--fov").empty()) fields.emplace_back("fov_degrees", a.value("--fov"));
+  if (!a.value("--focal-length").empty())
+    fields.emplace_back("focal_length_35mm", a.value("--focal-length"));
+  if (a.flag("--linear")) fields.emplace_back("linear", "true");
+  if (!a.value("--resolution").empty()) fields.emplace_back("resolution", a.value("--resolution"));
+  try {
+    return proto::parse_capture_params(fields, 1 << 14);
+  } catch (const Error& e) {
+    throw UsageError(e.what());
+  }
+}
+
+void print_capture(const proto::CaptureResource& c, std::ostream& out) {
+  out << c.id << "  " << proto::state_name(c.state);
+  if (c.timings.count("total"))
+    out << "  " << std::fixed << std::setprecision(0) << c.timings.at("total") << " ms";
+  if (c.model_trained && !*c.model_trained) out << "  (untrained model)";
+  if (c.error) out << "  " << proto::problem_slug(c.error->type) << ": " << c.error->detail;
+  out << "\n";
+}
+
+int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
+  if (a.positional.empty()) throw UsageError("upload needs at least one photo");
+  std::string out_dir = a.value("--output");
+  bool wait = a.flag("--wait") || !out_dir.empty();
+  auto params = capture_params(a);
+  ApiClient api(connection(a));
+  int failures = 0;
+  for (const auto& path : a.positional) {
+    try {
+      auto bytes = read_file(path);
+      UploadResult up;
+      with_retries([&] { up = api.upload(bytes, sniff_content_type(bytes), params, ""); }, {},
+                   [&](const ClientError& e, std::chrono::milliseconds d) {
+                     err << "flashmat: " << describe(e) << "; retrying in " << d.count() << " ms\n";
+                   });
+      proto::CaptureResource c = up.capture;
+      if (wait)
+        c = api.wait(c.id, std::chrono::seconds(to_int(a, "--wait-timeout", 900, 1, 86400)));
+      out << path << "  ";
+      print_capture(c, out);
+      if (c.state == proto::CaptureState::kFailed) {
+        ++failures;
+        continue;
+      }
+      if (!out_dir.empty()) {
+        std::string dir = (fsys::path(out_dir) / fsys::path(path).stem()).string();
+        download_capture(api, c, dir);
+        out << "  saved to " << dir << "\n";
+      }
+    } catch (const ClientError& e) {
+      err << "flashmat: " << path << ": " << describe(e) << "\n";
+      ++failures;
+    } catch (const std::runtime_error& e) {
+      err << "flashmat: " << path << ": " << e.what() << "\n";
+      ++failures;
+    }
+  }
+  return failures ? 1 : 0;
+}
+
+int cmd_status(const ParsedArgs& a, std::ostream& out) {
+  if (a.positional.size() != 1) throw UsageError("status needs one capture id");
+  ApiClient api(connection(a));
+  auto c = a.flag("--wait") ? api.wait(a.positional[0], std::chrono::seconds(900))
+                            : api.get(a.positional[0]);
+  if (a.flag("--json"))
+    out << nlohmann::json(c).dump(2) << "\n";
+  else
+    print_capture(c, out);
+  return c.state == proto::CaptureState::kFailed ? 1 : 0;
+}
+
+int cmd_download(const ParsedArgs& a, std::ostream& out) {
+  if (a.positional.size() != 1) throw UsageError("download needs one capture id");
+  std::string dir = a.value("--output");
+  if (dir.empty()) throw UsageError("download needs -o DIR");
+  ApiClient api(connection(a));
+  auto c = api.get(a.positional[0]);
+  if (c.state != proto::CaptureState::kDone)
+    throw ClientError(409, std::nullopt,
+                      "capture " + c.id + " is " + proto::state_name(c.state) + ", not done");
+  download_capture(api, c, dir);
+  out << "saved " << c.id << " to " << dir << "\n";
+  return 0;
+}
+
+int cmd_list(const ParsedArgs& a, std::ostream& out) {
+  ApiClient api(connection(a));
+  int limit = to_int(a, "--limit", 20, 1, 100);
+  std::string cursor;
+  do {
+    auto page = api.list(limit, cursor);
+    for (const auto& c : page.items) print_capture(c, out);
+    cursor = page.next_cursor.value_or("");
+  } while (a.flag("--all") && !cursor.empty());
+  return 0;
+}
+
+int cmd_delete(const ParsedArgs& a, std::ostream& out) {
+  if (a.positional.empty()) throw UsageError("delete needs a capture id");
+  ApiClient api(connection(a));
+  for (const auto& id : a.positional) {
+    api.remove(id);
+    out << "deleted " << id << "\n";
+  }
+  return 0;
+}
+
+int cmd_batch(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
+  if (a.positional.size() != 1) throw UsageError("batch needs one input folder");
+  BatchOptions o;
+  o.input_dir = a.positional[0];
+  o.output_dir = a.value("--output");
+  if (o.output_dir.empty()) throw UsageError("batch needs -o OUT");
+  o.concurrency = to_int(a, "--concurrency", 4, 1, 256);
+  o.params = capture_params(a);
+  o.wait_timeout = std::chrono::seconds(to_int(a, "--wait-timeout", 900, 1, 86400));
+  BatchReport r = run_batch(connection(a), o, err);
+  out << r.total << " photos: " << r.done << " captured, " << r.skipped << " already done, "
+      << r.failed << " failed\n";
+  for (const auto& f : r.failures) out << "  FAILED " << f.file << ": " << f.error << "\n";
+  return r.failed ? 1 : 0;
+}
+
+int cmd_loadtest(const ParsedArgs& a, std::ostream& out) {
+  LoadtestOptions o;
+  o.concurrency = to_int(a, "--concurrency", 4, 1, 1024);
+  o.duration_s = to_double(a, "--duration", 10);
+  if (o.duration_s <= 0 || o.duration_s > 3600) throw UsageError("--duration must be in (0, 3600]");
+  o.rate = to_double(a, "--rate", 0);
+  o.max_requests = to_int(a, "--max-requests", 100000, 1, 100000000);
+  o.photo_path = a.value("--photo");
+  o.capture_id = a.value("--capture");
+  ClientConfig c = connection(a);
+  {
+    ApiClient api(c);  // fails fast, with a clear line, when nothing listens there
+    api.ready();
+  }
+  LoadtestReport r = run_loadtest(c, o);
+  print_loadtest(r, out);
+  return r.requests > 0 && r.errors == r.requests ? 1 : 0;
+}
+
+}  // namespace
+
+const std::set<std::string>& capture_values() {
+  static const std::set<std::string> v = join({kParams, {"--output", "--model", "--threads"}});
+  return v;
+}
+
+const std::set<std::string>& capture_flags() {
+  static const std::set<std::string> f = {"--linear", "--allow-untrained"};
+  return f;
+}
+
+std::string ParsedArgs::value(const std::string& name, const std::string& fallback) const {
+  auto it = values.find(name);
+  return it == values.end() ? fallback : it->second;
+}
+
+ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::string>& values,
+                      const std::set<std::string>& flags) {
+  ParsedArgs p;
+  for (size_t i = 0; i < args.size(); ++i) {
+    std::string a = args[i];
+    if (a == "-o") a = "--output";
+    if (a.size() < 2 || a[0] != '-') {
+      p.positional.push_back(a);
+      continue;
+    }
+    std::string name = a, value;
+    bool has_value = false;
+    if (auto eq = a.find('='); eq != std::string::npos) {
+      name = a.substr(0, eq);
+      value = a.substr(eq + 1);
+      has_value = true;
+    }
+    if (flags.count(name) && !has_value) {
+      p.flags.insert(name);
+    } else if (values.count(name)) {
+      if (!has_value) {
+        if (i + 1 >= args.size()) throw UsageError(name + " needs a value");
+        value = args[++i];
+      }
+      p.values[name] = value;
+    } else {
+      throw UsageError("unknown option " + a);
+    }
+  }
+  return p;
+}
+
+std::string cli_usage() {
+  return "usage: flashmat [--url URL] [--api-key KEY] COMMAND ...\n"
+         "  upload PHOTO... [--wait] [-o DIR] [--fov DEG | --focal-length MM] [--linear]\n"
+         "                  [--resolution N]     upload; with -o wait and download each\n"
+         "  status ID [--wait] [--json]          a capture's state\n"
+         "  download ID -o DIR                   maps, input.png and capture.json\n"
+         "  list [--limit N] [--all]             your captures, newest first\n"
+         "  delete ID...                         delete captures\n"
+         "  batch DIR -o OUT [--concurrency N]   capture a folder; resumable (OUT/manifest.json)\n"
+         "  capture PHOTO -o DIR [--model FILE] [--allow-untrained]\n"
+         "                                       offline, in this process, no server\n"
+         "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
+         "           [--photo FILE] [--capture ID]\n"
+         "Server and key also from FLASHMAT_URL and FLASHMAT_API_KEY.\n";
+}
+
+int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err) {
+  std::string self(4096, '\0');
+  ssize_t n = readlink("/proc/self/exe", self.data(), self.size() - 1);
+  std::string helper =
+      n > 0 ? (fsys::path(self.substr(0, n)).parent_path() / "flashmat-capture").string()
+            : std::string("flashmat-capture");
+  if (!fsys::exists(helper)) {
+    err << "flashmat: " << helper
+        << " is missing (this build has no network); upload to a "
+           "server instead\n";
+    return 1;
+  }
+  std::vector<char*> argv = {helper.data()};
+  std::vector<std::string> copy = args;
+  for (auto& a : copy) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::cout.flush();
+  execv(helper.c_str(), argv.data());
+  err << "flashmat: cannot run " << helper << ": " << std::strerror(errno) << "\n";
+  return 1;
+}
+
+int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  if (args.empty() || args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
+    (args.empty() ? err : out) << cli_usage();
+    return args.empty() ? 2 : 0;
+  }
+  const std::string& cmd = args[0];
+  std::vector<std::string> rest(args.begin() + 1, args.end());
+  try {
+    if (cmd == "upload")
+      return cmd_upload(
+          parse_args(rest, join({kConnection, kParams, {"--output", "--wait-timeout"}}),
+                     {"--wait", "--linear"}),
+          out, err);
+    if (cmd == "status")
+      return cmd_status(parse_args(rest, kConnection, {"--wait", "--json"}), out);
+    if (cmd == "download")
+      return cmd_download(parse_args(rest, join({kConnection, {"--output"}}), {}), out);
+    if (cmd == "list")
+      return cmd_list(parse_args(rest, join({kConnection, {"--limit"}}), {"--all"}), out);
+    if (cmd == "delete") return cmd_delete(parse_args(rest, kConnection, {}), out);
+    if (cmd == "batch")
+      return cmd_batch(
+          parse_args(rest,
+                     join({kConnection, kParams, {"--output", "--concurrency", "--wait-timeout"}}),
+                     {"--linear"}),
+          out, err);
+    if (cmd == "loadtest")
+      return cmd_loadtest(parse_args(rest,
+                                     join({kConnection,
+                                           {"--concurrency", "--duration", "--rate",
+                                            "--max-requests", "--photo", "--capture"}}),
+                                     {}),
+                          out);
+    if (cmd == "capture") {
+      auto a = parse_args(rest, capture_values(), capture_flags());  // usage errors here
+      if (a.positional.size() != 1 || a.value("--output").empty())
+        throw UsageError("capture needs PHOTO and -o DIR");
+      return exec_capture_helper(rest, err);
+    }
+    throw UsageError("unknown command '" + cmd + "'");
+  } catch (const UsageError& e) {
+    err << "flashmat: " << e.what() << "\n" << cli_usage();
+    return 2;
+  } catch (const ClientError& e) {
+    err << "flashmat: error: " << describe(e) << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    err << "flashmat: error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace flashmat::client

@@ -1,0 +1,171 @@
+// The capture API's contract in C++: resources, request parameters, problem details and the
+// paths of every route, with JSON (de)serialisation. The server and the client both build on
+// these types and nothing else, so they cannot drift apart; proto/openapi.yaml is the same
+// contract for other clients, and a test keeps the two in step.
+//
+// Thread safety: plain values and pure functions; safe to use from any thread.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace flashmat::proto {
+
+// ---- Captures ----------------------------------------------------------------------------
+
+enum class CaptureState { kQueued, kRunning, kDone, kFailed };
+
+const char* state_name(CaptureState state);  // "queued", "running", "done", "failed"
+std::optional<CaptureState> parse_state(const std::string& name);
+
+// Options of one capture, from query parameters or multipart fields (see parse_capture_params).
+struct CaptureParams {
+  std::optional<double> fov_degrees;        // camera field of view across the longer side
+  std::optional<double> focal_length_35mm;  // 35 mm-equivalent focal length, overrides EXIF
+  bool linear = false;                      // the photo holds linear values (no sRGB decode)
+  int resolution = 256;                     // side of the output maps
+
+  bool operator==(const CaptureParams& other) const;
+};
+
+constexpr int kResolutionStep = 256;  // the network halves the input 8 times
+constexpr int kDefaultMaxResolution = 512;
+
+// Parameter names a capture accepts; anything else is refused so a typo cannot go unnoticed.
+const std::vector<std::string>& capture_param_names();
+
+// Validates and converts string fields. Throws flashmat::Error(kInvalidArgument) naming the
+// offending parameter: unknown name, repeated name, unparsable or out-of-range value,
+// fov_degrees together with focal_length_35mm, resolution not a multiple of kResolutionStep or
+// above max_resolution.
+CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std::string>>& fields,
+                                   int max_resolution = kDefaultMaxResolution);
+
+// The same parameters as query fields (for the client); inverse of parse_capture_params.
+std::vector<std::pair<std::string, std::string>> capture_param_fields(const CaptureParams& params);
+
+// What the server learned about the uploaded photo while validating it.
+struct PhotoSummary {
+  std::string format;         // "jpeg" or "png"
+  int width = 0, height = 0;  // after EXIF orientation
+  int exif_orientation = 1;
+  double fov_degrees = 0;     // field of view used for the crop
+  std::string fov_source;     // "exif", "focal-length", "fov", "default"
+  int crop_side = 0;          // side of the square crop, in photo pixels
+  bool crop_clamped = false;  // the camera was narrower than the training field of view
+  int64_t bytes = 0;          // size of the upload
+  std::string content_type;   // as uploaded
+};
+
+// Milliseconds per stage; absent stages have not run.
+using StageTimings = std::map<std::string, double>;
+// Stage names: "queued" (accepted -> started), "prepare", "inference", "decode", "encode"
+// (PNGs and preview renders), "total" (started -> outputs ready to store).
+
+// RFC 9457 problem details.
+struct Problem {
+  std::string type;   // stable URI, problem_type(slug)
+  std::string title;  // short, fixed per type
+  int status = 500;
+  std::string detail;    // this occurrence, safe to show a user
+  std::string instance;  // request path
+  std::string request_id;
+  std::optional<std::string> parameter;  // offending parameter, when there is one
+};
+
+struct CaptureResource {
+  std::string id;
+  CaptureState state = CaptureState::kQueued;
+  std::string created_at;  // RFC 3339 UTC with milliseconds
+  std::string updated_at;
+  std::optional<std::string> started_at;
+  std::optional<std::string> finished_at;
+  CaptureParams params;
+  PhotoSummary photo;
+  StageTimings timings;
+  int attempts = 0;                          // times a worker started it (> 1 after a crash)
+  std::string content_sha256;                // of photo bytes and canonical parameters
+  std::optional<std::string> model;          // description of the model that made the maps
+  std::optional<bool> model_trained;         // false: an untrained network made them
+  std::optional<Problem> error;              // when failed
+  std::map<std::string, std::string> links;  // "self", "normal", ..., "zip", "render", ...
+};
+
+struct CaptureList {
+  std::vector<CaptureResource> items;      // newest first
+  std::optional<std::string> next_cursor;  // absent on the last page
+};
+
+constexpr int kDefaultListLimit = 20;
+constexpr int kMaxListLimit = 100;
+
+// ---- Health ------------------------------------------------------------------------------
+
+struct Readiness {
+  bool ready = false;
+  bool model_loaded = false;
+  bool model_trained = false;
+  std::string model;
+  bool db_writable = false;
+  bool accepting = false;   // false while draining
+  int64_t queue_depth = 0;  // queued, not yet started
+  int64_t queue_capacity = 0;
+  int64_t running = 0;
+  int workers = 0;
+};
+
+// ---- Names and paths ---------------------------------------------------------------------
+
+// The four maps, in the order the network produces them.
+const std::vector<std::string>& map_names();      // normal, diffuse, roughness, specular
+const std::vector<std::string>& preview_names();  // flash, raking, top
+
+constexpr const char* kApiPrefix = "/v1";
+std::string captures_path();                                                  // /v1/captures
+std::string capture_path(const std::string& id);                              // /v1/captures/{id}
+std::string map_path(const std::string& id, const std::string& map);          // .../maps/{map}.png
+std::string input_path(const std::string& id);                                // .../input.png
+std::string zip_path(const std::string& id);                                  // .../maps.zip
+std::string render_path(const std::string& id);                               // .../render.png
+std::string preview_path(const std::string& id, const std::string& preview);  // .../renders/x.png
+std::map<std::string, std::string> capture_links(const std::string& id, CaptureState state);
+
+// A capture id: "cap_" then 26 lowercase base32 characters. Anything else is not an id.
+bool valid_capture_id(const std::string& id);
+
+// ---- Problem types -----------------------------------------------------------------------
+
+// "urn:flashmat:problem:<slug>"; slugs are listed in openapi.yaml and never change meaning.
+std::string problem_type(const std::string& slug);
+// The slug of a problem type, or "" when it is not one of ours.
+std::string problem_slug(const std::string& type);
+
+// The OpenAPI document, embedded from proto/openapi.yaml at build time.
+const std::string& openapi_yaml();
+
+// ---- JSON --------------------------------------------------------------------------------
+// Absent optionals are omitted; unknown fields are ignored when reading (forward compatible).
+
+void to_json(nlohmann::json& j, const CaptureParams& v);
+void from_json(const nlohmann::json& j, CaptureParams& v);
+void to_json(nlohmann::json& j, const PhotoSummary& v);
+void from_json(const nlohmann::json& j, PhotoSummary& v);
+void to_json(nlohmann::json& j, const Problem& v);
+void from_json(const nlohmann::json& j, Problem& v);
+void to_json(nlohmann::json& j, const CaptureResource& v);
+void from_json(const nlohmann::json& j, CaptureResource& v);
+void to_json(nlohmann::json& j, const CaptureList& v);
+void from_json(const nlohmann::json& j, CaptureList& v);
+void to_json(nlohmann::json& j, const Readiness& v);
+void from_json(const nlohmann::json& j, Readiness& v);
+
+// Deterministic text of the parameters (sorted keys, defaults included): part of the content
+// hash that deduplicates identical uploads.
+std::string canonical_params(const CaptureParams& params);
+
+}  // namespace flashmat::proto

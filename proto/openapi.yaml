@@ -1,0 +1,497 @@
+openapi: 3.1.0
+info:
+  title: flashmat capture API
+  version: 1.0.0
+  summary: One phone flash photo of a flat material in, SVBRDF maps out.
+  description: |
+    Upload a photo of a flat material taken with the phone's flash, fronto-parallel. The server
+    queues it, runs the network (Deschaintre et al. 2018) on a worker, and stores four maps for a
+    Cook-Torrance/GGX BRDF: normal, diffuse, roughness and specular, plus the network's input
+    and preview renders.
+
+    Captures are asynchronous: `POST /v1/captures` answers `202` once the upload is stored
+    durably; poll `GET /v1/captures/{id}` until `state` is `done` (or `failed`), then download.
+
+    Errors are `application/problem+json` (RFC 9457). `type` is a stable URI
+    `urn:flashmat:problem:<slug>`; clients switch on it, not on `detail`. Every response carries
+    `X-Request-Id` (a valid incoming one is kept); problems repeat it as `request_id`.
+
+    Authentication: when the server has API keys, send `Authorization: Bearer <key>`. Each
+    capture belongs to its key's tenant; another tenant's capture answers 404. Health routes
+    need no key.
+
+    Uploads must carry `Content-Length` (chunked bodies and `Content-Encoding` are refused) and
+    stay under the server's body limit (25 MiB by default). In production the service sits
+    behind a reverse proxy (deploy/nginx/flashmat.conf) that terminates TLS.
+
+    Problem types (slug, status, meaning); a failed capture reports its problem in `error`
+    with the same types:
+    - bad-request 400: malformed HTTP (or a body on a GET)
+    - invalid-parameter 400: a query parameter, form field or header; `parameter` names it
+    - empty-input 400: no photo bytes (or no `photo` form part)
+    - unauthorized 401: missing, malformed or unknown API key (with WWW-Authenticate)
+    - not-found 404: no such route, capture (or another tenant's), map or preview
+    - method-not-allowed 405
+    - request-timeout 408
+    - capture-not-ready 409: outputs of a queued or running capture (with Retry-After)
+    - capture-failed 409: outputs of a failed capture
+    - length-required 411: no Content-Length, or a chunked body (never accepted)
+    - payload-too-large 413: over the server's body limit
+    - uri-too-long 414
+    - unsupported-media-type 415: not image/jpeg, image/png or multipart/form-data
+    - unsupported-content-encoding 415: a compressed body
+    - not-an-image 415: bytes that no decoder recognises
+    - corrupt-image 422: a JPEG or PNG that does not decode (truncated, say)
+    - image-too-large 422: declared pixels over the server's limit
+    - image-too-small 422: too few pixels left after cropping to the field of view
+    - invalid-argument 422: photo parameters inconsistent with this photo
+    - unsupported 422: a valid request this server cannot serve
+    - idempotency-key-reused 422: the key came with a different photo or parameters
+    - internal 500: the server failed; the detail is generic, the log has the rest
+    - processing-failed 500: the capture failed on the server
+    - processing-crashed 500: the capture stopped the server repeatedly and is not retried
+    - queue-full 503: too many captures waiting (with Retry-After)
+    - shutting-down 503: the server is draining (with Retry-After)
+    - not-ready 503: /readyz only
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - {}
+  - bearer: []
+tags:
+  - name: captures
+  - name: outputs
+  - name: operations
+paths:
+  /v1/captures:
+    post:
+      tags: [captures]
+      operationId: createCapture
+      summary: Upload a photo and queue a capture
+      description: |
+        The photo is the raw body (`image/jpeg` or `image/png`), or the `photo` part of
+        `multipart/form-data` whose other (non-file) parts are parameters. Parameters may also
+        be query parameters; unknown or repeated parameters are refused. The photo is decoded
+        and validated before the answer, so bad photos fail here, not later.
+
+        An identical photo with identical parameters returns the tenant's existing capture
+        (`200`) unless that one failed. With `Idempotency-Key`, a retry of the same request
+        returns the same capture (`202`, `Idempotent-Replayed: true`); the same key with a
+        different photo or parameters is refused (422). Keys are remembered for 24 hours.
+      parameters:
+        - $ref: '#/components/parameters/FovDegrees'
+        - $ref: '#/components/parameters/FocalLength'
+        - $ref: '#/components/parameters/Linear'
+        - $ref: '#/components/parameters/Resolution'
+        - name: Idempotency-Key
+          in: header
+          required: false
+          schema: {type: string, minLength: 1, maxLength: 255}
+      requestBody:
+        required: true
+        content:
+          image/jpeg:
+            schema: {type: string, format: binary}
+          image/png:
+            schema: {type: string, format: binary}
+          multipart/form-data:
+            schema:
+              type: object
+              required: [photo]
+              properties:
+                photo: {type: string, format: binary}
+                fov_degrees: {type: number}
+                focal_length_35mm: {type: number}
+                linear: {type: boolean}
+                resolution: {type: integer}
+      responses:
+        '202':
+          description: Accepted and stored; processing is queued.
+          headers:
+            Location: {schema: {type: string}, description: The capture's URL.}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Capture'}
+        '200':
+          description: The same photo and parameters were already captured; this is that capture.
+          headers:
+            Location: {schema: {type: string}}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Capture'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '411': {$ref: '#/components/responses/Problem'}
+        '413': {$ref: '#/components/responses/Problem'}
+        '415': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+    get:
+      tags: [captures]
+      operationId: listCaptures
+      summary: List the tenant's captures, newest first
+      parameters:
+        - name: limit
+          in: query
+          schema: {type: integer, minimum: 1, maximum: 100, default: 20}
+        - name: cursor
+          in: query
+          description: The `next_cursor` of the previous page.
+          schema: {type: string}
+      responses:
+        '200':
+          description: One page.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/CaptureList'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+  /v1/captures/{id}:
+    parameters:
+      - $ref: '#/components/parameters/CaptureId'
+    get:
+      tags: [captures]
+      operationId: getCapture
+      summary: A capture's state, timings, parameters and links
+      responses:
+        '200':
+          description: The capture.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Capture'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+    delete:
+      tags: [captures]
+      operationId: deleteCapture
+      summary: Delete a capture and everything stored for it
+      responses:
+        '204': {description: Deleted.}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+  /v1/captures/{id}/maps/{map}.png:
+    parameters:
+      - $ref: '#/components/parameters/CaptureId'
+      - name: map
+        in: path
+        required: true
+        schema: {type: string, enum: [normal, diffuse, roughness, specular]}
+    get:
+      tags: [outputs]
+      operationId: getMap
+      summary: One SVBRDF map as PNG
+      description: |
+        8-bit PNG. normal: (n + 1) / 2, tangent space, +z out of the plane, OpenGL (+y up);
+        diffuse and specular: albedo, sRGB-encoded as glTF expects; roughness: GGX roughness
+        (alpha = r^2), linear grey.
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200': {$ref: '#/components/responses/Png'}
+        '304': {$ref: '#/components/responses/NotModified'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+  /v1/captures/{id}/input.png:
+    parameters:
+      - $ref: '#/components/parameters/CaptureId'
+    get:
+      tags: [outputs]
+      operationId: getInput
+      summary: The network's input (the cropped, resized photo), sRGB PNG
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200': {$ref: '#/components/responses/Png'}
+        '304': {$ref: '#/components/responses/NotModified'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+  /v1/captures/{id}/maps.zip:
+    parameters:
+      - $ref: '#/components/parameters/CaptureId'
+    get:
+      tags: [outputs]
+      operationId: getMapsZip
+      summary: All maps, the input and capture.json (the capture and the map conventions)
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: A ZIP archive (stored entries).
+          headers:
+            ETag: {schema: {type: string}}
+          content:
+            application/zip:
+              schema: {type: string, format: binary}
+        '304': {$ref: '#/components/responses/NotModified'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+  /v1/captures/{id}/render.png:
+    parameters:
+      - $ref: '#/components/parameters/CaptureId'
+    get:
+      tags: [outputs]
+      operationId: renderCapture
+      summary: Re-render the stored SVBRDF under a point light
+      description: |
+        Coordinates are in units of the material plane, which spans [-1,1]^2 at z = 0 (+x right,
+        +y up the image). The default light and camera are the capture's own: co-located at
+        (0, 0, 2.1445), where a 50 degree field of view covers the plane. Linear radiance is
+        clipped to [0,1] and sRGB-encoded.
+      parameters:
+        - name: light
+          in: query
+          description: Point light position `x,y,z`, z >= 0.01, each within +-100.
+          schema: {type: string, example: '-3,0,0.8'}
+        - name: view
+          in: query
+          description: Camera position `x,y,z`, same rules.
+          schema: {type: string}
+        - name: intensity
+          in: query
+          description: Radiant intensity; default makes a white diffuse texel at the centre ~1.
+          schema: {type: number, exclusiveMinimum: 0, maximum: 1000000}
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200': {$ref: '#/components/responses/Png'}
+        '304': {$ref: '#/components/responses/NotModified'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+  /v1/captures/{id}/renders/{preview}.png:
+    parameters:
+      - $ref: '#/components/parameters/CaptureId'
+      - name: preview
+        in: path
+        required: true
+        description: |
+          flash: the capture's own flash; raking: a low light from the left (about 15 degrees
+          above the plane) that shows relief; top: light from the top edge at 45 degrees.
+        schema: {type: string, enum: [flash, raking, top]}
+    get:
+      tags: [outputs]
+      operationId: getPreview
+      summary: A fixed preview render, made when the capture finished
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200': {$ref: '#/components/responses/Png'}
+        '304': {$ref: '#/components/responses/NotModified'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+  /v1/openapi.yaml:
+    get:
+      tags: [operations]
+      operationId: getOpenApi
+      summary: This document
+      security: [{}]
+      responses:
+        '200':
+          description: OpenAPI 3.1 YAML.
+          content:
+            application/yaml:
+              schema: {type: string}
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: health
+      summary: Liveness; 200 while the process serves
+      security: [{}]
+      responses:
+        '200':
+          description: Alive.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  status: {type: string, const: ok}
+  /readyz:
+    get:
+      tags: [operations]
+      operationId: ready
+      summary: Readiness; model loaded, database writable, accepting, queue not full
+      description: |
+        `model_trained` is false when the server runs an untrained network (started with
+        --allow-untrained and no weights) or a fake engine: maps are then not meaningful.
+        503 is a problem whose `readiness` member holds the same checks.
+      security: [{}]
+      responses:
+        '200':
+          description: Ready.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Readiness'}
+        '503':
+          description: Not ready.
+          content:
+            application/problem+json:
+              schema:
+                allOf:
+                  - $ref: '#/components/schemas/Problem'
+                  - type: object
+                    properties:
+                      readiness: {$ref: '#/components/schemas/Readiness'}
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus metrics (text exposition format 0.0.4)
+      description: |
+        flashmat_http_requests_total{route,method,status},
+        flashmat_http_request_duration_seconds{route,method} (histogram),
+        flashmat_capture_stage_duration_seconds{stage} (histogram; stage inference is the
+        network), flashmat_jobs_total{outcome}, flashmat_queue_depth, flashmat_queue_capacity,
+        flashmat_jobs_running, flashmat_workers, flashmat_captures{state},
+        flashmat_model_trained{engine}.
+      security: [{}]
+      responses:
+        '200':
+          description: Metrics.
+          content:
+            text/plain:
+              schema: {type: string}
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: An API key from `flashmat-server keys create NAME`.
+  parameters:
+    CaptureId:
+      name: id
+      in: path
+      required: true
+      schema: {type: string, pattern: '^cap_[a-z2-7]{26}$'}
+    IfNoneMatch:
+      name: If-None-Match
+      in: header
+      required: false
+      description: An ETag from an earlier response; a match answers 304.
+      schema: {type: string}
+    FovDegrees:
+      name: fov_degrees
+      in: query
+      description: Camera field of view across the photo's longer side, 1-179. Default from EXIF.
+      schema: {type: number, minimum: 1, maximum: 179}
+    FocalLength:
+      name: focal_length_35mm
+      in: query
+      description: 35 mm-equivalent focal length, 1-2000; not with fov_degrees. Overrides EXIF.
+      schema: {type: number, minimum: 1, maximum: 2000}
+    Linear:
+      name: linear
+      in: query
+      description: The photo holds linear values (skip the sRGB decode).
+      schema: {type: boolean, default: false}
+    Resolution:
+      name: resolution
+      in: query
+      description: Side of the maps; a multiple of 256 up to the server's limit (512 by default).
+      schema: {type: integer, default: 256, multipleOf: 256}
+  responses:
+    Problem:
+      description: A problem (RFC 9457).
+      content:
+        application/problem+json:
+          schema: {$ref: '#/components/schemas/Problem'}
+    Unavailable:
+      description: Queue full or shutting down; retry after `Retry-After` seconds.
+      headers:
+        Retry-After: {schema: {type: integer}}
+      content:
+        application/problem+json:
+          schema: {$ref: '#/components/schemas/Problem'}
+    Png:
+      description: A PNG. Outputs never change; the strong ETag may be cached for good.
+      headers:
+        ETag: {schema: {type: string}}
+      content:
+        image/png:
+          schema: {type: string, format: binary}
+    NotModified:
+      description: The ETag matched.
+      headers:
+        ETag: {schema: {type: string}}
+  schemas:
+    Problem:
+      type: object
+      required: [type, title, status, detail]
+      properties:
+        type: {type: string, format: uri, example: 'urn:flashmat:problem:not-an-image'}
+        title: {type: string}
+        status: {type: integer}
+        detail: {type: string}
+        instance: {type: string}
+        request_id: {type: string}
+        parameter: {type: string, description: The offending parameter, when there is one.}
+    Params:
+      type: object
+      properties:
+        fov_degrees: {type: number}
+        focal_length_35mm: {type: number}
+        linear: {type: boolean}
+        resolution: {type: integer}
+    Photo:
+      type: object
+      properties:
+        format: {type: string, enum: [jpeg, png]}
+        width: {type: integer}
+        height: {type: integer}
+        exif_orientation: {type: integer}
+        fov_degrees: {type: number}
+        fov_source: {type: string, enum: [exif, focal-length, fov, default]}
+        crop_side: {type: integer}
+        crop_clamped: {type: boolean}
+        bytes: {type: integer}
+        content_type: {type: string}
+    Capture:
+      type: object
+      required: [id, state, created_at, updated_at, params, photo, timings_ms, links]
+      properties:
+        id: {type: string, pattern: '^cap_[a-z2-7]{26}$'}
+        state: {type: string, enum: [queued, running, done, failed]}
+        created_at: {type: string, format: date-time}
+        updated_at: {type: string, format: date-time}
+        started_at: {type: string, format: date-time}
+        finished_at: {type: string, format: date-time}
+        params: {$ref: '#/components/schemas/Params'}
+        photo: {$ref: '#/components/schemas/Photo'}
+        timings_ms:
+          type: object
+          description: Milliseconds per stage (queued, prepare, inference, decode, encode, total).
+          additionalProperties: {type: number}
+        attempts: {type: integer, description: Worker starts; above 1 after a crash.}
+        content_sha256: {type: string}
+        model: {type: string}
+        model_trained: {type: boolean}
+        error: {$ref: '#/components/schemas/Problem'}
+        links:
+          type: object
+          description: self; once done also input, normal, diffuse, roughness, specular, zip, render, render_flash, render_raking, render_top.
+          additionalProperties: {type: string}
+    CaptureList:
+      type: object
+      required: [items]
+      properties:
+        items:
+          type: array
+          items: {$ref: '#/components/schemas/Capture'}
+        next_cursor: {type: string}
+    Readiness:
+      type: object
+      properties:
+        ready: {type: boolean}
+        model_loaded: {type: boolean}
+        model_trained: {type: boolean}
+        model: {type: string}
+        db_writable: {type: boolean}
+        accepting: {type: boolean}
+        queue_depth: {type: integer}
+        queue_capacity: {type: integer}
+        running: {type: integer}
+        workers: {type: integer}

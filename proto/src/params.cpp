@@ -1,0 +1,105 @@
+// Capture parameters: the one place that decides what a valid capture request is.
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <set>
+
+#include "flashmat/error.h"
+#include "flashmat/proto/api.h"
+
+namespace flashmat::proto {
+namespace {
+
+[[noreturn]] void bad(const std::string& name, const std::string& why) {
+  throw Error(ErrorCode::kInvalidArgument, "parameter '" + name + "' " + why);
+}
+
+double parse_number(const std::string& name, const std::string& text, double lo, double hi) {
+  if (text.empty() || text.size() > 32) bad(name, "must be a number");
+  char* end = nullptr;
+  errno = 0;
+  double v = std::strtod(text.c_str(), &end);
+  if (errno != 0 || end != text.c_str() + text.size() || !std::isfinite(v))
+    bad(name, "must be a number, got '" + text + "'");
+  if (v < lo || v > hi) {
+    char range[64];
+    std::snprintf(range, sizeof range, "between %g and %g", lo, hi);
+    bad(name, std::string("must be ") + range + ", got '" + text + "'");
+  }
+  return v;
+}
+
+}  // namespace
+
+bool CaptureParams::operator==(const CaptureParams& o) const {
+  return fov_degrees == o.fov_degrees && focal_length_35mm == o.focal_length_35mm &&
+         linear == o.linear && resolution == o.resolution;
+}
+
+const std::vector<std::string>& capture_param_names() {
+  static const std::vector<std::string> names = {"fov_degrees", "focal_length_35mm", "linear",
+                                                 "resolution"};
+  return names;
+}
+
+CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std::string>>& fields,
+                                   int max_resolution) {
+  CaptureParams p;
+  std::set<std::string> seen;
+  for (const auto& [name, value] : fields) {
+    if (!seen.insert(name).second) bad(name, "is given more than once");
+    if (name == "fov_degrees") {
+      p.fov_degrees = parse_number(name, value, 1.0, 179.0);
+    } else if (name == "focal_length_35mm") {
+      p.focal_length_35mm = parse_number(name, value, 1.0, 2000.0);
+    } else if (name == "linear") {
+      if (value == "true" || value == "1")
+        p.linear = true;
+      else if (value == "false" || value == "0")
+        p.linear = false;
+      else
+        bad(name, "must be true or false, got '" + value + "'");
+    } else if (name == "resolution") {
+      double r = parse_number(name, value, kResolutionStep, 1 << 14);
+      if (r != std::floor(r) || static_cast<int>(r) % kResolutionStep != 0 ||
+          static_cast<int>(r) > max_resolution)
+        bad(name, "must be a multiple of " + std::to_string(kResolutionStep) + " up to " +
+                      std::to_string(max_resolution) + ", got '" + value + "'");
+      p.resolution = static_cast<int>(r);
+    } else {
+      std::string known;
+      for (const auto& n : capture_param_names()) known += (known.empty() ? "" : ", ") + n;
+      bad(name.size() > 64 ? name.substr(0, 64) + "..." : name,
+          "is not known (known: " + known + ")");
+    }
+  }
+  if (p.fov_degrees && p.focal_length_35mm)
+    bad("fov_degrees", "cannot be combined with focal_length_35mm (give one)");
+  return p;
+}
+
+std::vector<std::pair<std::string, std::string>> capture_param_fields(const CaptureParams& p) {
+  std::vector<std::pair<std::string, std::string>> out;
+  auto num = [](double v) {
+    nlohmann::json j = v;  // shortest round-trip text
+    return j.dump();
+  };
+  if (p.fov_degrees) out.emplace_back("fov_degrees", num(*p.fov_degrees));
+  if (p.focal_length_35mm) out.emplace_back("focal_length_35mm", num(*p.focal_length_35mm));
+  if (p.linear) out.emplace_back("linear", "true");
+  if (p.resolution != 256) out.emplace_back("resolution", std::to_string(p.resolution));
+  return out;
+}
+
+std::string canonical_params(const CaptureParams& p) {
+  nlohmann::json j = {{"fov_degrees", nullptr},
+                      {"focal_length_35mm", nullptr},
+                      {"linear", p.linear},
+                      {"resolution", p.resolution}};
+  if (p.fov_degrees) j["fov_degrees"] = *p.fov_degrees;
+  if (p.focal_length_35mm) j["focal_length_35mm"] = *p.focal_length_35mm;
+  return j.dump();  // nlohmann's object keys are sorted
+}
+
+}  // namespace flashmat::proto

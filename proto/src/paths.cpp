@@ -1,0 +1,82 @@
+// Resource paths, capture ids and problem types: names both sides must spell the same way.
+#include "flashmat/proto/api.h"
+
+namespace flashmat::proto {
+
+const char* state_name(CaptureState state) {
+  switch (state) {
+    case CaptureState::kQueued:
+      return "queued";
+    case CaptureState::kRunning:
+      return "running";
+    case CaptureState::kDone:
+      return "done";
+    case CaptureState::kFailed:
+      return "failed";
+  }
+  return "queued";
+}
+
+std::optional<CaptureState> parse_state(const std::string& name) {
+  for (auto s :
+       {CaptureState::kQueued, CaptureState::kRunning, CaptureState::kDone, CaptureState::kFailed})
+    if (name == state_name(s)) return s;
+  return std::nullopt;
+}
+
+const std::vector<std::string>& map_names() {
+  static const std::vector<std::string> names = {"normal", "diffuse", "roughness", "specular"};
+  return names;
+}
+
+const std::vector<std::string>& preview_names() {
+  static const std::vector<std::string> names = {"flash", "raking", "top"};
+  return names;
+}
+
+std::string captures_path() { return std::string(kApiPrefix) + "/captures"; }
+std::string capture_path(const std::string& id) { return captures_path() + "/" + id; }
+std::string map_path(const std::string& id, const std::string& map) {
+  return capture_path(id) + "/maps/" + map + ".png";
+}
+std::string input_path(const std::string& id) { return capture_path(id) + "/input.png"; }
+std::string zip_path(const std::string& id) { return capture_path(id) + "/maps.zip"; }
+std::string render_path(const std::string& id) { return capture_path(id) + "/render.png"; }
+std::string preview_path(const std::string& id, const std::string& preview) {
+  return capture_path(id) + "/renders/" + preview + ".png";
+}
+
+std::map<std::string, std::string> capture_links(const std::string& id, CaptureState state) {
+  std::map<std::string, std::string> links = {{"self", capture_path(id)}};
+  if (state == CaptureState::kDone) {
+    links["input"] = input_path(id);
+    for (const auto& m : map_names()) links[m] = map_path(id, m);
+    for (const auto& p : preview_names()) links["render_" + p] = preview_path(id, p);
+    links["zip"] = zip_path(id);
+    links["render"] = render_path(id);
+  }
+  return links;
+}
+
+bool valid_capture_id(const std::string& id) {
+  if (id.size() != 30 || id.compare(0, 4, "cap_") != 0) return false;
+  for (size_t i = 4; i < id.size(); ++i) {
+    char c = id[i];
+    if (!((c >= 'a' && c <= 'z') || (c >= '2' && c <= '7'))) return false;
+  }
+  return true;
+}
+
+namespace {
+constexpr const char* kProblemPrefix = "urn:flashmat:problem:";
+}
+
+std::string problem_type(const std::string& slug) { return kProblemPrefix + slug; }
+
+std::string problem_slug(const std::string& type) {
+  const std::string prefix = kProblemPrefix;
+  if (type.compare(0, prefix.size(), prefix) != 0) return "";
+  return type.substr(prefix.size());
+}
+
+}  // namespace flashmat::proto

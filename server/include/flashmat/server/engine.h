@@ -1,0 +1,94 @@
+// The capture engine: what turns a validated photo into stored outputs. The service talks to it
+// through this interface only, so the HTTP layer, the store and the workers never see torch;
+// the real engine (server/torch/torch_engine.cpp, over flashmat::Predictor and flashmat::render)
+// and the fake engines for tests (fake_engine.h) both implement it.
+//
+// Thread safety: every method may be called from many threads at once.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <exception>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flashmat/photo.h"
+#include "flashmat/proto/api.h"
+#include "flashmat/server/capture_store.h"
+
+namespace flashmat::server {
+
+// Names of the outputs an engine produces for a capture (the store's `outputs.name`).
+std::string map_output(const std::string& map);          // "normal.png", ...
+std::string preview_output(const std::string& preview);  // "render-flash.png", ...
+constexpr const char* kInputOutput = "input.png";
+constexpr const char* kSvbrdfOutput = "svbrdf.bin";  // internal: maps for re-rendering
+
+// An output with its strong ETag (a prefix of the SHA-256 of the bytes).
+Output make_output(const std::string& name, const std::string& content_type,
+                   std::vector<uint8_t> bytes);
+
+// Thrown by `run` when asked to stop (the server is draining): the capture goes back to queued.
+class Cancelled : public std::exception {
+ public:
+  const char* what() const noexcept override { return "cancelled"; }
+};
+
+struct EngineStatus {
+  std::string name;         // "torch", "fake", "fake-slow", "fake-fail"
+  bool loaded = false;      // weights (or the fallback network) are ready
+  bool trained = false;     // false: an untrained network or a fake
+  std::string description;  // model name and source, for /readyz and capture resources
+};
+
+// A point light and a point camera over the material plane (units of the plane: it is 2 wide).
+struct RenderRequest {
+  std::array<double, 3> light{0, 0, 0};
+  std::array<double, 3> view{0, 0, 0};
+  double intensity = -1;  // < 0: render_default_intensity(light)
+};
+
+struct EngineResult {
+  std::vector<Output> outputs;  // every map, input.png, every preview, svbrdf.bin
+  proto::StageTimings timings;  // prepare, inference, decode, encode
+};
+
+class CaptureEngine {
+ public:
+  virtual ~CaptureEngine() = default;
+
+  // Decodes and prepares the photo as `run` would, without the network: the upload is refused
+  // synchronously when this throws flashmat::Error.
+  virtual proto::PhotoSummary validate(const std::vector<uint8_t>& photo,
+                                       const proto::CaptureParams& params) const = 0;
+  // The whole capture. Throws flashmat::Error for bad input, Cancelled when `cancel` became
+  // true between stages, anything else for internal failures.
+  virtual EngineResult run(const std::vector<uint8_t>& photo, const proto::CaptureParams& params,
+                           const std::atomic<bool>& cancel) const = 0;
+  // PNG of the stored SVBRDF (svbrdf.bin) under a point light, tone-mapped to sRGB.
+  virtual std::vector<uint8_t> render(const std::vector<uint8_t>& svbrdf,
+                                      const RenderRequest& request) const = 0;
+  virtual EngineStatus status() const = 0;
+};
+
+// Photo options for a capture: the parameters plus the server's pixel limit.
+PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixels);
+proto::PhotoSummary summarize(const PhotoInfo& info);
+
+// ---- The render scene shared by every engine ----------------------------------------------
+
+// Distance of the capture camera (and its flash) above the plane: the 50 degree training field
+// of view just covers the plane.
+double capture_camera_distance();
+// The capture's own flash: co-located with the camera.
+RenderRequest flash_render();
+// Fixed previews: "flash" (the capture's flash), "raking" (a low light from the left, about 15
+// degrees above the plane, shows relief), "top" (light from the top edge at 45 degrees).
+RenderRequest preview_render(const std::string& preview);
+// Intensity that renders a white Lambertian texel at the plane centre near 1.0: pi d^2 / cos,
+// with the cosine floored at 0.2 so raking light stays visible.
+double render_default_intensity(const std::array<double, 3>& light);
+
+}  // namespace flashmat::server

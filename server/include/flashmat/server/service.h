@@ -1,0 +1,92 @@
+// The capture service: HTTP API (routes in proto/openapi.yaml) over the capture store, the job
+// queue and the inference workers. Handlers parse the request, call the store, the queue or the
+// engine, and map results and errors to statuses; none of them runs the network.
+//
+// Lifecycle: construct (opens and migrates the database, requeues captures a previous process
+// left running), bind(), serve() on one thread (blocks), stop() from any thread (stops
+// accepting and lets in-flight requests finish), then drain() (running captures finish or go
+// back to queued; the database closes with the Service).
+//
+// Production runs behind a reverse proxy (deploy/nginx/flashmat.conf) that terminates TLS and
+// buffers slow clients; the limits here (body size, no chunked bodies, short timeouts, bounded
+// threads) keep the service safe even when it is reached directly.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flashmat/server/engine.h"
+#include "flashmat/server/worker_pool.h"
+
+namespace flashmat::server {
+
+enum class AuthMode {
+  kAuto,  // API keys required as soon as the database holds one
+  kKeys,  // always required
+  kNone,  // never; every capture belongs to one anonymous tenant
+};
+
+struct ServiceConfig {
+  std::string host = "127.0.0.1";
+  int port = 8080;  // 0: any free port (bind() returns it)
+  std::string db_path = "flashmat.db";
+  int workers = 0;                    // inference workers; 0: one per core
+  size_t queue_capacity = 64;         // queued captures before uploads get 503
+  size_t max_body_bytes = 25u << 20;  // larger uploads get 413
+  int64_t max_pixels = 50'000'000;    // photos declaring more get 422
+  int max_resolution = 512;           // largest `resolution` parameter
+  int http_threads = 8;               // HTTP worker threads
+  size_t http_backlog = 64;           // accepted connections waiting for a thread
+  int read_timeout_s = 10;            // per socket read (slow clients lose the connection)
+  int write_timeout_s = 10;
+  int keep_alive_timeout_s = 2;
+  AuthMode auth = AuthMode::kAuto;
+  bool force_insecure_bind = false;  // allow a non-loopback address without API keys
+  int retry_after_s = 5;             // Retry-After on 503
+  int drain_timeout_ms = 30000;      // grace for running captures on drain
+  int max_attempts = 3;              // starts before a crashing capture is marked failed
+};
+
+// Method and OpenAPI path template of a registered route ("GET", "/v1/captures/{id}").
+struct RouteSpec {
+  std::string method;
+  std::string path;
+};
+
+// The anonymous tenant (auth off).
+constexpr const char* kAnonymousTenant = "anonymous";
+
+// A log sink writing one JSON object per line to stderr (thread-safe).
+LogSink stderr_log_sink();
+
+class Service {
+ public:
+  // Throws DbError when the database cannot be opened or migrated.
+  Service(ServiceConfig config, std::unique_ptr<CaptureEngine> engine,
+          LogSink log = stderr_log_sink());
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  // Binds the listening socket; returns the port. Throws std::runtime_error when the address
+  // cannot be bound, or is not loopback while API keys are off (unless force_insecure_bind).
+  int bind();
+  // Starts the workers and serves until stop(). Returns false if the listener failed.
+  bool serve();
+  void stop();                              // safe from any thread; idempotent
+  void drain();                             // after serve() returned
+  bool wait_until_serving(int timeout_ms);  // for tests and supervisors
+
+  std::vector<RouteSpec> routes() const;
+  CaptureStore& store();
+  const ServiceConfig& config() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace flashmat::server

@@ -1,0 +1,146 @@
+// flashmat-server: the capture service's executable. Serves the API (see server_usage()), or
+// manages API keys with `keys create|list|revoke`. SIGTERM or SIGINT drains: stop accepting,
+// let running captures finish (or requeue them after --drain-timeout), close the database.
+// A second signal exits at once; queued and running captures are recovered on the next start.
+#include <pthread.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+#include "flashmat/error.h"
+#include "flashmat/server/crypto.h"
+#include "flashmat/server/fake_engine.h"
+#include "flashmat/server/options.h"
+#include "flashmat/server/service.h"
+#include "flashmat/server/torch_engine.h"
+
+namespace fs = flashmat::server;
+
+namespace {
+
+const char* env(const char* name) { return std::getenv(name); }
+
+int keys_command(const std::vector<std::string>& args) {
+  // keys create NAME [--tenant T] | keys list | keys revoke NAME; --db anywhere.
+  std::string db = env("FLASHMAT_DB") ? env("FLASHMAT_DB") : "flashmat.db";
+  std::string tenant;
+  std::vector<std::string> rest;
+  for (size_t i = 0; i < args.size(); ++i) {
+    if ((args[i] == "--db" || args[i] == "--tenant") && i + 1 < args.size()) {
+      (args[i] == "--db" ? db : tenant) = args[i + 1];
+      ++i;
+    } else {
+      rest.push_back(args[i]);
+    }
+  }
+  fs::CaptureStore store(db);
+  if (rest.size() == 2 && rest[0] == "create") {
+    std::string token = fs::new_api_token();
+    store.create_key(rest[1], tenant.empty() ? rest[1] : tenant, fs::sha256_hex(token));
+    std::cout << token << "\n";
+    std::cerr << "flashmat-server: key '" << rest[1] << "' created for tenant '"
+              << (tenant.empty() ? rest[1] : tenant)
+              << "'. The token above is shown only once; the database keeps its hash.\n";
+    return 0;
+  }
+  if (rest.size() == 1 && rest[0] == "list") {
+    for (const auto& k : store.list_keys())
+      std::cout << k.name << "\ttenant=" << k.tenant
+                << "\tcreated=" << fs::format_time(k.created_ms)
+                << (k.revoked_ms ? "\trevoked=" + fs::format_time(*k.revoked_ms) : "") << "\n";
+    return 0;
+  }
+  if (rest.size() == 2 && rest[0] == "revoke") {
+    if (!store.revoke_key(rest[1])) {
+      std::cerr << "flashmat-server: no active key named '" << rest[1] << "'\n";
+      return 1;
+    }
+    std::cerr << "flashmat-server: key '" << rest[1] << "' revoked\n";
+    return 0;
+  }
+  std::cerr << fs::server_usage();
+  return 2;
+}
+
+std::unique_ptr<fs::CaptureEngine> make_engine(const fs::ServerOptions& o,
+                                               [[maybe_unused]] int workers) {
+  if (o.engine == "torch") {
+#ifdef FLASHMAT_HAS_TORCH_ENGINE
+    fs::TorchEngineOptions t;
+    t.model_path = o.model_path;
+    t.allow_untrained = o.allow_untrained;
+    unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+    t.threads = o.torch_threads > 0 ? o.torch_threads : std::max(1, int(cores) / workers);
+    t.device = o.device;
+    t.bf16 = o.bf16;
+    t.max_pixels = o.service.max_pixels;
+    return fs::make_torch_engine(t);
+#else
+    throw std::invalid_argument(
+        "this build has no torch engine (core/nn was not built); use --engine fake");
+#endif
+  }
+  fs::FakeEngineOptions f;
+  f.name = o.engine;
+  f.delay_ms = o.engine == "fake-slow" ? o.fake_delay_ms : 0;
+  f.max_pixels = o.service.max_pixels;
+  return fs::make_fake_engine(f);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  try {
+    if (!args.empty() && args[0] == "keys")
+      return keys_command(std::vector<std::string>(args.begin() + 1, args.end()));
+    fs::ServerOptions o = fs::parse_server_options(args, env);
+    if (o.help) {
+      std::cout << fs::server_usage();
+      return 0;
+    }
+
+    // Signals go to one watcher thread; block them before any other thread exists.
+    sigset_t signals;
+    sigemptyset(&signals);
+    sigaddset(&signals, SIGTERM);
+    sigaddset(&signals, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+    signal(SIGPIPE, SIG_IGN);
+
+    int workers = o.service.workers > 0 ? o.service.workers
+                                        : int(std::max(1u, std::thread::hardware_concurrency()));
+    auto engine = make_engine(o, workers);
+    fs::Service service(o.service, std::move(engine));
+    int port = service.bind();
+    if (!o.port_file.empty()) {
+      // Written then renamed, so a reader never sees a partial number.
+      std::string tmp = o.port_file + ".tmp";
+      std::ofstream(tmp) << port << "\n";
+      std::rename(tmp.c_str(), o.port_file.c_str());
+    }
+
+    std::thread watcher([&service, signals] {
+      int sig = 0;
+      sigwait(&signals, &sig);
+      std::fprintf(stderr, "{\"event\":\"signal\",\"signal\":%d,\"action\":\"drain\"}\n", sig);
+      service.stop();
+      sigwait(&signals, &sig);
+      std::fprintf(stderr, "{\"event\":\"signal\",\"signal\":%d,\"action\":\"exit\"}\n", sig);
+      _exit(1);
+    });
+    watcher.detach();
+
+    bool ok = service.serve();
+    service.drain();
+    return ok ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::cerr << "flashmat-server: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,349 @@
+#include "flashmat/server/capture_store.h"
+
+#include <chrono>
+#include <ctime>
+
+#include "flashmat/server/crypto.h"
+
+namespace flashmat::server {
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kCaptureColumns =
+    "seq, id, tenant, state, params, photo_info, content_sha256, timings, error_slug, "
+    "error_detail, model, model_trained, attempts, created_ms, updated_ms, started_ms, "
+    "finished_ms";
+
+CaptureRecord read_capture(const Statement& st) {
+  CaptureRecord r;
+  r.seq = st.int64(0);
+  r.id = st.text(1);
+  r.tenant = st.text(2);
+  r.state = proto::parse_state(st.text(3)).value_or(proto::CaptureState::kFailed);
+  r.params = json::parse(st.text(4)).get<proto::CaptureParams>();
+  r.photo = json::parse(st.text(5)).get<proto::PhotoSummary>();
+  r.content_sha256 = st.text(6);
+  r.timings = json::parse(st.text(7)).get<proto::StageTimings>();
+  r.error_slug = st.opt_text(8);
+  r.error_detail = st.opt_text(9);
+  r.model = st.opt_text(10);
+  if (!st.is_null(11)) r.model_trained = st.int64(11) != 0;
+  r.attempts = static_cast<int>(st.int64(12));
+  r.created_ms = st.int64(13);
+  r.updated_ms = st.int64(14);
+  r.started_ms = st.opt_int64(15);
+  r.finished_ms = st.opt_int64(16);
+  return r;
+}
+
+std::optional<CaptureRecord> find_by(Connection& c, const std::string& where, const std::string& a,
+                                     const std::string* b = nullptr) {
+  auto st = c.prepare(std::string("SELECT ") + kCaptureColumns + " FROM captures WHERE " + where);
+  st.bind(1, a);
+  if (b) st.bind(2, *b);
+  if (!st.step()) return std::nullopt;
+  return read_capture(st);
+}
+
+std::optional<CaptureRecord> find_seq(Connection& c, int64_t seq) {
+  auto st = c.prepare(std::string("SELECT ") + kCaptureColumns + " FROM captures WHERE seq = ?");
+  st.bind(1, seq);
+  if (!st.step()) return std::nullopt;
+  return read_capture(st);
+}
+
+// Idempotency keys are kept a day: long enough for any client retry loop.
+constexpr int64_t kIdempotencyTtlMs = 24LL * 3600 * 1000;
+
+InsertResult lookup(Connection& c, const std::string& tenant, const std::optional<std::string>& key,
+                    const std::string& sha) {
+  if (key) {
+    std::optional<int64_t> seq;
+    std::string key_sha;
+    {
+      auto st = c.prepare(
+          "SELECT capture_seq, content_sha256 FROM idempotency_keys "
+          "WHERE tenant = ? AND key = ? AND created_ms > ?");
+      st.bind(1, tenant).bind(2, *key).bind(3, now_ms() - kIdempotencyTtlMs);
+      if (st.step()) {
+        seq = st.int64(0);
+        key_sha = st.text(1);
+      }
+    }
+    if (seq) {
+      if (key_sha != sha) return {InsertOutcome::kKeyConflict, std::nullopt};
+      if (auto r = find_seq(c, *seq)) return {InsertOutcome::kReplayed, r};
+    }
+  }
+  auto dup = find_by(c, "tenant = ? AND content_sha256 = ? AND state != 'failed'", tenant, &sha);
+  if (dup) return {InsertOutcome::kDuplicate, dup};
+  return {InsertOutcome::kCreated, std::nullopt};
+}
+
+void remember_key(Connection& c, const std::string& tenant, const std::string& key,
+                  const std::string& sha, int64_t seq) {
+  auto st = c.prepare(
+      "INSERT OR REPLACE INTO idempotency_keys (tenant, key, content_sha256, capture_seq, "
+      "created_ms) VALUES (?, ?, ?, ?, ?)");
+  st.bind(1, tenant).bind(2, key).bind(3, sha).bind(4, seq).bind(5, now_ms());
+  st.run();
+}
+
+}  // namespace
+
+int64_t now_ms() {
+  using namespace std::chrono;
+  return duration_cast<milliseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+std::string format_time(int64_t ms) {
+  std::time_t secs = static_cast<std::time_t>(ms / 1000);
+  std::tm tm{};
+  gmtime_r(&secs, &tm);
+  char buf[80];
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900,
+                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec,
+                static_cast<int>(ms % 1000));
+  return buf;
+}
+
+CaptureStore::CaptureStore(const std::string& path) : pool_(path) { migrate(); }
+
+InsertResult CaptureStore::find_existing(const std::string& tenant,
+                                         const std::optional<std::string>& key,
+                                         const std::string& sha) {
+  auto c = pool_.acquire();
+  return lookup(*c, tenant, key, sha);
+}
+
+InsertResult CaptureStore::insert(const NewCapture& n) {
+  auto c = pool_.acquire();
+  Transaction tx(*c);
+  InsertResult existing = lookup(*c, n.tenant, n.idempotency_key, n.content_sha256);
+  if (existing.outcome != InsertOutcome::kCreated) {
+    if (existing.outcome == InsertOutcome::kDuplicate && n.idempotency_key)
+      remember_key(*c, n.tenant, *n.idempotency_key, n.content_sha256, existing.capture->seq);
+    tx.commit();
+    return existing;
+  }
+  int64_t now = now_ms();
+  {
+    auto st = c->prepare(
+        "INSERT INTO captures (id, tenant, state, params, photo_info, content_sha256, "
+        "created_ms, updated_ms) VALUES (?, ?, 'queued', ?, ?, ?, ?, ?)");
+    st.bind(1, n.id).bind(2, n.tenant).bind(3, json(n.params).dump()).bind(4, json(n.photo).dump());
+    st.bind(5, n.content_sha256).bind(6, now).bind(7, now);
+    st.run();
+  }
+  int64_t seq = c->last_insert_rowid();
+  {
+    auto st = c->prepare("INSERT INTO photos (capture_seq, bytes) VALUES (?, ?)");
+    st.bind(1, seq).bind_blob(2, n.photo_bytes->data(), n.photo_bytes->size());
+    st.run();
+  }
+  if (n.idempotency_key) {
+    {
+      auto st = c->prepare("DELETE FROM idempotency_keys WHERE created_ms <= ?");
+      st.bind(1, now - kIdempotencyTtlMs);
+      st.run();
+    }
+    remember_key(*c, n.tenant, *n.idempotency_key, n.content_sha256, seq);
+  }
+  auto created = find_seq(*c, seq);
+  tx.commit();
+  return {InsertOutcome::kCreated, created};
+}
+
+std::optional<CaptureRecord> CaptureStore::find(const std::string& tenant, const std::string& id) {
+  auto c = pool_.acquire();
+  return find_by(*c, "id = ? AND tenant = ?", id, &tenant);
+}
+
+std::optional<CaptureRecord> CaptureStore::find_any_tenant(const std::string& id) {
+  auto c = pool_.acquire();
+  return find_by(*c, "id = ?", id);
+}
+
+std::vector<CaptureRecord> CaptureStore::list(const std::string& tenant, int limit,
+                                              int64_t before_seq) {
+  auto c = pool_.acquire();
+  auto st = c->prepare(std::string("SELECT ") + kCaptureColumns +
+                       " FROM captures WHERE tenant = ? AND seq < ? ORDER BY seq DESC LIMIT ?");
+  st.bind(1, tenant).bind(2, before_seq > 0 ? before_seq : INT64_MAX).bind(3, limit);
+  std::vector<CaptureRecord> out;
+  while (st.step()) out.push_back(read_capture(st));
+  return out;
+}
+
+bool CaptureStore::remove(const std::string& tenant, const std::string& id) {
+  auto c = pool_.acquire();
+  Transaction tx(*c);
+  auto st = c->prepare("DELETE FROM captures WHERE id = ? AND tenant = ?");
+  st.bind(1, id).bind(2, tenant);
+  st.run();
+  bool removed = c->changes() > 0;
+  tx.commit();
+  return removed;
+}
+
+std::optional<std::vector<uint8_t>> CaptureStore::photo(const std::string& id) {
+  auto c = pool_.acquire();
+  auto st = c->prepare(
+      "SELECT p.bytes FROM photos p JOIN captures c ON c.seq = p.capture_seq WHERE c.id = ?");
+  st.bind(1, id);
+  if (!st.step()) return std::nullopt;
+  return st.blob(0);
+}
+
+std::optional<Output> CaptureStore::output(const std::string& id, const std::string& name) {
+  auto c = pool_.acquire();
+  auto st = c->prepare(
+      "SELECT o.content_type, o.etag, o.bytes FROM outputs o JOIN captures c "
+      "ON c.seq = o.capture_seq WHERE c.id = ? AND o.name = ?");
+  st.bind(1, id).bind(2, name);
+  if (!st.step()) return std::nullopt;
+  return Output{name, st.text(0), st.text(1), st.blob(2)};
+}
+
+std::optional<std::string> CaptureStore::output_etag(const std::string& id,
+                                                     const std::string& name) {
+  auto c = pool_.acquire();
+  auto st = c->prepare(
+      "SELECT o.etag FROM outputs o JOIN captures c ON c.seq = o.capture_seq "
+      "WHERE c.id = ? AND o.name = ?");
+  st.bind(1, id).bind(2, name);
+  if (!st.step()) return std::nullopt;
+  return st.text(0);
+}
+
+bool CaptureStore::mark_running(const std::string& id) {
+  auto c = pool_.acquire();
+  Transaction tx(*c);
+  auto st = c->prepare(
+      "UPDATE captures SET state = 'running', attempts = attempts + 1, started_ms = ?, "
+      "updated_ms = ? WHERE id = ? AND state = 'queued'");
+  int64_t now = now_ms();
+  st.bind(1, now).bind(2, now).bind(3, id);
+  st.run();
+  bool ok = c->changes() > 0;
+  tx.commit();
+  return ok;
+}
+
+bool CaptureStore::complete(const std::string& id, const std::vector<Output>& outputs,
+                            const proto::StageTimings& timings, const std::string& model,
+                            bool trained) {
+  auto c = pool_.acquire();
+  Transaction tx(*c);
+  std::optional<int64_t> seq;
+  {
+    auto st = c->prepare("SELECT seq FROM captures WHERE id = ? AND state = 'running'");
+    st.bind(1, id);
+    if (st.step()) seq = st.int64(0);
+  }
+  if (!seq) return false;
+  for (const auto& o : outputs) {
+    auto st = c->prepare(
+        "INSERT OR REPLACE INTO outputs (capture_seq, name, content_type, etag, bytes) "
+        "VALUES (?, ?, ?, ?, ?)");
+    st.bind(1, *seq).bind(2, o.name).bind(3, o.content_type).bind(4, o.etag);
+    st.bind_blob(5, o.bytes.data(), o.bytes.size());
+    st.run();
+  }
+  {
+    auto st = c->prepare(
+        "UPDATE captures SET state = 'done', timings = ?, model = ?, model_trained = ?, "
+        "finished_ms = ?, updated_ms = ? WHERE seq = ?");
+    int64_t now = now_ms();
+    st.bind(1, json(timings).dump()).bind(2, model).bind(3, trained ? 1 : 0).bind(4, now);
+    st.bind(5, now).bind(6, *seq);
+    st.run();
+  }
+  tx.commit();
+  return true;
+}
+
+bool CaptureStore::fail(const std::string& id, const std::string& slug, const std::string& detail,
+                        const proto::StageTimings& timings) {
+  auto c = pool_.acquire();
+  Transaction tx(*c);
+  auto st = c->prepare(
+      "UPDATE captures SET state = 'failed', error_slug = ?, error_detail = ?, timings = ?, "
+      "finished_ms = ?, updated_ms = ? WHERE id = ? AND state IN ('queued', 'running')");
+  int64_t now = now_ms();
+  st.bind(1, slug).bind(2, detail).bind(3, json(timings).dump()).bind(4, now).bind(5, now);
+  st.bind(6, id);
+  st.run();
+  bool ok = c->changes() > 0;
+  tx.commit();
+  return ok;
+}
+
+bool CaptureStore::requeue(const std::string& id) {
+  auto c = pool_.acquire();
+  Transaction tx(*c);
+  auto st = c->prepare(
+      "UPDATE captures SET state = 'queued', updated_ms = ? WHERE id = ? AND state = 'running'");
+  st.bind(1, now_ms()).bind(2, id);
+  st.run();
+  bool ok = c->changes() > 0;
+  tx.commit();
+  return ok;
+}
+
+RecoveryReport CaptureStore::recover(int max_attempts) {
+  auto c = pool_.acquire();
+  Transaction tx(*c);
+  RecoveryReport report;
+  int64_t now = now_ms();
+  {
+    auto st = c->prepare(
+        "UPDATE captures SET state = 'failed', error_slug = 'processing-crashed', "
+        "error_detail = ?, finished_ms = ?, updated_ms = ? "
+        "WHERE state = 'running' AND attempts >= ?");
+    st.bind(1, "processing this capture stopped the server " + std::to_string(max_attempts) +
+                   " times; it will not be retried");
+    st.bind(2, now).bind(3, now).bind(4, max_attempts);
+    st.run();
+    report.failed_crashing = static_cast<int>(c->changes());
+  }
+  {
+    auto st =
+        c->prepare("UPDATE captures SET state = 'queued', updated_ms = ? WHERE state = 'running'");
+    st.bind(1, now);
+    st.run();
+    report.requeued_running = static_cast<int>(c->changes());
+  }
+  {
+    auto st = c->prepare("SELECT id FROM captures WHERE state = 'queued' ORDER BY seq");
+    while (st.step()) report.queued.push_back(st.text(0));
+  }
+  tx.commit();
+  return report;
+}
+
+std::map<proto::CaptureState, int64_t> CaptureStore::count_by_state() {
+  auto c = pool_.acquire();
+  std::map<proto::CaptureState, int64_t> out = {{proto::CaptureState::kQueued, 0},
+                                                {proto::CaptureState::kRunning, 0},
+                                                {proto::CaptureState::kDone, 0},
+                                                {proto::CaptureState::kFailed, 0}};
+  auto st = c->prepare("SELECT state, COUNT(*) FROM captures GROUP BY state");
+  while (st.step())
+    if (auto s = proto::parse_state(st.text(0))) out[*s] = st.int64(1);
+  return out;
+}
+
+bool CaptureStore::writable() {
+  try {
+    // Taking the write lock is the check; rolling back writes nothing.
+    auto c = pool_.acquire();
+    Transaction tx(*c);
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+}  // namespace flashmat::server

@@ -1,0 +1,72 @@
+#include "flashmat/server/engine.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flashmat/server/crypto.h"
+
+namespace flashmat::server {
+
+std::string map_output(const std::string& map) { return map + ".png"; }
+std::string preview_output(const std::string& preview) { return "render-" + preview + ".png"; }
+
+Output make_output(const std::string& name, const std::string& content_type,
+                   std::vector<uint8_t> bytes) {
+  Output o;
+  o.name = name;
+  o.content_type = content_type;
+  o.etag = "\"" + sha256_hex(bytes).substr(0, 32) + "\"";
+  o.bytes = std::move(bytes);
+  return o;
+}
+
+PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixels) {
+  PhotoOptions o;
+  o.output_size = params.resolution;
+  o.input_is_linear = params.linear;
+  o.fov_degrees = params.fov_degrees;
+  o.focal_length_35mm = params.focal_length_35mm;
+  o.max_pixels = max_pixels;
+  return o;
+}
+
+proto::PhotoSummary summarize(const PhotoInfo& info) {
+  proto::PhotoSummary s;
+  s.format = info.format;
+  s.width = info.width;
+  s.height = info.height;
+  s.exif_orientation = info.exif_orientation;
+  s.fov_degrees = info.fov_degrees;
+  s.fov_source = info.fov_source;
+  s.crop_side = info.crop_side;
+  s.crop_clamped = info.crop_clamped;
+  return s;
+}
+
+double capture_camera_distance() {
+  constexpr double kPi = 3.14159265358979323846;
+  return 1.0 / std::tan(kTrainingFovDegrees / 2 * kPi / 180);
+}
+
+RenderRequest flash_render() {
+  double d = capture_camera_distance();
+  return {{0, 0, d}, {0, 0, d}, -1};
+}
+
+RenderRequest preview_render(const std::string& preview) {
+  RenderRequest r = flash_render();
+  if (preview == "raking")
+    r.light = {-3.0, 0.0, 0.8};
+  else if (preview == "top")
+    r.light = {0.0, 2.0, 2.0};
+  return r;
+}
+
+double render_default_intensity(const std::array<double, 3>& light) {
+  constexpr double kPi = 3.14159265358979323846;
+  double d2 = light[0] * light[0] + light[1] * light[1] + light[2] * light[2];
+  double cos_theta = std::max(0.2, light[2] / std::sqrt(std::max(d2, 1e-12)));
+  return kPi * d2 / cos_theta;
+}
+
+}  // namespace flashmat::server

@@ -1,0 +1,88 @@
+// Operational routes: liveness, readiness, Prometheus metrics and the API's own description.
+// None needs an API key (the proxy keeps /metrics internal; see deploy/nginx/flashmat.conf).
+#include "service_impl.h"
+
+namespace flashmat::server {
+
+proto::Readiness Service::Impl::readiness() {
+  proto::Readiness r;
+  EngineStatus status = engine->status();
+  r.model_loaded = status.loaded;
+  r.model_trained = status.trained;
+  r.model = status.description;
+  r.db_writable = store.writable();
+  r.accepting = accepting.load();
+  r.queue_depth = static_cast<int64_t>(queue.depth());
+  r.queue_capacity = static_cast<int64_t>(queue.capacity());
+  r.running = workers.running();
+  r.workers = config.workers;
+  r.ready = r.model_loaded && r.db_writable && r.accepting && r.queue_depth < r.queue_capacity;
+  return r;
+}
+
+void Service::Impl::register_health_routes() {
+  route("GET", "/healthz", false,
+        [](const httplib::Request&, httplib::Response& res, const PathParams&) {
+          res.set_header("Cache-Control", "no-store");
+          send_json(res, 200, {{"status", "ok"}});
+        });
+
+  route("GET", "/readyz", false,
+        [this](const httplib::Request&, httplib::Response& res, const PathParams&) {
+          proto::Readiness r = readiness();
+          res.set_header("Cache-Control", "no-store");
+          if (r.ready) return send_json(res, 200, r);
+          // Not ready is an error response, so a problem, with the checks as an extension.
+          std::string why = !r.model_loaded  ? "the model is not loaded"
+                            : !r.db_writable ? "the database is not writable"
+                            : !r.accepting   ? "the server is shutting down"
+                                             : "the capture queue is full";
+          nlohmann::json body = {{"type", proto::problem_type("not-ready")},
+                                 {"title", problem_def("not-ready").title},
+                                 {"status", 503},
+                                 {"detail", why},
+                                 {"instance", "/readyz"},
+                                 {"request_id", request_context().request_id},
+                                 {"readiness", r}};
+          res.status = 503;
+          res.set_header("Retry-After", std::to_string(config.retry_after_s));
+          res.set_content(body.dump(), "application/problem+json");
+        });
+
+  route("GET", "/metrics", false,
+        [this](const httplib::Request&, httplib::Response& res, const PathParams&) {
+          std::vector<Gauge> gauges;
+          gauges.push_back({"flashmat_queue_depth",
+                            "Captures queued, not yet started.",
+                            {{"", double(queue.depth())}}});
+          gauges.push_back({"flashmat_queue_capacity",
+                            "Queued captures before uploads get 503.",
+                            {{"", double(queue.capacity())}}});
+          gauges.push_back({"flashmat_jobs_running",
+                            "Captures a worker is processing now.",
+                            {{"", double(workers.running())}}});
+          gauges.push_back(
+              {"flashmat_workers", "Inference workers.", {{"", double(config.workers)}}});
+          Gauge by_state{"flashmat_captures", "Stored captures by state.", {}};
+          for (const auto& [state, n] : store.count_by_state())
+            by_state.samples.push_back(
+                {std::string("state=\"") + proto::state_name(state) + "\"", double(n)});
+          gauges.push_back(by_state);
+          EngineStatus status = engine->status();
+          gauges.push_back({"flashmat_model_trained",
+                            "1 when the engine runs trained weights, 0 for an untrained network "
+                            "or a fake engine.",
+                            {{"engine=\"" + status.name + "\"", status.trained ? 1.0 : 0.0}}});
+          res.set_header("Cache-Control", "no-store");
+          res.status = 200;
+          res.set_content(metrics.render(gauges), "text/plain; version=0.0.4; charset=utf-8");
+        });
+
+  route("GET", "/v1/openapi.yaml", false,
+        [](const httplib::Request&, httplib::Response& res, const PathParams&) {
+          res.status = 200;
+          res.set_content(proto::openapi_yaml(), "application/yaml");
+        });
+}
+
+}  // namespace flashmat::server

@@ -1,0 +1,136 @@
+#include "flashmat/server/map_planes.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
+
+#include "flashmat/photo.h"
+
+namespace flashmat::server {
+namespace {
+
+constexpr char kMagic[4] = {'F', 'M', 'S', 'V'};
+constexpr uint32_t kVersion = 1;
+constexpr size_t kHeader = 16;
+
+void put_u32(std::vector<uint8_t>& out, uint32_t v) {
+  for (int i = 0; i < 4; ++i) out.push_back(static_cast<uint8_t>(v >> (8 * i)));
+}
+
+uint32_t get_u32(const uint8_t* p) {
+  return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
+}
+
+uint8_t to_byte(float v) {
+  return static_cast<uint8_t>(std::lround(std::clamp(v, 0.f, 1.f) * 255.f));
+}
+
+std::vector<uint8_t> encode_png(const cv::Mat& bgr_or_grey) {
+  std::vector<uint8_t> out;
+  if (!cv::imencode(".png", bgr_or_grey, out)) throw std::runtime_error("PNG encoding failed");
+  return out;
+}
+
+}  // namespace
+
+std::vector<uint8_t> encode_svbrdf_blob(const MapPlanes& maps) {
+  std::vector<uint8_t> out(kMagic, kMagic + 4);
+  put_u32(out, kVersion);
+  put_u32(out, static_cast<uint32_t>(maps.width));
+  put_u32(out, static_cast<uint32_t>(maps.height));
+  out.reserve(kHeader + maps.data.size() * 2);
+  for (float v : maps.data) {
+    auto q = static_cast<uint16_t>(std::lround(std::clamp(v, 0.f, 1.f) * 65535.f));
+    out.push_back(static_cast<uint8_t>(q & 0xff));
+    out.push_back(static_cast<uint8_t>(q >> 8));
+  }
+  return out;
+}
+
+MapPlanes decode_svbrdf_blob(const std::vector<uint8_t>& blob) {
+  if (blob.size() < kHeader || std::memcmp(blob.data(), kMagic, 4) != 0 ||
+      get_u32(blob.data() + 4) != kVersion)
+    throw std::runtime_error("not an SVBRDF blob");
+  uint32_t w = get_u32(blob.data() + 8), h = get_u32(blob.data() + 12);
+  if (w == 0 || h == 0 || w > 16384 || h > 16384 ||
+      blob.size() != kHeader + size_t(MapPlanes::kChannels) * w * h * 2)
+    throw std::runtime_error("SVBRDF blob has the wrong size");
+  MapPlanes maps(static_cast<int>(w), static_cast<int>(h));
+  const uint8_t* p = blob.data() + kHeader;
+  for (size_t i = 0; i < maps.data.size(); ++i, p += 2)
+    maps.data[i] = float(uint16_t(p[0] | p[1] << 8)) / 65535.f;
+  return maps;
+}
+
+std::vector<uint8_t> encode_map_planes_png(const MapPlanes& maps, const std::string& map) {
+  int first = 0, channels = 3;
+  bool srgb = map == "diffuse" || map == "specular";
+  if (map == "normal")
+    first = 0;
+  else if (map == "diffuse")
+    first = 3;
+  else if (map == "roughness")
+    first = 6, channels = 1;
+  else if (map == "specular")
+    first = 7;
+  else
+    throw std::invalid_argument("unknown map " + map);
+  cv::Mat img(maps.height, maps.width, channels == 3 ? CV_8UC3 : CV_8UC1);
+  for (int y = 0; y < maps.height; ++y) {
+    uint8_t* row = img.ptr<uint8_t>(y);
+    for (int x = 0; x < maps.width; ++x) {
+      size_t i = size_t(y) * maps.width + x;
+      for (int c = 0; c < channels; ++c) {
+        float v = maps.plane(first + c)[i];
+        // OpenCV stores BGR: write the channels reversed.
+        row[x * channels + (channels - 1 - c)] =
+            to_byte(srgb ? linear_to_srgb(std::clamp(v, 0.f, 1.f)) : v);
+      }
+    }
+  }
+  return encode_png(img);
+}
+
+std::vector<uint8_t> encode_linear_rgb_png(const cv::Mat& rgb_linear) {
+  cv::Mat img(rgb_linear.rows, rgb_linear.cols, CV_8UC3);
+  for (int y = 0; y < img.rows; ++y) {
+    const auto* src = rgb_linear.ptr<cv::Vec3f>(y);
+    auto* dst = img.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < img.cols; ++x)
+      for (int c = 0; c < 3; ++c)
+        dst[x][2 - c] = to_byte(linear_to_srgb(std::clamp(src[x][c], 0.f, 1.f)));
+  }
+  return encode_png(img);
+}
+
+cv::Mat render_lambert_planes(const MapPlanes& maps, const RenderRequest& request) {
+  constexpr float kPi = 3.14159265f;
+  double intensity =
+      request.intensity >= 0 ? request.intensity : render_default_intensity(request.light);
+  cv::Mat out(maps.height, maps.width, CV_32FC3);
+  for (int y = 0; y < maps.height; ++y) {
+    auto* row = out.ptr<cv::Vec3f>(y);
+    float py = 1.f - (2.f * y + 1.f) / maps.height;
+    for (int x = 0; x < maps.width; ++x) {
+      size_t i = size_t(y) * maps.width + x;
+      float px = -1.f + (2.f * x + 1.f) / maps.width;
+      float lx = float(request.light[0]) - px, ly = float(request.light[1]) - py,
+            lz = float(request.light[2]);
+      float d2 = lx * lx + ly * ly + lz * lz;
+      float inv = 1.f / std::sqrt(d2);
+      float nx = maps.plane(0)[i] * 2 - 1, ny = maps.plane(1)[i] * 2 - 1,
+            nz = maps.plane(2)[i] * 2 - 1;
+      float nlen = std::sqrt(nx * nx + ny * ny + nz * nz) + 1e-8f;
+      float cos_l = std::max(0.f, (nx * lx + ny * ly + nz * lz) * inv / nlen);
+      for (int c = 0; c < 3; ++c) {
+        float diffuse = maps.plane(3 + c)[i] * (1.f - maps.plane(7 + c)[i]) / kPi;
+        row[x][c] = float(diffuse * cos_l * intensity / d2);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace flashmat::server

@@ -1,0 +1,154 @@
+#include "flashmat/server/options.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdlib>
+#include <stdexcept>
+
+namespace flashmat::server {
+namespace {
+
+enum class Kind { kFlag, kString, kInt };
+
+struct Option {
+  const char* flag;
+  const char* env;
+  Kind kind;
+  const char* help;
+  std::function<void(ServerOptions&, const std::string&)> set;
+};
+
+int64_t to_int(const std::string& what, const std::string& text, int64_t lo, int64_t hi) {
+  char* end = nullptr;
+  errno = 0;
+  long long v = std::strtoll(text.c_str(), &end, 10);
+  if (text.empty() || errno != 0 || *end != '\0' || v < lo || v > hi)
+    throw std::invalid_argument(what + " must be an integer from " + std::to_string(lo) + " to " +
+                                std::to_string(hi) + ", got '" + text + "'");
+  return v;
+}
+
+bool to_bool(const std::string& what, const std::string& text) {
+  if (text == "1" || text == "true" || text == "yes" || text.empty()) return true;
+  if (text == "0" || text == "false" || text == "no") return false;
+  throw std::invalid_argument(what + " must be true or false, got '" + text + "'");
+}
+
+const std::vector<Option>& options() {
+  using O = ServerOptions;
+  using S = const std::string&;
+  static const std::vector<Option> list = {
+      {"--host", "FLASHMAT_HOST", Kind::kString, "address to listen on (127.0.0.1)",
+       [](O& o, S v) { o.service.host = v; }},
+      {"--port", "FLASHMAT_PORT", Kind::kInt, "port, 0 for any free one (8080)",
+       [](O& o, S v) { o.service.port = int(to_int("--port", v, 0, 65535)); }},
+      {"--db", "FLASHMAT_DB", Kind::kString, "SQLite database file (flashmat.db)",
+       [](O& o, S v) { o.service.db_path = v; }},
+      {"--workers", "FLASHMAT_WORKERS", Kind::kInt, "inference workers, 0 = one per core (0)",
+       [](O& o, S v) { o.service.workers = int(to_int("--workers", v, 0, 256)); }},
+      {"--queue", "FLASHMAT_QUEUE", Kind::kInt, "queued captures before 503 (64)",
+       [](O& o, S v) { o.service.queue_capacity = size_t(to_int("--queue", v, 1, 100000)); }},
+      {"--max-body-bytes", "FLASHMAT_MAX_BODY_BYTES", Kind::kInt, "largest upload (26214400)",
+       [](O& o, S v) {
+         o.service.max_body_bytes = size_t(to_int("--max-body-bytes", v, 1024, 1LL << 32));
+       }},
+      {"--max-pixels", "FLASHMAT_MAX_PIXELS", Kind::kInt, "largest photo, pixels (50000000)",
+       [](O& o, S v) { o.service.max_pixels = to_int("--max-pixels", v, 1, 1LL << 32); }},
+      {"--max-resolution", "FLASHMAT_MAX_RESOLUTION", Kind::kInt,
+       "largest 'resolution' parameter (512)",
+       [](O& o, S v) { o.service.max_resolution = int(to_int("--max-resolution", v, 256, 4096)); }},
+      {"--http-threads", "FLASHMAT_HTTP_THREADS", Kind::kInt, "HTTP threads (8)",
+       [](O& o, S v) { o.service.http_threads = int(to_int("--http-threads", v, 1, 1024)); }},
+      {"--read-timeout", "FLASHMAT_READ_TIMEOUT", Kind::kInt, "socket read timeout, s (10)",
+       [](O& o, S v) { o.service.read_timeout_s = int(to_int("--read-timeout", v, 1, 600)); }},
+      {"--write-timeout", "FLASHMAT_WRITE_TIMEOUT", Kind::kInt, "socket write timeout, s (10)",
+       [](O& o, S v) { o.service.write_timeout_s = int(to_int("--write-timeout", v, 1, 600)); }},
+      {"--auth", "FLASHMAT_AUTH", Kind::kString, "auto (keys once one exists), keys, none (auto)",
+       [](O& o, S v) { o.service.auth = parse_auth_mode(v); }},
+      {"--force-insecure-bind", "FLASHMAT_FORCE_INSECURE_BIND", Kind::kFlag,
+       "allow a non-loopback address without API keys",
+       [](O& o, S v) { o.service.force_insecure_bind = to_bool("--force-insecure-bind", v); }},
+      {"--retry-after", "FLASHMAT_RETRY_AFTER", Kind::kInt, "Retry-After on 503, s (5)",
+       [](O& o, S v) { o.service.retry_after_s = int(to_int("--retry-after", v, 1, 3600)); }},
+      {"--drain-timeout", "FLASHMAT_DRAIN_TIMEOUT", Kind::kInt,
+       "on SIGTERM, wait this long for running captures, ms (30000)",
+       [](O& o, S v) {
+         o.service.drain_timeout_ms = int(to_int("--drain-timeout", v, 0, 3600000));
+       }},
+      {"--engine", "FLASHMAT_ENGINE", Kind::kString,
+       "torch, or fake / fake-slow / fake-fail for tests (torch)", [](O& o, S v) { o.engine = v; }},
+      {"--fake-delay-ms", "FLASHMAT_FAKE_DELAY_MS", Kind::kInt, "fake-slow: ms per capture",
+       [](O& o, S v) { o.fake_delay_ms = int(to_int("--fake-delay-ms", v, 0, 600000)); }},
+      {"--model", "FLASHMAT_MODEL", Kind::kString, "weights file (the default model)",
+       [](O& o, S v) { o.model_path = v; }},
+      {"--allow-untrained", "FLASHMAT_ALLOW_UNTRAINED", Kind::kFlag,
+       "run an untrained network when no weights exist (reported in /readyz)",
+       [](O& o, S v) { o.allow_untrained = to_bool("--allow-untrained", v); }},
+      {"--threads", "FLASHMAT_THREADS", Kind::kInt, "torch intra-op threads, 0 = cores/workers",
+       [](O& o, S v) { o.torch_threads = int(to_int("--threads", v, 0, 256)); }},
+      {"--device", "FLASHMAT_DEVICE", Kind::kString, "cpu or cuda (cpu)",
+       [](O& o, S v) { o.device = v; }},
+      {"--no-bf16", "FLASHMAT_NO_BF16", Kind::kFlag, "run inference in float32",
+       [](O& o, S v) { o.bf16 = !to_bool("--no-bf16", v); }},
+      {"--port-file", "FLASHMAT_PORT_FILE", Kind::kString, "write the bound port to this file",
+       [](O& o, S v) { o.port_file = v; }},
+  };
+  return list;
+}
+
+}  // namespace
+
+AuthMode parse_auth_mode(const std::string& text) {
+  if (text == "auto") return AuthMode::kAuto;
+  if (text == "keys") return AuthMode::kKeys;
+  if (text == "none") return AuthMode::kNone;
+  throw std::invalid_argument("--auth must be auto, keys or none, got '" + text + "'");
+}
+
+ServerOptions parse_server_options(const std::vector<std::string>& args, const GetEnv& getenv) {
+  ServerOptions o;
+  for (const auto& opt : options())
+    if (const char* v = getenv(opt.env)) opt.set(o, v);
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "-h" || a == "--help") {
+      o.help = true;
+      continue;
+    }
+    std::string name = a, value;
+    bool inline_value = false;
+    if (auto eq = a.find('='); eq != std::string::npos && a.rfind("--", 0) == 0) {
+      name = a.substr(0, eq);
+      value = a.substr(eq + 1);
+      inline_value = true;
+    }
+    const Option* found = nullptr;
+    for (const auto& opt : options())
+      if (name == opt.flag) found = &opt;
+    if (!found) throw std::invalid_argument("unknown option '" + a + "' (see --help)");
+    if (found->kind != Kind::kFlag && !inline_value) {
+      if (i + 1 >= args.size()) throw std::invalid_argument(name + " needs a value");
+      value = args[++i];
+    }
+    found->set(o, value);
+  }
+  return o;
+}
+
+std::string server_usage() {
+  std::string out =
+      "usage: flashmat-server [options]          serve the capture API\n"
+      "       flashmat-server keys create NAME [--tenant T] [--db FILE]\n"
+      "       flashmat-server keys list|revoke NAME [--db FILE]\n\n"
+      "options (each also read from the environment variable shown):\n";
+  for (const auto& opt : options()) {
+    std::string line = std::string("  ") + opt.flag + (opt.kind == Kind::kFlag ? "" : " V");
+    line.resize(26, ' ');
+    line += opt.help;
+    line.resize(std::max<size_t>(line.size(), 86), ' ');
+    out += line.substr(0, line.find_last_not_of(' ') + 1) + "  [" + opt.env + "]\n";
+  }
+  return out;
+}
+
+}  // namespace flashmat::server

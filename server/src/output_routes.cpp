@@ -1,0 +1,194 @@
+// Output routes: map PNGs, the network's input, previews, maps.zip and re-renders. Outputs of
+// a capture never change, so each has a strong ETag and may be cached for good; a conditional
+// GET that matches answers 304 without reading the bytes.
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+#include "flashmat/server/crypto.h"
+#include "flashmat/server/zip_writer.h"
+#include "service_impl.h"
+
+namespace flashmat::server {
+namespace {
+
+constexpr const char* kImmutable = "private, max-age=31536000, immutable";
+
+void require_done(const CaptureRecord& r, int retry_after_s) {
+  if (r.state == proto::CaptureState::kFailed)
+    throw ApiError("capture-failed",
+                   "capture " + r.id + " failed: " + r.error_detail.value_or("processing failed"));
+  if (r.state != proto::CaptureState::kDone)
+    throw ApiError("capture-not-ready", "capture " + r.id + " is " + proto::state_name(r.state) +
+                                            "; outputs exist once "
+                                            "it is done")
+        .header("Retry-After", std::to_string(retry_after_s));
+}
+
+std::array<double, 3> parse_point(const std::string& name, const std::string& text) {
+  std::array<double, 3> p{};
+  std::stringstream ss(text);
+  std::string part;
+  int n = 0;
+  while (std::getline(ss, part, ',')) {
+    char* end = nullptr;
+    double v = part.empty() ? NAN : std::strtod(part.c_str(), &end);
+    if (n >= 3 || !std::isfinite(v) || end != part.c_str() + part.size() || std::abs(v) > 100)
+      throw ApiError(
+          "invalid-parameter",
+          name + " must be three numbers x,y,z within +-100, got '" + printable(text) + "'", name);
+    p[n++] = v;
+  }
+  if (n != 3 || p[2] < 0.01)
+    throw ApiError(
+        "invalid-parameter",
+        name + " must be x,y,z with z >= 0.01 (above the plane), got '" + printable(text) + "'",
+        name);
+  return p;
+}
+
+std::string point_text(const std::array<double, 3>& p) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%.9g,%.9g,%.9g", p[0], p[1], p[2]);
+  return buf;
+}
+
+}  // namespace
+
+void Service::Impl::register_output_routes() {
+  // A stored output of a done capture, with its ETag.
+  auto serve_output = [this](const httplib::Request& req, httplib::Response& res,
+                             const std::string& id, const std::string& name) {
+    check_query(req, {});
+    CaptureRecord r = find_capture(id);
+    require_done(r, config.retry_after_s);
+    auto etag = store.output_etag(id, name);
+    if (!etag) throw ApiError("not-found", "capture " + id + " has no " + name);
+    res.set_header("ETag", *etag);
+    res.set_header("Cache-Control", kImmutable);
+    if (not_modified(req, *etag)) {
+      res.status = 304;
+      return;
+    }
+    auto out = store.output(id, name);
+    if (!out) throw ApiError("not-found", "capture " + id + " has no " + name);
+    res.status = 200;
+    res.set_content(reinterpret_cast<const char*>(out->bytes.data()), out->bytes.size(),
+                    out->content_type.c_str());
+  };
+
+  route("GET", "/v1/captures/{id}/maps/{map}.png", true,
+        [serve_output](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
+          const auto& names = proto::map_names();
+          if (std::find(names.begin(), names.end(), p.at(1)) == names.end())
+            throw ApiError("not-found", "no map '" + printable(p.at(1)) +
+                                            "'; maps are normal, diffuse, roughness, specular");
+          serve_output(req, res, p.at(0), map_output(p.at(1)));
+        });
+
+  route("GET", "/v1/captures/{id}/input.png", true,
+        [serve_output](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
+          serve_output(req, res, p.at(0), kInputOutput);
+        });
+
+  route("GET", "/v1/captures/{id}/renders/{preview}.png", true,
+        [serve_output](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
+          const auto& names = proto::preview_names();
+          if (std::find(names.begin(), names.end(), p.at(1)) == names.end())
+            throw ApiError("not-found", "no preview '" + printable(p.at(1)) +
+                                            "'; previews are flash, raking, top");
+          serve_output(req, res, p.at(0), preview_output(p.at(1)));
+        });
+
+  route("GET", "/v1/captures/{id}/maps.zip", true,
+        [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
+          check_query(req, {});
+          const std::string& id = p.at(0);
+          CaptureRecord r = find_capture(id);
+          require_done(r, config.retry_after_s);
+          std::vector<std::string> names;
+          for (const auto& m : proto::map_names()) names.push_back(map_output(m));
+          names.push_back(kInputOutput);
+          Sha256 tag;
+          tag.update("maps.zip v1\n");
+          for (const auto& n : names) tag.update(store.output_etag(id, n).value_or("-"));
+          std::string etag = "\"" + tag.hex().substr(0, 32) + "\"";
+          res.set_header("ETag", etag);
+          res.set_header("Cache-Control", kImmutable);
+          if (not_modified(req, etag)) {
+            res.status = 304;
+            return;
+          }
+          ZipWriter zip;
+          for (const auto& n : names) {
+            auto out = store.output(id, n);
+            if (!out) throw ApiError("not-found", "capture " + id + " has no " + n);
+            zip.add(n, out->bytes);
+          }
+          nlohmann::json description = {
+              {"capture", resource(r)},
+              {"maps",
+               {{"normal.png",
+                 "tangent-space unit normal as (n + 1) / 2, +z out of the plane, "
+                 "+y up (OpenGL), 8-bit RGB"},
+                {"diffuse.png", "diffuse albedo, sRGB-encoded (as glTF expects), 8-bit RGB"},
+                {"roughness.png", "GGX roughness r (alpha = r^2), linear, 8-bit grey"},
+                {"specular.png", "specular albedo (Fresnel F0), sRGB-encoded, 8-bit RGB"},
+                {"input.png",
+                 "the network's input: the photo cropped to the 50 degree field "
+                 "of view and resized, sRGB-encoded for display"}}},
+              {"brdf",
+               "Cook-Torrance with GGX distribution, Schlick-GGX masking and Schlick "
+               "Fresnel (Deschaintre et al. 2018)"},
+              {"plane", "the material plane spans [-1,1]^2; row 0 is +y"}};
+          zip.add("capture.json", description.dump(2));
+          auto bytes = zip.finish();
+          res.status = 200;
+          res.set_header("Content-Disposition", "attachment; filename=\"" + id + ".zip\"");
+          res.set_content(reinterpret_cast<const char*>(bytes.data()), bytes.size(),
+                          "application/zip");
+        });
+
+  route("GET", "/v1/captures/{id}/render.png", true,
+        [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
+          check_query(req, {"light", "view", "intensity"});
+          const std::string& id = p.at(0);
+          CaptureRecord r = find_capture(id);
+          require_done(r, config.retry_after_s);
+          RenderRequest rr = flash_render();
+          if (req.has_param("light")) rr.light = parse_point("light", req.get_param_value("light"));
+          if (req.has_param("view")) rr.view = parse_point("view", req.get_param_value("view"));
+          if (req.has_param("intensity")) {
+            std::string text = req.get_param_value("intensity");
+            char* end = nullptr;
+            double v = text.empty() ? NAN : std::strtod(text.c_str(), &end);
+            if (!std::isfinite(v) || end != text.c_str() + text.size() || v <= 0 || v > 1e6)
+              throw ApiError(
+                  "invalid-parameter",
+                  "intensity must be a number in (0, 1e6], got '" + printable(text) + "'",
+                  "intensity");
+            rr.intensity = v;
+          }
+          auto blob_etag = store.output_etag(id, kSvbrdfOutput);
+          if (!blob_etag) throw ApiError("not-found", "capture " + id + " has no stored maps");
+          // Rendering is deterministic: the ETag follows from the maps and the request.
+          std::string etag = "\"" +
+                             sha256_hex(*blob_etag + "|" + point_text(rr.light) + "|" +
+                                        point_text(rr.view) + "|" + std::to_string(rr.intensity))
+                                 .substr(0, 32) +
+                             "\"";
+          res.set_header("ETag", etag);
+          res.set_header("Cache-Control", kImmutable);
+          if (not_modified(req, etag)) {
+            res.status = 304;
+            return;
+          }
+          auto blob = store.output(id, kSvbrdfOutput);
+          if (!blob) throw ApiError("not-found", "capture " + id + " has no stored maps");
+          auto png = engine->render(blob->bytes, rr);
+          res.status = 200;
+          res.set_content(reinterpret_cast<const char*>(png.data()), png.size(), "image/png");
+        });
+}
+
+}  // namespace flashmat::server

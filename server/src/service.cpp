@@ -1,0 +1,361 @@
+// Service setup and the per-request plumbing: framing checks before any body is read, request
+// ids, route dispatch, authentication, the access log and metrics.
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+
+#include <cctype>
+#include <cstdio>
+#include <iostream>
+#include <thread>
+
+#include "bounded_task_queue.h"
+#include "flashmat/server/crypto.h"
+#include "service_impl.h"
+
+namespace flashmat::server {
+namespace {
+
+bool valid_request_id(const std::string& id) {
+  if (id.empty() || id.size() > 64) return false;
+  for (char c : id)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.')
+      return false;
+  return true;
+}
+
+bool expects_body(const std::string& method) {
+  return method == "POST" || method == "PUT" || method == "PATCH" || method == "DELETE";
+}
+
+// OpenAPI template -> regex: "{name}" matches one non-empty segment, the rest is literal.
+std::string template_pattern(const std::string& path, bool capture) {
+  std::string re;
+  for (size_t i = 0; i < path.size(); ++i) {
+    char c = path[i];
+    if (c == '{') {
+      i = path.find('}', i);
+      re += capture ? "([^/]+)" : "[^/]+";
+    } else if (std::isalnum(static_cast<unsigned char>(c)) || c == '/' || c == '_' || c == '-') {
+      re += c;
+    } else {
+      re += '\\';
+      re += c;
+    }
+  }
+  return re;
+}
+
+}  // namespace
+
+RequestContext& request_context() {
+  thread_local RequestContext context;
+  return context;
+}
+
+LogSink stderr_log_sink() {
+  auto mutex = std::make_shared<std::mutex>();
+  return [mutex](const nlohmann::json& event) {
+    nlohmann::json line = event;
+    if (!line.contains("ts")) line["ts"] = format_time(now_ms());
+    std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+    std::lock_guard<std::mutex> lock(*mutex);
+    std::fprintf(stderr, "%s\n", text.c_str());
+  };
+}
+
+Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l)
+    : config(std::move(c)),
+      engine(std::move(e)),
+      log(std::move(l)),
+      store(config.db_path),
+      queue(config.queue_capacity),
+      workers(store, queue, *engine, metrics, log) {
+  if (config.workers <= 0) config.workers = std::max(1u, std::thread::hardware_concurrency());
+  RecoveryReport report = store.recover(config.max_attempts);
+  for (auto& id : report.queued) queue.push_recovered(std::move(id));
+  log({{"event", "recovered"},
+       {"queued", queue.depth()},
+       {"requeued_running", report.requeued_running},
+       {"failed_crashing", report.failed_crashing}});
+  configure_http();
+}
+
+void Service::Impl::configure_http() {
+  http.new_task_queue = [this] {
+    return new BoundedTaskQueue(static_cast<size_t>(std::max(1, config.http_threads)),
+                                std::max<size_t>(1, config.http_backlog));
+  };
+  http.set_payload_max_length(config.max_body_bytes);
+  http.set_read_timeout(config.read_timeout_s, 0);
+  http.set_write_timeout(config.write_timeout_s, 0);
+  http.set_keep_alive_timeout(config.keep_alive_timeout_s);
+  http.set_keep_alive_max_count(100);
+  // Our own listening-socket options, which accepted sockets inherit. cpp-httplib's defaults
+  // set SO_REUSEPORT (a second server on the same port would silently share its traffic) and
+  // not TCP_NODELAY: it writes headers and body separately, so with Nagle on every small
+  // response waits ~40 ms for the client's delayed ACK.
+  http.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
+  });
+
+  http.set_expect_100_continue_handler([this](const httplib::Request& req, httplib::Response& res) {
+    // Refuse before the client sends a body we would not read.
+    begin_request(req, res);
+    if (auto problem = check_framing(req, true)) {
+      write_problem(res, *problem, req.path);
+      close_after_response(res);
+      return res.status;
+    }
+    return 100;
+  });
+  http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    begin_request(req, res);
+    if (auto problem = check_framing(req, false)) {
+      write_problem(res, *problem, req.path);
+      close_after_response(res);
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    // cpp-httplib would wait for a body on a DELETE without Content-Length (curl sends none).
+    if (req.method == "DELETE" && !req.has_header("Content-Length") && dispatch_bodyless(req, res))
+      return httplib::Server::HandlerResponse::Handled;
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+  http.set_error_handler(httplib::Server::HandlerWithResponse(
+      [this](const httplib::Request& req, httplib::Response& res) {
+        // Errors raised inside cpp-httplib (no route, bad framing, body over the limit) come
+        // without a body; ours already carry a problem.
+        if (!res.body.empty() || res.content_length_ > 0)  // ours (close_after_response: provider)
+          return httplib::Server::HandlerResponse::Unhandled;
+        begin_request(req, res);
+        std::string slug = slug_for_status(res.status);
+        std::string detail = problem_def(slug).title;
+        if (res.status == 404) detail = "no route for " + req.method + " " + printable(req.path);
+        if (res.status == 413)
+          detail = "the upload exceeds " + std::to_string(config.max_body_bytes) + " bytes";
+        int status = res.status;
+        write_problem(res, ApiError(slug, detail), req.path);
+        res.status = status;  // keep cpp-httplib's status (e.g. 405 vs. our table)
+        return httplib::Server::HandlerResponse::Handled;
+      }));
+  http.set_exception_handler([this](const httplib::Request& req, httplib::Response& res,
+                                    std::exception_ptr ep) {
+    std::string what = "unknown";
+    try {
+      if (ep) std::rethrow_exception(ep);
+    } catch (const std::exception& e) {
+      what = e.what();
+    } catch (...) {
+    }
+    log({{"event", "internal_error"},
+         {"request_id", request_context().request_id},
+         {"error", what}});
+    write_problem(res, ApiError("internal", "the server failed to process the request"), req.path);
+  });
+  http.set_logger(
+      [this](const httplib::Request& req, const httplib::Response& res) { log_request(req, res); });
+
+  register_capture_routes();
+  register_output_routes();
+  register_health_routes();
+}
+
+void Service::Impl::route(const std::string& method, const std::string& path, bool authenticated,
+                          Handler h) {
+  size_t index = routes.size();
+  routes.push_back({{method, path},
+                    std::regex(template_pattern(path, true)),
+                    authenticated,
+                    std::move(h),
+                    nullptr});
+  auto adapter = [this, index](const httplib::Request& req, httplib::Response& res) {
+    const Route& r = routes[index];
+    std::smatch m;
+    PathParams params;
+    if (std::regex_match(req.path, m, r.pattern))
+      for (size_t i = 1; i < m.size(); ++i) params.push_back(m[i].str());
+    run_route(r, req, res, params, nullptr);
+  };
+  // cpp-httplib matches its own regex against the decoded path; give it the same pattern.
+  std::string re = template_pattern(path, false);
+  if (method == "GET")
+    http.Get(re, adapter);
+  else if (method == "DELETE")
+    http.Delete(re, adapter);
+  else
+    throw std::logic_error("unsupported method " + method);
+}
+
+void Service::Impl::route_with_reader(const std::string& path, bool authenticated,
+                                      ReaderHandler h) {
+  size_t index = routes.size();
+  routes.push_back({{"POST", path},
+                    std::regex(template_pattern(path, true)),
+                    authenticated,
+                    nullptr,
+                    std::move(h)});
+  http.Post(template_pattern(path, false),
+            [this, index](const httplib::Request& req, httplib::Response& res,
+                          const httplib::ContentReader& reader) {
+              const Route& r = routes[index];
+              std::smatch m;
+              PathParams params;
+              if (std::regex_match(req.path, m, r.pattern))
+                for (size_t i = 1; i < m.size(); ++i) params.push_back(m[i].str());
+              run_route(r, req, res, params, &reader);
+            });
+}
+
+void Service::Impl::run_route(const Route& r, const httplib::Request& req, httplib::Response& res,
+                              const PathParams& params, const httplib::ContentReader* reader) {
+  RequestContext& ctx = request_context();
+  ctx.route = r.spec.path;
+  try {
+    if (r.authenticated) ctx.tenant = authenticate(req);
+    if (r.reader_handler) {
+      if (!reader) throw std::logic_error("upload route without a body reader");
+      r.reader_handler(req, res, params, *reader);
+    } else {
+      r.handler(req, res, params);
+    }
+  } catch (const ApiError& e) {
+    write_problem(res, e, req.path);
+  } catch (const Error& e) {
+    ApiError api = problem_for(e);
+    if (api.slug() == "internal")
+      log({{"event", "internal_error"}, {"request_id", ctx.request_id}, {"error", e.what()}});
+    write_problem(res, api, req.path);
+  } catch (const std::exception& e) {
+    log({{"event", "internal_error"}, {"request_id", ctx.request_id}, {"error", e.what()}});
+    write_problem(res, ApiError("internal", "the server failed to process the request"), req.path);
+  }
+}
+
+bool Service::Impl::dispatch_bodyless(const httplib::Request& req, httplib::Response& res) {
+  for (const auto& r : routes) {
+    if (r.spec.method != req.method) continue;
+    std::smatch m;
+    if (!std::regex_match(req.path, m, r.pattern)) continue;
+    PathParams params;
+    for (size_t i = 1; i < m.size(); ++i) params.push_back(m[i].str());
+    run_route(r, req, res, params, nullptr);
+    return true;
+  }
+  return false;
+}
+
+void Service::Impl::begin_request(const httplib::Request& req, httplib::Response& res) {
+  RequestContext& ctx = request_context();
+  if (ctx.active) return;
+  ctx = RequestContext{};
+  ctx.active = true;
+  ctx.start = Clock::now();
+  for (const auto& r : routes)
+    if (r.spec.method == (req.method == "HEAD" ? "GET" : req.method) &&
+        std::regex_match(req.path, r.pattern))
+      ctx.route = r.spec.path;  // the metrics label, also for requests refused early
+  std::string given = header(req, "X-Request-Id");
+  ctx.request_id = valid_request_id(given) ? given : new_request_id();
+  res.set_header("X-Request-Id", ctx.request_id);
+  res.set_header("X-Content-Type-Options", "nosniff");
+}
+
+std::optional<ApiError> Service::Impl::check_framing(const httplib::Request& req,
+                                                     bool before_body) const {
+  bool has_te = req.has_header("Transfer-Encoding");
+  bool has_cl = req.has_header("Content-Length");
+  if (!expects_body(req.method)) {
+    if (has_te || (has_cl && header(req, "Content-Length") != "0"))
+      return ApiError("bad-request", req.method + " requests take no body");
+    return std::nullopt;
+  }
+  if (has_te) {
+    ApiError chunked("length-required",
+                     "chunked request bodies are not accepted; send the photo with a "
+                     "Content-Length header");
+    // The upload route refuses a chunked body after draining a bounded amount of it, so the
+    // client, still sending, reads the answer instead of a reset connection.
+    if (!before_body && req.method == "POST" && req.path == proto::captures_path() &&
+        header(req, "Transfer-Encoding") == "chunked")
+      return std::nullopt;
+    return chunked;
+  }
+  std::string encoding = header(req, "Content-Encoding");
+  if (!encoding.empty() && encoding != "identity")
+    return ApiError("unsupported-content-encoding",
+                    "Content-Encoding '" + printable(encoding) +
+                        "' is not accepted; upload the photo as it is");
+  if (!has_cl) {
+    if (req.method == "DELETE") return std::nullopt;
+    return ApiError("length-required", "a Content-Length header is required");
+  }
+  std::string cl = header(req, "Content-Length");
+  if (cl.empty() || cl.size() > 19 || cl.find_first_not_of("0123456789") != std::string::npos)
+    return ApiError("bad-request", "Content-Length is not a number");
+  uint64_t length = std::stoull(cl);
+  if (length > config.max_body_bytes) {
+    ApiError too_large("payload-too-large", "the upload is " + cl + " bytes; the limit is " +
+                                                std::to_string(config.max_body_bytes));
+    // Refused before the body: the client has not sent it yet, so nothing is wasted.
+    if (before_body) return too_large;
+    // Mid-stream, a client still sending would see its connection reset instead of our
+    // answer. Up to kDrainLimit past the limit, cpp-httplib reads and discards the body and
+    // answers 413 itself (error handler below); beyond that the connection is not worth it.
+    constexpr uint64_t kDrainLimit = 16u << 20;
+    if (length > config.max_body_bytes + kDrainLimit) return too_large;
+  }
+  return std::nullopt;
+}
+
+std::string Service::Impl::authenticate(const httplib::Request& req) {
+  if (config.auth == AuthMode::kNone) return kAnonymousTenant;
+  std::string value = header(req, "Authorization");
+  auto challenge = [](ApiError e, bool invalid) {
+    return e.header("WWW-Authenticate", invalid
+                                            ? "Bearer realm=\"flashmat\", error=\"invalid_token\""
+                                            : "Bearer realm=\"flashmat\"");
+  };
+  if (value.empty()) {
+    if (config.auth == AuthMode::kAuto && !store.any_active_key()) return kAnonymousTenant;
+    throw challenge(ApiError("unauthorized",
+                             "this server requires an API key: send 'Authorization: Bearer "
+                             "<key>'"),
+                    false);
+  }
+  std::string scheme = value.substr(0, 7);
+  for (auto& c : scheme) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (scheme != "bearer ")
+    throw challenge(ApiError("unauthorized", "the Authorization header must be 'Bearer <key>'"),
+                    true);
+  std::string token = value.substr(7);
+  while (!token.empty() && token.front() == ' ') token.erase(token.begin());
+  while (!token.empty() && token.back() == ' ') token.pop_back();
+  auto tenant = store.tenant_for_token(sha256_hex(token));
+  if (!tenant) throw challenge(ApiError("unauthorized", "the API key is not valid"), true);
+  return *tenant;
+}
+
+void Service::Impl::log_request(const httplib::Request& req, const httplib::Response& res) {
+  RequestContext& ctx = request_context();
+  double seconds =
+      ctx.active ? std::chrono::duration<double>(Clock::now() - ctx.start).count() : 0.0;
+  metrics.observe_request(ctx.route, req.method, res.status, seconds);
+  nlohmann::json line = {{"event", "request"},
+                         {"request_id", ctx.request_id},
+                         {"method", req.method},
+                         {"path", printable(req.path)},
+                         {"route", ctx.route},
+                         {"status", res.status},
+                         {"duration_ms", seconds * 1000.0},
+                         {"bytes_in", req.body.size()},
+                         {"bytes_out", res.body.empty() ? res.content_length_ : res.body.size()},
+                         {"remote", req.remote_addr}};
+  if (!ctx.tenant.empty()) line["tenant"] = ctx.tenant;
+  if (!ctx.capture.empty()) line["capture"] = ctx.capture;
+  log(line);
+  ctx = RequestContext{};
+}
+
+}  // namespace flashmat::server

@@ -1,0 +1,259 @@
+// End to end through a real server (fake engine) and a real HTTP client: upload, wait,
+// download, list, delete, ETags, idempotency, deduplication.
+#include "test_support.h"
+
+namespace flashmat::test {
+namespace {
+
+std::string capture_id(const httplib::Result& r) { return body_json(r).at("id"); }
+
+TEST(CaptureApi, UploadWaitDownloadEveryOutput) {
+  InProcessServer server;
+  auto c = server.client();
+  auto r = upload(c, jpeg_photo(1));
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
+  std::string id = capture_id(r);
+  EXPECT_TRUE(proto::valid_capture_id(id));
+  EXPECT_EQ(r->get_header_value("Location"), proto::capture_path(id));
+  EXPECT_FALSE(r->get_header_value("X-Request-Id").empty());
+  EXPECT_EQ(body_json(r)["state"], "queued");
+  EXPECT_EQ(body_json(r)["photo"]["format"], "jpeg");
+  EXPECT_EQ(body_json(r)["photo"]["width"], 640);
+
+  json done = wait_capture(c, id);
+  ASSERT_EQ(done["state"], "done") << done.dump();
+  EXPECT_EQ(done["attempts"], 1);
+  EXPECT_EQ(done["model_trained"], false);  // the fake engine says so
+  for (const char* stage : {"queued", "prepare", "inference", "decode", "encode", "total"})
+    EXPECT_TRUE(done["timings_ms"].contains(stage)) << stage;
+
+  for (const auto& m : proto::map_names()) {
+    auto png = c.Get(proto::map_path(id, m).c_str());
+    ASSERT_TRUE(png);
+    ASSERT_EQ(png->status, 200) << m;
+    EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
+    cv::Mat img = decode(png->body);
+    ASSERT_FALSE(img.empty()) << m;
+    EXPECT_EQ(img.cols, 256);
+    EXPECT_EQ(img.rows, 256);
+    EXPECT_EQ(img.channels(), m == "roughness" ? 1 : 3) << m;
+  }
+  for (const auto& path :
+       {proto::input_path(id), proto::preview_path(id, "flash"), proto::preview_path(id, "raking"),
+        proto::preview_path(id, "top"), proto::render_path(id) + "?light=-2,0.5,1&view=0,0,3"}) {
+    auto png = c.Get(path.c_str());
+    ASSERT_TRUE(png);
+    ASSERT_EQ(png->status, 200) << path << " " << png->body;
+    EXPECT_EQ(decode(png->body).cols, 256) << path;
+  }
+  EXPECT_EQ(c.Get(proto::map_path(id, "albedo").c_str())->status, 404);
+}
+
+TEST(CaptureApi, MultipartUploadWithFieldsAndLargerResolution) {
+  InProcessServer server;
+  auto c = server.client();
+  httplib::MultipartFormDataItems items = {{"photo", png_photo(2), "p.png", "image/png"},
+                                           {"resolution", "512", "", ""},
+                                           {"fov_degrees", "60", "", ""}};
+  auto r = c.Post(proto::captures_path().c_str(), items);
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
+  json cap = body_json(r);
+  EXPECT_EQ(cap["params"]["resolution"], 512);
+  EXPECT_EQ(cap["params"]["fov_degrees"], 60.0);
+  EXPECT_EQ(cap["photo"]["fov_source"], "fov");
+  json done = wait_capture(c, cap["id"]);
+  ASSERT_EQ(done["state"], "done");
+  auto png = c.Get(proto::map_path(cap["id"], "diffuse").c_str());
+  EXPECT_EQ(decode(png->body).cols, 512);
+}
+
+// A stored ZIP entry: name and data, CRC checked.
+struct ZipEntry {
+  std::string name, data;
+};
+
+std::vector<ZipEntry> read_stored_zip(const std::string& zip) {
+  std::vector<ZipEntry> out;
+  size_t pos = 0;
+  auto u16 = [&](size_t p) {
+    return uint32_t(uint8_t(zip[p])) | uint32_t(uint8_t(zip[p + 1])) << 8;
+  };
+  auto u32 = [&](size_t p) { return u16(p) | u16(p + 2) << 16; };
+  while (pos + 30 <= zip.size() && u32(pos) == 0x04034b50) {
+    EXPECT_EQ(u16(pos + 8), 0u);  // stored
+    uint32_t crc = u32(pos + 14), size = u32(pos + 18);
+    uint32_t name_len = u16(pos + 26), extra = u16(pos + 28);
+    ZipEntry e;
+    e.name = zip.substr(pos + 30, name_len);
+    e.data = zip.substr(pos + 30 + name_len + extra, size);
+    EXPECT_EQ(crc32_of(e.data), crc) << e.name;
+    out.push_back(e);
+    pos += 30 + name_len + extra + size;
+  }
+  EXPECT_EQ(u32(pos), 0x02014b50u);  // the central directory follows
+  EXPECT_EQ(u32(zip.size() - 22), 0x06054b50u);
+  EXPECT_EQ(u16(zip.size() - 22 + 10), out.size());
+  return out;
+}
+
+TEST(CaptureApi, ZipHoldsMapsInputAndDescription) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string id = capture_id(upload(c, jpeg_photo(3)));
+  ASSERT_EQ(wait_capture(c, id)["state"], "done");
+  auto r = c.Get(proto::zip_path(id).c_str());
+  ASSERT_EQ(r->status, 200);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/zip");
+  auto entries = read_stored_zip(r->body);
+  std::vector<std::string> names;
+  for (const auto& e : entries) names.push_back(e.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"normal.png", "diffuse.png", "roughness.png",
+                                             "specular.png", "input.png", "capture.json"}));
+  EXPECT_EQ(entries[1].data, c.Get(proto::map_path(id, "diffuse").c_str())->body);
+  json description = json::parse(entries.back().data);
+  EXPECT_EQ(description["capture"]["id"], id);
+  EXPECT_TRUE(description["maps"].contains("normal.png"));
+}
+
+TEST(CaptureApi, OutputsHaveStrongEtagsAndAnswer304) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string id = capture_id(upload(c, jpeg_photo(4)));
+  ASSERT_EQ(wait_capture(c, id)["state"], "done");
+  for (const auto& path : {proto::map_path(id, "normal"), proto::zip_path(id),
+                           proto::render_path(id) + "?light=1,1,1"}) {
+    auto first = c.Get(path.c_str());
+    std::string etag = first->get_header_value("ETag");
+    ASSERT_EQ(etag.front(), '"') << path;  // strong: no W/ prefix
+    auto again = c.Get(path.c_str(), {{"If-None-Match", "\"other\", " + etag}});
+    EXPECT_EQ(again->status, 304) << path;
+    EXPECT_TRUE(again->body.empty());
+    EXPECT_EQ(c.Get(path.c_str(), {{"If-None-Match", "\"stale\""}})->status, 200) << path;
+  }
+  // A different light is a different render, with a different tag.
+  auto a = c.Get((proto::render_path(id) + "?light=1,1,1").c_str());
+  auto b = c.Get((proto::render_path(id) + "?light=-1,1,1").c_str());
+  EXPECT_NE(a->get_header_value("ETag"), b->get_header_value("ETag"));
+  EXPECT_NE(a->body, b->body);
+}
+
+TEST(CaptureApi, ListPagesNewestFirstAndDeleteRemovesEverything) {
+  InProcessServer server;
+  auto c = server.client();
+  std::vector<std::string> ids;
+  for (int i = 0; i < 3; ++i) ids.push_back(capture_id(upload(c, jpeg_photo(10 + i))));
+  auto page1 = body_json(c.Get("/v1/captures?limit=2"));
+  ASSERT_EQ(page1["items"].size(), 2u);
+  EXPECT_EQ(page1["items"][0]["id"], ids[2]);
+  EXPECT_EQ(page1["items"][1]["id"], ids[1]);
+  ASSERT_TRUE(page1.contains("next_cursor"));
+  auto page2 = body_json(
+      c.Get(("/v1/captures?limit=2&cursor=" + page1["next_cursor"].get<std::string>()).c_str()));
+  ASSERT_EQ(page2["items"].size(), 1u);
+  EXPECT_EQ(page2["items"][0]["id"], ids[0]);
+  EXPECT_FALSE(page2.contains("next_cursor"));
+
+  ASSERT_EQ(wait_capture(c, ids[0])["state"], "done");
+  EXPECT_EQ(c.Delete(proto::capture_path(ids[0]).c_str())->status, 204);
+  EXPECT_EQ(c.Get(proto::capture_path(ids[0]).c_str())->status, 404);
+  EXPECT_EQ(c.Get(proto::map_path(ids[0], "normal").c_str())->status, 404);
+  EXPECT_EQ(c.Delete(proto::capture_path(ids[0]).c_str())->status, 404);
+  EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), 2u);
+}
+
+TEST(CaptureApi, IdempotentRetryReturnsTheSameCapture) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string photo = jpeg_photo(20);
+  auto first = upload(c, photo, "image/jpeg", "", {{"Idempotency-Key", "retry-1"}});
+  ASSERT_EQ(first->status, 202);
+  auto retry = upload(c, photo, "image/jpeg", "", {{"Idempotency-Key", "retry-1"}});
+  ASSERT_EQ(retry->status, 202);
+  EXPECT_EQ(capture_id(retry), capture_id(first));
+  EXPECT_EQ(retry->get_header_value("Idempotent-Replayed"), "true");
+
+  auto other = upload(c, jpeg_photo(21), "image/jpeg", "", {{"Idempotency-Key", "retry-1"}});
+  ASSERT_EQ(other->status, 422);
+  EXPECT_EQ(problem_slug(other), "idempotency-key-reused");
+  auto other_params =
+      upload(c, photo, "image/jpeg", "?fov_degrees=40", {{"Idempotency-Key", "retry-1"}});
+  EXPECT_EQ(other_params->status, 422);
+  EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), 1u);
+}
+
+TEST(CaptureApi, IdenticalPhotoAndParamsAreDeduplicated) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string photo = jpeg_photo(30);
+  auto first = upload(c, photo);
+  auto again = upload(c, photo);
+  ASSERT_EQ(again->status, 200);  // not new work
+  EXPECT_EQ(capture_id(again), capture_id(first));
+  EXPECT_EQ(again->get_header_value("Location"), proto::capture_path(capture_id(first)));
+  // Other parameters are another capture.
+  auto wider = upload(c, photo, "image/jpeg", "?fov_degrees=75");
+  ASSERT_EQ(wider->status, 202);
+  EXPECT_NE(capture_id(wider), capture_id(first));
+}
+
+TEST(CaptureApi, HealthReadinessMetricsAndOwnDocument) {
+  InProcessServer server;
+  auto c = server.client();
+  EXPECT_EQ(body_json(c.Get("/healthz"))["status"], "ok");
+  auto ready = c.Get("/readyz");
+  ASSERT_EQ(ready->status, 200);
+  auto r = body_json(ready).get<proto::Readiness>();
+  EXPECT_TRUE(r.ready);
+  EXPECT_TRUE(r.model_loaded);
+  EXPECT_FALSE(r.model_trained);  // a fake engine is never "trained"
+  EXPECT_TRUE(r.db_writable);
+  EXPECT_EQ(r.queue_capacity, 64);
+
+  std::string id = capture_id(upload(c, jpeg_photo(40)));
+  ASSERT_EQ(wait_capture(c, id)["state"], "done");
+  c.Get("/v1/captures/cap_aaaaaaaaaaaaaaaaaaaaaaaaaa");
+  std::string m = c.Get("/metrics")->body;
+  EXPECT_NE(m.find("flashmat_http_requests_total{route=\"/v1/captures\",method=\"POST\","
+                   "status=\"202\"} 1"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("route=\"/v1/captures/{id}\",method=\"GET\",status=\"404\""), std::string::npos);
+  EXPECT_NE(m.find("flashmat_http_request_duration_seconds_bucket{route=\"/v1/captures\","
+                   "method=\"POST\",le=\"+Inf\"} 1"),
+            std::string::npos);
+  EXPECT_NE(m.find("flashmat_capture_stage_duration_seconds_count{stage=\"inference\"} 1"),
+            std::string::npos);
+  EXPECT_NE(m.find("flashmat_captures{state=\"done\"} 1"), std::string::npos);
+  EXPECT_NE(m.find("flashmat_queue_depth 0"), std::string::npos);
+  EXPECT_NE(m.find("flashmat_jobs_total{outcome=\"done\"} 1"), std::string::npos);
+
+  auto doc = c.Get("/v1/openapi.yaml");
+  ASSERT_EQ(doc->status, 200);
+  EXPECT_EQ(doc->body, proto::openapi_yaml());
+}
+
+TEST(CaptureApi, AccessLogHasRequestIdsAndTimings) {
+  InProcessServer server;
+  auto c = server.client();
+  auto r = c.Get("/healthz", {{"X-Request-Id", "test-req-42"}});
+  EXPECT_EQ(r->get_header_value("X-Request-Id"), "test-req-42");
+  // An id we would not log verbatim is replaced.
+  auto bad = c.Get("/healthz", {{"X-Request-Id", "bad id with spaces"}});
+  EXPECT_NE(bad->get_header_value("X-Request-Id"), "bad id with spaces");
+  bool found = false;
+  ASSERT_TRUE(wait_for([&] {
+    for (const auto& e : server.log())
+      if (e.value("event", "") == "request" && e.value("request_id", "") == "test-req-42") {
+        found = true;
+        EXPECT_EQ(e["route"], "/healthz");
+        EXPECT_EQ(e["status"], 200);
+        EXPECT_TRUE(e.contains("duration_ms"));
+      }
+    return found;
+  }));
+}
+
+}  // namespace
+}  // namespace flashmat::test

@@ -1,0 +1,221 @@
+// Hostile and broken requests: each gets the documented status and problem type, the server
+// keeps serving, and the capture stored before is still there afterwards.
+#include "test_support.h"
+
+namespace flashmat::test {
+namespace {
+
+class BadInput : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ServerSetup setup;
+    setup.config.max_body_bytes = 1 << 20;
+    server_ = std::make_unique<InProcessServer>(setup);
+    auto c = server_->client();
+    auto r = upload(c, jpeg_photo(1));
+    ASSERT_EQ(r->status, 202);
+    kept_id_ = body_json(r)["id"];
+    ASSERT_EQ(wait_capture(c, kept_id_)["state"], "done");
+  }
+
+  // The status and problem type, a problem+json body with a request id, and a server that
+  // still answers and still has the earlier capture.
+  void expect_problem(const httplib::Result& r, int status, const std::string& slug) {
+    ASSERT_TRUE(r) << "no response";
+    EXPECT_EQ(r->status, status) << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json") << r->body;
+    json p = json::parse(r->body);
+    EXPECT_EQ(p["type"], proto::problem_type(slug)) << r->body;
+    EXPECT_EQ(p["status"], status);
+    EXPECT_FALSE(p.value("detail", "").empty());
+    EXPECT_EQ(p["request_id"], r->get_header_value("X-Request-Id"));
+    expect_still_serving();
+  }
+
+  void expect_still_serving() {
+    auto c = server_->client();
+    auto health = c.Get("/healthz");
+    ASSERT_TRUE(health);
+    EXPECT_EQ(health->status, 200);
+    auto kept = c.Get(proto::capture_path(kept_id_).c_str());
+    ASSERT_TRUE(kept);
+    EXPECT_EQ(kept->status, 200);
+    EXPECT_EQ(body_json(kept)["state"], "done");
+    EXPECT_EQ(c.Get(proto::map_path(kept_id_, "normal").c_str())->status, 200);
+  }
+
+  std::unique_ptr<InProcessServer> server_;
+  std::string kept_id_;
+};
+
+TEST_F(BadInput, EmptyBody) {
+  auto c = server_->client();
+  expect_problem(upload(c, ""), 400, "empty-input");
+}
+
+TEST_F(BadInput, NotAnImage) {
+  auto c = server_->client();
+  expect_problem(upload(c, "this is not a photo, just text", "image/jpeg"), 415, "not-an-image");
+}
+
+TEST_F(BadInput, TruncatedJpeg) {
+  auto c = server_->client();
+  std::string jpeg = jpeg_photo(2);
+  expect_problem(upload(c, jpeg.substr(0, jpeg.size() / 3)), 422, "corrupt-image");
+}
+
+TEST_F(BadInput, HugeDeclaredDimensions) {
+  auto c = server_->client();
+  expect_problem(upload(c, png_declaring(100000, 100000), "image/png"), 422, "image-too-large");
+}
+
+TEST_F(BadInput, BodyOverTheLimit) {
+  auto c = server_->client();
+  expect_problem(upload(c, std::string((1 << 20) + 4096, 'x'), "image/jpeg"), 413,
+                 "payload-too-large");
+}
+
+TEST_F(BadInput, ChunkedUploadIsRefused) {
+  auto c = server_->client();
+  std::string photo = jpeg_photo(3);
+  auto r = c.Post(
+      proto::captures_path().c_str(),
+      [&](size_t offset, httplib::DataSink& sink) {
+        if (offset < photo.size())
+          sink.write(photo.data() + offset, std::min<size_t>(4096, photo.size() - offset));
+        else
+          sink.done();
+        return true;
+      },
+      "image/jpeg");
+  expect_problem(r, 411, "length-required");
+}
+
+TEST_F(BadInput, MissingContentLengthIsRefusedAndTheConnectionClosed) {
+  RawResponse r = raw_request(server_->port(),
+                              "POST /v1/captures HTTP/1.1\r\nHost: x\r\n"
+                              "Content-Type: image/jpeg\r\n\r\nsome bytes that follow");
+  EXPECT_EQ(r.status, 411) << r.text;
+  EXPECT_NE(r.text.find("urn:flashmat:problem:length-required"), std::string::npos);
+  EXPECT_TRUE(r.closed);  // the unread body is never parsed as a request
+  expect_still_serving();
+}
+
+TEST_F(BadInput, OversizedDeclaredLengthIsRefusedWithoutReadingTheBody) {
+  RawResponse r = raw_request(server_->port(),
+                              "POST /v1/captures HTTP/1.1\r\nHost: x\r\n"
+                              "Content-Type: image/jpeg\r\nContent-Length: 99999999999\r\n\r\n"
+                              "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n");
+  EXPECT_EQ(r.status, 413) << r.text;
+  EXPECT_TRUE(r.closed);
+  // The smuggled request inside the body was not answered.
+  EXPECT_EQ(r.text.find("\"status\":\"ok\""), std::string::npos);
+  expect_still_serving();
+}
+
+TEST_F(BadInput, CompressedBodyIsRefused) {
+  auto c = server_->client();
+  auto r = c.Post(proto::captures_path().c_str(), {{"Content-Encoding", "gzip"}}, jpeg_photo(4),
+                  "image/jpeg");
+  expect_problem(r, 415, "unsupported-content-encoding");
+}
+
+TEST_F(BadInput, WrongContentType) {
+  auto c = server_->client();
+  expect_problem(upload(c, jpeg_photo(5), "text/plain"), 415, "unsupported-media-type");
+  expect_problem(upload(c, "a=b", "application/x-www-form-urlencoded"), 415,
+                 "unsupported-media-type");
+  httplib::MultipartFormDataItems no_photo = {{"resolution", "256", "", ""}};
+  expect_problem(c.Post(proto::captures_path().c_str(), no_photo), 400, "empty-input");
+}
+
+TEST_F(BadInput, BadParameters) {
+  auto c = server_->client();
+  std::string photo = jpeg_photo(6);
+  struct Case {
+    std::string query, parameter;
+  };
+  for (const Case& k :
+       {Case{"?fov_degrees=abc", "fov_degrees"}, Case{"?fov_degrees=500", "fov_degrees"},
+        Case{"?resolution=300", "resolution"}, Case{"?resolution=4096", "resolution"},
+        Case{"?linear=maybe", "linear"}, Case{"?fov=50", "fov"},
+        Case{"?fov_degrees=50&focal_length_35mm=26", "fov_degrees"}}) {
+    auto r = upload(c, photo, "image/jpeg", k.query);
+    expect_problem(r, 400, "invalid-parameter");
+    EXPECT_EQ(body_json(r).value("parameter", ""), k.parameter) << k.query;
+  }
+  auto bad_key = upload(c, photo, "image/jpeg", "", {{"Idempotency-Key", std::string(300, 'k')}});
+  expect_problem(bad_key, 400, "invalid-parameter");
+  expect_problem(c.Get("/v1/captures?limit=0"), 400, "invalid-parameter");
+  expect_problem(c.Get("/v1/captures?cursor=nonsense"), 400, "invalid-parameter");
+  expect_problem(c.Get((proto::render_path(kept_id_) + "?light=1,2").c_str()), 400,
+                 "invalid-parameter");
+  expect_problem(c.Get((proto::render_path(kept_id_) + "?light=0,0,-1").c_str()), 400,
+                 "invalid-parameter");
+  expect_problem(c.Get((proto::render_path(kept_id_) + "?color=red").c_str()), 400,
+                 "invalid-parameter");
+  // Nothing was stored for any of them.
+  EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), 1u);
+}
+
+TEST_F(BadInput, UnknownAndPathLikeIds) {
+  auto c = server_->client();
+  expect_problem(c.Get("/v1/captures/cap_aaaaaaaaaaaaaaaaaaaaaaaaaa"), 404, "not-found");
+  expect_problem(c.Get("/v1/captures/nope"), 404, "not-found");
+  expect_problem(c.Delete("/v1/captures/nope"), 404, "not-found");
+  expect_problem(c.Get("/v1/captures/cap_aaaaaaaaaaaaaaaaaaaaaaaaaa/maps/normal.png"), 404,
+                 "not-found");
+  for (const char* path : {"/v1/captures/..%2F..%2Fetc%2Fpasswd", "/v1/captures/%2e%2e",
+                           "/v1/captures/../../etc/passwd", "/v1/captures/x%00y",
+                           "/v1/captures/%2Fetc%2Fpasswd/maps/normal.png"}) {
+    RawResponse r = raw_request(server_->port(), std::string("GET ") + path +
+                                                     " HTTP/1.1\r\nHost: x\r\n"
+                                                     "Connection: close\r\n\r\n");
+    EXPECT_EQ(r.status, 404) << path << "\n" << r.text;
+    EXPECT_NE(r.text.find("urn:flashmat:problem:not-found"), std::string::npos) << path;
+  }
+  expect_problem(c.Get(("/v1/captures/" + std::string(5000, 'a')).c_str()), 404, "not-found");
+  expect_problem(c.Get("/no/such/route"), 404, "not-found");
+  expect_still_serving();
+}
+
+TEST_F(BadInput, OutputsOfAnUnfinishedCaptureAreNotReady) {
+  ServerSetup slow;
+  slow.engine = "fake-slow";
+  slow.delay_ms = 2000;
+  InProcessServer server(slow);
+  auto c = server.client();
+  std::string id = body_json(upload(c, jpeg_photo(7)))["id"];
+  auto r = c.Get(proto::map_path(id, "normal").c_str());
+  ASSERT_EQ(r->status, 409);
+  EXPECT_EQ(problem_slug(r), "capture-not-ready");
+  EXPECT_FALSE(r->get_header_value("Retry-After").empty());
+}
+
+TEST(FailedCapture, ReportsAProblemWithoutInternals) {
+  ServerSetup setup;
+  setup.engine = "fake-fail";
+  InProcessServer server(setup);
+  auto c = server.client();
+  std::string id = body_json(upload(c, jpeg_photo(8)))["id"];
+  json failed = wait_capture(c, id);
+  ASSERT_EQ(failed["state"], "failed");
+  EXPECT_EQ(failed["error"]["type"], proto::problem_type("processing-failed"));
+  EXPECT_EQ(failed["error"]["status"], 500);
+  EXPECT_EQ(failed.dump().find("secret"), std::string::npos);  // internal text never sent
+  auto maps = c.Get(proto::map_path(id, "normal").c_str());
+  EXPECT_EQ(maps->status, 409);
+  EXPECT_EQ(problem_slug(maps), "capture-failed");
+  EXPECT_EQ(maps->body.find("secret"), std::string::npos);
+  bool logged = false;
+  for (const auto& e : server.log())
+    logged = logged || e.dump().find("/secret/path") != std::string::npos;
+  EXPECT_TRUE(logged);  // ...but logged
+  // A failed capture does not block a retry of the same photo.
+  auto retry = upload(c, jpeg_photo(8));
+  EXPECT_EQ(retry->status, 202);
+  EXPECT_NE(body_json(retry)["id"], id);
+}
+
+}  // namespace
+}  // namespace flashmat::test

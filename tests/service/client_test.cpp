@@ -1,0 +1,170 @@
+// The real flashmat CLI binary against a real server: upload and download, status, list,
+// delete, readable errors, a resumable batch with a failure summary, retries on 503, and a
+// bounded load test.
+#include "flashmat/server/crypto.h"
+#include "test_support.h"
+
+namespace flashmat::test {
+namespace {
+
+std::vector<std::string> cli(const InProcessServer& server, std::vector<std::string> args) {
+  std::vector<std::string> argv = {binary("client/flashmat")};
+  argv.insert(argv.end(), args.begin(), args.end());
+  argv.push_back("--url");
+  argv.push_back(server.url());
+  return argv;
+}
+
+TEST(Cli, UploadWaitDownloadStatusListDelete) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "tile.jpg", jpeg_photo(1));
+  auto up =
+      run_process(cli(server, {"upload", dir / "tile.jpg", "--wait", "-o", dir / "out"}), dir);
+  ASSERT_EQ(up.code, 0) << up.err;
+  EXPECT_NE(up.out.find("done"), std::string::npos) << up.out;
+  for (const char* f :
+       {"normal.png", "diffuse.png", "roughness.png", "specular.png", "input.png", "capture.json"})
+    EXPECT_TRUE(fsys::exists(dir.path() / "out" / "tile" / f)) << f;
+  std::string id = json::parse(read_file(dir / "out/tile/capture.json"))["id"];
+
+  auto status = run_process(cli(server, {"status", id}), dir);
+  EXPECT_EQ(status.code, 0);
+  EXPECT_NE(status.out.find(id + "  done"), std::string::npos) << status.out;
+  auto list = run_process(cli(server, {"list"}), dir);
+  EXPECT_NE(list.out.find(id), std::string::npos);
+  auto download = run_process(cli(server, {"download", id, "-o", dir / "again"}), dir);
+  EXPECT_EQ(download.code, 0) << download.err;
+  EXPECT_EQ(read_file(dir / "again/normal.png"), read_file(dir / "out/tile/normal.png"));
+  auto del = run_process(cli(server, {"delete", id}), dir);
+  EXPECT_EQ(del.code, 0);
+  auto gone = run_process(cli(server, {"status", id}), dir);
+  EXPECT_EQ(gone.code, 1);
+  EXPECT_NE(gone.err.find("not-found, HTTP 404"), std::string::npos) << gone.err;
+}
+
+TEST(Cli, ReadableErrorsAndExitCodes) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "notes.png", "not an image at all");
+  auto bad = run_process(cli(server, {"upload", dir / "notes.png"}), dir);
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("not-an-image, HTTP 415"), std::string::npos) << bad.err;
+  auto usage = run_process(cli(server, {"upload", dir / "notes.png", "--fov", "x"}), dir);
+  EXPECT_EQ(usage.code, 2);
+  auto unknown = run_process(cli(server, {"frobnicate"}), dir);
+  EXPECT_EQ(unknown.code, 2);
+  auto down = run_process({binary("client/flashmat"), "list", "--url", "http://127.0.0.1:1"}, dir);
+  EXPECT_EQ(down.code, 1);
+  EXPECT_NE(down.err.find("flashmat: error:"), std::string::npos) << down.err;
+}
+
+TEST(Cli, BatchIsResumableAndSummarisesFailures) {
+  InProcessServer server;
+  TempDir dir;
+  fsys::create_directories(dir.path() / "in");
+  for (int i = 0; i < 4; ++i)
+    write_file(dir / ("in/p" + std::to_string(i) + ".jpg"), jpeg_photo(10 + i));
+  write_file(dir / "in/broken.jpg", jpeg_photo(20).substr(0, 300));
+  write_file(dir / "in/readme.txt", "ignored");
+
+  auto first =
+      run_process(cli(server, {"batch", dir / "in", "-o", dir / "out", "--concurrency", "3"}), dir);
+  EXPECT_EQ(first.code, 1);  // one photo failed
+  EXPECT_NE(first.out.find("5 photos: 4 captured, 0 already done, 1 failed"), std::string::npos)
+      << first.out << first.err;
+  EXPECT_NE(first.out.find("FAILED broken.jpg"), std::string::npos);
+  EXPECT_NE(first.out.find("corrupt-image"), std::string::npos) << first.out;
+  json manifest = json::parse(read_file(dir / "out/manifest.json"));
+  EXPECT_EQ(manifest["items"]["p0.jpg"]["state"], "done");
+  for (int i = 0; i < 4; ++i)
+    EXPECT_TRUE(fsys::exists(dir.path() / "out" / ("p" + std::to_string(i)) / "normal.png"));
+
+  // Resume: done photos are skipped, an interrupted one (deleted outputs) is fetched again
+  // without a new upload.
+  fsys::remove_all(dir.path() / "out" / "p2");
+  fsys::remove(dir.path() / "in" / "broken.jpg");
+  auto second = run_process(cli(server, {"batch", dir / "in", "-o", dir / "out"}), dir);
+  EXPECT_EQ(second.code, 0) << second.out << second.err;
+  EXPECT_NE(second.out.find("4 photos: 1 captured, 3 already done, 0 failed"), std::string::npos)
+      << second.out;
+  EXPECT_TRUE(fsys::exists(dir.path() / "out/p2/normal.png"));
+  EXPECT_EQ(json::parse(server.client().Get("/v1/captures")->body)["items"].size(), 4u);
+}
+
+TEST(Cli, BatchRetriesWhenTheQueueIsFull) {
+  ServerSetup setup;
+  setup.engine = "fake-slow";
+  setup.delay_ms = 300;
+  setup.config.workers = 1;
+  setup.config.queue_capacity = 1;
+  setup.config.retry_after_s = 1;
+  InProcessServer server(setup);
+  TempDir dir;
+  fsys::create_directories(dir.path() / "in");
+  for (int i = 0; i < 4; ++i)
+    write_file(dir / ("in/q" + std::to_string(i) + ".jpg"), jpeg_photo(30 + i));
+  auto r = run_process(cli(server, {"batch", dir / "in", "-o", dir / "out", "--concurrency", "4"}),
+                       dir, {}, std::chrono::seconds(90));
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("4 photos: 4 captured"), std::string::npos) << r.out;
+  bool saw_503 = false;
+  for (const auto& e : server.log()) saw_503 = saw_503 || (e.value("status", 0) == 503);
+  EXPECT_TRUE(saw_503);  // the queue did fill, and the client waited its turn
+}
+
+TEST(Cli, ApiKeyFromEnvironment) {
+  TempDir dir;
+  std::string db = dir / "k.db";
+  std::string token = server::new_api_token();
+  server::CaptureStore(db).create_key("cli", "cli", server::sha256_hex(token));
+  InProcessServer server({}, db);
+  auto without = run_process(cli(server, {"list"}), dir);
+  EXPECT_EQ(without.code, 1);
+  EXPECT_NE(without.err.find("unauthorized"), std::string::npos);
+  auto with = run_process(cli(server, {"list"}), dir, {"FLASHMAT_API_KEY=" + token});
+  EXPECT_EQ(with.code, 0) << with.err;
+}
+
+TEST(Cli, LoadtestIsBoundedAndReportsPercentiles) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "p.jpg", jpeg_photo(40));
+  auto r = run_process(cli(server, {"loadtest", "--concurrency", "2", "--duration", "1",
+                                    "--max-requests", "200", "--photo", dir / "p.jpg"}),
+                       dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("req/s"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("GET /healthz"), std::string::npos);
+  EXPECT_NE(r.out.find("POST /v1/captures"), std::string::npos);
+  EXPECT_NE(r.out.find("p99 ms"), std::string::npos);
+  int requests = std::stoi(r.out);
+  EXPECT_GT(requests, 0);
+  EXPECT_LE(requests, 200);
+}
+
+TEST(Cli, OfflineCaptureWritesTheSameFiles) {
+  TempDir dir;
+  write_file(dir / "tile.jpg", jpeg_photo(50));
+  auto r =
+      run_process({binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out",
+                   "--allow-untrained", "--model", dir / "missing.safetensors", "--threads", "2"},
+                  dir, {}, std::chrono::seconds(180));
+  if (r.code == 1 && r.err.find("has no network") != std::string::npos)
+    GTEST_SKIP() << "this build has no network";
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("(untrained model)"), std::string::npos) << r.out;
+  for (const char* f :
+       {"normal.png", "diffuse.png", "roughness.png", "specular.png", "input.png", "capture.json"})
+    EXPECT_TRUE(fsys::exists(dir.path() / "out" / f)) << f;
+  EXPECT_EQ(decode(read_file(dir / "out/normal.png")).cols, 256);
+  EXPECT_EQ(json::parse(read_file(dir / "out/capture.json"))["model_trained"], false);
+  auto bad = run_process({binary("client/flashmat"), "capture", dir / "missing.jpg", "-o",
+                          dir / "out2", "--allow-untrained", "--model", dir / "none"},
+                         dir, {}, std::chrono::seconds(180));
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("flashmat: error:"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace flashmat::test

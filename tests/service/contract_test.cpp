@@ -1,0 +1,151 @@
+// The contract: every route the server registers is in proto/openapi.yaml and every documented
+// route exists; every problem type the server can emit is documented; proto's parameters and
+// JSON forms behave.
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "flashmat/error.h"
+#include "flashmat/server/problem.h"
+#include "test_support.h"
+
+namespace flashmat::test {
+namespace {
+
+// "METHOD /path" for each operation under `paths:` (two-space path keys, four-space methods).
+std::set<std::string> documented_routes(const std::string& yaml) {
+  std::set<std::string> out;
+  std::istringstream in(yaml);
+  std::string line, path;
+  bool in_paths = false;
+  std::regex path_re("^  (/[^ :]*):\\s*$"), method_re("^    (get|post|put|patch|delete):\\s*$");
+  while (std::getline(in, line)) {
+    if (line == "paths:") {
+      in_paths = true;
+      continue;
+    }
+    if (!line.empty() && line[0] != ' ' && line[0] != '#') in_paths = false;
+    if (!in_paths) continue;
+    std::smatch m;
+    if (std::regex_match(line, m, path_re))
+      path = m[1];
+    else if (std::regex_match(line, m, method_re)) {
+      std::string method = m[1];
+      for (auto& ch : method) ch = static_cast<char>(std::toupper(ch));
+      out.insert(method + " " + path);
+    }
+  }
+  return out;
+}
+
+TEST(Contract, EveryRouteIsDocumentedAndEveryDocumentedRouteExists) {
+  InProcessServer server;
+  std::set<std::string> registered;
+  for (const auto& r : server.service().routes()) registered.insert(r.method + " " + r.path);
+  std::set<std::string> documented = documented_routes(proto::openapi_yaml());
+  EXPECT_GE(documented.size(), 13u);
+  EXPECT_EQ(registered, documented);
+}
+
+TEST(Contract, DocumentedRoutesAnswer) {
+  // Not 404-for-no-route: each documented GET reaches a handler (404s there are problems
+  // about the id, with a detail other than "no route").
+  InProcessServer server;
+  auto c = server.client();
+  for (const auto& route : documented_routes(proto::openapi_yaml())) {
+    if (route.rfind("GET ", 0) != 0) continue;
+    std::string path = std::regex_replace(route.substr(4), std::regex("\\{id\\}"),
+                                          "cap_aaaaaaaaaaaaaaaaaaaaaaaaaa");
+    path = std::regex_replace(path, std::regex("\\{map\\}"), "normal");
+    path = std::regex_replace(path, std::regex("\\{preview\\}"), "flash");
+    auto r = c.Get(path.c_str());
+    ASSERT_TRUE(r) << path;
+    if (r->status == 404) {
+      EXPECT_EQ(body_json(r)["detail"].get<std::string>().find("no route"), std::string::npos)
+          << path;
+    }
+  }
+}
+
+TEST(Contract, EveryProblemTypeIsDocumented) {
+  const std::string& yaml = proto::openapi_yaml();
+  for (const auto& def : server::problem_defs()) {
+    std::string entry = std::string(def.slug) + " " + std::to_string(def.status);
+    EXPECT_NE(yaml.find(entry), std::string::npos) << entry;
+  }
+}
+
+TEST(Contract, CoreErrorsMapToDocumentedStatuses) {
+  using flashmat::ErrorCode;
+  struct Case {
+    ErrorCode code;
+    int status;
+    const char* slug;
+  };
+  for (const Case& k : {Case{ErrorCode::kEmptyInput, 400, "empty-input"},
+                        Case{ErrorCode::kNotAnImage, 415, "not-an-image"},
+                        Case{ErrorCode::kCorruptImage, 422, "corrupt-image"},
+                        Case{ErrorCode::kImageTooLarge, 422, "image-too-large"},
+                        Case{ErrorCode::kImageTooSmall, 422, "image-too-small"},
+                        Case{ErrorCode::kUnsupported, 422, "unsupported"},
+                        Case{ErrorCode::kIoError, 500, "internal"},
+                        Case{ErrorCode::kBadWeights, 500, "internal"}}) {
+    auto e = server::problem_for(Error(k.code, "/some/server/path broke"));
+    EXPECT_EQ(e.status(), k.status) << k.slug;
+    EXPECT_EQ(e.slug(), k.slug);
+    if (k.status == 500) {
+      EXPECT_EQ(e.detail().find("/some"), std::string::npos);
+    }
+  }
+  auto p = server::problem_for(Error(ErrorCode::kInvalidArgument, "parameter 'fov_degrees' bad"));
+  EXPECT_EQ(p.status(), 400);
+  EXPECT_EQ(p.parameter(), "fov_degrees");
+}
+
+TEST(Contract, ParamsParseValidateAndRoundTrip) {
+  auto p = proto::parse_capture_params(
+      {{"fov_degrees", "62.5"}, {"linear", "true"}, {"resolution", "512"}});
+  EXPECT_EQ(p.fov_degrees, 62.5);
+  EXPECT_TRUE(p.linear);
+  EXPECT_EQ(p.resolution, 512);
+  EXPECT_EQ(proto::parse_capture_params(proto::capture_param_fields(p)), p);
+  EXPECT_EQ(json(p).get<proto::CaptureParams>(), p);
+  EXPECT_EQ(proto::canonical_params(proto::parse_capture_params({})),
+            proto::canonical_params(proto::parse_capture_params({{"resolution", "256"}})));
+  for (const auto& bad :
+       std::vector<std::pair<std::string, std::string>>{{"fov_degrees", ""},
+                                                        {"fov_degrees", "nan"},
+                                                        {"fov_degrees", "1e999"},
+                                                        {"fov_degrees", "10x"},
+                                                        {"resolution", "256.5"},
+                                                        {"resolution", "1024"},
+                                                        {"focal_length_35mm", "0"},
+                                                        {"resolution", "-256"},
+                                                        {"x", "1"}})
+    EXPECT_THROW(proto::parse_capture_params({bad}), Error) << bad.first << "=" << bad.second;
+  EXPECT_THROW(proto::parse_capture_params({{"linear", "1"}, {"linear", "0"}}), Error);
+}
+
+TEST(Contract, ResourcesRoundTripThroughJson) {
+  proto::CaptureResource c;
+  c.id = "cap_abcdefghijklmnopqrstuvwxyz";
+  c.state = proto::CaptureState::kFailed;
+  c.timings = {{"total", 12.5}};
+  c.error = proto::Problem{
+      proto::problem_type("corrupt-image"), "Corrupt image", 422, "bad", "/x", "rid", std::nullopt};
+  c.links = proto::capture_links(c.id, c.state);
+  auto back = json(c).get<proto::CaptureResource>();
+  EXPECT_EQ(back.id, c.id);
+  EXPECT_EQ(back.state, c.state);
+  EXPECT_EQ(back.timings, c.timings);
+  ASSERT_TRUE(back.error);
+  EXPECT_EQ(back.error->type, c.error->type);
+  EXPECT_EQ(back.links, c.links);
+  EXPECT_EQ(proto::capture_links(c.id, proto::CaptureState::kDone).count("normal"), 1u);
+  EXPECT_TRUE(proto::valid_capture_id(c.id));
+  EXPECT_FALSE(proto::valid_capture_id("cap_ABCDEFGHIJKLMNOPQRSTUVWXYZ"));
+  EXPECT_FALSE(proto::valid_capture_id("../../etc/passwd"));
+}
+
+}  // namespace
+}  // namespace flashmat::test

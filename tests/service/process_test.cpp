@@ -1,0 +1,167 @@
+// The real flashmat-server binary as a child process: kill -9 mid-capture and restart, SIGTERM
+// drains, and the real (untrained) network end to end when this build has it.
+#include "flashmat/server/capture_store.h"
+#include "test_support.h"
+
+namespace flashmat::test {
+namespace {
+
+std::string state_in_db(const std::string& db, const std::string& id) {
+  server::CaptureStore store(db);
+  auto r = store.find_any_tenant(id);
+  return r ? proto::state_name(r->state) : "missing";
+}
+
+bool is_running(httplib::Client& c, const std::string& id) {
+  auto r = c.Get(proto::capture_path(id).c_str());
+  return r && r->status == 200 && body_json(r)["state"] == "running";
+}
+
+TEST(ServerProcess, KillNineDuringInferenceThenRestartCompletesEverything) {
+  TempDir dir;
+  std::string db = dir / "crash.db";
+  std::string running_id, queued_id;
+  {
+    ServerProcess s(
+        dir, db, {"--engine", "fake-slow", "--fake-delay-ms", "60000", "--workers", "1"}, "first");
+    auto c = s.client();
+    auto r = upload(c, jpeg_photo(1));
+    ASSERT_EQ(r->status, 202) << r->body;
+    running_id = body_json(r)["id"];
+    r = upload(c, jpeg_photo(2));
+    ASSERT_EQ(r->status, 202);
+    queued_id = body_json(r)["id"];
+    ASSERT_TRUE(wait_for([&] { return is_running(c, running_id); }));
+    s.process().signal(SIGKILL);
+    EXPECT_EQ(s.process().wait(std::chrono::seconds(10)), 128 + SIGKILL);
+  }
+  EXPECT_EQ(state_in_db(db, running_id), "running");  // as the dead process left it
+  EXPECT_EQ(state_in_db(db, queued_id), "queued");
+
+  ServerProcess s(dir, db, {"--engine", "fake", "--workers", "1"}, "second");
+  auto c = s.client();
+  json first = wait_capture(c, running_id);
+  ASSERT_EQ(first["state"], "done") << first.dump();
+  EXPECT_EQ(first["attempts"], 2);  // started once before the crash, once after
+  EXPECT_EQ(wait_capture(c, queued_id)["state"], "done");
+  EXPECT_EQ(c.Get(proto::map_path(running_id, "normal").c_str())->status, 200);
+  EXPECT_NE(s.stderr_text().find("\"requeued_running\":1"), std::string::npos);
+}
+
+TEST(ServerProcess, SigtermFinishesRunningCapturesAndExitsCleanly) {
+  TempDir dir;
+  std::string db = dir / "drain.db";
+  std::string a, b;
+  {
+    ServerProcess s(dir, db, {"--engine", "fake-slow", "--fake-delay-ms", "1500", "--workers", "1"},
+                    "first");
+    auto c = s.client();
+    a = body_json(upload(c, jpeg_photo(3)))["id"];
+    b = body_json(upload(c, jpeg_photo(4)))["id"];
+    ASSERT_TRUE(wait_for([&] { return is_running(c, a); }));
+    s.process().signal(SIGTERM);
+    EXPECT_EQ(s.process().wait(std::chrono::seconds(30)), 0) << s.stderr_text();
+    EXPECT_NE(s.stderr_text().find("\"event\":\"drained\""), std::string::npos);
+    // After the drain nothing listens.
+    EXPECT_FALSE(c.Get("/healthz"));
+  }
+  EXPECT_EQ(state_in_db(db, a), "done");  // it was running: the drain let it finish
+  std::string later = state_in_db(db, b);
+  EXPECT_TRUE(later == "queued" || later == "done") << later;  // never lost, never stuck
+
+  ServerProcess s(dir, db, {"--engine", "fake", "--workers", "1"}, "second");
+  auto c = s.client();
+  EXPECT_EQ(wait_capture(c, b)["state"], "done");
+}
+
+TEST(ServerProcess, DrainTimeoutRequeuesWhatIsStillRunning) {
+  TempDir dir;
+  std::string db = dir / "timeout.db";
+  std::string id;
+  {
+    ServerProcess s(dir, db,
+                    {"--engine", "fake-slow", "--fake-delay-ms", "60000", "--workers", "1",
+                     "--drain-timeout", "200"},
+                    "first");
+    auto c = s.client();
+    id = body_json(upload(c, jpeg_photo(5)))["id"];
+    ASSERT_TRUE(wait_for([&] { return is_running(c, id); }));
+    s.process().signal(SIGTERM);
+    EXPECT_EQ(s.process().wait(std::chrono::seconds(20)), 0) << s.stderr_text();
+  }
+  EXPECT_EQ(state_in_db(db, id), "queued");
+  ServerProcess s(dir, db, {"--engine", "fake", "--workers", "1"}, "second");
+  auto c = s.client();
+  EXPECT_EQ(wait_capture(c, id)["state"], "done");
+}
+
+TEST(ServerProcess, RefusesBadFlagsAndInsecureBinds) {
+  TempDir dir;
+  auto r = run_process({binary("server/flashmat-server"), "--port", "banana"}, dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--port"), std::string::npos);
+  r = run_process({binary("server/flashmat-server"), "--host", "0.0.0.0", "--port", "0", "--engine",
+                   "fake", "--db", dir / "x.db"},
+                  dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("refusing to listen"), std::string::npos) << r.err;
+}
+
+TEST(ServerProcess, KeysCommandPrintsATokenThatAuthenticates) {
+  TempDir dir;
+  std::string db = dir / "keys.db";
+  auto created = run_process(
+      {binary("server/flashmat-server"), "keys", "create", "ci", "--tenant", "team", "--db", db},
+      dir);
+  ASSERT_EQ(created.code, 0) << created.err;
+  std::string token = created.out.substr(0, created.out.find('\n'));
+  ASSERT_EQ(token.rfind("fmk_", 0), 0u);
+  auto listed = run_process({binary("server/flashmat-server"), "keys", "list", "--db", db}, dir);
+  EXPECT_NE(listed.out.find("ci\ttenant=team"), std::string::npos);
+  EXPECT_EQ(listed.out.find(token), std::string::npos);
+
+  ServerProcess s(dir, db, {"--engine", "fake"});
+  auto c = s.client();
+  EXPECT_EQ(c.Get("/v1/captures")->status, 401);
+  c.set_bearer_token_auth(token);
+  EXPECT_EQ(c.Get("/v1/captures")->status, 200);
+}
+
+TEST(ServerProcess, UntrainedNetworkEndToEnd) {
+  TempDir dir;
+  std::string db = dir / "torch.db";
+  std::unique_ptr<ServerProcess> s;
+  try {
+    s = std::make_unique<ServerProcess>(
+        dir, db,
+        std::vector<std::string>{"--engine", "torch", "--allow-untrained", "--model",
+                                 dir / "missing.safetensors", "--workers", "1", "--threads", "2"});
+  } catch (const std::runtime_error& e) {
+    if (std::string(e.what()).find("no torch engine") != std::string::npos)
+      GTEST_SKIP() << "this build has no torch engine";
+    throw;
+  }
+  auto c = s->client();
+  auto ready = body_json(c.Get("/readyz"));
+  EXPECT_EQ(ready["model_loaded"], true);
+  EXPECT_EQ(ready["model_trained"], false);  // said plainly, not hidden
+  auto r = upload(c, jpeg_photo(6));
+  ASSERT_EQ(r->status, 202) << r->body;
+  json done = wait_capture(c, body_json(r)["id"], std::chrono::seconds(180));
+  ASSERT_EQ(done["state"], "done") << done.dump();
+  EXPECT_EQ(done["model_trained"], false);
+  EXPECT_GT(done["timings_ms"]["inference"].get<double>(), 0.0);
+  for (const auto& m : proto::map_names()) {
+    auto png = c.Get(proto::map_path(done["id"], m).c_str());
+    ASSERT_EQ(png->status, 200);
+    cv::Mat img = decode(png->body);
+    EXPECT_EQ(img.cols, 256) << m;
+    EXPECT_EQ(img.channels(), m == "roughness" ? 1 : 3) << m;
+  }
+  auto render = c.Get((proto::render_path(done["id"]) + "?light=-2,0,1").c_str());
+  ASSERT_EQ(render->status, 200) << render->body;
+  EXPECT_EQ(decode(render->body).cols, 256);
+}
+
+}  // namespace
+}  // namespace flashmat::test
