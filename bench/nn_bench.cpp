@@ -50,6 +50,32 @@ BENCHMARK(BM_Inference256)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// The shipped model (models/default.safetensors) as the service runs it. Args: threads, bf16.
+void BM_InferenceDefaultModel(benchmark::State& state) {
+  PredictorOptions o;
+  o.threads = static_cast<int>(state.range(0));
+  o.bf16 = state.range(1) != 0;
+  std::unique_ptr<Predictor> predictor;
+  try {
+    predictor = Predictor::load(o);
+  } catch (const std::exception& e) {
+    state.SkipWithError(e.what());
+    return;
+  }
+  auto gen = make_cpu_generator(1);
+  const at::Tensor x = at::rand({1, 3, 256, 256}, gen);
+  predictor->predict(x);  // warm-up
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(predictor->predict(x).maps.diffuse.data_ptr());
+  }
+  state.counters["peak_rss_MB"] = peak_rss_mb();
+}
+BENCHMARK(BM_InferenceDefaultModel)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
 // Accuracy of bf16 autocast against float32 on the same random-weight network and input:
 // max and mean absolute difference of the decoded maps in [0,1] units (normal as (n+1)/2).
 // Arg: width in thousandths.
@@ -84,18 +110,21 @@ BENCHMARK(BM_Bf16Accuracy)
     ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
 
-// Args: width in thousandths, threads, bf16. One Adam step at batch 8, 256x256, paper loss.
+// Args: width in thousandths, threads, bf16, resolution (depth 8 at 256, 7 at 128). One Adam
+// step at batch 8 with the paper loss; samples/s = 8 / step time.
 void BM_TrainStep(benchmark::State& state) {
   at::set_num_threads(static_cast<int>(state.range(1)));
   const bool bf16 = state.range(2) != 0;
+  const int64_t size = state.range(3);
   NetworkConfig c;
   c.width = state.range(0) / 1000.0;
+  c.depth = size >= 256 ? 8 : 7;
   UNet net(c);
   net->train();
   torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(2e-5).betas({0.5, 0.999}));
   auto gen = make_cpu_generator(2);
-  const at::Tensor x = at::rand({8, 3, 256, 256}, gen);
-  const Svbrdf target = constant_svbrdf(8, 256, 256, 0.4, 0.5, 0.04);
+  const at::Tensor x = at::rand({8, 3, size, size}, gen);
+  const Svbrdf target = constant_svbrdf(8, size, size, 0.4, 0.5, 0.04);
   auto step = [&] {
     adam.zero_grad();
     at::Tensor prediction;
@@ -111,10 +140,16 @@ void BM_TrainStep(benchmark::State& state) {
   step();  // warm-up
   for (auto _ : state) benchmark::DoNotOptimize(step());
   state.counters["peak_rss_MB"] = peak_rss_mb();
+  state.counters["samples_per_s"] =
+      benchmark::Counter(8.0 * double(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_TrainStep)
-    ->ArgNames({"width_milli", "threads", "bf16"})
-    ->ArgsProduct({{1000, 250}, {2}, {0, 1}})
+    ->ArgNames({"width_milli", "threads", "bf16", "size"})
+    ->Args({1000, 2, 0, 256})
+    ->Args({1000, 2, 1, 256})
+    ->Args({250, 1, 1, 128})
+    ->Args({250, 2, 1, 128})
+    ->Args({250, 2, 1, 256})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);

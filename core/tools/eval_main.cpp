@@ -32,13 +32,18 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --bf16              CPU bf16 autocast for the network
   --rows R            contact sheet rows (default 4)
   --out DIR           output folder (default eval)
+  --photos DIR        real photos (.jpg/.png, no ground truth): only a contact sheet of the
+                      model and the naive baseline, DIR's photos prepared as the service does
+  --fov DEG           with --photos: the camera's field of view (default: EXIF, else a phone's)
+  --linear            with --photos: the photos are linear already (no sRGB decode)
 )";
 
 const cli::Tool kTool{"flashmat-eval", kUsage};
 
 struct Args {
-  std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval";
-  bool no_model = false, bf16 = false;
+  std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval", photos;
+  bool no_model = false, bf16 = false, linear = false;
+  double fov = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2;
   uint64_t seed = kTestSeed;
@@ -76,6 +81,12 @@ Args parse(int argc, char** argv) {
       a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
     else if (flag == "--out")
       a.out = value();
+    else if (flag == "--photos")
+      a.photos = value();
+    else if (flag == "--fov")
+      a.fov = kTool.number(flag, value(), 1.0, 179.0);
+    else if (flag == "--linear")
+      a.linear = true;
     else if (flag == "--help" || flag == "-h") {
       std::cout << kUsage;
       std::exit(0);
@@ -86,6 +97,23 @@ Args parse(int argc, char** argv) {
   if (a.dataset.empty() && a.samples == 0)
     kTool.fail("--samples must be >= 1 for procedural data");
   return a;
+}
+
+// --photos: the model and the naive baseline on real photos, as a contact sheet.
+int photo_sheet(const Args& a) {
+  PhotoOptions options;
+  options.output_size = int(a.resolution);
+  options.input_is_linear = a.linear;
+  if (a.fov > 0) options.fov_degrees = a.fov;
+  const EvalSet set = photo_folder_set(a.photos, options);
+  std::vector<std::pair<std::string, MapPredictor>> methods;
+  if (!a.no_model) methods.emplace_back("network", network_method(load_model(a.model), a.bf16));
+  methods.emplace_back("naive", naive_baseline());
+  std::filesystem::create_directories(a.out);
+  const std::string path = (std::filesystem::path(a.out) / "photos_sheet.png").string();
+  write_contact_sheet(path, set, methods, int(std::min<int64_t>(set.size(), 64)));
+  std::cout << "wrote " << path << " for " << set.source << "\n";
+  return 0;
 }
 
 void write_text(const std::filesystem::path& path, const std::string& text) {
@@ -101,6 +129,7 @@ int main(int argc, char** argv) {
   try {
     at::set_num_threads(a.threads);
     keep_freed_memory();
+    if (!a.photos.empty()) return photo_sheet(a);
     SynthConfig synth;
     synth.size = a.resolution;
     const EvalSet set = a.dataset.empty() ? procedural_eval_set(synth, a.samples, a.seed)

@@ -34,12 +34,14 @@ constexpr int64_t kChunk = 8;
 
 const char* kUsage = R"(usage:
   flashmat-synth --count N --out DIR [--seed S] [--size 256] [--threads T]
-                 [--classes a,b,...] [--jpeg-prob P] [--mix-prob P] [--quiet]
+                 [--classes a,b,...] [--jpeg-prob P] [--mix-prob P] [--photos] [--quiet]
   flashmat-synth --contact-sheet DIR [--seed S] [--classes a,b,...] [--rows 4] [--tile 128]
   flashmat-synth --list-parameters
   flashmat-synth --stats [--seed S] [--classes a,b,...] [--rows 24] [--size 256]
 
-Writes N synthetic samples (flash photo and SVBRDF maps, 5 tiles side by side) into DIR;
+Writes N synthetic samples (flash photo and SVBRDF maps, 5 tiles side by side) into DIR,
+with --photos also each flash photo alone as NNNNNN-class.jpg (sRGB, quality 92, as a phone
+stores it; it covers the 50 degree training field of view, so upload it with --fov 50);
 or one contact sheet DIR/materials-<class>.png per class (rows: samples; columns: input,
 normal, diffuse, roughness, specular; albedos sRGB-encoded for display); or the generators'
 parameters as Markdown tables; or 10/50/90th percentiles of normal tilt, roughness, diffuse
@@ -52,7 +54,7 @@ const cli::Tool kTool{"flashmat-synth", kUsage};
 struct Args {
   int64_t count = -1;
   std::string out, contact_sheet;
-  bool list_parameters = false, stats = false, quiet = false;
+  bool list_parameters = false, stats = false, quiet = false, photos = false;
   uint64_t seed = 0;
   int64_t size = 256, threads = 2, rows = 0, tile = 128;  // rows 0: 4 per sheet, 24 for stats
   std::vector<std::string> classes;
@@ -93,6 +95,8 @@ Args parse(int argc, char** argv) {
       a.stats = true;
     else if (flag == "--quiet")
       a.quiet = true;
+    else if (flag == "--photos")
+      a.photos = true;
     else if (flag == "--classes") {
       std::stringstream ss(value());
       for (std::string name; std::getline(ss, name, ',');) {
@@ -141,6 +145,16 @@ void make_dir(const fs::path& dir) {
   }
 }
 
+// A linear [1,3,H,W] photo as the sRGB JPEG a phone would store.
+void write_photo_jpeg(const fs::path& path, const at::Tensor& linear) {
+  const at::Tensor codes = (linear_to_srgb(linear[0].clamp(0, 1)) * 255).round().to(at::kByte);
+  const at::Tensor hwc = codes.permute({1, 2, 0}).flip(2).contiguous();  // RGB -> BGR
+  const cv::Mat bgr(int(hwc.size(0)), int(hwc.size(1)), CV_8UC3, hwc.data_ptr<uint8_t>());
+  if (!cv::imwrite(path.string(), bgr, {cv::IMWRITE_JPEG_QUALITY, 92})) {
+    throw Error(ErrorCode::kIoError, "cannot write " + path.string());
+  }
+}
+
 int write_dataset(const Args& a) {
   SynthConfig config;
   config.size = a.size;
@@ -169,8 +183,9 @@ int write_dataset(const Args& a) {
           const int64_t id = batch.class_ids[k].item<int64_t>();
           std::snprintf(name, sizeof name, "%06lld-%s.png", static_cast<long long>(first + k),
                         names[id].c_str());
-          write_dataset_sample(fs::path(a.out) / name, {batch.photo.slice(0, k, k + 1).cpu(),
-                                                        batch.maps.slice(k, 1).to(at::kCPU)});
+          const at::Tensor photo = batch.photo.slice(0, k, k + 1).cpu();
+          write_dataset_sample(fs::path(a.out) / name, {photo, batch.maps.slice(k, 1).to(at::kCPU)});
+          if (a.photos) write_photo_jpeg(fs::path(a.out) / fs::path(name).replace_extension(".jpg"), photo);
           ++done;
         }
       }

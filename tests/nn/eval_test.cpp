@@ -1,5 +1,6 @@
 // Evaluation: metrics against known answers, baselines, reports, the contact sheet.
 #include <filesystem>
+#include <fstream>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -80,6 +81,40 @@ TEST(Evaluate, ReportsAndContactSheet) {
   EXPECT_EQ(sheet.rows, 24 + 2 * 32);
   std::filesystem::remove(path);
   EXPECT_THROW(evaluate(naive_baseline(), EvalSet{}), Error);
+}
+
+TEST(Evaluate, PhotoFolderGivesASheetWithoutGroundTruth) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("flashmat_photos_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  EXPECT_THROW(photo_folder_set(dir.string(), {}), Error);  // missing folder
+  fs::create_directories(dir);
+  EXPECT_THROW(photo_folder_set(dir.string(), {}), Error);  // no photos in it
+  // Two real encoded photos of different sizes and formats, and a file that is not a photo.
+  cv::Mat a(300, 400, CV_8UC3, cv::Scalar(40, 90, 160)), b(128, 128, CV_8UC3, cv::Scalar(200, 200, 200));
+  ASSERT_TRUE(cv::imwrite((dir / "b.png").string(), b));
+  ASSERT_TRUE(cv::imwrite((dir / "a.jpg").string(), a));
+  { std::ofstream((dir / "notes.txt")) << "not a photo"; }
+  PhotoOptions options;
+  options.output_size = 64;
+  const EvalSet set = photo_folder_set(dir.string(), options);
+  ASSERT_EQ(set.size(), 2);
+  EXPECT_EQ(set.photos.sizes(), (std::vector<int64_t>{2, 3, 64, 64}));
+  EXPECT_FALSE(set.maps.normal.defined());
+  EXPECT_NE(set.source.find("a.jpg, b.png"), std::string::npos);  // sorted by name
+  // OpenCV's BGR order was undone: a.jpg is mostly red (Scalar is B, G, R).
+  EXPECT_GT(set.photos[0][0].mean().item<double>(), set.photos[0][2].mean().item<double>());
+  const fs::path sheet_path = dir / "sheet.png";
+  write_contact_sheet(sheet_path.string(), set, {{"naive", naive_baseline()}}, 2, 32);
+  cv::Mat sheet = cv::imread(sheet_path.string());
+  ASSERT_FALSE(sheet.empty());
+  EXPECT_EQ(sheet.cols, 32 * (1 + 6));  // input + one method, no ground-truth group
+  EXPECT_EQ(sheet.rows, 24 + 2 * 32);
+  EXPECT_THROW(write_contact_sheet(sheet_path.string(), set, {}, 2, 32), Error);
+  // A corrupt photo is refused with the photo module's typed error.
+  { std::ofstream((dir / "c.png"), std::ios::binary) << "\x89PNG\r\n\x1a\n garbage"; }
+  EXPECT_THROW(photo_folder_set(dir.string(), options), Error);
+  fs::remove_all(dir);
 }
 
 }  // namespace

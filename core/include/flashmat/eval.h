@@ -20,6 +20,7 @@
 #include <ATen/ATen.h>
 
 #include "flashmat/network.h"
+#include "flashmat/photo.h"
 #include "flashmat/svbrdf.h"
 #include "flashmat/synth.h"
 
@@ -40,6 +41,10 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
 // The first `max_samples` files of a dataset folder (0 = all), centre-cropped to `resolution`.
 // Throws kIoError for a missing or empty folder, kInvalidArgument for tiles that are too small.
 EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples = 0);
+// Photos without ground truth (maps left undefined): every .jpg/.jpeg/.png in `dir`, sorted by
+// name, prepared as the service does (photo.h). Throws kIoError for a missing or empty folder
+// and the photo errors of prepare_photo.
+EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options);
 
 struct EvalMetrics {
   double normal = 0, diffuse = 0, roughness = 0, specular = 0;  // map RMSE in [0,1]
@@ -70,8 +75,9 @@ std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>&
                          const std::string& set_description);
 std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetrics>>& results);
 
-// Contact sheet PNG: one row per sample (up to `rows`): input, then for the ground truth and
-// each method its four maps and renders under two novel lights (kEvaluationLights 2 and 6).
+// Contact sheet PNG: one row per sample (up to `rows`): input, then for the ground truth (when
+// the set has maps; real photos have none) and each method its four maps and renders under two
+// novel lights (kEvaluationLights 2 and 6).
 // Tiles `tile` pixels; images sRGB-encoded for display, maps shown as stored. Throws kIoError.
 void write_contact_sheet(const std::string& path, const EvalSet& set,
                          const std::vector<std::pair<std::string, MapPredictor>>& methods,

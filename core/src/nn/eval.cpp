@@ -1,8 +1,13 @@
 // Evaluation metrics, baselines and reports; see eval.h.
 #include "flashmat/eval.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -10,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "flashmat/error.h"
+#include "flashmat/inference.h"
 #include "flashmat/map_io.h"
 #include "flashmat/render.h"
 
@@ -61,6 +67,30 @@ EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max
         {crop(s.maps.normal), crop(s.maps.diffuse), crop(s.maps.roughness), crop(s.maps.specular)});
   }
   return {at::cat(photos, 0).contiguous(), cat(maps), dir};
+}
+
+EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw Error(ErrorCode::kIoError, "no photo folder " + dir);
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    std::string ext = entry.path().extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+    if (entry.is_regular_file() && (ext == ".jpg" || ext == ".jpeg" || ext == ".png"))
+      files.push_back(entry.path());
+  }
+  if (files.empty()) throw Error(ErrorCode::kIoError, "no .jpg or .png photos in " + dir);
+  std::sort(files.begin(), files.end());
+  std::vector<at::Tensor> photos;
+  std::string names;
+  for (const auto& f : files) {
+    std::ifstream in(f, std::ios::binary);
+    const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), {});
+    photos.push_back(image_to_tensor(prepare_photo(bytes, options).linear));
+    names += (names.empty() ? "" : ", ") + f.filename().string();
+  }
+  return {at::cat(photos, 0), Svbrdf{}, dir + " (" + names + ")"};
 }
 
 at::Tensor evaluation_render(const Svbrdf& maps, size_t index) {
@@ -202,7 +232,9 @@ void write_contact_sheet(const std::string& path, const EvalSet& set,
   const int n = int(std::min<int64_t>(rows, set.size()));
   if (n < 1 || tile < 16)
     throw Error(ErrorCode::kInvalidArgument, "contact sheet: nothing to draw");
-  const int groups = 1 + int(methods.size()), per_group = 6, header = 24;
+  const bool has_truth = set.maps.normal.defined();
+  const int groups = int(has_truth) + int(methods.size()), per_group = 6, header = 24;
+  if (groups < 1) throw Error(ErrorCode::kInvalidArgument, "contact sheet: nothing to draw");
   const int cols = 1 + groups * per_group;
   cv::Mat sheet(header + n * tile, cols * tile, CV_8UC3, cv::Scalar(255, 255, 255));
   auto label = [&](const std::string& text, int col) {
@@ -210,7 +242,8 @@ void write_contact_sheet(const std::string& path, const EvalSet& set,
                 cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   };
   label("input", 0);
-  std::vector<std::string> names = {"ground truth"};
+  std::vector<std::string> names;
+  if (has_truth) names.push_back("ground truth");
   for (const auto& m : methods) names.push_back(m.first);
   const char* parts[] = {"normal", "diffuse", "rough", "spec", "light A", "light B"};
   for (int g = 0; g < groups; ++g) {
@@ -219,7 +252,8 @@ void write_contact_sheet(const std::string& path, const EvalSet& set,
     }
   }
   const at::Tensor photos = set.photos.narrow(0, 0, n);
-  std::vector<Svbrdf> all = {set.maps.slice(0, n)};
+  std::vector<Svbrdf> all;
+  if (has_truth) all.push_back(set.maps.slice(0, n));
   for (const auto& m : methods) all.push_back(m.second(photos).to(at::kFloat));
   for (int g = 0; g < groups; ++g) {
     const Svbrdf& maps = all[g];
