@@ -94,6 +94,27 @@ TEST_F(TrainTest, ResumeReproducesAnUninterruptedRun) {
   EXPECT_EQ(rows, 4);
 }
 
+TEST_F(TrainTest, TimeBudgetEndsTheRunAndStillExports) {
+  TrainOptions o = tiny("budget", 1'000'000);
+  o.max_minutes = 1e-6;  // reached after the first step
+  const TrainResult r = train(o, log_);
+  EXPECT_TRUE(r.out_of_time);
+  EXPECT_FALSE(r.interrupted);
+  EXPECT_EQ(r.steps, 1);
+  EXPECT_GT(r.validation_loss, 0.0);  // the last step is evaluated
+  ASSERT_FALSE(r.model_path.empty());
+  ModelInfo info;
+  load_model(r.model_path, &info);
+  EXPECT_EQ(info.training_steps, 1);
+  // Resuming a spent budget runs no further step.
+  const TrainResult again = train(o, log_);
+  EXPECT_EQ(again.start_step, 1);
+  EXPECT_EQ(again.steps, 1);
+  EXPECT_TRUE(again.out_of_time);
+  o.max_minutes = -1;
+  EXPECT_THROW(train(o, log_), Error);
+}
+
 TEST_F(TrainTest, StopRequestWritesACheckpointAndReturns) {
   std::atomic<bool> stop{true};
   const TrainResult r = train(tiny("stopped", 10), log_, &stop);
