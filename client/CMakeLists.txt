@@ -4,15 +4,13 @@
 #   flashmat          main over flashmat_client: starts in milliseconds, no torch
 #   flashmat-capture  what `flashmat capture` runs: the network offline, no server (links the
 #                     core and torch); built once a Predictor implementation exists
-find_package(OpenSSL REQUIRED)  # SHA-256 of photos for the batch manifest
-
 file(GLOB client_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(flashmat_client STATIC ${client_srcs})
 add_library(flashmat::client ALIAS flashmat_client)
 target_include_directories(flashmat_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flashmat_client
   PUBLIC flashmat_proto PkgConfig::HTTPLIB Threads::Threads
-  PRIVATE OpenSSL::Crypto flashmat_warnings)
+  PRIVATE flashmat_warnings)
 
 add_executable(flashmat ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat PRIVATE flashmat_client flashmat_warnings)

@@ -1,7 +1,5 @@
 #include "flashmat/client/batch.h"
 
-#include <openssl/evp.h>
-
 #include <algorithm>
 #include <atomic>
 #include <filesystem>
@@ -15,24 +13,6 @@ namespace {
 
 namespace fsys = std::filesystem;
 using nlohmann::json;
-
-std::string sha256_hex(const std::vector<uint8_t>& bytes, const std::string& extra) {
-  unsigned char digest[EVP_MAX_MD_SIZE];
-  unsigned int n = 0;
-  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
-  EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
-  EVP_DigestUpdate(ctx, bytes.data(), bytes.size());
-  EVP_DigestUpdate(ctx, extra.data(), extra.size());
-  EVP_DigestFinal_ex(ctx, digest, &n);
-  EVP_MD_CTX_free(ctx);
-  static const char* kHex = "0123456789abcdef";
-  std::string out;
-  for (unsigned int i = 0; i < n; ++i) {
-    out += kHex[digest[i] >> 4];
-    out += kHex[digest[i] & 15];
-  }
-  return out;
-}
 
 // OUT/manifest.json, rewritten atomically after every change.
 class Manifest {
@@ -130,13 +110,13 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
   std::mutex report_mutex;
   ProgressBar bar(report.total, progress, "batch", o.progress_interactive);
   std::atomic<size_t> next{0};
-  const std::string params_text = proto::canonical_params(o.params);
 
   auto process = [&](ApiClient& api, size_t i) {
     const std::string& file = files[i];
     std::string out_dir = (fsys::path(o.output_dir) / out_names[i]).string();
     auto bytes = read_file((fsys::path(o.input_dir) / file).string());
-    std::string sha = sha256_hex(bytes, "\n" + params_text);
+    // The server's content hash: a photo it would deduplicate is one the manifest knows.
+    std::string sha = proto::content_sha256(bytes, o.params);
     json entry = manifest.get(file);
     if (entry.value("sha256", "") != sha) entry = json{{"sha256", sha}};
     if (entry.value("state", "") == "done" && outputs_present(out_dir)) return std::string("skip");

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <sstream>
 
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/batch.h"
@@ -196,12 +197,16 @@ int cmd_loadtest(const ParsedArgs& a, std::ostream& out) {
   o.max_requests = to_int(a, "--max-requests", 100000, 1, 100000000);
   o.photo_path = a.value("--photo");
   o.capture_id = a.value("--capture");
-  ClientConfig c = connection(a);
-  {
-    ApiClient api(c);  // fails fast, with a clear line, when nothing listens there
-    api.ready();
+  std::stringstream routes(a.value("--routes"));
+  for (std::string route; std::getline(routes, route, ',');)
+    if (!route.empty()) o.routes.push_back(route);
+  o.unique = a.flag("--unique");
+  LoadtestReport r;
+  try {
+    r = run_loadtest(connection(a), o);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
   }
-  LoadtestReport r = run_loadtest(c, o);
   print_loadtest(r, out);
   return r.requests > 0 && r.errors == r.requests ? 1 : 0;
 }
@@ -267,7 +272,8 @@ std::string cli_usage() {
          "  capture PHOTO -o DIR [--model FILE] [--allow-untrained]\n"
          "                                       offline, in this process, no server\n"
          "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
-         "           [--photo FILE] [--capture ID]\n"
+         "           [--photo FILE [--unique]] [--capture ID]\n"
+         "           [--routes health,list,status,map,upload,capture]\n"
          "Server and key also from FLASHMAT_URL and FLASHMAT_API_KEY.\n";
 }
 
@@ -323,8 +329,8 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
       return cmd_loadtest(parse_args(rest,
                                      join({kConnection,
                                            {"--concurrency", "--duration", "--rate",
-                                            "--max-requests", "--photo", "--capture"}}),
-                                     {}),
+                                            "--max-requests", "--photo", "--capture", "--routes"}}),
+                                     {"--unique"}),
                           out);
     if (cmd == "capture") {
       auto a = parse_args(rest, capture_values(), capture_flags());  // usage errors here

@@ -6,7 +6,11 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <mutex>
+#include <optional>
+#include <random>
+#include <stdexcept>
 #include <thread>
 
 namespace flashmat::client {
@@ -14,11 +18,60 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+enum class Kind { kGet, kUpload, kCapture };
+
+struct Route {
+  std::string name;  // as reported
+  Kind kind;
+  std::string path;  // for kGet
+};
+
+constexpr const char* kCaptureRoute = "capture end-to-end";
+// How often the capture route polls: the resolution of its end-to-end time.
+constexpr auto kPollInterval = std::chrono::milliseconds(100);
+
 struct Sample {
-  std::string route;
+  const Route* route;
   int status;
   double ms;
 };
+
+std::vector<Route> pick_routes(const LoadtestOptions& o, bool have_photo) {
+  std::vector<std::string> names = o.routes;
+  if (names.empty()) {
+    names = {"health", "list"};
+    if (!o.capture_id.empty()) names.insert(names.end(), {"status", "map"});
+    if (have_photo) names.push_back("upload");
+  }
+  auto need = [](bool have, const std::string& route, const char* what) {
+    if (!have) throw std::invalid_argument("route '" + route + "' needs " + what);
+  };
+  std::vector<Route> routes;
+  for (const auto& n : names) {
+    if (n == "health") {
+      routes.push_back({"GET /healthz", Kind::kGet, "/healthz"});
+    } else if (n == "list") {
+      routes.push_back({"GET /v1/captures", Kind::kGet, "/v1/captures?limit=10"});
+    } else if (n == "status") {
+      need(!o.capture_id.empty(), n, "--capture ID");
+      routes.push_back({"GET /v1/captures/{id}", Kind::kGet, proto::capture_path(o.capture_id)});
+    } else if (n == "map") {
+      need(!o.capture_id.empty(), n, "--capture ID");
+      routes.push_back({"GET /v1/captures/{id}/maps/{map}.png", Kind::kGet,
+                        proto::map_path(o.capture_id, "normal")});
+    } else if (n == "upload") {
+      need(have_photo, n, "--photo FILE");
+      routes.push_back({"POST /v1/captures", Kind::kUpload, ""});
+    } else if (n == "capture") {
+      need(have_photo, n, "--photo FILE");
+      routes.push_back({kCaptureRoute, Kind::kCapture, ""});
+    } else {
+      throw std::invalid_argument("unknown route '" + n +
+                                  "'; routes are health, list, status, map, upload, capture");
+    }
+  }
+  return routes;
+}
 
 }  // namespace
 
@@ -28,22 +81,41 @@ double percentile(const std::vector<double>& sorted, double p) {
   return sorted[std::min(sorted.size() - 1, rank == 0 ? 0 : rank - 1)];
 }
 
+std::vector<uint8_t> with_jpeg_comment(const std::vector<uint8_t>& jpeg, const std::string& text) {
+  if (jpeg.size() < 2 || jpeg[0] != 0xFF || jpeg[1] != 0xD8)
+    throw std::invalid_argument("not a JPEG (no start-of-image marker)");
+  const size_t size = std::min<size_t>(text.size(), 65533);
+  const size_t length = size + 2;  // a segment's length counts its two length bytes
+  const uint8_t header[] = {0xFF,
+                            0xD8,
+                            0xFF,
+                            0xFE,
+                            static_cast<uint8_t>(length >> 8),
+                            static_cast<uint8_t>(length & 0xFF)};
+  std::vector<uint8_t> out(sizeof header + size + jpeg.size() - 2);
+  auto at = std::copy(std::begin(header), std::end(header), out.begin());  // SOI, then COM
+  at = std::copy(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(size), at);
+  std::copy(jpeg.begin() + 2, jpeg.end(), at);
+  return out;
+}
+
 LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o) {
   std::vector<uint8_t> photo;
   if (!o.photo_path.empty()) photo = read_file(o.photo_path);
   std::string photo_type = sniff_content_type(photo);
+  const std::vector<Route> routes = pick_routes(o, !photo.empty());
+  bool unique_uploads = o.unique || std::any_of(routes.begin(), routes.end(), [](const Route& r) {
+                          return r.kind == Kind::kCapture;
+                        });
+  if (unique_uploads && !photo.empty() && photo_type != "image/jpeg")
+    throw std::invalid_argument("unique uploads and the capture route need a JPEG photo");
+  ApiClient(config).ready();  // fails fast, with a clear line, when nothing listens there
 
-  // The mix: each request takes the next entry, round robin.
-  std::vector<std::pair<std::string, std::string>> mix = {
-      {"GET /healthz", "/healthz"}, {"GET /v1/captures", "/v1/captures?limit=10"}};
-  if (!o.capture_id.empty()) {
-    mix.push_back({"GET /v1/captures/{id}", proto::capture_path(o.capture_id)});
-    mix.push_back(
-        {"GET /v1/captures/{id}/maps/{map}.png", proto::map_path(o.capture_id, "normal")});
-  }
-  if (!photo.empty()) mix.push_back({"POST /v1/captures", ""});
+  // Distinct across runs too, so a second run against the same database is not deduplicated.
+  const std::string run_tag = "flashmat loadtest " + std::to_string(std::random_device{}()) + " ";
 
   std::atomic<int64_t> issued{0};
+  std::atomic<int64_t> unfinished{0};
   std::mutex mutex;  // guards samples
   std::vector<Sample> samples;
   auto start = Clock::now();
@@ -57,6 +129,36 @@ LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o
     http.set_keep_alive(true);
     http.set_tcp_nodelay(true);
     if (!config.api_key.empty()) http.set_bearer_token_auth(config.api_key);
+    auto post = [&](int64_t i) {
+      std::vector<uint8_t> tagged;
+      if (unique_uploads) tagged = with_jpeg_comment(photo, run_tag + std::to_string(i));
+      const std::vector<uint8_t>& body = unique_uploads ? tagged : photo;
+      return http.Post(proto::captures_path().c_str(), reinterpret_cast<const char*>(body.data()),
+                       body.size(), photo_type.c_str());
+    };
+    // Upload, then poll until done (200) or failed (its problem's status); nullopt when the
+    // deadline comes first.
+    auto capture = [&](int64_t i) -> std::optional<int> {
+      httplib::Result r = post(i);
+      if (!r || (r->status != 200 && r->status != 202)) return r ? r->status : 0;
+      try {
+        auto c = nlohmann::json::parse(r->body).get<proto::CaptureResource>();
+        const std::string path = proto::capture_path(c.id);
+        for (;;) {
+          if (c.state == proto::CaptureState::kDone) return 200;
+          if (c.state == proto::CaptureState::kFailed) return c.error ? c.error->status : 500;
+          auto now = Clock::now();
+          if (now >= deadline) return std::nullopt;
+          std::this_thread::sleep_for(std::min<Clock::duration>(kPollInterval, deadline - now));
+          r = http.Get(path.c_str());
+          if (!r || r->status != 200) return r ? r->status : 0;
+          c = nlohmann::json::parse(r->body).get<proto::CaptureResource>();
+        }
+      } catch (const nlohmann::json::exception&) {
+        return 0;  // not a capture: counted like a broken response
+      }
+    };
+
     std::vector<Sample> local;
     for (;;) {
       int64_t i = issued++;
@@ -68,14 +170,22 @@ LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o
         std::this_thread::sleep_until(slot);
       }
       if (Clock::now() >= deadline) break;
-      const auto& [route, path] = mix[static_cast<size_t>(i) % mix.size()];
+      const Route& route = routes[static_cast<size_t>(i) % routes.size()];
       auto t0 = Clock::now();
-      httplib::Result r = path.empty() ? http.Post(proto::captures_path().c_str(),
-                                                   reinterpret_cast<const char*>(photo.data()),
-                                                   photo.size(), photo_type.c_str())
-                                       : http.Get(path.c_str());
+      int status = 0;
+      if (route.kind == Kind::kCapture) {
+        auto s = capture(i);
+        if (!s) {
+          ++unfinished;
+          continue;
+        }
+        status = *s;
+      } else {
+        httplib::Result r = route.kind == Kind::kUpload ? post(i) : http.Get(route.path.c_str());
+        status = r ? r->status : 0;
+      }
       double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-      local.push_back({route, r ? r->status : 0, ms});
+      local.push_back({&route, status, ms});
     }
     std::lock_guard<std::mutex> lock(mutex);
     samples.insert(samples.end(), local.begin(), local.end());
@@ -88,14 +198,16 @@ LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o
   report.elapsed_s = std::chrono::duration<double>(Clock::now() - start).count();
   std::map<std::string, std::vector<double>> latencies;
   for (const auto& s : samples) {
-    RouteStats& rs = report.routes[s.route];
+    RouteStats& rs = report.routes[s.route->name];
     ++rs.count;
     ++rs.statuses[s.status];
     if (s.status == 0 || s.status >= 400) {
       ++rs.errors;
       ++report.errors;
+    } else if (s.route->kind == Kind::kCapture) {
+      ++report.captures_done;
     }
-    latencies[s.route].push_back(s.ms);
+    latencies[s.route->name].push_back(s.ms);
   }
   for (auto& [route, values] : latencies) {
     std::sort(values.begin(), values.end());
@@ -107,6 +219,10 @@ LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o
   }
   report.requests = static_cast<int64_t>(samples.size());
   report.throughput = report.elapsed_s > 0 ? report.requests / report.elapsed_s : 0;
+  report.captures_unfinished = unfinished.load();
+  report.captures_per_minute =
+      report.elapsed_s > 0 ? 60.0 * static_cast<double>(report.captures_done) / report.elapsed_s
+                           : 0;
   return report;
 }
 
@@ -128,6 +244,13 @@ void print_loadtest(const LoadtestReport& r, std::ostream& out) {
     std::snprintf(buf, sizeof buf, "%-42s %8lld %8lld %9.2f %9.2f %9.2f %9.2f  %s\n", route.c_str(),
                   static_cast<long long>(s.count), static_cast<long long>(s.errors), s.p50_ms,
                   s.p95_ms, s.p99_ms, s.max_ms, statuses.c_str());
+    out << buf;
+  }
+  if (r.routes.count(kCaptureRoute) || r.captures_unfinished > 0) {
+    std::snprintf(buf, sizeof buf,
+                  "captures: %lld done, %.1f per minute; %lld unfinished at the deadline\n",
+                  static_cast<long long>(r.captures_done), r.captures_per_minute,
+                  static_cast<long long>(r.captures_unfinished));
     out << buf;
   }
 }

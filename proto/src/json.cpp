@@ -1,5 +1,8 @@
 // JSON forms of the API types. Absent optionals are omitted; readers ignore unknown fields and
 // take defaults for missing ones, so either side can add fields without breaking the other.
+//
+// Each type lists its fields once (Fields<T>::each); to_json and from_json both walk that list,
+// so the two directions cannot disagree about a key or forget a field.
 #include "flashmat/proto/api.h"
 
 namespace flashmat::proto {
@@ -8,10 +11,18 @@ namespace {
 using nlohmann::json;
 
 template <typename T>
+void put(json& j, const char* key, const T& v) {
+  j[key] = v;
+}
+
+template <typename T>
 void put(json& j, const char* key, const std::optional<T>& v) {
   if (v) j[key] = *v;
 }
 
+void put(json& j, const char* key, CaptureState v) { j[key] = state_name(v); }
+
+// A missing or null field keeps the default; a field of the wrong type throws json's type_error.
 template <typename T>
 void get(const json& j, const char* key, T& out) {
   auto it = j.find(key);
@@ -27,142 +38,139 @@ void get(const json& j, const char* key, std::optional<T>& out) {
     out.reset();
 }
 
+// An unknown state name reads as queued (a newer server's state, shown as not finished yet).
+void get(const json& j, const char* key, CaptureState& out) {
+  std::string name;
+  get(j, key, name);
+  out = parse_state(name).value_or(CaptureState::kQueued);
+}
+
+// Fields<T>::each(v, f) calls f(key, member) for every field of T, in reading order; v is
+// const when writing.
+template <typename T>
+struct Fields;
+
+template <typename T>
+void write_fields(json& j, const T& v) {
+  j = json::object();
+  Fields<T>::each(v, [&](const char* key, const auto& member) { put(j, key, member); });
+}
+
+template <typename T>
+void read_fields(const json& j, T& v) {
+  v = T{};
+  Fields<T>::each(v, [&](const char* key, auto& member) { get(j, key, member); });
+}
+
+template <>
+struct Fields<CaptureParams> {
+  template <typename V, typename F>
+  static void each(V& v, F&& f) {
+    f("fov_degrees", v.fov_degrees);
+    f("focal_length_35mm", v.focal_length_35mm);
+    f("linear", v.linear);
+    f("resolution", v.resolution);
+  }
+};
+
+template <>
+struct Fields<PhotoSummary> {
+  template <typename V, typename F>
+  static void each(V& v, F&& f) {
+    f("format", v.format);
+    f("width", v.width);
+    f("height", v.height);
+    f("exif_orientation", v.exif_orientation);
+    f("fov_degrees", v.fov_degrees);
+    f("fov_source", v.fov_source);
+    f("crop_side", v.crop_side);
+    f("crop_clamped", v.crop_clamped);
+    f("bytes", v.bytes);
+    f("content_type", v.content_type);
+  }
+};
+
+template <>
+struct Fields<Problem> {
+  template <typename V, typename F>
+  static void each(V& v, F&& f) {
+    f("type", v.type);
+    f("title", v.title);
+    f("status", v.status);
+    f("detail", v.detail);
+    f("instance", v.instance);
+    f("request_id", v.request_id);
+    f("parameter", v.parameter);
+  }
+};
+
+template <>
+struct Fields<CaptureResource> {
+  template <typename V, typename F>
+  static void each(V& v, F&& f) {
+    f("id", v.id);
+    f("state", v.state);
+    f("created_at", v.created_at);
+    f("updated_at", v.updated_at);
+    f("started_at", v.started_at);
+    f("finished_at", v.finished_at);
+    f("params", v.params);
+    f("photo", v.photo);
+    f("timings_ms", v.timings);
+    f("attempts", v.attempts);
+    f("content_sha256", v.content_sha256);
+    f("model", v.model);
+    f("model_trained", v.model_trained);
+    f("error", v.error);
+    f("links", v.links);
+  }
+};
+
+template <>
+struct Fields<CaptureList> {
+  template <typename V, typename F>
+  static void each(V& v, F&& f) {
+    f("items", v.items);
+    f("next_cursor", v.next_cursor);
+  }
+};
+
+template <>
+struct Fields<Readiness> {
+  template <typename V, typename F>
+  static void each(V& v, F&& f) {
+    f("ready", v.ready);
+    f("model_loaded", v.model_loaded);
+    f("model_trained", v.model_trained);
+    f("model", v.model);
+    f("db_writable", v.db_writable);
+    f("accepting", v.accepting);
+    f("queue_depth", v.queue_depth);
+    f("queue_capacity", v.queue_capacity);
+    f("running", v.running);
+    f("workers", v.workers);
+  }
+};
+
 }  // namespace
 
-void to_json(json& j, const CaptureParams& v) {
-  j = json{{"linear", v.linear}, {"resolution", v.resolution}};
-  put(j, "fov_degrees", v.fov_degrees);
-  put(j, "focal_length_35mm", v.focal_length_35mm);
-}
-
-void from_json(const json& j, CaptureParams& v) {
-  v = CaptureParams{};
-  get(j, "fov_degrees", v.fov_degrees);
-  get(j, "focal_length_35mm", v.focal_length_35mm);
-  get(j, "linear", v.linear);
-  get(j, "resolution", v.resolution);
-}
-
-void to_json(json& j, const PhotoSummary& v) {
-  j = json{{"format", v.format},
-           {"width", v.width},
-           {"height", v.height},
-           {"exif_orientation", v.exif_orientation},
-           {"fov_degrees", v.fov_degrees},
-           {"fov_source", v.fov_source},
-           {"crop_side", v.crop_side},
-           {"crop_clamped", v.crop_clamped},
-           {"bytes", v.bytes},
-           {"content_type", v.content_type}};
-}
-
-void from_json(const json& j, PhotoSummary& v) {
-  v = PhotoSummary{};
-  get(j, "format", v.format);
-  get(j, "width", v.width);
-  get(j, "height", v.height);
-  get(j, "exif_orientation", v.exif_orientation);
-  get(j, "fov_degrees", v.fov_degrees);
-  get(j, "fov_source", v.fov_source);
-  get(j, "crop_side", v.crop_side);
-  get(j, "crop_clamped", v.crop_clamped);
-  get(j, "bytes", v.bytes);
-  get(j, "content_type", v.content_type);
-}
+void to_json(json& j, const CaptureParams& v) { write_fields(j, v); }
+void from_json(const json& j, CaptureParams& v) { read_fields(j, v); }
+void to_json(json& j, const PhotoSummary& v) { write_fields(j, v); }
+void from_json(const json& j, PhotoSummary& v) { read_fields(j, v); }
+void from_json(const json& j, Problem& v) { read_fields(j, v); }
+void to_json(json& j, const CaptureResource& v) { write_fields(j, v); }
+void from_json(const json& j, CaptureResource& v) { read_fields(j, v); }
+void to_json(json& j, const CaptureList& v) { write_fields(j, v); }
+void from_json(const json& j, CaptureList& v) { read_fields(j, v); }
+void to_json(json& j, const Readiness& v) { write_fields(j, v); }
+void from_json(const json& j, Readiness& v) { read_fields(j, v); }
 
 void to_json(json& j, const Problem& v) {
-  j = json{{"type", v.type}, {"title", v.title}, {"status", v.status}, {"detail", v.detail}};
-  if (!v.instance.empty()) j["instance"] = v.instance;
-  if (!v.request_id.empty()) j["request_id"] = v.request_id;
-  put(j, "parameter", v.parameter);
-}
-
-void from_json(const json& j, Problem& v) {
-  v = Problem{};
-  get(j, "type", v.type);
-  get(j, "title", v.title);
-  get(j, "status", v.status);
-  get(j, "detail", v.detail);
-  get(j, "instance", v.instance);
-  get(j, "request_id", v.request_id);
-  get(j, "parameter", v.parameter);
-}
-
-void to_json(json& j, const CaptureResource& v) {
-  j = json{{"id", v.id},
-           {"state", state_name(v.state)},
-           {"created_at", v.created_at},
-           {"updated_at", v.updated_at},
-           {"params", v.params},
-           {"photo", v.photo},
-           {"timings_ms", v.timings},
-           {"attempts", v.attempts},
-           {"content_sha256", v.content_sha256},
-           {"links", v.links}};
-  put(j, "started_at", v.started_at);
-  put(j, "finished_at", v.finished_at);
-  put(j, "model", v.model);
-  put(j, "model_trained", v.model_trained);
-  put(j, "error", v.error);
-}
-
-void from_json(const json& j, CaptureResource& v) {
-  v = CaptureResource{};
-  get(j, "id", v.id);
-  std::string state;
-  get(j, "state", state);
-  v.state = parse_state(state).value_or(CaptureState::kQueued);
-  get(j, "created_at", v.created_at);
-  get(j, "updated_at", v.updated_at);
-  get(j, "started_at", v.started_at);
-  get(j, "finished_at", v.finished_at);
-  get(j, "params", v.params);
-  get(j, "photo", v.photo);
-  get(j, "timings_ms", v.timings);
-  get(j, "attempts", v.attempts);
-  get(j, "content_sha256", v.content_sha256);
-  get(j, "model", v.model);
-  get(j, "model_trained", v.model_trained);
-  get(j, "error", v.error);
-  get(j, "links", v.links);
-}
-
-void to_json(json& j, const CaptureList& v) {
-  j = json{{"items", v.items}};
-  put(j, "next_cursor", v.next_cursor);
-}
-
-void from_json(const json& j, CaptureList& v) {
-  v = CaptureList{};
-  get(j, "items", v.items);
-  get(j, "next_cursor", v.next_cursor);
-}
-
-void to_json(json& j, const Readiness& v) {
-  j = json{{"ready", v.ready},
-           {"model_loaded", v.model_loaded},
-           {"model_trained", v.model_trained},
-           {"model", v.model},
-           {"db_writable", v.db_writable},
-           {"accepting", v.accepting},
-           {"queue_depth", v.queue_depth},
-           {"queue_capacity", v.queue_capacity},
-           {"running", v.running},
-           {"workers", v.workers}};
-}
-
-void from_json(const json& j, Readiness& v) {
-  v = Readiness{};
-  get(j, "ready", v.ready);
-  get(j, "model_loaded", v.model_loaded);
-  get(j, "model_trained", v.model_trained);
-  get(j, "model", v.model);
-  get(j, "db_writable", v.db_writable);
-  get(j, "accepting", v.accepting);
-  get(j, "queue_depth", v.queue_depth);
-  get(j, "queue_capacity", v.queue_capacity);
-  get(j, "running", v.running);
-  get(j, "workers", v.workers);
+  write_fields(j, v);
+  // The request path and id are left out, not sent empty, when a problem has none.
+  if (v.instance.empty()) j.erase("instance");
+  if (v.request_id.empty()) j.erase("request_id");
 }
 
 }  // namespace flashmat::proto

@@ -194,11 +194,7 @@ void Service::Impl::register_capture_routes() {
         std::vector<uint8_t> photo(up.bytes.begin(), up.bytes.end());
         up.bytes.clear();
         up.bytes.shrink_to_fit();
-        std::string sha = Sha256()
-                              .update(photo)
-                              .update(std::string_view("\n", 1))
-                              .update(proto::canonical_params(params))
-                              .hex();
+        std::string sha = proto::content_sha256(photo, params);
         auto respond = [&](const InsertResult& r) {
           if (r.outcome == InsertOutcome::kKeyConflict)
             throw ApiError("idempotency-key-reused",

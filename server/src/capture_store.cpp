@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <ctime>
+#include <utility>
 
 #include "flashmat/server/crypto.h"
 
@@ -51,6 +52,33 @@ std::optional<CaptureRecord> find_seq(Connection& c, int64_t seq) {
   st.bind(1, seq);
   if (!st.step()) return std::nullopt;
   return read_capture(st);
+}
+
+// One output of a capture, by capture id and output name: `columns` of outputs o, then
+// read(st) on the row. Selecting columns lets output_etag skip reading the bytes.
+template <typename Read>
+auto find_output(Connection& c, const char* columns, const std::string& id, const std::string& name,
+                 Read read) -> std::optional<decltype(read(std::declval<const Statement&>()))> {
+  auto st = c.prepare(std::string("SELECT ") + columns +
+                      " FROM outputs o JOIN captures c ON c.seq = o.capture_seq "
+                      "WHERE c.id = ? AND o.name = ?");
+  st.bind(1, id).bind(2, name);
+  if (!st.step()) return std::nullopt;
+  return read(st);
+}
+
+// One UPDATE or DELETE in its own write transaction, bind(st) filling its parameters. True
+// when it changed a row; false when the capture is gone or not in the state the SQL expects.
+template <typename Bind>
+bool change_one(Pool& pool, const char* sql, Bind bind) {
+  auto c = pool.acquire();
+  Transaction tx(*c);
+  auto st = c->prepare(sql);
+  bind(st);
+  st.run();
+  bool changed = c->changes() > 0;
+  tx.commit();
+  return changed;
 }
 
 // Idempotency keys are kept a day: long enough for any client retry loop.
@@ -177,14 +205,8 @@ std::vector<CaptureRecord> CaptureStore::list(const std::string& tenant, int lim
 }
 
 bool CaptureStore::remove(const std::string& tenant, const std::string& id) {
-  auto c = pool_.acquire();
-  Transaction tx(*c);
-  auto st = c->prepare("DELETE FROM captures WHERE id = ? AND tenant = ?");
-  st.bind(1, id).bind(2, tenant);
-  st.run();
-  bool removed = c->changes() > 0;
-  tx.commit();
-  return removed;
+  return change_one(pool_, "DELETE FROM captures WHERE id = ? AND tenant = ?",
+                    [&](Statement& st) { st.bind(1, id).bind(2, tenant); });
 }
 
 std::optional<std::vector<uint8_t>> CaptureStore::photo(const std::string& id) {
@@ -198,37 +220,25 @@ std::optional<std::vector<uint8_t>> CaptureStore::photo(const std::string& id) {
 
 std::optional<Output> CaptureStore::output(const std::string& id, const std::string& name) {
   auto c = pool_.acquire();
-  auto st = c->prepare(
-      "SELECT o.content_type, o.etag, o.bytes FROM outputs o JOIN captures c "
-      "ON c.seq = o.capture_seq WHERE c.id = ? AND o.name = ?");
-  st.bind(1, id).bind(2, name);
-  if (!st.step()) return std::nullopt;
-  return Output{name, st.text(0), st.text(1), st.blob(2)};
+  return find_output(*c, "o.content_type, o.etag, o.bytes", id, name, [&](const Statement& st) {
+    return Output{name, st.text(0), st.text(1), st.blob(2)};
+  });
 }
 
 std::optional<std::string> CaptureStore::output_etag(const std::string& id,
                                                      const std::string& name) {
   auto c = pool_.acquire();
-  auto st = c->prepare(
-      "SELECT o.etag FROM outputs o JOIN captures c ON c.seq = o.capture_seq "
-      "WHERE c.id = ? AND o.name = ?");
-  st.bind(1, id).bind(2, name);
-  if (!st.step()) return std::nullopt;
-  return st.text(0);
+  return find_output(*c, "o.etag", id, name, [](const Statement& st) { return st.text(0); });
 }
 
 bool CaptureStore::mark_running(const std::string& id) {
-  auto c = pool_.acquire();
-  Transaction tx(*c);
-  auto st = c->prepare(
-      "UPDATE captures SET state = 'running', attempts = attempts + 1, started_ms = ?, "
-      "updated_ms = ? WHERE id = ? AND state = 'queued'");
-  int64_t now = now_ms();
-  st.bind(1, now).bind(2, now).bind(3, id);
-  st.run();
-  bool ok = c->changes() > 0;
-  tx.commit();
-  return ok;
+  return change_one(pool_,
+                    "UPDATE captures SET state = 'running', attempts = attempts + 1, "
+                    "started_ms = ?, updated_ms = ? WHERE id = ? AND state = 'queued'",
+                    [&](Statement& st) {
+                      int64_t now = now_ms();
+                      st.bind(1, now).bind(2, now).bind(3, id);
+                    });
 }
 
 bool CaptureStore::complete(const std::string& id, const std::vector<Output>& outputs,
@@ -266,30 +276,22 @@ bool CaptureStore::complete(const std::string& id, const std::vector<Output>& ou
 
 bool CaptureStore::fail(const std::string& id, const std::string& slug, const std::string& detail,
                         const proto::StageTimings& timings) {
-  auto c = pool_.acquire();
-  Transaction tx(*c);
-  auto st = c->prepare(
+  return change_one(
+      pool_,
       "UPDATE captures SET state = 'failed', error_slug = ?, error_detail = ?, timings = ?, "
-      "finished_ms = ?, updated_ms = ? WHERE id = ? AND state IN ('queued', 'running')");
-  int64_t now = now_ms();
-  st.bind(1, slug).bind(2, detail).bind(3, json(timings).dump()).bind(4, now).bind(5, now);
-  st.bind(6, id);
-  st.run();
-  bool ok = c->changes() > 0;
-  tx.commit();
-  return ok;
+      "finished_ms = ?, updated_ms = ? WHERE id = ? AND state IN ('queued', 'running')",
+      [&](Statement& st) {
+        int64_t now = now_ms();
+        st.bind(1, slug).bind(2, detail).bind(3, json(timings).dump()).bind(4, now).bind(5, now);
+        st.bind(6, id);
+      });
 }
 
 bool CaptureStore::requeue(const std::string& id) {
-  auto c = pool_.acquire();
-  Transaction tx(*c);
-  auto st = c->prepare(
-      "UPDATE captures SET state = 'queued', updated_ms = ? WHERE id = ? AND state = 'running'");
-  st.bind(1, now_ms()).bind(2, id);
-  st.run();
-  bool ok = c->changes() > 0;
-  tx.commit();
-  return ok;
+  return change_one(
+      pool_,
+      "UPDATE captures SET state = 'queued', updated_ms = ? WHERE id = ? AND state = 'running'",
+      [&](Statement& st) { st.bind(1, now_ms()).bind(2, id); });
 }
 
 RecoveryReport CaptureStore::recover(int max_attempts) {

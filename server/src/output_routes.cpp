@@ -1,6 +1,7 @@
 // Output routes: map PNGs, the network's input, previews, maps.zip and re-renders. Outputs of
 // a capture never change, so each has a strong ETag and may be cached for good; a conditional
 // GET that matches answers 304 without reading the bytes.
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <sstream>
@@ -47,6 +48,16 @@ std::array<double, 3> parse_point(const std::string& name, const std::string& te
   return p;
 }
 
+// 404 unless `name` is one of `names` (maps or previews); the detail lists the known ones.
+void require_known(const std::vector<std::string>& names, const std::string& name,
+                   const std::string& kind) {
+  if (std::find(names.begin(), names.end(), name) != names.end()) return;
+  std::string known;
+  for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+  throw ApiError("not-found",
+                 "no " + kind + " '" + printable(name) + "'; " + kind + "s are " + known);
+}
+
 std::string point_text(const std::array<double, 3>& p) {
   char buf[96];
   std::snprintf(buf, sizeof buf, "%.9g,%.9g,%.9g", p[0], p[1], p[2]);
@@ -79,10 +90,7 @@ void Service::Impl::register_output_routes() {
 
   route("GET", "/v1/captures/{id}/maps/{map}.png", true,
         [serve_output](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
-          const auto& names = proto::map_names();
-          if (std::find(names.begin(), names.end(), p.at(1)) == names.end())
-            throw ApiError("not-found", "no map '" + printable(p.at(1)) +
-                                            "'; maps are normal, diffuse, roughness, specular");
+          require_known(proto::map_names(), p.at(1), "map");
           serve_output(req, res, p.at(0), map_output(p.at(1)));
         });
 
@@ -93,10 +101,7 @@ void Service::Impl::register_output_routes() {
 
   route("GET", "/v1/captures/{id}/renders/{preview}.png", true,
         [serve_output](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
-          const auto& names = proto::preview_names();
-          if (std::find(names.begin(), names.end(), p.at(1)) == names.end())
-            throw ApiError("not-found", "no preview '" + printable(p.at(1)) +
-                                            "'; previews are flash, raking, top");
+          require_known(proto::preview_names(), p.at(1), "preview");
           serve_output(req, res, p.at(0), preview_output(p.at(1)));
         });
 

@@ -214,7 +214,13 @@ TEST(CaptureApi, HealthReadinessMetricsAndOwnDocument) {
   std::string id = capture_id(upload(c, jpeg_photo(40)));
   ASSERT_EQ(wait_capture(c, id)["state"], "done");
   c.Get("/v1/captures/cap_aaaaaaaaaaaaaaaaaaaaaaaaaa");
-  std::string m = c.Get("/metrics")->body;
+  // A request is counted by the access logger, which runs after its response is sent: the
+  // next request (a new connection) may come first.
+  std::string m;
+  EXPECT_TRUE(wait_for([&] {
+    m = c.Get("/metrics")->body;
+    return m.find("status=\"404\"") != std::string::npos;
+  }));
   EXPECT_NE(m.find("flashmat_http_requests_total{route=\"/v1/captures\",method=\"POST\","
                    "status=\"202\"} 1"),
             std::string::npos)

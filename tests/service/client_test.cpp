@@ -1,6 +1,6 @@
 // The real flashmat CLI binary against a real server: upload and download, status, list,
-// delete, readable errors, a resumable batch with a failure summary, retries on 503, and a
-// bounded load test.
+// delete, readable errors, a resumable batch with a failure summary, retries on 503, and
+// bounded load tests (the default mix, new-capture uploads, end-to-end captures).
 #include "flashmat/server/crypto.h"
 #include "test_support.h"
 
@@ -93,11 +93,7 @@ TEST(Cli, BatchIsResumableAndSummarisesFailures) {
 }
 
 TEST(Cli, BatchRetriesWhenTheQueueIsFull) {
-  ServerSetup setup;
-  setup.engine = "fake-slow";
-  setup.delay_ms = 300;
-  setup.config.workers = 1;
-  setup.config.queue_capacity = 1;
+  ServerSetup setup = slow_single_worker(300, 1);
   setup.config.retry_after_s = 1;
   InProcessServer server(setup);
   TempDir dir;
@@ -141,6 +137,58 @@ TEST(Cli, LoadtestIsBoundedAndReportsPercentiles) {
   int requests = std::stoi(r.out);
   EXPECT_GT(requests, 0);
   EXPECT_LE(requests, 200);
+}
+
+// One route's row of a loadtest table (count, errors, latencies, statuses); "" if absent.
+std::string loadtest_row(const std::string& out, const std::string& route) {
+  size_t at = out.find(route + " ");
+  return at == std::string::npos ? "" : out.substr(at, out.find('\n', at) - at);
+}
+
+TEST(Cli, LoadtestUniqueUploadsAreNewCaptures) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "p.jpg", jpeg_photo(41));
+  auto r = run_process(
+      cli(server, {"loadtest", "--routes", "upload", "--unique", "--photo", dir / "p.jpg",
+                   "--concurrency", "4", "--duration", "10", "--max-requests", "12"}),
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out.find("GET /healthz"), std::string::npos) << r.out;  // only the routes asked for
+  // Every upload was a new capture (202), none a duplicate (200) of another.
+  EXPECT_NE(loadtest_row(r.out, "POST /v1/captures").find("202:12"), std::string::npos) << r.out;
+  auto list = json::parse(server.client().Get("/v1/captures?limit=100")->body);
+  EXPECT_EQ(list["items"].size(), 12u);
+}
+
+TEST(Cli, LoadtestCaptureRouteWaitsUntilDone) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "p.jpg", jpeg_photo(42));
+  auto r =
+      run_process(cli(server, {"loadtest", "--routes", "capture", "--photo", dir / "p.jpg",
+                               "--concurrency", "2", "--duration", "10", "--max-requests", "4"}),
+                  dir, {}, std::chrono::seconds(60));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(loadtest_row(r.out, "capture end-to-end").find("200:4"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("captures: 4 done"), std::string::npos) << r.out;
+  for (const auto& c : json::parse(server.client().Get("/v1/captures")->body)["items"])
+    EXPECT_EQ(c["state"], "done");
+}
+
+TEST(Cli, LoadtestRefusesRoutesItCannotRun) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "p.png", png_photo(43));
+  for (const std::vector<std::string>& args : {std::vector<std::string>{"--routes", "status"},
+                                               {"--routes", "upload"},
+                                               {"--routes", "health,bogus"},
+                                               {"--routes", "capture", "--photo", dir / "p.png"}}) {
+    std::vector<std::string> argv = {"loadtest", "--duration", "1"};
+    argv.insert(argv.end(), args.begin(), args.end());
+    auto r = run_process(cli(server, argv), dir);
+    EXPECT_EQ(r.code, 2) << args[1] << ": " << r.err;
+  }
 }
 
 TEST(Cli, OfflineCaptureWritesTheSameFiles) {

@@ -6,11 +6,7 @@ namespace flashmat::test {
 namespace {
 
 TEST(Queue, FullQueueAnswers503WithRetryAfterAndDropsNothing) {
-  ServerSetup setup;
-  setup.engine = "fake-slow";
-  setup.delay_ms = 1000;  // far longer than an upload, so the queue fills
-  setup.config.workers = 1;
-  setup.config.queue_capacity = 2;
+  ServerSetup setup = slow_single_worker(1000, 2);  // 1 s: far longer than an upload
   setup.config.retry_after_s = 7;
   InProcessServer server(setup);
   auto c = server.client();
@@ -48,12 +44,7 @@ TEST(Queue, FullQueueAnswers503WithRetryAfterAndDropsNothing) {
 }
 
 TEST(Queue, DuplicatesAreAnsweredEvenWhenTheQueueIsFull) {
-  ServerSetup setup;
-  setup.engine = "fake-slow";
-  setup.delay_ms = 1500;
-  setup.config.workers = 1;
-  setup.config.queue_capacity = 1;
-  InProcessServer server(setup);
+  InProcessServer server(slow_single_worker(1500, 1));
   auto c = server.client();
   std::string photo = jpeg_photo(200);
   auto first = upload(c, photo);

@@ -154,6 +154,16 @@ struct ServerSetup {
   server::ServiceConfig config;
 };
 
+// One slow worker behind a short queue: a few uploads fill it, for the backpressure tests.
+inline ServerSetup slow_single_worker(int delay_ms, size_t queue_capacity) {
+  ServerSetup setup;
+  setup.engine = "fake-slow";
+  setup.delay_ms = delay_ms;
+  setup.config.workers = 1;
+  setup.config.queue_capacity = queue_capacity;
+  return setup;
+}
+
 // A real Service on 127.0.0.1:<ephemeral> with a fake engine and a database in its own temp
 // folder (or `db_path`). The destructor stops, joins and drains it.
 class InProcessServer {

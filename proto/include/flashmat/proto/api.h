@@ -168,4 +168,9 @@ void from_json(const nlohmann::json& j, Readiness& v);
 // hash that deduplicates identical uploads.
 std::string canonical_params(const CaptureParams& params);
 
+// CaptureResource::content_sha256: SHA-256 (hex) of the photo bytes, "\n" and
+// canonical_params(params). The server deduplicates on it and the batch client keys its
+// manifest by it, so both call this one function (defined in digest.cpp).
+std::string content_sha256(const std::vector<uint8_t>& photo, const CaptureParams& params);
+
 }  // namespace flashmat::proto

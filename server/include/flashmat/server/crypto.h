@@ -7,27 +7,13 @@
 #include <string_view>
 #include <vector>
 
+#include "flashmat/proto/digest.h"
+
 namespace flashmat::server {
 
-// Incremental SHA-256.
-class Sha256 {
- public:
-  Sha256();
-  ~Sha256();
-  Sha256(const Sha256&) = delete;
-  Sha256& operator=(const Sha256&) = delete;
-
-  Sha256& update(const void* data, size_t size);
-  Sha256& update(std::string_view text) { return update(text.data(), text.size()); }
-  Sha256& update(const std::vector<uint8_t>& bytes) { return update(bytes.data(), bytes.size()); }
-  std::string hex();  // finishes; lowercase, 64 characters
-
- private:
-  void* ctx_;  // EVP_MD_CTX
-};
-
-std::string sha256_hex(std::string_view text);
-std::string sha256_hex(const std::vector<uint8_t>& bytes);
+// SHA-256 lives in proto, because the client hashes photos the same way.
+using proto::Sha256;
+using proto::sha256_hex;
 
 // Cryptographically random bytes; throws std::runtime_error if the system has none.
 std::vector<uint8_t> random_bytes(size_t count);
