@@ -19,8 +19,9 @@
 #
 # usage: bench/service_bench.sh [BUILD]                 BUILD defaults to build (repo root)
 # environment (defaults): PHASE_S=20 seconds per phase, UPLOADERS=32, READERS=8 (phase b),
-#   E2E=4 end-to-end clients (phase c), WORKERS=2, HTTP_THREADS=8 (the server's default),
-#   PHOTO_SIZE=1024, RAW=0 (1: also print every loadtest report)
+#   E2E=4 end-to-end clients (phase c), WORKERS=2, HTTP_THREADS=64 (the server's default),
+#   PHOTO_SIZE=1024, UPLOAD_RATE=20 (phase a2: open-loop uploads per second over the same
+#   uploaders), RAW=0 (1: also print every loadtest report)
 # Takes about 3 x PHASE_S plus model load and one warm-up capture; every step has a timeout.
 set -euo pipefail
 
@@ -31,11 +32,13 @@ UPLOADERS=${UPLOADERS:-32}
 READERS=${READERS:-8}
 E2E=${E2E:-4}
 WORKERS=${WORKERS:-2}
-HTTP_THREADS=${HTTP_THREADS:-8}
+HTTP_THREADS=${HTTP_THREADS:-64}
 PHOTO_SIZE=${PHOTO_SIZE:-1024}
+UPLOAD_RATE=${UPLOAD_RATE:-20}
 RAW=${RAW:-0}
 command_line="PHASE_S=$PHASE_S UPLOADERS=$UPLOADERS READERS=$READERS E2E=$E2E WORKERS=$WORKERS"
-command_line+=" HTTP_THREADS=$HTTP_THREADS PHOTO_SIZE=$PHOTO_SIZE bench/service_bench.sh ${1:-build}"
+command_line+=" HTTP_THREADS=$HTTP_THREADS PHOTO_SIZE=$PHOTO_SIZE UPLOAD_RATE=$UPLOAD_RATE"
+command_line+=" bench/service_bench.sh ${1:-build}"
 
 server_bin=$build/server/flashmat-server
 client_bin=$build/client/flashmat
@@ -151,6 +154,9 @@ background_pid=""
 
 # a) uploads; d) memory right after them, with their backlog still running.
 loadtest uploads --routes upload --unique --photo "$photo" --concurrency "$UPLOADERS"
+# a2) the same uploaders at a fixed offered rate: latency without closed-loop queueing.
+loadtest uploads_rate --routes upload --unique --photo "$photo" --concurrency "$UPLOADERS" \
+  --rate "$UPLOAD_RATE"
 hwm_kb=$(awk '/^VmHWM:/ { print $2 }' "/proc/$server_pid/status")
 rss_kb=$(awk '/^VmRSS:/ { print $2 }' "/proc/$server_pid/status")
 curl -fs --max-time 5 "$url/readyz" > "$work/after.json" || true  # 503 once the backlog fills the queue
@@ -188,18 +194,20 @@ echo "| phase | clients | result | p50 ms | p99 ms | errors | statuses |"
 echo "|---|---|---|---|---|---|---|"
 table_row "a) upload acceptance (new captures)" "$UPLOADERS" "$(rate uploads "$up") uploads/s" \
   uploads "$up"
+table_row "a2) upload acceptance at $UPLOAD_RATE/s offered" "$UPLOADERS" \
+  "$(rate uploads_rate "$up") uploads/s" uploads_rate "$up"
 table_row "b) status GET while inference runs" "$READERS" "$(rate reads "$status_route") req/s" \
   reads "$status_route"
 table_row "b) map PNG GET while inference runs" "(same)" "$(rate reads "$map_route") req/s" \
   reads "$map_route"
 table_row "c) end to end (upload until done)" "$E2E" \
   "${cpm:-0} captures/min (${e2e_done:-0} done, ${e2e_unfinished:-0} unfinished)" e2e "$e2e_route"
-echo "| d) server memory after a-c | | VmHWM $(mib "$hwm_kb") MiB (VmRSS $(mib "$rss_kb") MiB," \
+echo "| d) server memory after a, a2, b, c | | VmHWM $(mib "$hwm_kb") MiB (VmRSS $(mib "$rss_kb") MiB," \
   "${backlog:-?} captures still queued) | | | | |"
 echo
 echo "End-to-end times include up to 100 ms of polling; p50/p99 are nearest-rank over the phase."
 if [ "$RAW" = 1 ]; then
-  for name in e2e busy reads uploads; do
+  for name in e2e busy reads uploads uploads_rate; do
     # shellcheck disable=SC2016  # the backticks are Markdown, not a command
     printf '\n```\n# %s\n%s\n```\n' "$name" "$(cat "$work/$name.txt")"
   done

@@ -30,6 +30,13 @@ PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixel
   return o;
 }
 
+proto::PhotoSummary check_photo(const std::vector<uint8_t>& photo,
+                                const proto::CaptureParams& params, int64_t max_pixels) {
+  PhotoOptions o = photo_options(params, max_pixels);
+  o.fast_decode = true;
+  return summarize(prepare_photo(photo, o).info);
+}
+
 proto::PhotoSummary summarize(const PhotoInfo& info) {
   proto::PhotoSummary s;
   s.format = info.format;

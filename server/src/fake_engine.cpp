@@ -21,7 +21,7 @@ class FakeEngine : public CaptureEngine {
 
   proto::PhotoSummary validate(const std::vector<uint8_t>& photo,
                                const proto::CaptureParams& params) const override {
-    return summarize(prepare_photo(photo, photo_options(params, o_.max_pixels)).info);
+    return check_photo(photo, params, o_.max_pixels);
   }
 
   EngineResult run(const std::vector<uint8_t>& photo, const proto::CaptureParams& params,

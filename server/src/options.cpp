@@ -57,7 +57,7 @@ const std::vector<Option>& options() {
       {"--max-resolution", "FLASHMAT_MAX_RESOLUTION", Kind::kInt,
        "largest 'resolution' parameter (512)",
        [](O& o, S v) { o.service.max_resolution = int(to_int("--max-resolution", v, 256, 4096)); }},
-      {"--http-threads", "FLASHMAT_HTTP_THREADS", Kind::kInt, "HTTP threads (8)",
+      {"--http-threads", "FLASHMAT_HTTP_THREADS", Kind::kInt, "HTTP threads; one per open keep-alive connection (64)",
        [](O& o, S v) { o.service.http_threads = int(to_int("--http-threads", v, 1, 1024)); }},
       {"--read-timeout", "FLASHMAT_READ_TIMEOUT", Kind::kInt, "socket read timeout, s (10)",
        [](O& o, S v) { o.service.read_timeout_s = int(to_int("--read-timeout", v, 1, 600)); }},

@@ -74,7 +74,7 @@ class TorchEngine : public CaptureEngine {
       throw Error(ErrorCode::kInvalidArgument, "parameter 'resolution' must be a multiple of " +
                                                    std::to_string(predictor_->input_stride()) +
                                                    " for this model");
-    return summarize(prepare_photo(photo, photo_options(params, o_.max_pixels)).info);
+    return check_photo(photo, params, o_.max_pixels);
   }
 
   EngineResult run(const std::vector<uint8_t>& photo, const proto::CaptureParams& params,

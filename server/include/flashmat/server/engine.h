@@ -76,6 +76,11 @@ class CaptureEngine {
 // Photo options for a capture: the parameters plus the server's pixel limit.
 PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixels);
 proto::PhotoSummary summarize(const PhotoInfo& info);
+// What an engine's validate() does before a 202: the full prepare_photo checks (header,
+// pixel limit, a decode that reads every byte, so truncation and corruption are caught),
+// with libjpeg's reduced decode since the pixels are thrown away (~4x faster on 12 MP).
+proto::PhotoSummary check_photo(const std::vector<uint8_t>& photo,
+                                const proto::CaptureParams& params, int64_t max_pixels);
 
 // ---- The render scene shared by every engine ----------------------------------------------
 

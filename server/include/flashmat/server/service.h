@@ -38,7 +38,9 @@ struct ServiceConfig {
   size_t max_body_bytes = 25u << 20;  // larger uploads get 413
   int64_t max_pixels = 50'000'000;    // photos declaring more get 422
   int max_resolution = 512;           // largest `resolution` parameter
-  int http_threads = 8;               // HTTP worker threads
+  // HTTP worker threads. cpp-httplib holds one for each open keep-alive connection, so this
+  // must exceed the concurrent clients (or the proxy's upstream keep-alive pool) or they queue.
+  int http_threads = 64;
   size_t http_backlog = 64;           // accepted connections waiting for a thread
   int read_timeout_s = 10;            // per socket read (slow clients lose the connection)
   int write_timeout_s = 10;
