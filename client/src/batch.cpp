@@ -122,6 +122,12 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
     if (entry.value("state", "") == "done" && outputs_present(out_dir)) return std::string("skip");
 
     std::string id = entry.value("capture", "");
+    // A failed capture stays failed on the server: a rerun uploads the photo again, under a new
+    // key (the old one would replay the failure). The server never deduplicates onto failures.
+    if (entry.value("state", "") == "failed") {
+      entry["attempt"] = entry.value("attempt", 1) + 1;
+      id.clear();
+    }
     if (!id.empty()) {
       try {
         api.get(id);
@@ -131,13 +137,13 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
       }
     }
     if (id.empty()) {
+      // The first attempt keeps the original key, so manifests from older runs still replay.
+      int attempt = entry.value("attempt", 1);
+      std::string key = "batch-" + sha.substr(0, 40);
+      if (attempt > 1) key += "-" + std::to_string(attempt);
       UploadResult up;
-      with_retries(
-          [&] {
-            up = api.upload(bytes, sniff_content_type(bytes), o.params,
-                            "batch-" + sha.substr(0, 40));
-          },
-          o.retry);
+      with_retries([&] { up = api.upload(bytes, sniff_content_type(bytes), o.params, key); },
+                   o.retry);
       id = up.capture.id;
       entry["capture"] = id;
       entry["state"] = "uploaded";

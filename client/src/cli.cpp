@@ -28,11 +28,34 @@ std::set<std::string> join(std::initializer_list<std::set<std::string>> sets) {
   return out;
 }
 
+int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi);
+
 ClientConfig connection(const ParsedArgs& a) {
   ClientConfig c = config_from_env();
   c.url = a.value("--url", c.url);
   c.api_key = a.value("--api-key", c.api_key);
+  c.timeout_s = to_int(a, "--timeout", c.timeout_s, 1, 86400);
   return c;
+}
+
+// Connection options given before the command (`flashmat --url U upload ...`), in the form
+// parse_args reads; `args` keeps the command and what follows it.
+std::vector<std::string> take_leading_connection(std::vector<std::string>& args) {
+  std::vector<std::string> taken;
+  size_t i = 0;
+  while (i < args.size()) {
+    const std::string& a = args[i];
+    std::string name = a.substr(0, a.find('='));
+    if (!kConnection.count(name)) break;
+    taken.push_back(a);
+    if (name == a) {  // "--url U": the value is the next argument
+      if (i + 1 >= args.size()) throw UsageError(name + " needs a value");
+      taken.push_back(args[++i]);
+    }
+    ++i;
+  }
+  args.erase(args.begin(), args.begin() + static_cast<std::ptrdiff_t>(i));
+  return taken;
 }
 
 int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi) {
@@ -261,7 +284,7 @@ ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::
 }
 
 std::string cli_usage() {
-  return "usage: flashmat [--url URL] [--api-key KEY] COMMAND ...\n"
+  return "usage: flashmat [--url URL] [--api-key KEY] [--timeout S] COMMAND ...\n"
          "  upload PHOTO... [--wait] [-o DIR] [--fov DEG | --focal-length MM] [--linear]\n"
          "                  [--resolution N]     upload; with -o wait and download each\n"
          "  status ID [--wait] [--json]          a capture's state\n"
@@ -274,7 +297,8 @@ std::string cli_usage() {
          "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
          "           [--photo FILE [--unique]] [--capture ID]\n"
          "           [--routes health,list,status,map,upload,capture]\n"
-         "Server and key also from FLASHMAT_URL and FLASHMAT_API_KEY.\n";
+         "Server and key also from FLASHMAT_URL and FLASHMAT_API_KEY; --timeout is per read\n"
+         "or write (default 60 s). Connection options may also follow the command.\n";
 }
 
 int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err) {
@@ -299,14 +323,18 @@ int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err)
   return 1;
 }
 
-int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  if (args.empty() || args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
-    (args.empty() ? err : out) << cli_usage();
-    return args.empty() ? 2 : 0;
-  }
-  const std::string& cmd = args[0];
-  std::vector<std::string> rest(args.begin() + 1, args.end());
+int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::ostream& err) {
   try {
+    std::vector<std::string> args = all_args;
+    std::vector<std::string> global = take_leading_connection(args);
+    if (args.empty() || args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
+      (args.empty() ? err : out) << cli_usage();
+      return args.empty() ? 2 : 0;
+    }
+    const std::string cmd = args[0];
+    std::vector<std::string> rest(args.begin() + 1, args.end());
+    // Leading options join the command's own; capture runs offline and has no server to use.
+    if (cmd != "capture") rest.insert(rest.begin(), global.begin(), global.end());
     if (cmd == "upload")
       return cmd_upload(
           parse_args(rest, join({kConnection, kParams, {"--output", "--wait-timeout"}}),

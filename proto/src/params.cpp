@@ -11,8 +11,19 @@
 namespace flashmat::proto {
 namespace {
 
+// A user's text as it may appear in an error: printable ASCII only (the detail must be valid
+// UTF-8 JSON) and short (a 5 kB value is not echoed back).
+std::string quoted(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (out.size() >= 64) return out + "...";
+    out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  }
+  return out;
+}
+
 [[noreturn]] void bad(const std::string& name, const std::string& why) {
-  throw Error(ErrorCode::kInvalidArgument, "parameter '" + name + "' " + why);
+  throw Error(ErrorCode::kInvalidArgument, "parameter '" + quoted(name) + "' " + why);
 }
 
 double parse_number(const std::string& name, const std::string& text, double lo, double hi) {
@@ -21,11 +32,11 @@ double parse_number(const std::string& name, const std::string& text, double lo,
   errno = 0;
   double v = std::strtod(text.c_str(), &end);
   if (errno != 0 || end != text.c_str() + text.size() || !std::isfinite(v))
-    bad(name, "must be a number, got '" + text + "'");
+    bad(name, "must be a number, got '" + quoted(text) + "'");
   if (v < lo || v > hi) {
     char range[64];
     std::snprintf(range, sizeof range, "between %g and %g", lo, hi);
-    bad(name, std::string("must be ") + range + ", got '" + text + "'");
+    bad(name, std::string("must be ") + range + ", got '" + quoted(text) + "'");
   }
   return v;
 }
@@ -59,19 +70,18 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
       else if (value == "false" || value == "0")
         p.linear = false;
       else
-        bad(name, "must be true or false, got '" + value + "'");
+        bad(name, "must be true or false, got '" + quoted(value) + "'");
     } else if (name == "resolution") {
       double r = parse_number(name, value, kResolutionStep, 1 << 14);
       if (r != std::floor(r) || static_cast<int>(r) % kResolutionStep != 0 ||
           static_cast<int>(r) > max_resolution)
         bad(name, "must be a multiple of " + std::to_string(kResolutionStep) + " up to " +
-                      std::to_string(max_resolution) + ", got '" + value + "'");
+                      std::to_string(max_resolution) + ", got '" + quoted(value) + "'");
       p.resolution = static_cast<int>(r);
     } else {
       std::string known;
       for (const auto& n : capture_param_names()) known += (known.empty() ? "" : ", ") + n;
-      bad(name.size() > 64 ? name.substr(0, 64) + "..." : name,
-          "is not known (known: " + known + ")");
+      bad(name, "is not known (known: " + known + ")");
     }
   }
   if (p.fov_degrees && p.focal_length_35mm)

@@ -1,6 +1,7 @@
 // Capture routes: upload, read, list, delete.
 #include <algorithm>
 #include <cctype>
+#include <charconv>
 
 #include "flashmat/server/crypto.h"
 #include "service_impl.h"
@@ -27,27 +28,13 @@ struct Upload {
   std::vector<std::pair<std::string, std::string>> fields;  // query + form fields
 };
 
-// How much of a refused chunked body is read and discarded so the client sees the answer.
-constexpr size_t kChunkedDrainBytes = 4u << 20;
 constexpr size_t kMaxFormParts = 16;
 
 // Reads the body through cpp-httplib's reader (it has not been read yet). Framing was checked
-// before routing: Content-Length is present, or the body is chunked (refused here, after a
-// bounded drain).
+// before routing: Content-Length is present (a chunked body was refused by run_route).
 Upload read_upload(const httplib::Request& req, httplib::Response& res,
                    const httplib::ContentReader& reader, size_t max_body) {
-  if (req.has_header("Transfer-Encoding")) {
-    size_t seen = 0;
-    bool complete = reader([&](const char*, size_t n) {
-      seen += n;
-      return seen <= kChunkedDrainBytes;
-    });
-    ApiError refused("length-required",
-                     "chunked request bodies are not accepted; send the photo with a "
-                     "Content-Length header");
-    if (!complete) close_after_response(res);  // the rest is still on the socket
-    throw refused;
-  }
+  if (req.has_header("Transfer-Encoding")) refuse_chunked_upload(res, reader);
   std::string length = header(req, "Content-Length");
   if (!length.empty() && std::stoull(length) > max_body) {
     reader([](const char*, size_t) { return true; });  // cpp-httplib discards it
@@ -132,13 +119,35 @@ std::optional<std::string> idempotency_key(const httplib::Request& req) {
 std::string cursor_for(int64_t seq) { return "s" + std::to_string(seq); }
 
 int64_t parse_cursor(const std::string& cursor) {
-  if (cursor.size() < 2 || cursor.size() > 20 || cursor[0] != 's' ||
-      cursor.find_first_not_of("0123456789", 1) != std::string::npos)
-    throw ApiError("invalid-parameter", "cursor is not one this server returned", "cursor");
-  return std::stoll(cursor.substr(1));
+  // from_chars, not stoll: 19 digits can exceed INT64_MAX, and that must be a 400, not a 500.
+  int64_t seq = 0;
+  const char* end = cursor.data() + cursor.size();
+  bool ok = cursor.size() >= 2 && cursor.size() <= 20 && cursor[0] == 's' &&
+            cursor.find_first_not_of("0123456789", 1) == std::string::npos;
+  if (ok) {
+    auto [ptr, ec] = std::from_chars(cursor.data() + 1, end, seq);
+    ok = ec == std::errc() && ptr == end;
+  }
+  if (!ok) throw ApiError("invalid-parameter", "cursor is not one this server returned", "cursor");
+  return seq;
 }
 
 }  // namespace
+
+void refuse_chunked_upload(httplib::Response& res, const httplib::ContentReader& reader) {
+  // How much of the body is read and discarded so the client, still sending, sees the answer.
+  constexpr size_t kChunkedDrainBytes = 4u << 20;
+  size_t seen = 0;
+  bool complete = reader([&](const char*, size_t n) {
+    seen += n;
+    return seen <= kChunkedDrainBytes;
+  });
+  ApiError refused("length-required",
+                   "chunked request bodies are not accepted; send the photo with a "
+                   "Content-Length header");
+  if (!complete) close_after_response(res);  // the rest is still on the socket
+  throw refused;
+}
 
 proto::CaptureResource Service::Impl::resource(const CaptureRecord& r) const {
   proto::CaptureResource c;

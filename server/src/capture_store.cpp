@@ -136,7 +136,10 @@ std::string format_time(int64_t ms) {
   return buf;
 }
 
-CaptureStore::CaptureStore(const std::string& path) : pool_(path) { migrate(); }
+CaptureStore::CaptureStore(const std::string& path, size_t max_connections)
+    : pool_(path, max_connections) {
+  migrate();
+}
 
 InsertResult CaptureStore::find_existing(const std::string& tenant,
                                          const std::optional<std::string>& key,

@@ -67,12 +67,14 @@ class FakeEngine : public CaptureEngine {
       result.outputs.push_back(
           make_output(map_output(m), "image/png", encode_map_planes_png(maps, m)));
     result.outputs.push_back(make_output(kInputOutput, "image/png", encode_linear_rgb_png(img)));
+    // Previews from the stored (16-bit) maps, as the torch engine does: render() reproduces them.
+    std::vector<uint8_t> blob = encode_svbrdf_blob(maps);
+    MapPlanes stored = decode_svbrdf_blob(blob);
     for (const auto& p : proto::preview_names())
       result.outputs.push_back(
           make_output(preview_output(p), "image/png",
-                      encode_linear_rgb_png(render_lambert_planes(maps, preview_render(p)))));
-    result.outputs.push_back(
-        make_output(kSvbrdfOutput, "application/octet-stream", encode_svbrdf_blob(maps)));
+                      encode_linear_rgb_png(render_lambert_planes(stored, preview_render(p)))));
+    result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
     result.timings["encode"] = ms_since(t3);
     return result;
   }

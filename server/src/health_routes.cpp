@@ -46,7 +46,7 @@ void Service::Impl::register_health_routes() {
                                  {"readiness", r}};
           res.status = 503;
           res.set_header("Retry-After", std::to_string(config.retry_after_s));
-          res.set_content(body.dump(), "application/problem+json");
+          res.set_content(dump_json(body), "application/problem+json");
         });
 
   route("GET", "/metrics", false,

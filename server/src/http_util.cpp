@@ -21,9 +21,14 @@ void close_after_response(httplib::Response& res) {
                            });
 }
 
+// Invalid UTF-8 that slipped into a string becomes U+FFFD instead of an exception (a 500).
+std::string dump_json(const nlohmann::json& body) {
+  return body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 void send_json(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(dump_json(body), "application/json");
 }
 
 std::string header(const httplib::Request& req, const char* name) {
@@ -80,7 +85,7 @@ void Service::Impl::write_problem(httplib::Response& res, const ApiError& error,
   p.parameter = error.parameter();
   res.status = def.status;
   for (const auto& [name, value] : error.headers()) res.set_header(name, value);
-  res.set_content(nlohmann::json(p).dump(), "application/problem+json");
+  res.set_content(dump_json(nlohmann::json(p)), "application/problem+json");
 }
 
 }  // namespace flashmat::server

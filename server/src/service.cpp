@@ -46,6 +46,13 @@ std::string template_pattern(const std::string& path, bool capture) {
   return re;
 }
 
+// The store's connection cap: each HTTP thread and worker holds at most one at a time, plus a
+// few for startup and the drain.
+size_t store_connections(const ServiceConfig& c) {
+  int workers = c.workers > 0 ? c.workers : static_cast<int>(std::thread::hardware_concurrency());
+  return static_cast<size_t>(std::max(1, c.http_threads) + std::max(1, workers) + 4);
+}
+
 }  // namespace
 
 RequestContext& request_context() {
@@ -68,7 +75,7 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
     : config(std::move(c)),
       engine(std::move(e)),
       log(std::move(l)),
-      store(config.db_path),
+      store(config.db_path, store_connections(config)),
       queue(config.queue_capacity),
       workers(store, queue, *engine, metrics, log) {
   if (config.workers <= 0) config.workers = std::max(1u, std::thread::hardware_concurrency());
@@ -213,6 +220,9 @@ void Service::Impl::run_route(const Route& r, const httplib::Request& req, httpl
   RequestContext& ctx = request_context();
   ctx.route = r.spec.path;
   try {
+    // Framing before identity: a chunked upload is a 411 whoever sends it (check_framing let
+    // it through only so that this refusal can drain its body first).
+    if (reader && req.has_header("Transfer-Encoding")) refuse_chunked_upload(res, *reader);
     if (r.authenticated) ctx.tenant = authenticate(req);
     if (r.reader_handler) {
       if (!reader) throw std::logic_error("upload route without a body reader");

@@ -104,6 +104,10 @@ struct Service::Impl {
 // See service.cpp: send the response, then close the connection (its body was not read).
 void close_after_response(httplib::Response& res);
 void send_json(httplib::Response& res, int status, const nlohmann::json& body);
+std::string dump_json(const nlohmann::json& body);  // never throws on invalid UTF-8
+// Throws length-required for a chunked upload, after draining a bounded part of its body.
+[[noreturn]] void refuse_chunked_upload(httplib::Response& res,
+                                        const httplib::ContentReader& reader);
 std::string header(const httplib::Request& req, const char* name);
 // A path or header value safe to echo in a detail: at most 64 printable characters.
 std::string printable(const std::string& text);

@@ -2,6 +2,8 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
+
 namespace flashmat::server {
 namespace {
 
@@ -160,7 +162,11 @@ void Transaction::commit() {
   done_ = true;
 }
 
-Pool::Pool(std::string path, size_t max_idle) : path_(std::move(path)), max_idle_(max_idle) {}
+Pool::Pool(std::string path, size_t max_open, size_t max_idle, std::chrono::milliseconds wait)
+    : path_(std::move(path)),
+      max_open_(std::max<size_t>(1, max_open)),
+      max_idle_(max_idle),
+      wait_(wait) {}
 
 Pool::Lease::~Lease() {
   if (c_) pool_->release(std::move(c_));
@@ -168,19 +174,38 @@ Pool::Lease::~Lease() {
 
 Pool::Lease Pool::acquire() {
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (!returned_.wait_for(lock, wait_, [&] { return !idle_.empty() || open_ < max_open_; }))
+      throw DbError("no free database connection after " + std::to_string(wait_.count()) + " ms (" +
+                    std::to_string(max_open_) + " in use)");
     if (!idle_.empty()) {
       auto c = std::move(idle_.back());
       idle_.pop_back();
       return Lease(*this, std::move(c));
     }
+    ++open_;  // reserved: opened below, outside the lock
   }
-  return Lease(*this, std::make_unique<Connection>(path_));
+  try {
+    return Lease(*this, std::make_unique<Connection>(path_));
+  } catch (...) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    --open_;
+    returned_.notify_one();
+    throw;
+  }
 }
 
 void Pool::release(std::unique_ptr<Connection> c) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  if (idle_.size() < max_idle_) idle_.push_back(std::move(c));
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (idle_.size() < max_idle_) idle_.push_back(std::move(c));
+  }
+  if (c) {
+    c.reset();  // not kept: closed outside the lock, then its slot is free
+    std::lock_guard<std::mutex> lock(mutex_);
+    --open_;
+  }
+  returned_.notify_one();
 }
 
 }  // namespace flashmat::server

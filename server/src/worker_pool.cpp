@@ -1,5 +1,7 @@
 #include "flashmat/server/worker_pool.h"
 
+#include <algorithm>
+
 #include "flashmat/error.h"
 
 namespace flashmat::server {
@@ -48,18 +50,43 @@ void WorkerPool::loop() {
     try {
       process(*id);
     } catch (const std::exception& e) {
-      // The store itself failed (disk full, say): leave the capture as it is; a restart
-      // requeues it if it was left running.
+      // Only a drain ends store retries early: the capture stays queued or running in the
+      // database, and the next start's recovery runs it.
       log_({{"event", "worker_error"}, {"capture", *id}, {"error", e.what()}});
     }
     running_.fetch_sub(1);
   }
 }
 
+template <typename F>
+auto WorkerPool::with_store_retries(const std::string& id, const char* what, F&& call) {
+  // A busy or full database is usually transient; dropping the call would strand an accepted
+  // capture until a restart, so retry with a capped backoff until it works or a drain cancels.
+  auto backoff = std::chrono::milliseconds(50);
+  for (int attempt = 1;; ++attempt) {
+    try {
+      return call();
+    } catch (const DbError& e) {
+      log_({{"event", "store_retry"},
+            {"capture", id},
+            {"operation", what},
+            {"attempt", attempt},
+            {"retry_in_ms", backoff.count()},
+            {"error", e.what()}});
+      if (cancel_.load()) throw;
+    }
+    for (auto until = Clock::now() + backoff; Clock::now() < until && !cancel_.load();)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (cancel_.load()) throw DbError(std::string(what) + " still failing at drain");
+    backoff = std::min(backoff * 2, std::chrono::milliseconds(kMaxStoreBackoffMs));
+  }
+}
+
 void WorkerPool::process(const std::string& id) {
-  if (!store_.mark_running(id)) return;  // deleted (or already handled) meanwhile
-  auto record = store_.find_any_tenant(id);
-  auto photo = store_.photo(id);
+  bool claimed = with_store_retries(id, "mark_running", [&] { return store_.mark_running(id); });
+  if (!claimed) return;  // deleted (or already handled) meanwhile
+  auto record = with_store_retries(id, "read", [&] { return store_.find_any_tenant(id); });
+  auto photo = with_store_retries(id, "read", [&] { return store_.photo(id); });
   if (!record || !photo) return;  // deleted between the two statements
 
   auto started = Clock::now();
@@ -76,7 +103,9 @@ void WorkerPool::process(const std::string& id) {
     EngineStatus status = engine_.status();
     auto t = finish_timings(result.timings);
     auto store_start = Clock::now();
-    bool stored = store_.complete(id, result.outputs, t, status.description, status.trained);
+    bool stored = with_store_retries(id, "complete", [&] {
+      return store_.complete(id, result.outputs, t, status.description, status.trained);
+    });
     // The write cannot record its own duration; metrics and the log get it.
     double store_ms = std::chrono::duration<double, std::milli>(Clock::now() - store_start).count();
     if (stored) {
@@ -86,7 +115,7 @@ void WorkerPool::process(const std::string& id) {
       log_({{"event", "capture_done"}, {"capture", id}, {"timings_ms", t}, {"store_ms", store_ms}});
     }
   } catch (const Cancelled&) {
-    store_.requeue(id);
+    with_store_retries(id, "requeue", [&] { return store_.requeue(id); });
     metrics_.count_job("requeued");
     log_({{"event", "capture_requeued"}, {"capture", id}, {"reason", "drain"}});
   } catch (const Error& e) {
@@ -94,7 +123,8 @@ void WorkerPool::process(const std::string& id) {
     // Weights and I/O errors are the server's, and their text names server files.
     std::string detail = slug == "processing-failed" ? "processing the capture failed on the server"
                                                      : std::string(e.what());
-    store_.fail(id, slug, detail, finish_timings({}));
+    with_store_retries(id, "fail",
+                       [&] { return store_.fail(id, slug, detail, finish_timings({})); });
     metrics_.count_job("failed");
     log_({{"event", "capture_failed"},
           {"capture", id},
@@ -104,8 +134,10 @@ void WorkerPool::process(const std::string& id) {
     throw;
   } catch (const std::exception& e) {
     // Internal: the log gets the text, the client a generic detail.
-    store_.fail(id, "processing-failed", "processing the capture failed on the server",
-                finish_timings({}));
+    with_store_retries(id, "fail", [&] {
+      return store_.fail(id, "processing-failed", "processing the capture failed on the server",
+                         finish_timings({}));
+    });
     metrics_.count_job("failed");
     log_({{"event", "capture_failed"}, {"capture", id}, {"error", e.what()}});
   }

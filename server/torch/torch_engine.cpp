@@ -101,11 +101,14 @@ class TorchEngine : public CaptureEngine {
     srgb.srgb = true;
     result.outputs.push_back(make_output(kInputOutput, "image/png",
                                          encode_png(pr.input[0].to(at::kFloat).clamp(0, 1), srgb)));
+    // Previews from the stored (16-bit) maps, not the float ones: render.png re-renders the
+    // stored maps, and under the flash it must reproduce renders/flash.png exactly.
+    std::vector<uint8_t> blob = encode_svbrdf_blob(planes_from_svbrdf(maps));
+    Svbrdf stored = svbrdf_from_planes(decode_svbrdf_blob(blob));
     for (const auto& p : proto::preview_names())
-      result.outputs.push_back(make_output(preview_output(p), "image/png",
-                                           radiance_png(render_request(maps, preview_render(p)))));
-    result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream",
-                                         encode_svbrdf_blob(planes_from_svbrdf(maps))));
+      result.outputs.push_back(make_output(
+          preview_output(p), "image/png", radiance_png(render_request(stored, preview_render(p)))));
+    result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
     result.timings["encode"] = ms_since(t0);
     return result;
   }

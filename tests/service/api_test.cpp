@@ -139,6 +139,22 @@ TEST(CaptureApi, OutputsHaveStrongEtagsAndAnswer304) {
   EXPECT_NE(a->body, b->body);
 }
 
+TEST(CaptureApi, DefaultRenderIsTheFlashPreviewAndALightChangesIt) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string id = capture_id(upload(c, jpeg_photo(8)));
+  ASSERT_EQ(wait_capture(c, id)["state"], "done");
+  // Re-rendered from the stored maps under the capture's own flash: the stored preview.
+  auto render = c.Get(proto::render_path(id).c_str());
+  auto flash = c.Get(proto::preview_path(id, "flash").c_str());
+  ASSERT_EQ(render->status, 200) << render->body;
+  ASSERT_EQ(flash->status, 200);
+  EXPECT_EQ(render->body, flash->body);
+  auto moved = c.Get((proto::render_path(id) + "?light=-2,0,1").c_str());
+  ASSERT_EQ(moved->status, 200);
+  EXPECT_GT(cv::norm(decode(moved->body), decode(flash->body), cv::NORM_INF), 0.0);
+}
+
 TEST(CaptureApi, ListPagesNewestFirstAndDeleteRemovesEverything) {
   InProcessServer server;
   auto c = server.client();

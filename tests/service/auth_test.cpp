@@ -98,6 +98,49 @@ TEST(Auth, RefusesNonLoopbackWithoutKeysUnlessForced) {
   }
 }
 
+TEST(Auth, ChunkedUploadIsRefusedForItsFramingBeforeItsKey) {
+  TempDir dir;
+  std::string db = dir / "chunked.db";
+  add_key(db, "k", "k");
+  InProcessServer server({}, db);
+  auto c = server.client();  // no key
+  std::string photo = jpeg_photo(4);
+  auto r = chunked_upload(c, photo);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 411) << r->body;
+  EXPECT_EQ(problem_slug(r), "length-required");
+  // Without chunking, the missing key is what is refused.
+  EXPECT_EQ(upload(c, photo)->status, 401);
+}
+
+TEST(Auth, PublicBindStaysKeyedWhenEveryKeyIsRevoked) {
+  TempDir dir;
+  server::ServiceConfig config;
+  config.host = "0.0.0.0";  // allowed because a key exists
+  config.port = 0;
+  config.db_path = dir / "public.db";
+  config.workers = 1;
+  std::string token = add_key(config.db_path, "ops", "ops");
+  server::Service service(config, server::make_fake_engine({}), [](const json&) {});
+  int port = service.bind();
+  std::thread serving([&] { service.serve(); });
+  if (service.wait_until_serving(10000)) {  // (no ASSERT: the thread must be joined)
+    httplib::Client c("127.0.0.1", port);
+    c.set_read_timeout(30, 0);
+    c.set_bearer_token_auth(token);
+    EXPECT_EQ(c.Get("/v1/captures")->status, 200);
+    server::CaptureStore(config.db_path).revoke_key("ops");
+    httplib::Client anonymous("127.0.0.1", port);
+    auto r = anonymous.Get("/v1/captures");
+    EXPECT_TRUE(r && r->status == 401) << (r ? r->body : "no response");  // not anonymous
+  } else {
+    ADD_FAILURE() << "server did not start";
+  }
+  service.stop();
+  serving.join();
+  service.drain();
+}
+
 TEST(Auth, NoneModeIgnoresKeys) {
   TempDir dir;
   std::string db = dir / "none.db";

@@ -78,16 +78,7 @@ TEST_F(BadInput, BodyOverTheLimit) {
 TEST_F(BadInput, ChunkedUploadIsRefused) {
   auto c = server_->client();
   std::string photo = jpeg_photo(3);
-  auto r = c.Post(
-      proto::captures_path().c_str(),
-      [&](size_t offset, httplib::DataSink& sink) {
-        if (offset < photo.size())
-          sink.write(photo.data() + offset, std::min<size_t>(4096, photo.size() - offset));
-        else
-          sink.done();
-        return true;
-      },
-      "image/jpeg");
+  auto r = chunked_upload(c, photo);
   expect_problem(r, 411, "length-required");
 }
 
@@ -156,6 +147,39 @@ TEST_F(BadInput, BadParameters) {
                  "invalid-parameter");
   // Nothing was stored for any of them.
   EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), 1u);
+}
+
+TEST_F(BadInput, InvalidUtf8AndOverlongValuesAreQuotedNotEchoed) {
+  auto c = server_->client();
+  std::string photo = jpeg_photo(7);
+  std::string overlong(5000, 'x');
+  std::vector<std::string> queries = {"?linear=%FF", "?%FF%FE=1", "?resolution=%FF",
+                                      "?linear=" + overlong, "?" + overlong + "=1"};
+  for (const std::string& query : queries) {
+    auto r = upload(c, photo, "image/jpeg", query);
+    expect_problem(r, 400, "invalid-parameter");
+    std::string detail = body_json(r).value("detail", "");
+    EXPECT_LT(detail.size(), 300u) << query.substr(0, 40);
+    EXPECT_EQ(detail.find('\xff'), std::string::npos);
+  }
+  // The same through a form field.
+  httplib::MultipartFormDataItems form = {{"photo", photo, "p.jpg", "image/jpeg"},
+                                          {"linear", "\xff\xfe", "", ""}};
+  expect_problem(c.Post(proto::captures_path().c_str(), form), 400, "invalid-parameter");
+  EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), 1u);
+}
+
+TEST_F(BadInput, CursorBeyondInt64IsAProblemNotACrash) {
+  auto c = server_->client();
+  for (const char* cursor : {"s9999999999999999999", "s9223372036854775808", "s-1", "s"}) {
+    auto r = c.Get((std::string("/v1/captures?cursor=") + cursor).c_str());
+    expect_problem(r, 400, "invalid-parameter");
+    EXPECT_EQ(body_json(r).value("parameter", ""), "cursor") << cursor;
+  }
+  // The largest one that parses is just past every capture.
+  auto last = c.Get("/v1/captures?cursor=s9223372036854775807");
+  ASSERT_EQ(last->status, 200) << last->body;
+  EXPECT_EQ(body_json(last)["items"].size(), 1u);
 }
 
 TEST_F(BadInput, UnknownAndPathLikeIds) {

@@ -122,6 +122,89 @@ TEST(Cli, ApiKeyFromEnvironment) {
   EXPECT_EQ(with.code, 0) << with.err;
 }
 
+TEST(Cli, ConnectionOptionsBeforeTheCommand) {
+  TempDir dir;
+  std::string db = dir / "g.db";
+  std::string token = server::new_api_token();
+  server::CaptureStore(db).create_key("cli", "cli", server::sha256_hex(token));
+  InProcessServer server({}, db);
+  write_file(dir / "tile.jpg", jpeg_photo(60));
+  std::string flashmat = binary("client/flashmat");
+  // As the usage text shows them: before the command.
+  auto up = run_process({flashmat, "--url", server.url(), "--api-key", token, "--timeout", "30",
+                         "upload", dir / "tile.jpg", "--wait"},
+                        dir);
+  ASSERT_EQ(up.code, 0) << up.err;
+  EXPECT_NE(up.out.find("done"), std::string::npos) << up.out;
+  auto list = run_process({flashmat, "--url=" + server.url(), "--api-key=" + token, "list"}, dir);
+  EXPECT_EQ(list.code, 0) << list.err;
+  EXPECT_NE(list.out.find("done"), std::string::npos) << list.out;
+  // Mixed: one before, one after the command.
+  auto mixed = run_process({flashmat, "--url", server.url(), "list", "--api-key", token}, dir);
+  EXPECT_EQ(mixed.code, 0) << mixed.err;
+  auto no_command = run_process({flashmat, "--url", server.url()}, dir);
+  EXPECT_EQ(no_command.code, 2);
+  auto no_value = run_process({flashmat, "--url"}, dir);
+  EXPECT_EQ(no_value.code, 2);
+  EXPECT_NE(no_value.err.find("--url needs a value"), std::string::npos) << no_value.err;
+}
+
+TEST(Cli, TimeoutBoundsEachRead) {
+  // A listener that never answers: the kernel completes the handshake, nobody reads.
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  ASSERT_EQ(listen(fd, 8), 0);
+  socklen_t len = sizeof addr;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  std::string url = "http://127.0.0.1:" + std::to_string(ntohs(addr.sin_port));
+  TempDir dir;
+  std::string flashmat = binary("client/flashmat");
+  for (const auto& argv :
+       {std::vector<std::string>{flashmat, "--timeout", "1", "--url", url, "list"},
+        std::vector<std::string>{flashmat, "list", "--url", url, "--timeout", "1"}}) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto r = run_process(argv, dir, {}, std::chrono::seconds(20));  // the default is 60 s
+    EXPECT_EQ(r.code, 1) << r.err;
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(10));
+  }
+  auto bad = run_process({flashmat, "--timeout", "soon", "list", "--url", url}, dir);
+  EXPECT_EQ(bad.code, 2);
+  close(fd);
+}
+
+TEST(Cli, BatchUploadsAFailedCaptureAgainOnARerun) {
+  TempDir dir;
+  std::string db = dir / "b.db";
+  fsys::create_directories(dir.path() / "in");
+  write_file(dir / "in/a.jpg", jpeg_photo(61));
+  {
+    ServerSetup failing;
+    failing.engine = "fake-fail";
+    InProcessServer server(failing, db);
+    auto r = run_process(cli(server, {"batch", dir / "in", "-o", dir / "out"}), dir);
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.out.find("1 photos: 0 captured, 0 already done, 1 failed"), std::string::npos)
+        << r.out << r.err;
+  }
+  // The cause is gone (here: a working engine on the same database); the rerun tries again.
+  InProcessServer server({}, db);
+  auto r = run_process(cli(server, {"batch", dir / "in", "-o", dir / "out"}), dir);
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("1 photos: 1 captured, 0 already done, 0 failed"), std::string::npos)
+      << r.out;
+  EXPECT_TRUE(fsys::exists(dir.path() / "out/a/normal.png"));
+  json manifest = json::parse(read_file(dir / "out/manifest.json"));
+  EXPECT_EQ(manifest["items"]["a.jpg"]["state"], "done");
+  EXPECT_EQ(manifest["items"]["a.jpg"]["attempt"], 2);
+  auto items = json::parse(server.client().Get("/v1/captures")->body)["items"];
+  ASSERT_EQ(items.size(), 2u);  // the failed capture and the new one
+  EXPECT_EQ(items[0]["state"], "done");
+  EXPECT_EQ(items[1]["state"], "failed");
+}
+
 TEST(Cli, LoadtestIsBoundedAndReportsPercentiles) {
   InProcessServer server;
   TempDir dir;

@@ -161,6 +161,15 @@ TEST(ServerProcess, UntrainedNetworkEndToEnd) {
   auto render = c.Get((proto::render_path(done["id"]) + "?light=-2,0,1").c_str());
   ASSERT_EQ(render->status, 200) << render->body;
   EXPECT_EQ(decode(render->body).cols, 256);
+  // The stored maps re-render to the stored flash preview, and another light changes it.
+  auto flash = c.Get(proto::preview_path(done["id"], "flash").c_str());
+  auto again = c.Get(proto::render_path(done["id"]).c_str());
+  ASSERT_EQ(flash->status, 200);
+  ASSERT_EQ(again->status, 200) << again->body;
+  cv::Mat a = decode(again->body), f = decode(flash->body);
+  ASSERT_EQ(a.size(), f.size());
+  EXPECT_EQ(cv::norm(a, f, cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(decode(render->body), f, cv::NORM_INF), 0.0);
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 // Backpressure: a full queue refuses uploads with 503 + Retry-After, /readyz says so, and
-// every capture accepted before still completes.
+// every capture accepted before still completes, also when the store fails for a while.
+#include <sqlite3.h>
+
 #include "test_support.h"
 
 namespace flashmat::test {
@@ -53,6 +55,53 @@ TEST(Queue, DuplicatesAreAnsweredEvenWhenTheQueueIsFull) {
   auto again = upload(c, photo);
   EXPECT_EQ(again->status, 200);  // no new work, so no queue slot needed
   EXPECT_EQ(body_json(again)["id"], body_json(first)["id"]);
+}
+
+// Runs SQL on the server's database from outside, as another process would.
+void exec_sql(const std::string& db, const std::string& sql) {
+  sqlite3* h = nullptr;
+  ASSERT_EQ(sqlite3_open(db.c_str(), &h), SQLITE_OK);
+  sqlite3_busy_timeout(h, 10000);
+  char* err = nullptr;
+  int rc = sqlite3_exec(h, sql.c_str(), nullptr, nullptr, &err);
+  std::string msg = err ? err : "";
+  sqlite3_free(err);
+  sqlite3_close(h);
+  ASSERT_EQ(rc, SQLITE_OK) << msg;
+}
+
+bool logged_retry(const InProcessServer& server, const std::string& id, const std::string& op) {
+  for (const auto& e : server.log())
+    if (e.value("event", "") == "store_retry" && e.value("capture", "") == id &&
+        e.value("operation", "") == op)
+      return true;
+  return false;
+}
+
+// A trigger makes one worker transition fail (as a full disk would) until it is dropped: the
+// capture is retried, not lost until a restart.
+TEST(Queue, StoreFailuresInTheWorkerAreRetriedUntilTheyPass) {
+  InProcessServer server;
+  auto c = server.client();
+  struct Case {
+    std::string state, operation, stuck_in;
+  };
+  int seed = 300;
+  for (const Case& k :
+       {Case{"running", "mark_running", "queued"}, Case{"done", "complete", "running"}}) {
+    exec_sql(server.db_path(), "CREATE TRIGGER fail_" + k.state +
+                                   " BEFORE UPDATE OF state ON captures WHEN NEW.state = '" +
+                                   k.state + "' BEGIN SELECT RAISE(ABORT, 'injected'); END;");
+    auto r = upload(c, jpeg_photo(seed++));
+    ASSERT_EQ(r->status, 202) << r->body;
+    std::string id = body_json(r)["id"];
+    EXPECT_TRUE(
+        wait_for([&] { return logged_retry(server, id, k.operation); }, std::chrono::seconds(10)))
+        << k.operation;
+    EXPECT_EQ(body_json(c.Get(proto::capture_path(id).c_str()))["state"], k.stuck_in);
+    exec_sql(server.db_path(), "DROP TRIGGER fail_" + k.state);
+    EXPECT_EQ(wait_capture(c, id, std::chrono::seconds(15))["state"], "done") << k.operation;
+  }
 }
 
 }  // namespace

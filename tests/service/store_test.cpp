@@ -120,6 +120,23 @@ TEST(CaptureStore, IdempotencyKeysAndDeduplication) {
   EXPECT_EQ(store.insert(new_capture(photo, "t", "same")).outcome, InsertOutcome::kCreated);
 }
 
+TEST(Pool, CapsOpenConnectionsAndWaitsForOneToComeBack) {
+  TempDir dir;
+  server::Pool pool(dir / "pool.db", 2, 8, std::chrono::milliseconds(300));
+  std::optional<server::Pool::Lease> a(pool.acquire());
+  auto b = pool.acquire();
+  auto t0 = std::chrono::steady_clock::now();
+  EXPECT_THROW(pool.acquire(), server::DbError);  // a third would exceed the cap
+  EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(250));
+  std::thread releaser([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    a.reset();
+  });
+  auto c = pool.acquire();  // waits for the one released, within the bound
+  releaser.join();
+  c->exec("SELECT 1");
+}
+
 TEST(ZipWriter, ReproducibleStoredArchive) {
   server::ZipWriter a, b;
   for (auto* z : {&a, &b}) {

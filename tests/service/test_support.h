@@ -232,6 +232,20 @@ inline httplib::Result upload(httplib::Client& c, const std::string& bytes,
 }
 
 // Polls a capture until done or failed (bounded); returns its JSON.
+// A JPEG upload with Transfer-Encoding: chunked (no Content-Length), in 4 KiB chunks.
+inline httplib::Result chunked_upload(httplib::Client& c, const std::string& photo) {
+  return c.Post(
+      proto::captures_path().c_str(),
+      [&](size_t offset, httplib::DataSink& sink) {
+        if (offset < photo.size())
+          sink.write(photo.data() + offset, std::min<size_t>(4096, photo.size() - offset));
+        else
+          sink.done();
+        return true;
+      },
+      "image/jpeg");
+}
+
 inline json wait_capture(httplib::Client& c, const std::string& id,
                          std::chrono::seconds timeout = std::chrono::seconds(30)) {
   json last;

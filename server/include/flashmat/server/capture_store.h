@@ -85,8 +85,9 @@ class CaptureStore {
  public:
   static constexpr int kSchemaVersion = 1;
 
-  // Opens (creating if needed) and migrates. Throws DbError.
-  explicit CaptureStore(const std::string& path);
+  // Opens (creating if needed) and migrates. Throws DbError. At most `max_connections` are open
+  // at once; more callers wait for one (see Pool).
+  explicit CaptureStore(const std::string& path, size_t max_connections = Pool::kDefaultMaxOpen);
 
   // Looks up what an upload would hit without writing: a replay, a duplicate or a key conflict
   // (outcome kCreated means none). Lets the caller skip decoding and queueing for repeats.

@@ -7,6 +7,8 @@
 // foreign keys on and a busy timeout, so writers queue instead of failing.
 #pragma once
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -93,9 +95,16 @@ class Transaction {
   bool done_ = false;
 };
 
+// At most `max_open` connections exist at once (each holds file descriptors and a page cache);
+// acquire() waits up to `wait` for one to come back, then throws DbError, as a busy database
+// would.
 class Pool {
  public:
-  explicit Pool(std::string path, size_t max_idle = 8);
+  static constexpr size_t kDefaultMaxOpen = 32;
+  static constexpr std::chrono::milliseconds kDefaultWait{10000};  // the busy timeout
+
+  explicit Pool(std::string path, size_t max_open = kDefaultMaxOpen, size_t max_idle = 8,
+                std::chrono::milliseconds wait = kDefaultWait);
 
   class Lease {
    public:
@@ -117,9 +126,12 @@ class Pool {
   void release(std::unique_ptr<Connection> c);
 
   std::string path_;
-  size_t max_idle_;
-  std::mutex mutex_;  // guards idle_
+  size_t max_open_, max_idle_;
+  std::chrono::milliseconds wait_;
+  std::mutex mutex_;  // guards idle_ and open_
+  std::condition_variable returned_;
   std::vector<std::unique_ptr<Connection>> idle_;
+  size_t open_ = 0;  // leased + idle + being opened
 };
 
 }  // namespace flashmat::server

@@ -1,7 +1,7 @@
 // Inference workers, apart from the HTTP threads: each takes a capture id from the JobQueue,
 // marks it running, runs the engine and stores the outputs (or the failure) in one transaction.
 // A capture deleted meanwhile is skipped; one whose engine is cancelled by a drain goes back to
-// queued, so a restart finishes it.
+// queued, so a restart finishes it. Store failures are retried with backoff, never dropped.
 //
 // Thread safety: start/drain from one controlling thread; running() from anywhere.
 #pragma once
@@ -38,8 +38,13 @@ class WorkerPool {
   int workers() const { return static_cast<int>(threads_.size()); }
 
  private:
+  static constexpr int kMaxStoreBackoffMs = 2000;
+
   void loop();
   void process(const std::string& id);
+  // Runs a store call, retrying DbError (busy, disk full) with backoff until a drain.
+  template <typename F>
+  auto with_store_retries(const std::string& id, const char* what, F&& call);
 
   CaptureStore& store_;
   JobQueue& queue_;
