@@ -16,8 +16,8 @@ run=${1:-$root/runs/default}
 threads=${THREADS:-2}
 
 STAGE1_STEPS=${STAGE1_STEPS:-2288}
-STAGE2_STEPS=${STAGE2_STEPS:-__STAGE2_STEPS__}
-STAGE2_RESOLUTION=${STAGE2_RESOLUTION:-__STAGE2_RESOLUTION__}
+STAGE2_STEPS=${STAGE2_STEPS:-4443}
+STAGE2_RESOLUTION=${STAGE2_RESOLUTION:-256}
 
 cmake --build "$build" --target flashmat-train > /dev/null
 common=(--out "$run" --width 0.25 --depth 7 --lr 2e-4 --loss mixed --bf16 --threads "$threads"

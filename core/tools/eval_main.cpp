@@ -31,6 +31,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --threads T         intra-op threads (default 2)
   --bf16              CPU bf16 autocast for the network
   --rows R            contact sheet rows (default 4)
+  --sheet-model-only  contact sheet without the baselines (input, ground truth, model)
   --out DIR           output folder (default eval)
   --photos DIR        real photos (.jpg/.png, no ground truth): only a contact sheet of the
                       model and the naive baseline, DIR's photos prepared as the service does
@@ -42,7 +43,7 @@ const cli::Tool kTool{"flashmat-eval", kUsage};
 
 struct Args {
   std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval", photos;
-  bool no_model = false, bf16 = false, linear = false;
+  bool no_model = false, bf16 = false, linear = false, sheet_model_only = false;
   double fov = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2;
@@ -81,6 +82,8 @@ Args parse(int argc, char** argv) {
       a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
     else if (flag == "--out")
       a.out = value();
+    else if (flag == "--sheet-model-only")
+      a.sheet_model_only = true;
     else if (flag == "--photos")
       a.photos = value();
     else if (flag == "--fov")
@@ -156,7 +159,9 @@ int main(int argc, char** argv) {
     const std::string table = metrics_markdown(results);
     write_text(out / "metrics.md", "RMSE on " + set.source + ", " + std::to_string(set.size()) +
                                        " samples\n\n" + table);
-    write_contact_sheet((out / "contact_sheet.png").string(), set, methods, int(a.rows));
+    const bool model_only = a.sheet_model_only && !a.no_model;  // methods[0] is the model
+    write_contact_sheet((out / "contact_sheet.png").string(), set,
+                        model_only ? decltype(methods){methods.front()} : methods, int(a.rows));
     std::cout << table;
     return 0;
   } catch (const Error& e) {
