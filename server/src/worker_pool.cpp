@@ -1,5 +1,9 @@
 #include "flashmat/server/worker_pool.h"
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
 
 #include "flashmat/error.h"
@@ -45,6 +49,9 @@ void WorkerPool::drain(std::chrono::milliseconds grace) {
 }
 
 void WorkerPool::loop() {
+  // Inference threads yield the CPU to the HTTP threads (Linux nice is per thread): accepting
+  // an upload or serving a GET must not wait behind a forward pass on a busy machine.
+  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
   while (auto id = queue_.pop()) {
     running_.fetch_add(1);
     try {
