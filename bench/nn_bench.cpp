@@ -26,6 +26,17 @@ double peak_rss_mb() {
   return ru.ru_maxrss / 1024.0;
 }
 
+// Times predict() on one random 256x256 photo after a warm-up (oneDNN kernels, allocator).
+void time_predictions(benchmark::State& state, const Predictor& predictor) {
+  auto gen = make_cpu_generator(1);
+  const at::Tensor x = at::rand({1, 3, 256, 256}, gen);
+  predictor.predict(x);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(predictor.predict(x).maps.diffuse.data_ptr());
+  }
+  state.counters["peak_rss_MB"] = peak_rss_mb();
+}
+
 // Args: width in thousandths, threads, bf16.
 void BM_Inference256(benchmark::State& state) {
   PredictorOptions o;
@@ -35,14 +46,7 @@ void BM_Inference256(benchmark::State& state) {
   o.threads = static_cast<int>(state.range(1));
   o.bf16 = state.range(2) != 0;
   o.keep_memory = std::getenv("FLASHMAT_BENCH_NO_KEEP_MEMORY") == nullptr;
-  auto predictor = Predictor::load(o);
-  auto gen = make_cpu_generator(1);
-  const at::Tensor x = at::rand({1, 3, 256, 256}, gen);
-  predictor->predict(x);  // warm-up: oneDNN kernels, allocator
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(predictor->predict(x).maps.diffuse.data_ptr());
-  }
-  state.counters["peak_rss_MB"] = peak_rss_mb();
+  time_predictions(state, *Predictor::load(o));
 }
 BENCHMARK(BM_Inference256)
     ->ArgNames({"width_milli", "threads", "bf16"})
@@ -62,13 +66,7 @@ void BM_InferenceDefaultModel(benchmark::State& state) {
     state.SkipWithError(e.what());
     return;
   }
-  auto gen = make_cpu_generator(1);
-  const at::Tensor x = at::rand({1, 3, 256, 256}, gen);
-  predictor->predict(x);  // warm-up
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(predictor->predict(x).maps.diffuse.data_ptr());
-  }
-  state.counters["peak_rss_MB"] = peak_rss_mb();
+  time_predictions(state, *predictor);
 }
 BENCHMARK(BM_InferenceDefaultModel)
     ->ArgNames({"threads", "bf16"})

@@ -159,9 +159,9 @@ int main(int argc, char** argv) {
     const std::string table = metrics_markdown(results);
     write_text(out / "metrics.md", "RMSE on " + set.source + ", " + std::to_string(set.size()) +
                                        " samples\n\n" + table);
-    const bool model_only = a.sheet_model_only && !a.no_model;  // methods[0] is the model
-    write_contact_sheet((out / "contact_sheet.png").string(), set,
-                        model_only ? decltype(methods){methods.front()} : methods, int(a.rows));
+    auto sheet_methods = methods;
+    if (a.sheet_model_only && !a.no_model) sheet_methods.resize(1);  // methods[0] is the model
+    write_contact_sheet((out / "contact_sheet.png").string(), set, sheet_methods, int(a.rows));
     std::cout << table;
     return 0;
   } catch (const Error& e) {

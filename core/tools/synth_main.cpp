@@ -145,16 +145,6 @@ void make_dir(const fs::path& dir) {
   }
 }
 
-// A linear [1,3,H,W] photo as the sRGB JPEG a phone would store.
-void write_photo_jpeg(const fs::path& path, const at::Tensor& linear) {
-  const at::Tensor codes = (linear_to_srgb(linear[0].clamp(0, 1)) * 255).round().to(at::kByte);
-  const at::Tensor hwc = codes.permute({1, 2, 0}).flip(2).contiguous();  // RGB -> BGR
-  const cv::Mat bgr(int(hwc.size(0)), int(hwc.size(1)), CV_8UC3, hwc.data_ptr<uint8_t>());
-  if (!cv::imwrite(path.string(), bgr, {cv::IMWRITE_JPEG_QUALITY, 92})) {
-    throw Error(ErrorCode::kIoError, "cannot write " + path.string());
-  }
-}
-
 int write_dataset(const Args& a) {
   SynthConfig config;
   config.size = a.size;
@@ -185,7 +175,7 @@ int write_dataset(const Args& a) {
                         names[id].c_str());
           const at::Tensor photo = batch.photo.slice(0, k, k + 1).cpu();
           write_dataset_sample(fs::path(a.out) / name, {photo, batch.maps.slice(k, 1).to(at::kCPU)});
-          if (a.photos) write_photo_jpeg(fs::path(a.out) / fs::path(name).replace_extension(".jpg"), photo);
+          if (a.photos) write_jpeg(fs::path(a.out) / fs::path(name).replace_extension(".jpg"), photo[0]);
           ++done;
         }
       }

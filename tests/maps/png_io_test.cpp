@@ -143,5 +143,37 @@ TEST(PngIo, FilesRoundTripAndMissingFilesAreIoErrors) {
   }
 }
 
+TEST(JpegIo, EncodesLinearColourAsSrgbCodesInRgbOrder) {
+  // Linear (0.5, 0.2, 0.0): sRGB codes ~(188, 124, 0); OpenCV decodes to BGR.
+  at::Tensor image = at::empty({3, 16, 16});
+  image[0].fill_(0.5);
+  image[1].fill_(0.2);
+  image[2].fill_(0.0);
+  const std::vector<uint8_t> bytes = encode_jpeg(image, 95);
+  const cv::Mat bgr = cv::imdecode(bytes, cv::IMREAD_COLOR);
+  ASSERT_EQ(bgr.rows, 16);
+  const cv::Vec3b px = bgr.at<cv::Vec3b>(8, 8);
+  EXPECT_NEAR(px[2], 188, 3);
+  EXPECT_NEAR(px[1], 124, 3);
+  EXPECT_NEAR(px[0], 0, 3);
+  EXPECT_THROW(encode_jpeg(image, 0), Error);
+  EXPECT_THROW(encode_jpeg(at::zeros({2, 4, 4})), Error);
+}
+
+TEST(FileBytes, ReadsWholeFilesAndNamesThePathOnFailure) {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("flashmat_bytes_" + std::to_string(::getpid()) + ".bin");
+  { std::ofstream(path, std::ios::binary) << "abc"; }
+  EXPECT_EQ(read_file_bytes(path), (std::vector<uint8_t>{'a', 'b', 'c'}));
+  std::filesystem::remove(path);
+  try {
+    read_file_bytes(path);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kIoError);
+    EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos);
+  }
+}
+
 }  // namespace
 }  // namespace flashmat

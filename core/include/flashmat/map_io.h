@@ -38,6 +38,11 @@ struct PngOptions {
 std::vector<uint8_t> encode_png(const at::Tensor& image, const PngOptions& options = {});
 void write_png(const std::filesystem::path& path, const at::Tensor& image,
                const PngOptions& options = {});
+// A linear [3,H,W] image as the 8-bit sRGB JPEG a phone stores (quality 1-100).
+std::vector<uint8_t> encode_jpeg(const at::Tensor& image, int quality = 92);
+void write_jpeg(const std::filesystem::path& path, const at::Tensor& image, int quality = 92);
+// A whole file; kIoError (message names the path) when missing, a folder, or unreadable.
+std::vector<uint8_t> read_file_bytes(const std::filesystem::path& path);
 
 // -> [C,H,W] float32 on the CPU, values in [0,1]. channels: 0 keeps what is stored (1 for
 // grey, 3 for colour; alpha dropped), 1 averages colour to grey, 3 expands grey.

@@ -139,11 +139,12 @@ at::Tensor linear_to_srgb(const at::Tensor& linear) {
                    1.055 * c.clamp_min(0.0031308).pow(1.0 / 2.4) - 0.055);
 }
 
-std::vector<uint8_t> encode_png(const at::Tensor& image, const PngOptions& options) {
-  check_image_shape(image);
-  check_bit_depth(options.bit_depth);
+namespace {
+
+// [C,H,W] in [0,1] -> an 8- or 16-bit OpenCV image (BGR for colour), optionally sRGB-encoded.
+cv::Mat quantise(const at::Tensor& image, bool srgb, int bit_depth) {
   at::Tensor t = image.detach().to(at::kCPU, at::kFloat).nan_to_num(0.0, 1.0, 0.0);
-  if (options.srgb) t = linear_to_srgb(t);
+  if (srgb) t = linear_to_srgb(t);
   t = t.clamp(0.0, 1.0);
   if (t.size(0) == 3) t = t.flip({0});  // OpenCV wants BGR
   t = t.permute({1, 2, 0}).contiguous();
@@ -152,21 +153,50 @@ std::vector<uint8_t> encode_png(const at::Tensor& image, const PngOptions& optio
                         t.data_ptr<float>());
   cv::Mat quantised;
   // convertTo rounds to nearest and saturates.
-  wrapped.convertTo(quantised, options.bit_depth == 8 ? CV_8U : CV_16U,
-                    options.bit_depth == 8 ? 255.0 : 65535.0);
+  wrapped.convertTo(quantised, bit_depth == 8 ? CV_8U : CV_16U, bit_depth == 8 ? 255.0 : 65535.0);
+  return quantised;
+}
+
+std::vector<uint8_t> encode_as(const cv::Mat& image, const char* ext, const std::vector<int>& params,
+                               const char* what) {
   std::vector<uint8_t> bytes;
   try {
-    if (!cv::imencode(".png", quantised, bytes)) {
-      throw Error(ErrorCode::kIoError, "PNG encoding failed");
+    if (!cv::imencode(ext, image, bytes, params)) {
+      throw Error(ErrorCode::kIoError, std::string(what) + " encoding failed");
     }
   } catch (const cv::Exception& e) {
-    throw Error(ErrorCode::kIoError, std::string("PNG encoding failed: ") + e.what());
+    throw Error(ErrorCode::kIoError, std::string(what) + " encoding failed: " + e.what());
   }
   return bytes;
 }
 
+}  // namespace
+
+std::vector<uint8_t> encode_png(const at::Tensor& image, const PngOptions& options) {
+  check_image_shape(image);
+  check_bit_depth(options.bit_depth);
+  return encode_as(quantise(image, options.srgb, options.bit_depth), ".png", {}, "PNG");
+}
+
+std::vector<uint8_t> encode_jpeg(const at::Tensor& image, int quality) {
+  check_image_shape(image);
+  if (quality < 1 || quality > 100) {
+    throw Error(ErrorCode::kInvalidArgument,
+                "JPEG quality must be in [1, 100], got " + std::to_string(quality));
+  }
+  return encode_as(quantise(image, true, 8), ".jpg", {cv::IMWRITE_JPEG_QUALITY, quality}, "JPEG");
+}
+
+std::vector<uint8_t> read_file_bytes(const fs::path& path) {
+  return with_path(path, [&] { return read_file(path); });
+}
+
 void write_png(const fs::path& path, const at::Tensor& image, const PngOptions& options) {
   write_file(path, encode_png(image, options));
+}
+
+void write_jpeg(const fs::path& path, const at::Tensor& image, int quality) {
+  write_file(path, encode_jpeg(image, quality));
 }
 
 at::Tensor decode_png(const std::vector<uint8_t>& bytes, const PngOptions& options, int channels) {

@@ -6,8 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -85,9 +83,7 @@ EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options) {
   std::vector<at::Tensor> photos;
   std::string names;
   for (const auto& f : files) {
-    std::ifstream in(f, std::ios::binary);
-    const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), {});
-    photos.push_back(image_to_tensor(prepare_photo(bytes, options).linear));
+    photos.push_back(image_to_tensor(prepare_photo(read_file_bytes(f), options).linear));
     names += (names.empty() ? "" : ", ") + f.filename().string();
   }
   return {at::cat(photos, 0), Svbrdf{}, dir + " (" + names + ")"};

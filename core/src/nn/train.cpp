@@ -213,6 +213,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   auto elapsed = [&] {
     return elapsed_before + std::chrono::duration<double>(Clock::now() - start).count();
   };
+  auto budget_spent = [&] { return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60; };
 
   int64_t step = result.start_step;
   while (step < options.steps) {
@@ -220,7 +221,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
       result.interrupted = true;
       break;
     }
-    if (options.max_minutes > 0 && elapsed() >= options.max_minutes * 60) {
+    if (budget_spent()) {
       result.out_of_time = true;
       break;
     }
@@ -242,8 +243,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
     ++window_steps;
     bar.add(options.batch);
 
-    const bool last = step == options.steps ||
-                      (options.max_minutes > 0 && elapsed() >= options.max_minutes * 60);
+    const bool last = step == options.steps || budget_spent();
     const bool do_eval = validation.size() > 0 && (step % options.eval_every == 0 || last);
     if (step % options.log_every == 0 || do_eval || last) {
       CsvRow row{step, window_loss / window_steps, -1, 0, elapsed()};
