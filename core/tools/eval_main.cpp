@@ -1,13 +1,14 @@
-// flashmat-eval: the paper's Table 1 metrics (eval.h) for a trained model and the built-in
-// baselines, on the fixed procedural test set or a dataset folder. Writes metrics.json,
-// metrics.md and contact_sheet.png into --out and prints the table.
+// flashmat-eval: the paper's Table 1 metrics (eval.h) for a trained model and
+// the built-in baselines, on the fixed procedural test set or a dataset folder.
+// Writes metrics.json, metrics.md and contact_sheet.png into --out and prints
+// the table.
+#include <torch/torch.h>
+
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 #include <string>
-
-#include <torch/torch.h>
 
 #include "cli_args.h"
 #include "flashmat/error.h"
@@ -19,7 +20,7 @@ using namespace flashmat;
 
 namespace {
 
-const char* kUsage = R"(usage: flashmat-eval [options]
+const char *kUsage = R"(usage: flashmat-eval [options]
   --model PATH        weights to evaluate (default: the shipped model)
   --no-model          evaluate the baselines only
   --dataset DIR       paper-format dataset folder (default: procedural test set)
@@ -30,6 +31,8 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --batch B           (default 8)
   --threads T         intra-op threads (default 2)
   --bf16              CPU bf16 autocast for the network
+  --symmetries K      average the network over K turns/mirrors of each photo: 1, 2, 4, 8
+                      (default 1)
   --rows R            contact sheet rows (default 4)
   --sheet-model-only  contact sheet without the baselines (input, ground truth, model)
   --out DIR           output folder (default eval)
@@ -46,11 +49,11 @@ struct Args {
   bool no_model = false, bf16 = false, linear = false, sheet_model_only = false;
   double fov = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
-  int threads = 2;
+  int threads = 2, symmetries = 1;
   uint64_t seed = kTestSeed;
 };
 
-Args parse(int argc, char** argv) {
+Args parse(int argc, char **argv) {
   Args a;
   for (int i = 1; i < argc; ++i) {
     const std::string flag = argv[i];
@@ -78,6 +81,8 @@ Args parse(int argc, char** argv) {
       a.threads = kTool.number(flag, value(), 1, 256);
     else if (flag == "--bf16")
       a.bf16 = true;
+    else if (flag == "--symmetries")
+      a.symmetries = kTool.number(flag, value(), 1, 8);
     else if (flag == "--rows")
       a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
     else if (flag == "--out")
@@ -97,20 +102,21 @@ Args parse(int argc, char** argv) {
       kTool.fail("unknown argument '" + flag + "'");
     }
   }
-  if (a.dataset.empty() && a.samples == 0)
-    kTool.fail("--samples must be >= 1 for procedural data");
+  if (a.dataset.empty() && a.samples == 0) kTool.fail("--samples must be >= 1 for procedural data");
   return a;
 }
 
-// --photos: the model and the naive baseline on real photos, as a contact sheet.
-int photo_sheet(const Args& a) {
+// --photos: the model and the naive baseline on real photos, as a contact
+// sheet.
+int photo_sheet(const Args &a) {
   PhotoOptions options;
   options.output_size = int(a.resolution);
   options.input_is_linear = a.linear;
   if (a.fov > 0) options.fov_degrees = a.fov;
   const EvalSet set = photo_folder_set(a.photos, options);
   std::vector<std::pair<std::string, MapPredictor>> methods;
-  if (!a.no_model) methods.emplace_back("network", network_method(load_model(a.model), a.bf16));
+  if (!a.no_model)
+    methods.emplace_back("network", network_method(load_model(a.model), a.bf16, a.symmetries));
   methods.emplace_back("naive", naive_baseline());
   std::filesystem::create_directories(a.out);
   const std::string path = (std::filesystem::path(a.out) / "photos_sheet.png").string();
@@ -119,7 +125,7 @@ int photo_sheet(const Args& a) {
   return 0;
 }
 
-void write_text(const std::filesystem::path& path, const std::string& text) {
+void write_text(const std::filesystem::path &path, const std::string &text) {
   std::ofstream out(path);
   out << text;
   if (!out) throw Error(ErrorCode::kIoError, "cannot write " + path.string());
@@ -127,7 +133,7 @@ void write_text(const std::filesystem::path& path, const std::string& text) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int main(int argc, char **argv) {
   const Args a = parse(argc, argv);
   try {
     at::set_num_threads(a.threads);
@@ -142,14 +148,15 @@ int main(int argc, char** argv) {
       ModelInfo info;
       UNet net = load_model(a.model, &info);
       std::cerr << "model " << a.model << " (" << info.training_steps << " steps)\n";
-      methods.emplace_back("network", network_method(net, a.bf16));
+      methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
     }
     methods.emplace_back("naive", naive_baseline());
-    // The training distribution's mean, from its own fixed seed (not the test seed).
+    // The training distribution's mean, from its own fixed seed (not the test
+    // seed).
     methods.emplace_back("mean maps", constant_maps_baseline(training_mean_maps(
                                           synth, a.mean_samples, kValidationSeed + 7)));
     std::vector<std::pair<std::string, EvalMetrics>> results;
-    for (const auto& [name, method] : methods) {
+    for (const auto &[name, method] : methods) {
       std::cerr << "evaluating " << name << " on " << set.size() << " samples\n";
       results.emplace_back(name, evaluate(method, set, a.batch));
     }
@@ -164,10 +171,10 @@ int main(int argc, char** argv) {
     write_contact_sheet((out / "contact_sheet.png").string(), set, sheet_methods, int(a.rows));
     std::cout << table;
     return 0;
-  } catch (const Error& e) {
+  } catch (const Error &e) {
     std::cerr << "flashmat-eval: " << e.what() << " [" << error_code_name(e.code()) << "]\n";
     return 1;
-  } catch (const std::exception& e) {
+  } catch (const std::exception &e) {
     std::cerr << "flashmat-eval: " << e.what() << "\n";
     return 1;
   }

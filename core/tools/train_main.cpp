@@ -1,6 +1,7 @@
-// flashmat-train: trains the network (train.h) on procedural data or a dataset folder, with
-// checkpoints, exact resume, a CSV log, a loss plot and a final safetensors export. Ctrl-C
-// writes a checkpoint and exits; running the same command again resumes.
+// flashmat-train: trains the network (train.h) on procedural data or a dataset
+// folder, with checkpoints, exact resume, a CSV log, a loss plot and a final
+// safetensors export. Ctrl-C writes a checkpoint and exits; running the same
+// command again resumes.
 #include <atomic>
 #include <csignal>
 #include <iostream>
@@ -16,7 +17,7 @@ using namespace flashmat;
 
 namespace {
 
-const char* kUsage = R"(usage: flashmat-train [options]
+const char *kUsage = R"(usage: flashmat-train [options]
   --out DIR              run folder: checkpoint.pt, log.csv, loss.png, model.safetensors
                          (default runs/train); an existing checkpoint there is resumed
   --dataset DIR          train on a paper-format dataset folder (default: procedural data)
@@ -29,8 +30,11 @@ const char* kUsage = R"(usage: flashmat-train [options]
                          export as if done (default: none)
   --batch B              batch size (default 8)
   --lr X                 Adam learning rate (default 2e-5)
+  --lr-final X           cosine decay of the rate to X at the last step (default: constant)
+  --init FILE            start from these weights (fine-tuning; ignored when resuming)
   --beta1 X              Adam beta1 (default 0.5)
-  --loss paper|mixed     rendering loss, or rendering + 0.1 map L1 (default paper)
+  --loss paper|mixed|relit   rendering loss; + 0.1 map L1; or mixed + 1.0 normal L1 + linear
+                         relighting from the capture camera (default paper)
   --bf16                 CPU bf16 autocast for the network
   --device cpu|cuda      (default cpu)
   --threads T            intra-op threads (default: torch's choice)
@@ -46,13 +50,14 @@ const char* kUsage = R"(usage: flashmat-train [options]
 const cli::Tool kTool{"flashmat-train", kUsage};
 
 std::atomic<bool> g_stop{false};
-// First Ctrl-C: checkpoint and stop after the current step. A second one kills at once.
+// First Ctrl-C: checkpoint and stop after the current step. A second one kills
+// at once.
 extern "C" void on_signal(int sig) {
   g_stop.store(true);
   std::signal(sig, SIG_DFL);
 }
 
-TrainOptions parse(int argc, char** argv) {
+TrainOptions parse(int argc, char **argv) {
   TrainOptions o;
   std::ostringstream command;
   for (int i = 0; i < argc; ++i) command << (i ? " " : "") << argv[i];
@@ -81,6 +86,10 @@ TrainOptions parse(int argc, char** argv) {
       o.batch = kTool.number<int64_t>(flag, value(), 1, 1024);
     else if (flag == "--lr")
       o.learning_rate = kTool.number(flag, value(), 1e-9, 1.0);
+    else if (flag == "--lr-final")
+      o.final_learning_rate = kTool.number(flag, value(), 0.0, 1.0);
+    else if (flag == "--init")
+      o.init_weights = value();
     else if (flag == "--beta1")
       o.beta1 = kTool.number(flag, value(), 0.0, 0.9999);
     else if (flag == "--loss")
@@ -106,7 +115,7 @@ TrainOptions parse(int argc, char** argv) {
     else if (flag == "--export-dtype") {
       try {
         o.export_dtype = parse_weights_dtype(value());
-      } catch (const Error& e) {
+      } catch (const Error &e) {
         kTool.fail(e.what());
       }
     } else if (flag == "--classes") {
@@ -126,7 +135,7 @@ TrainOptions parse(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int main(int argc, char **argv) {
   const TrainOptions options = parse(argc, argv);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -135,10 +144,10 @@ int main(int argc, char** argv) {
     if (r.interrupted) return 130;
     std::cout << r.model_path << "\n";
     return 0;
-  } catch (const Error& e) {
+  } catch (const Error &e) {
     std::cerr << "flashmat-train: " << e.what() << " [" << error_code_name(e.code()) << "]\n";
     return 1;
-  } catch (const std::exception& e) {
+  } catch (const std::exception &e) {
     std::cerr << "flashmat-train: " << e.what() << "\n";
     return 1;
   }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/server/crypto.h"
 
 namespace flashmat::server {
@@ -50,13 +51,8 @@ proto::PhotoSummary summarize(const PhotoInfo& info) {
   return s;
 }
 
-double capture_camera_distance() {
-  constexpr double kPi = 3.14159265358979323846;
-  return 1.0 / std::tan(kTrainingFovDegrees / 2 * kPi / 180);
-}
-
 RenderRequest flash_render() {
-  double d = capture_camera_distance();
+  const double d = camera_distance_for_fov(kTrainingFovDegrees);
   return {{0, 0, d}, {0, 0, d}, -1};
 }
 

@@ -1,14 +1,16 @@
 // Predictor: loading, fallback, refusals, concurrent use, bf16, photos, uncertainty.
-#include <filesystem>
-#include <fstream>
-#include <thread>
+#include "flashmat/inference.h"
 
 #include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
 #include <torch/torch.h>
 
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <thread>
+
 #include "flashmat/error.h"
-#include "flashmat/inference.h"
+#include "flashmat/synth.h"
 #include "flashmat/weights.h"
 
 namespace flashmat {
@@ -122,6 +124,43 @@ TEST_F(PredictorTest, RefusesBadInputsAndOptions) {
     }
   }
   EXPECT_THROW(image_to_tensor(cv::Mat(4, 4, CV_8UC3)), Error);
+}
+
+TEST_F(PredictorTest, SymmetrisedPredictionIsEquivariantAndValid) {
+  UNet net = load_model(model_path());
+  at::manual_seed(3);
+  const at::Tensor photo = torch::rand({2, 3, 64, 64});
+  // One pass is the plain network.
+  const Svbrdf plain = decode_network(net->forward_linear(photo, false).detach());
+  const Svbrdf one = predict_symmetrised(net, photo, 1, false);
+  EXPECT_TRUE(one.diffuse.allclose(plain.diffuse, 1e-5, 1e-6));
+  // Averaged over all eight transforms, turning the photo turns the maps, normals included.
+  const Svbrdf all = predict_symmetrised(net, photo, 8, false);
+  all.check();
+  EXPECT_TRUE(at::allclose(all.normal.norm(2, 1), at::ones({2, 64, 64}), 1e-4, 1e-5));
+  for (int code : {1, 5, 6}) {
+    SCOPED_TRACE(code);
+    const Svbrdf turned = predict_symmetrised(net, apply_dihedral_image(photo, code), 8, false);
+    const Svbrdf expected = apply_dihedral(all, {code, code});
+    EXPECT_TRUE(turned.normal.allclose(expected.normal, 1e-3, 1e-4));
+    EXPECT_TRUE(turned.roughness.allclose(expected.roughness, 1e-3, 1e-4));
+    EXPECT_TRUE(turned.diffuse.allclose(expected.diffuse, 1e-3, 1e-4));
+  }
+  // The plain network is not equivariant (else the average would be pointless).
+  const Svbrdf plain_turned =
+      decode_network(net->forward_linear(apply_dihedral_image(photo, 5), false).detach());
+  EXPECT_FALSE(plain_turned.diffuse.allclose(apply_dihedral(plain, {5, 5}).diffuse, 1e-3, 1e-4));
+  EXPECT_EQ(symmetry_codes(4), (std::vector<int>{0, 3, 5, 6}));
+  EXPECT_THROW(predict_symmetrised(net, photo, 3, false), Error);
+  // Through the Predictor.
+  PredictorOptions o = options();
+  o.symmetries = 4;
+  Prediction r = Predictor::load(o)->predict(photo.narrow(0, 0, 1));
+  r.maps.check();
+  EXPECT_TRUE(r.maps.roughness.allclose(
+      predict_symmetrised(net, photo.narrow(0, 0, 1), 4, false).roughness, 1e-4, 1e-5));
+  o.symmetries = 0;
+  EXPECT_THROW(Predictor::load(o), Error);
 }
 
 TEST_F(PredictorTest, ConcurrentPredictionsMatchSequentialOnes) {

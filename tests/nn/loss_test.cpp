@@ -1,11 +1,12 @@
 // The rendering loss and its cosine-weighted direction sampler.
-#include <cmath>
+#include "flashmat/loss.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
+
 #include "flashmat/error.h"
-#include "flashmat/loss.h"
 #include "flashmat/synth.h"
 
 namespace flashmat {
@@ -21,9 +22,10 @@ TEST(CosineHemisphere, DirectionsAreUnitAndAbove) {
 }
 
 TEST(CosineHemisphere, MatchesTheCosineDensity) {
-  // Chi-square of counts in (theta, phi) cells against the density cos(theta)/pi restricted to
-  // sin^2(theta) <= kMaxHemisphereSinSq: a cell [t0,t1]x[p0,p1] has probability
-  // (sin^2 t1 - sin^2 t0) / max * (p1 - p0) / (2 pi).
+  // Chi-square of counts in (theta, phi) cells against the density
+  // cos(theta)/pi restricted to sin^2(theta) <= kMaxHemisphereSinSq: a cell
+  // [t0,t1]x[p0,p1] has probability (sin^2 t1 - sin^2 t0) / max * (p1 - p0) /
+  // (2 pi).
   constexpr int kTheta = 10, kPhi = 8, kN = 200000;
   auto gen = make_cpu_generator(12345);
   auto d = sample_cosine_hemisphere(kN, gen).to(at::kDouble);
@@ -43,12 +45,14 @@ TEST(CosineHemisphere, MatchesTheCosineDensity) {
       chi2 += diff * diff / expected;
     }
   }
-  // 79 degrees of freedom: the 0.1 % critical value is ~124; a uniform-area sampler gives
-  // chi2 in the tens of thousands.
+  // 79 degrees of freedom: the 0.1 % critical value is ~124; a uniform-area
+  // sampler gives chi2 in the tens of thousands.
   EXPECT_LT(chi2, 124.0);
-  EXPECT_GT(chi2, 30.0);  // suspiciously perfect agreement would mean a broken test
+  EXPECT_GT(chi2,
+            30.0);  // suspiciously perfect agreement would mean a broken test
 
-  // Mean cos(theta) of the cosine density is 2/3 (slightly less with the radius limit).
+  // Mean cos(theta) of the cosine density is 2/3 (slightly less with the radius
+  // limit).
   EXPECT_NEAR(d.select(1, 2).mean().item<double>(), 2.0 / 3.0, 0.01);
 }
 
@@ -64,22 +68,25 @@ TEST(LossScenes, FollowThePaperConfigurations) {
   }
   std::vector<at::Tensor> log_distances;
   for (int i = 3; i < 9; ++i) {
-    const auto& s = scenes[i];
+    const auto &s = scenes[i];
     EXPECT_EQ(s.camera.kind, Emitter::Kind::kPoint);
     EXPECT_EQ(s.light.emitter.kind, Emitter::Kind::kPoint);
     auto c = s.camera.where.to(at::kDouble), l = s.light.emitter.where.to(at::kDouble);
     EXPECT_GT(c.select(1, 2).min().item<double>(), 0.0);
     EXPECT_GT(l.select(1, 2).min().item<double>(), 0.0);
-    // Mirrored about the normal through one plane point p: (c - p) / c_z = -(l - p) / l_z in xy.
+    // Mirrored about the normal through one plane point p: (c - p) / c_z = -(l
+    // - p) / l_z in xy.
     auto cz = c.narrow(1, 2, 1), lz = l.narrow(1, 2, 1);
     auto p = (c.narrow(1, 0, 2) * lz + l.narrow(1, 0, 2) * cz) / (cz + lz);
-    EXPECT_LE(p.abs().max().item<double>(), 1.0 + 1e-5);  // the shift is U(-1,1)^2
+    EXPECT_LE(p.abs().max().item<double>(),
+              1.0 + 1e-5);  // the shift is U(-1,1)^2
     EXPECT_GT(p.abs().max().item<double>(), 0.95);
     auto dc = at::cat({c.narrow(1, 0, 2) - p, cz}, 1).norm(2, 1);
     auto dl = at::cat({l.narrow(1, 0, 2) - p, lz}, 1).norm(2, 1);
     log_distances.push_back(dc.log());
     log_distances.push_back(dl.log());
-    // Intensity pi d_l^2: a texel at p facing the light receives the same as a directional one.
+    // Intensity pi d_l^2: a texel at p facing the light receives the same as a
+    // directional one.
     EXPECT_LT((s.light.intensity.squeeze(1).to(at::kDouble) / (dl.square() * M_PI) - 1)
                   .abs()
                   .max()
@@ -123,6 +130,65 @@ TEST(RenderingLoss, GradientsFlowToThePrediction) {
     if (c < 2) continue;  // a flat target and flat start: the normal slope gradient is ~0
     EXPECT_GT(encoded.grad().select(1, c).abs().sum().item<double>(), 0.0) << "channel " << c;
   }
+}
+
+TEST(CaptureViewLoss, ScenesLookFromTheCaptureCameraWithLightsAbove) {
+  auto gen = make_cpu_generator(6);
+  const auto scenes = sample_capture_view_scenes(64, 3, gen, at::kFloat);
+  ASSERT_EQ(scenes.size(), 3u);
+  const FlashGeometry geometry;
+  for (const auto &s : scenes) {
+    EXPECT_EQ(s.camera.kind, Emitter::Kind::kPoint);
+    EXPECT_NEAR(s.camera.where.select(1, 2).min().item<double>(), geometry.camera_distance(), 1e-5);
+    EXPECT_EQ(s.light.emitter.kind, Emitter::Kind::kPoint);
+    const at::Tensor d = s.light.emitter.where.norm(2, 1);
+    EXPECT_GE(d.min().item<double>(), 1.0 - 1e-5);
+    EXPECT_LE(d.max().item<double>(), 2.5 + 1e-5);
+    // Up to grazing (zenith sin^2 <= 0.9), never below the plane.
+    EXPECT_GE((s.light.emitter.where.select(1, 2) / d).min().item<double>(), std::sqrt(0.1) - 1e-4);
+    // Intensity pi * d^2 keeps a white Lambertian texel under the light at ~1.
+    EXPECT_TRUE(s.light.intensity.squeeze(1).allclose(d.square() * M_PI, 1e-4));
+  }
+}
+
+TEST(CaptureViewLoss, NormalAndViewTermsAddToTheLossAndReachTheMaps) {
+  Svbrdf target = constant_svbrdf(2, 16, 16, 0.5, 0.4, 0.04);
+  Svbrdf same = constant_svbrdf(2, 16, 16, 0.5, 0.4, 0.04);
+  RenderingLossOptions relit;
+  relit.capture_view_configs = 3;
+  relit.capture_view_weight = 1.0;
+  relit.normal_weight = 1.0;
+  auto gen = make_cpu_generator(7);
+  EXPECT_EQ(training_loss(same, target, relit, gen).item<double>(), 0.0);
+  // A tilted normal: the normal term alone adds weight * mean |delta n|.
+  Svbrdf tilted = same;
+  tilted.normal = at::tensor({0.6f, 0.0f, 0.8f}).view({1, 3, 1, 1}).expand({2, 3, 16, 16});
+  RenderingLossOptions normal_only;
+  normal_only.diffuse_configs = 1;
+  normal_only.specular_configs = 0;
+  normal_only.normal_weight = 1.0;
+  auto g1 = make_cpu_generator(8), g2 = make_cpu_generator(8);
+  RenderingLossOptions plain = normal_only;
+  plain.normal_weight = 0.0;
+  const double with = training_loss(tilted, target, normal_only, g1).item<double>();
+  const double without = training_loss(tilted, target, plain, g2).item<double>();
+  EXPECT_NEAR(with - without, (0.6 + 0.2) / 3.0, 1e-5);
+  // The view term sees a brighter diffuse in linear radiance and passes a
+  // gradient to it.
+  Svbrdf bright = same;
+  bright.diffuse = at::full({2, 3, 16, 16}, 0.7f).requires_grad_(true);
+  RenderingLossOptions view_only;
+  view_only.diffuse_configs = 0;
+  view_only.specular_configs = 1;
+  view_only.capture_view_configs = 2;
+  view_only.capture_view_weight = 1.0;
+  RenderingLossOptions no_view = view_only;
+  no_view.capture_view_weight = 0.0;
+  auto g3 = make_cpu_generator(9), g4 = make_cpu_generator(9);
+  at::Tensor loss = training_loss(bright, target, view_only, g3);
+  EXPECT_GT(loss.item<double>(), training_loss(bright, target, no_view, g4).item<double>());
+  loss.backward();
+  EXPECT_GT(bright.diffuse.grad().abs().sum().item<double>(), 0.0);
 }
 
 TEST(RenderingLoss, RefusesEmptyConfigurations) {

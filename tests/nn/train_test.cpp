@@ -1,16 +1,18 @@
-// Training runs: outputs, exact resume, stop requests, refusals, dataset input, the plot.
+// Training runs: outputs, exact resume, stop requests, refusals, dataset input,
+// the plot.
+#include "flashmat/train.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
 #include <atomic>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
-#include <torch/torch.h>
+#include <sstream>
 
 #include "flashmat/error.h"
 #include "flashmat/map_io.h"
-#include "flashmat/train.h"
 #include "flashmat/weights.h"
 
 namespace flashmat {
@@ -30,7 +32,7 @@ class TrainTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  TrainOptions tiny(const std::string& name, int64_t steps) const {
+  TrainOptions tiny(const std::string &name, int64_t steps) const {
     TrainOptions o;
     o.network.width = 0.125;
     o.network.depth = 4;
@@ -54,7 +56,7 @@ TEST_F(TrainTest, WritesCheckpointLogPlotAndWeights) {
   EXPECT_FALSE(r.interrupted);
   EXPECT_GT(r.validation_loss, 0.0);
   const fs::path run = dir_ / "run";
-  for (const char* f : {"checkpoint.pt", "log.csv", "loss.png", "model.safetensors"}) {
+  for (const char *f : {"checkpoint.pt", "log.csv", "loss.png", "model.safetensors"}) {
     EXPECT_TRUE(fs::exists(run / f)) << f;
   }
   std::ifstream csv(run / "log.csv");
@@ -83,7 +85,7 @@ TEST_F(TrainTest, ResumeReproducesAnUninterruptedRun) {
   UNet a = load_model(straight.output_dir + "/model.safetensors");
   UNet b = load_model(split.output_dir + "/model.safetensors");
   auto pa = a->named_parameters(), pb = b->named_parameters();
-  for (const auto& item : pa) {
+  for (const auto &item : pa) {
     EXPECT_TRUE(item.value().allclose(pb[item.key()], 0, 1e-6)) << item.key();
   }
   // The log keeps one row per step across the resume.
@@ -115,6 +117,51 @@ TEST_F(TrainTest, TimeBudgetEndsTheRunAndStillExports) {
   EXPECT_THROW(train(o, log_), Error);
 }
 
+TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
+  train(tiny("base", 2), log_);
+  const std::string base = (dir_ / "base" / "model.safetensors").string();
+  // Zero steps of learning (rate decays from ~0): the export equals the init
+  // weights.
+  TrainOptions o = tiny("tuned", 1);
+  o.init_weights = base;
+  o.learning_rate = 1e-9;
+  o.final_learning_rate = 0.0;
+  o.loss = "relit";
+  const TrainResult r = train(o, log_);
+  EXPECT_EQ(r.start_step, 0);
+  EXPECT_NE(log_.str().find("starting from " + base), std::string::npos);
+  ModelInfo info;
+  UNet a = load_model(base), b = load_model(r.model_path, &info);
+  auto pa = a->named_parameters(), pb = b->named_parameters();
+  for (const auto &item : pa) {
+    EXPECT_TRUE(item.value().allclose(pb[item.key()], 1e-3, 1e-5)) << item.key();
+  }
+  EXPECT_EQ(info.extra["init_weights"], base);
+  EXPECT_EQ(info.extra["loss"], "relit");
+  // A real rate moves the weights away from the init.
+  TrainOptions moved = tiny("moved", 2);
+  moved.init_weights = base;
+  moved.final_learning_rate = 1e-5;
+  UNet c = load_model(train(moved, log_).model_path);
+  double change = 0;
+  for (const auto &item : c->named_parameters()) {
+    change += (item.value() - pa[item.key()]).abs().sum().item<double>();
+  }
+  EXPECT_GT(change, 0.0);
+  // Weights for another network, a missing file and a rising "decay" are
+  // refused.
+  TrainOptions wide = tiny("wide", 1);
+  wide.network.width = 0.25;
+  wide.init_weights = base;
+  EXPECT_THROW(train(wide, log_), Error);
+  TrainOptions missing = tiny("missing", 1);
+  missing.init_weights = (dir_ / "none.safetensors").string();
+  EXPECT_THROW(train(missing, log_), Error);
+  TrainOptions rising = tiny("rising", 1);
+  rising.final_learning_rate = 1.0;
+  EXPECT_THROW(train(rising, log_), Error);
+}
+
 TEST_F(TrainTest, StopRequestWritesACheckpointAndReturns) {
   std::atomic<bool> stop{true};
   const TrainResult r = train(tiny("stopped", 10), log_, &stop);
@@ -130,7 +177,7 @@ TEST_F(TrainTest, RefusesBadOptionsAndForeignCheckpoints) {
     try {
       train(o, log_);
       FAIL();
-    } catch (const Error& e) {
+    } catch (const Error &e) {
       EXPECT_EQ(e.code(), ErrorCode::kInvalidArgument) << e.what();
     }
   };
@@ -166,7 +213,8 @@ TEST_F(TrainTest, TrainsOnADatasetFolder) {
   TrainOptions o = tiny("data", 2);
   o.dataset_dir = data.string();
   EXPECT_EQ(train(o, log_).steps, 2);
-  EXPECT_THROW(make_dataset_source(data.string(), 64), Error);  // tiles too small
+  EXPECT_THROW(make_dataset_source(data.string(), 64),
+               Error);  // tiles too small
   EXPECT_THROW(make_dataset_source((dir_ / "none").string(), 32), Error);
 }
 

@@ -1,4 +1,5 @@
-// Synthetic batches: configuration checks, determinism, LDR photos, orientation transforms.
+// Synthetic batches: configuration checks, determinism, LDR photos, orientation
+// transforms.
 #include "flashmat/synth.h"
 
 #include <gtest/gtest.h>
@@ -21,10 +22,10 @@ SynthConfig small_config() {
   return c;
 }
 
-ErrorCode code_of(const SynthConfig& c) {
+ErrorCode code_of(const SynthConfig &c) {
   try {
     c.validate();
-  } catch (const Error& e) {
+  } catch (const Error &e) {
     return e.code();
   }
   return ErrorCode::kUnsupported;  // "did not throw"
@@ -116,7 +117,8 @@ TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
   at::Generator gen = make_cpu_generator(1);
   at::Tensor photo = simulate_flash_photo(grey, ideal, gen);
   EXPECT_TRUE(at::allclose(photo, render_flash(grey).clamp(0, 1), 1e-5, 1e-6));
-  EXPECT_NEAR(photo.max().item<double>(), 0.5, 0.01);  // Lambertian 0.5 under the flash
+  EXPECT_NEAR(photo.max().item<double>(), 0.5,
+              0.01);  // Lambertian 0.5 under the flash
 }
 
 TEST_F(SynthTest, DihedralTransformsCommuteWithFlashRendering) {
@@ -134,6 +136,26 @@ TEST_F(SynthTest, DihedralTransformsCommuteWithFlashRendering) {
   }
   EXPECT_THROW(apply_dihedral(maps, {9}), Error);
   EXPECT_THROW(apply_dihedral(maps, {0, 1}), Error);
+}
+
+TEST_F(SynthTest, InverseDihedralUndoesEveryTransform) {
+  at::Generator gen = make_cpu_generator(5);
+  Svbrdf maps = make_material_generator("wood")->generate(1, 16, 16, gen);
+  for (int code = 0; code < 8; ++code) {
+    SCOPED_TRACE(code);
+    Svbrdf back = apply_dihedral(apply_dihedral(maps, {code}), {inverse_dihedral(code)});
+    EXPECT_TRUE(back.normal.equal(maps.normal));
+    EXPECT_TRUE(back.diffuse.equal(maps.diffuse));
+    const at::Tensor photo = at::rand({2, 3, 16, 16}, gen);
+    EXPECT_TRUE(apply_dihedral_image(apply_dihedral_image(photo, code), inverse_dihedral(code))
+                    .equal(photo));
+    // The image transform is the one apply_dihedral gives the maps' pixels.
+    EXPECT_TRUE(
+        apply_dihedral_image(maps.roughness, code).equal(apply_dihedral(maps, {code}).roughness));
+  }
+  EXPECT_NE(inverse_dihedral(5), 5);  // quarter turns are not their own inverse
+  EXPECT_THROW(inverse_dihedral(8), Error);
+  EXPECT_THROW(apply_dihedral_image(at::zeros({1, 3, 8, 16}), 4), Error);
 }
 
 }  // namespace

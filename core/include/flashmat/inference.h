@@ -5,9 +5,11 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <ATen/ATen.h>
 
+#include "flashmat/network.h"
 #include "flashmat/photo.h"
 #include "flashmat/svbrdf.h"
 
@@ -26,6 +28,9 @@ struct PredictorOptions {
   // A forward pass allocates ~1 GB of activations; returning it to the kernel after every call
   // makes the next call fault every page in again, which costs more than the convolutions.
   bool keep_memory = true;
+  // Forward passes averaged over rotations and mirror images of the photo (1, 2, 4 or 8; see
+  // predict_symmetrised).
+  int symmetries = 1;
 };
 
 struct StageTimings {
@@ -66,6 +71,17 @@ class Predictor {
   // Stride the input sides must be multiples of (2^depth; 256 for the paper's network).
   virtual int64_t input_stride() const = 0;
 };
+
+// The dihedral codes (see apply_dihedral) used for `symmetries` passes: 1 identity, 2 adds the
+// half turn, 4 the quarter turns, 8 also every mirror image. Throws for any other count.
+std::vector<int> symmetry_codes(int symmetries);
+
+// The network's maps for linear photos [B,3,H,W], averaged over `symmetries` transforms of the
+// photo: the flash sits at the photo's centre, so a turned or mirrored photo is a photo of the
+// turned material. Each prediction is transformed back (normals with it) and the maps are
+// averaged, normals renormalised. Costs `symmetries` forward passes; no gradients.
+Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmetries,
+                           bool bf16, bool dropout = false);
 
 // cv::Mat CV_32FC3 RGB linear -> [1,3,H,W] float tensor (copy).
 at::Tensor image_to_tensor(const cv::Mat& rgb_linear);

@@ -39,6 +39,13 @@ struct RenderingLossOptions {
   int diffuse_configs = 3;   // directional view and light
   int specular_configs = 6;  // mirrored point camera and light
   double map_weight = 0.0;   // 0: the paper's loss; 0.1: "mixed" (rendering + 0.1 * map L1)
+  // Extra L1 on the normal map alone: flat is a strong guess on gentle relief, and the
+  // rendering loss alone lets normals absorb shading noise.
+  double normal_weight = 0.0;
+  // Relighting from the capture camera, compared in linear clamped radiance (what a viewer
+  // sees; the log loss above is blind to errors in bright highlights). 0 configs: none.
+  int capture_view_configs = 0;
+  double capture_view_weight = 0.0;
 };
 
 // One lighting configuration for every sample of a batch ([B,3] each).
@@ -47,9 +54,14 @@ struct LossScene {
   Camera camera;
 };
 
-// Fresh random configurations for a batch: diffuse ones first, then specular ones.
+// Fresh random configurations for a batch: diffuse ones first, then specular ones (the
+// capture-view ones are drawn by training_loss).
 std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOptions& options,
                                           at::Generator& gen, const at::TensorOptions& tensor);
+
+// Capture-camera views under random point lights (see RenderingLossOptions).
+std::vector<LossScene> sample_capture_view_scenes(int64_t batch, int configs, at::Generator& gen,
+                                                  const at::TensorOptions& tensor);
 
 // Renders maps under every scene: [B, scenes, 3, H, W].
 at::Tensor render_scenes(const Svbrdf& maps, const std::vector<LossScene>& scenes);
@@ -60,7 +72,8 @@ at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
 // The map L1 term alone (scalar tensor).
 at::Tensor map_l1_loss(const Svbrdf& prediction, const Svbrdf& target);
 
-// The training loss: rendering term under fresh scenes + map_weight * map term.
+// The training loss: rendering term under fresh scenes + map_weight * map term, plus the
+// optional normal and capture-view terms.
 at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
                          const RenderingLossOptions& options, at::Generator& gen);
 

@@ -10,6 +10,7 @@
 
 #include <ATen/ATen.h>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/svbrdf.h"
 
 namespace flashmat {

@@ -75,6 +75,12 @@ SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generato
 // Random 90-degree rotations and flips [B] (codes 0-7) applied to maps, with the normals'
 // tangent components transformed to match (rendering commutes with the transform).
 Svbrdf apply_dihedral(const Svbrdf& maps, const std::vector<int>& codes);
+// The same transform of plain images [B,C,H,W] (photos): pixels only. Code bits: 4 transpose,
+// then 1 mirror x, then 2 mirror y.
+at::Tensor apply_dihedral_image(const at::Tensor& images, int code);
+// The code that undoes `code` (a transpose followed by one mirror is a quarter turn, undone by
+// the other quarter turn; every other code undoes itself).
+int inverse_dihedral(int code);
 
 // The photo a phone would store of `maps` under its flash, with the effects above.
 at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& effects,

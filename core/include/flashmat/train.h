@@ -43,12 +43,20 @@ struct TrainOptions {
   NetworkConfig network;
   int64_t batch = 8;
   double learning_rate = 2e-5;
+  // Cosine decay from learning_rate at step 0 to this at `steps`; < 0 keeps it constant. The
+  // rate is set every step, so a resumed run follows the command line, not the checkpoint.
+  double final_learning_rate = -1;
+  // Start from these weights (a fine-tuning stage) instead of a fresh initialisation; ignored
+  // when a checkpoint is resumed. The network config must match.
+  std::string init_weights;
   double beta1 = 0.5;
   int64_t steps = 400000;      // total steps, including those of a resumed run
   // Wall-clock budget in minutes (0 = none), counted across resumes: when reached the run ends
   // as if `steps` were done (weights exported), so candidates can be compared at equal time.
   double max_minutes = 0;
-  std::string loss = "paper";  // "paper" (rendering loss) or "mixed" (+ 0.1 map L1)
+  // "paper" (rendering loss), "mixed" (+ 0.1 map L1) or "relit" (mixed + 1.0 normal L1 +
+  // linear capture-view relighting L1 under 3 lights; see RenderingLossOptions)
+  std::string loss = "paper";
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
   int threads = 0;             // intra-op threads; 0 = leave torch's default

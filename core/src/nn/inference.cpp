@@ -6,6 +6,7 @@
 
 #include "flashmat/error.h"
 #include "flashmat/network.h"
+#include "flashmat/synth.h"
 #include "flashmat/weights.h"
 #include "train_internal.h"
 
@@ -17,25 +18,28 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-// Immutable after construction; `predict` only reads the module (see inference.h).
+// Immutable after construction; `predict` only reads the module (see
+// inference.h).
 class NetworkPredictor final : public Predictor {
  public:
-  NetworkPredictor(UNet net, bool trained, std::string description, at::Device device, bool bf16)
+  NetworkPredictor(UNet net, bool trained, std::string description, at::Device device, bool bf16,
+                   int symmetries)
       : net_(std::move(net)),
         trained_(trained),
         description_(std::move(description)),
         device_(device),
-        bf16_(bf16 && device.is_cpu()) {
+        bf16_(bf16 && device.is_cpu()),
+        symmetries_(symmetries) {
     net_->eval();
     net_->to(device_);
   }
 
-  Prediction predict(const at::Tensor& linear_input) const override {
+  Prediction predict(const at::Tensor &linear_input) const override {
     return run(linear_input, /*dropout=*/false);
   }
 
-  Prediction predict_photo(const std::vector<uint8_t>& bytes,
-                           const PhotoOptions& photo_options) const override {
+  Prediction predict_photo(const std::vector<uint8_t> &bytes,
+                           const PhotoOptions &photo_options) const override {
     const auto t0 = Clock::now();
     PreparedPhoto prepared = prepare_photo(bytes, photo_options);
     const double prepare_ms = ms_since(t0);
@@ -46,8 +50,8 @@ class NetworkPredictor final : public Predictor {
     return p;
   }
 
-  Prediction predict_with_uncertainty(const at::Tensor& linear_input, int samples,
-                                      at::Tensor* uncertainty) const override {
+  Prediction predict_with_uncertainty(const at::Tensor &linear_input, int samples,
+                                      at::Tensor *uncertainty) const override {
     if (samples < 2 || samples > 64) {
       throw Error(ErrorCode::kInvalidArgument,
                   "uncertainty samples must be in [2, 64], got " + std::to_string(samples));
@@ -71,7 +75,7 @@ class NetworkPredictor final : public Predictor {
   int64_t input_stride() const override { return net_->config().stride(); }
 
  private:
-  Prediction run(const at::Tensor& linear_input, bool dropout) const {
+  Prediction run(const at::Tensor &linear_input, bool dropout) const {
     const auto t0 = Clock::now();
     check_network_input(net_->config(), linear_input);
     if (!linear_input.is_floating_point()) {
@@ -80,15 +84,21 @@ class NetworkPredictor final : public Predictor {
     at::NoGradGuard no_grad;
     Prediction out;
     out.input = linear_input.to(at::kCPU, at::kFloat).clamp(0.0, 1.0);
-    at::Tensor encoded;
-    {
-      ScopedCpuAutocast autocast(bf16_);
-      encoded = net_.ptr()->forward_linear(out.input.to(device_), dropout);
+    if (symmetries_ == 1) {
+      at::Tensor encoded;
+      {
+        ScopedCpuAutocast autocast(bf16_);
+        encoded = net_.ptr()->forward_linear(out.input.to(device_), dropout);
+      }
+      const auto t1 = Clock::now();
+      out.maps = decode_network(encoded.to(at::kCPU, at::kFloat));
+      out.timings.inference_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+      out.timings.decode_ms = ms_since(t1);
+    } else {
+      out.maps = predict_symmetrised(net_, out.input.to(device_), symmetries_, bf16_, dropout)
+                     .to(at::TensorOptions(at::kCPU).dtype(at::kFloat));
+      out.timings.inference_ms = ms_since(t0);  // decoding is inside the passes
     }
-    const auto t1 = Clock::now();
-    out.maps = decode_network(encoded.to(at::kCPU, at::kFloat));
-    out.timings.inference_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
-    out.timings.decode_ms = ms_since(t1);
     out.timings.total_ms = ms_since(t0);
     return out;
   }
@@ -98,11 +108,12 @@ class NetworkPredictor final : public Predictor {
   std::string description_;
   at::Device device_;
   bool bf16_;
+  int symmetries_;
 };
 
 }  // namespace
 
-std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
+std::unique_ptr<Predictor> Predictor::load(const PredictorOptions &options) {
   if (options.device != "cpu" && options.device.rfind("cuda", 0) != 0) {
     throw Error(ErrorCode::kInvalidArgument,
                 "device must be \"cpu\" or \"cuda\", got \"" + options.device + "\"");
@@ -114,6 +125,7 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
   if (options.threads < 0) {
     throw Error(ErrorCode::kInvalidArgument, "threads must be >= 0");
   }
+  symmetry_codes(options.symmetries);  // refuses a count other than 1, 2, 4, 8
   if (options.threads > 0) at::set_num_threads(options.threads);
   if (options.keep_memory) keep_freed_memory();
   const at::Device device(options.device);
@@ -134,17 +146,58 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
                               std::to_string(options.untrained_seed) + "; no model at " + path +
                               ")";
     return std::make_unique<NetworkPredictor>(std::move(net), false, std::move(description), device,
-                                              options.bf16);
+                                              options.bf16, options.symmetries);
   }
   ModelInfo info;
   UNet net = load_model(path, &info);
   std::string description = describe_network(info.config) + ", " +
                             std::to_string(info.training_steps) + " steps, " + path;
   return std::make_unique<NetworkPredictor>(std::move(net), true, std::move(description), device,
-                                            options.bf16);
+                                            options.bf16, options.symmetries);
 }
 
-at::Tensor image_to_tensor(const cv::Mat& rgb_linear) {
+std::vector<int> symmetry_codes(int symmetries) {
+  switch (symmetries) {
+    case 1:
+      return {0};
+    case 2:
+      return {0, 3};
+    case 4:
+      return {0, 3, 5, 6};
+    case 8:
+      return {0, 1, 2, 3, 4, 5, 6, 7};
+    default:
+      throw Error(ErrorCode::kInvalidArgument,
+                  "symmetries must be 1, 2, 4 or 8, got " + std::to_string(symmetries));
+  }
+}
+
+Svbrdf predict_symmetrised(const UNet &net, const at::Tensor &photos, int symmetries, bool bf16,
+                           bool dropout) {
+  const std::vector<int> codes = symmetry_codes(symmetries);
+  at::NoGradGuard no_grad;
+  std::vector<Svbrdf> back;
+  for (int code : codes) {
+    at::Tensor encoded;
+    {
+      ScopedCpuAutocast autocast(bf16 && photos.device().is_cpu());
+      encoded = net.ptr()->forward_linear(apply_dihedral_image(photos, code).contiguous(), dropout);
+    }
+    Svbrdf maps = decode_network(encoded.to(at::kFloat));
+    back.push_back(apply_dihedral(maps, std::vector<int>(maps.batch(), inverse_dihedral(code))));
+  }
+  if (back.size() == 1) return back[0];
+  auto mean = [&](at::Tensor Svbrdf::*field) {
+    at::Tensor sum = back[0].*field;
+    for (size_t i = 1; i < back.size(); ++i) sum = sum + back[i].*field;
+    return sum / double(back.size());
+  };
+  const at::Tensor normal = mean(&Svbrdf::normal);
+  return {normal / normal.norm(2, 1, /*keepdim=*/true).clamp_min(1e-6), mean(&Svbrdf::diffuse),
+          mean(&Svbrdf::roughness), mean(&Svbrdf::specular)};
+}
+
+at::Tensor image_to_tensor(const cv::Mat &rgb_linear) {
   if (rgb_linear.empty() || rgb_linear.type() != CV_32FC3) {
     throw Error(ErrorCode::kInvalidArgument, "image must be a non-empty CV_32FC3 matrix");
   }

@@ -1,20 +1,21 @@
 // The training loop, checkpoints and logs; see train.h.
 #include "flashmat/train.h"
 
+#include <ATen/CPUGeneratorImpl.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
-
-#include <ATen/CPUGeneratorImpl.h>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "flashmat/error.h"
 #include "flashmat/progress.h"
+#include "flashmat/weights.h"
 #include "train_internal.h"
 
 namespace flashmat {
@@ -23,7 +24,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-void require(bool ok, const std::string& what) {
+void require(bool ok, const std::string &what) {
   if (!ok) throw Error(ErrorCode::kInvalidArgument, "train: " + what);
 }
 
@@ -34,11 +35,11 @@ uint64_t stream_seed(uint64_t seed, uint64_t stream) {  // splitmix64
   return z ^ (z >> 31);
 }
 
-at::Tensor generator_state(at::Generator& gen) {
+at::Tensor generator_state(at::Generator &gen) {
   std::lock_guard<std::mutex> lock(gen.mutex());
   return gen.get_state();
 }
-void set_generator_state(at::Generator& gen, const at::Tensor& state) {
+void set_generator_state(at::Generator &gen, const at::Tensor &state) {
   std::lock_guard<std::mutex> lock(gen.mutex());
   gen.set_state(state);
 }
@@ -48,7 +49,7 @@ struct CsvRow {
   double train, val, rate, elapsed;  // val < 0: none
 };
 
-std::vector<CsvRow> read_log(const fs::path& path, int64_t up_to_step) {
+std::vector<CsvRow> read_log(const fs::path &path, int64_t up_to_step) {
   std::vector<CsvRow> rows;
   std::ifstream in(path);
   std::string line;
@@ -66,7 +67,7 @@ std::vector<CsvRow> read_log(const fs::path& path, int64_t up_to_step) {
       r.val = f[2].empty() ? -1 : std::stod(f[2]);
       r.rate = std::stod(f[3]);
       r.elapsed = std::stod(f[4]);
-    } catch (const std::exception&) {
+    } catch (const std::exception &) {
       continue;
     }
     if (r.step <= up_to_step) rows.push_back(r);
@@ -74,13 +75,13 @@ std::vector<CsvRow> read_log(const fs::path& path, int64_t up_to_step) {
   return rows;
 }
 
-void write_log(const fs::path& path, const std::vector<CsvRow>& rows) {
+void write_log(const fs::path &path, const std::vector<CsvRow> &rows) {
   const fs::path tmp = path.string() + ".tmp";
   {
     std::ofstream out(tmp);
     out << "step,train_loss,val_loss,samples_per_second,elapsed_seconds\n";
     char buf[160];
-    for (const auto& r : rows) {
+    for (const auto &r : rows) {
       std::string train = r.train >= 0 ? std::to_string(r.train) : "";
       std::string val = r.val >= 0 ? std::to_string(r.val) : "";
       std::snprintf(buf, sizeof buf, "%lld,%s,%s,%.3f,%.1f\n", static_cast<long long>(r.step),
@@ -92,9 +93,9 @@ void write_log(const fs::path& path, const std::vector<CsvRow>& rows) {
   fs::rename(tmp, path);
 }
 
-void plot_log(const fs::path& path, const std::vector<CsvRow>& rows) {
+void plot_log(const fs::path &path, const std::vector<CsvRow> &rows) {
   std::vector<std::pair<double, double>> train, val;
-  for (const auto& r : rows) {
+  for (const auto &r : rows) {
     if (r.train >= 0) train.emplace_back(double(r.step), r.train);
     if (r.val >= 0) val.emplace_back(double(r.step), r.val);
   }
@@ -114,7 +115,9 @@ void TrainOptions::validate() const {
   require(beta1 >= 0 && beta1 < 1, "beta1 must be in [0, 1)");
   require(steps >= 1, "steps must be >= 1");
   require(max_minutes >= 0, "max minutes must be >= 0");
-  require(loss == "paper" || loss == "mixed", "loss must be \"paper\" or \"mixed\"");
+  require(loss == "paper" || loss == "mixed" || loss == "relit",
+          "loss must be \"paper\", \"mixed\" or \"relit\"");
+  require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
   require(device == "cpu" || device.rfind("cuda", 0) == 0, "device must be cpu or cuda");
   require(threads >= 0, "threads must be >= 0");
   require(seed != kValidationSeed && seed != kTestSeed,
@@ -125,7 +128,7 @@ void TrainOptions::validate() const {
   require(!output_dir.empty(), "output folder must be given");
 }
 
-TrainResult train(const TrainOptions& options, std::ostream& log, const std::atomic<bool>* stop) {
+TrainResult train(const TrainOptions &options, std::ostream &log, const std::atomic<bool> *stop) {
   options.validate();
   if (options.device != "cpu" && !torch::cuda::is_available()) {
     throw Error(ErrorCode::kUnsupported, "device " + options.device +
@@ -162,7 +165,25 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
 
   TrainResult result;
   double elapsed_before = 0;
-  if (options.resume && fs::exists(checkpoint_path)) {
+  const bool resuming = options.resume && fs::exists(checkpoint_path);
+  if (!options.init_weights.empty() && !resuming) {
+    ModelInfo init_info;
+    UNet init = load_model(options.init_weights, &init_info);
+    if (network_config_to_json(init_info.config) != network_config_to_json(options.network)) {
+      throw Error(ErrorCode::kInvalidArgument,
+                  "init weights " + options.init_weights + " are for network " +
+                      network_config_to_json(init_info.config) + ", not " +
+                      network_config_to_json(options.network));
+    }
+    at::NoGradGuard no_grad;
+    auto dst = net->named_parameters(), src = init->named_parameters();
+    for (const auto &p : src) dst[p.key()].copy_(p.value());
+    auto dst_buffers = net->named_buffers(), src_buffers = init->named_buffers();
+    for (const auto &b : src_buffers) dst_buffers[b.key()].copy_(b.value());
+    log << "starting from " << options.init_weights << " (" << init_info.training_steps
+        << " steps)\n";
+  }
+  if (resuming) {
     Checkpoint cp = read_checkpoint(checkpoint_path.string());
     if (cp.network_json != network_config_to_json(options.network)) {
       throw Error(ErrorCode::kInvalidArgument,
@@ -183,7 +204,18 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   const ValidationSet validation =
       make_validation_set(synth, options.eval_samples, kValidationSeed);
   RenderingLossOptions loss_options;
-  if (options.loss == "mixed") loss_options.map_weight = 0.1;
+  if (options.loss != "paper") loss_options.map_weight = 0.1;
+  if (options.loss == "relit") {
+    loss_options.normal_weight = 1.0;
+    loss_options.capture_view_configs = 3;
+    loss_options.capture_view_weight = 1.0;
+  }
+  auto learning_rate_at = [&](int64_t step) {
+    if (options.final_learning_rate < 0) return options.learning_rate;
+    const double t = std::min(1.0, double(step) / double(options.steps));
+    return options.final_learning_rate +
+           (options.learning_rate - options.final_learning_rate) * 0.5 * (1 + std::cos(M_PI * t));
+  };
 
   auto save = [&](int64_t step, double elapsed) {
     Checkpoint cp;
@@ -213,7 +245,9 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   auto elapsed = [&] {
     return elapsed_before + std::chrono::duration<double>(Clock::now() - start).count();
   };
-  auto budget_spent = [&] { return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60; };
+  auto budget_spent = [&] {
+    return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60;
+  };
 
   int64_t step = result.start_step;
   while (step < options.steps) {
@@ -235,6 +269,9 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
       encoded = net->forward_linear(photo);
     }
     at::Tensor loss = training_loss(decode_network(encoded), target, loss_options, loss_gen);
+    for (auto &group : adam.param_groups()) {
+      static_cast<torch::optim::AdamOptions &>(group.options()).lr(learning_rate_at(step));
+    }
     adam.zero_grad();
     loss.backward();
     adam.step();
@@ -299,6 +336,10 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   info.extra["loss"] = options.loss;
   info.extra["batch"] = std::to_string(options.batch);
   info.extra["learning_rate"] = std::to_string(options.learning_rate);
+  if (options.final_learning_rate >= 0) {
+    info.extra["final_learning_rate"] = std::to_string(options.final_learning_rate);
+  }
+  if (!options.init_weights.empty()) info.extra["init_weights"] = options.init_weights;
   info.extra["seed"] = std::to_string(options.seed);
   net->to(at::kCPU);
   save_model(model_path.string(), net, info, options.export_dtype);

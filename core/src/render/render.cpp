@@ -58,9 +58,7 @@ at::Tensor render_tensor_ops(const Svbrdf& maps, const Light& light, const Camer
   return radiance;
 }
 
-double FlashGeometry::camera_distance() const {
-  return 1.0 / std::tan(fov_degrees * M_PI / 360.0);
-}
+double FlashGeometry::camera_distance() const { return camera_distance_for_fov(fov_degrees); }
 
 double FlashGeometry::flash_intensity() const {
   if (intensity >= 0) return intensity;

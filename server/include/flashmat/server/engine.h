@@ -84,10 +84,8 @@ proto::PhotoSummary check_photo(const std::vector<uint8_t>& photo,
 
 // ---- The render scene shared by every engine ----------------------------------------------
 
-// Distance of the capture camera (and its flash) above the plane: the 50 degree training field
-// of view just covers the plane.
-double capture_camera_distance();
-// The capture's own flash: co-located with the camera.
+// The capture's own flash: co-located with the camera, at the height where the 50 degree
+// training field of view just covers the plane (core's camera_distance_for_fov).
 RenderRequest flash_render();
 // Fixed previews: "flash" (the capture's flash), "raking" (a low light from the left, about 15
 // degrees above the plane, shows relief), "top" (light from the top edge at 45 degrees).

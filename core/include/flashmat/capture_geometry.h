@@ -1,0 +1,17 @@
+// The capture scene's geometry, without torch: the material plane spans [-1, 1]^2 at z = 0 and
+// the camera looks straight down at it from the distance where the plane fills its field of
+// view. The renderer (FlashGeometry) and the torch-free service both place their cameras here.
+#pragma once
+
+#include <cmath>
+
+namespace flashmat {
+
+// Camera height over the plane for a full field of view across the square crop: 1 / tan(fov/2),
+// ~2.1445 for the 50 degree training field of view.
+inline double camera_distance_for_fov(double fov_degrees) {
+  constexpr double kPi = 3.14159265358979323846;
+  return 1.0 / std::tan(fov_degrees * kPi / 360.0);
+}
+
+}  // namespace flashmat
