@@ -5,7 +5,7 @@
 # rate; stage 3 fine-tunes the stage-2 weights at 256x256 with STAGE3_LOSS and a cosine rate
 # decay. Step counts, not minutes, bound the stages, so a rerun repeats the same batches; the
 # shipped run took STAGE1_STEPS steps in its first 30 minutes, stage 2 the following 85 and
-# stage 3 the last 35.
+# stage 3 the last 35 (its decay was planned over 1,300 steps and the budget ended it at 1,150).
 #
 # usage: deploy/train-default-model.sh [RUN_DIR]    (default runs/default; resumable: run it
 #        again after Ctrl-C and it continues from the last checkpoint)
@@ -32,6 +32,7 @@ common=(--width 0.25 --depth 7 --lr 2e-4 --bf16 --threads "$threads" --seed 1 --
 "$build/core/flashmat-train" "${common[@]}" --out "$run" --loss mixed --eval-every 500 \
   --resolution "$STAGE2_RESOLUTION" --steps "$STAGE2_STEPS"
 "$build/core/flashmat-train" "${common[@]}" --out "$run/finetune" --init "$run/model.safetensors" \
-  --loss "$STAGE3_LOSS" --lr-final 1e-5 --eval-every 250 --resolution 256 --steps "$STAGE3_STEPS"
+  --loss "$STAGE3_LOSS" --lr-final 1e-5 --lr-decay-steps 1300 --eval-every 250 --resolution 256 \
+  --steps "$STAGE3_STEPS"
 echo "== trained: $run/finetune/model.safetensors" \
   "(evaluate: build/core/flashmat-eval --model $run/finetune/model.safetensors)"

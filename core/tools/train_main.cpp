@@ -31,6 +31,7 @@ const char *kUsage = R"(usage: flashmat-train [options]
   --batch B              batch size (default 8)
   --lr X                 Adam learning rate (default 2e-5)
   --lr-final X           cosine decay of the rate to X at the last step (default: constant)
+  --lr-decay-steps N     length of that decay in steps (default: --steps)
   --init FILE            start from these weights (fine-tuning; ignored when resuming)
   --beta1 X              Adam beta1 (default 0.5)
   --loss paper|mixed|relit   rendering loss; + 0.1 map L1; or mixed + 1.0 normal L1 + linear
@@ -88,6 +89,8 @@ TrainOptions parse(int argc, char **argv) {
       o.learning_rate = kTool.number(flag, value(), 1e-9, 1.0);
     else if (flag == "--lr-final")
       o.final_learning_rate = kTool.number(flag, value(), 0.0, 1.0);
+    else if (flag == "--lr-decay-steps")
+      o.decay_steps = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
     else if (flag == "--init")
       o.init_weights = value();
     else if (flag == "--beta1")

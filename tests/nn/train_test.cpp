@@ -142,6 +142,7 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   TrainOptions moved = tiny("moved", 2);
   moved.init_weights = base;
   moved.final_learning_rate = 1e-5;
+  moved.decay_steps = 10;  // longer than the run, as when a time budget ends it
   UNet c = load_model(train(moved, log_).model_path);
   double change = 0;
   for (const auto &item : c->named_parameters()) {

@@ -46,6 +46,7 @@ struct TrainOptions {
   // Cosine decay from learning_rate at step 0 to this at `steps`; < 0 keeps it constant. The
   // rate is set every step, so a resumed run follows the command line, not the checkpoint.
   double final_learning_rate = -1;
+  int64_t decay_steps = 0;  // length of that decay; 0 = `steps`
   // Start from these weights (a fine-tuning stage) instead of a fresh initialisation; ignored
   // when a checkpoint is resumed. The network config must match.
   std::string init_weights;

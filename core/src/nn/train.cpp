@@ -118,6 +118,7 @@ void TrainOptions::validate() const {
   require(loss == "paper" || loss == "mixed" || loss == "relit",
           "loss must be \"paper\", \"mixed\" or \"relit\"");
   require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
+  require(decay_steps >= 0, "decay steps must be >= 0");
   require(device == "cpu" || device.rfind("cuda", 0) == 0, "device must be cpu or cuda");
   require(threads >= 0, "threads must be >= 0");
   require(seed != kValidationSeed && seed != kTestSeed,
@@ -212,7 +213,8 @@ TrainResult train(const TrainOptions &options, std::ostream &log, const std::ato
   }
   auto learning_rate_at = [&](int64_t step) {
     if (options.final_learning_rate < 0) return options.learning_rate;
-    const double t = std::min(1.0, double(step) / double(options.steps));
+    const int64_t length = options.decay_steps > 0 ? options.decay_steps : options.steps;
+    const double t = std::min(1.0, double(step) / double(length));
     return options.final_learning_rate +
            (options.learning_rate - options.final_learning_rate) * 0.5 * (1 + std::cos(M_PI * t));
   };
