@@ -78,6 +78,7 @@ std::unique_ptr<fs::CaptureEngine> make_engine(const fs::ServerOptions& o,
     t.threads = o.torch_threads > 0 ? o.torch_threads : std::max(1, int(cores) / workers);
     t.device = o.device;
     t.bf16 = o.bf16;
+    t.symmetries = o.symmetries;
     t.max_pixels = o.service.max_pixels;
     return fs::make_torch_engine(t);
 #else

@@ -237,7 +237,8 @@ int cmd_loadtest(const ParsedArgs& a, std::ostream& out) {
 }  // namespace
 
 const std::set<std::string>& capture_values() {
-  static const std::set<std::string> v = join({kParams, {"--output", "--model", "--threads"}});
+  static const std::set<std::string> v =
+      join({kParams, {"--output", "--model", "--threads", "--symmetries"}});
   return v;
 }
 
@@ -292,7 +293,7 @@ std::string cli_usage() {
          "  list [--limit N] [--all]             your captures, newest first\n"
          "  delete ID...                         delete captures\n"
          "  batch DIR -o OUT [--concurrency N]   capture a folder; resumable (OUT/manifest.json)\n"
-         "  capture PHOTO -o DIR [--model FILE] [--allow-untrained]\n"
+         "  capture PHOTO -o DIR [--model FILE] [--allow-untrained] [--symmetries 1|2|4|8]\n"
          "                                       offline, in this process, no server\n"
          "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
          "           [--photo FILE [--unique]] [--capture ID]\n"

@@ -90,6 +90,15 @@ const std::vector<Option>& options() {
        [](O& o, S v) { o.device = v; }},
       {"--no-bf16", "FLASHMAT_NO_BF16", Kind::kFlag, "run inference in float32",
        [](O& o, S v) { o.bf16 = !to_bool("--no-bf16", v); }},
+      {"--symmetries", "FLASHMAT_SYMMETRIES", Kind::kInt,
+       "average 1, 2, 4 or 8 passes over turned/mirrored photos: better maps, that many times "
+       "the inference time (1)",
+       [](O& o, S v) {
+         o.symmetries = int(to_int("--symmetries", v, 1, 8));
+         if (o.symmetries == 3 || o.symmetries > 4 && o.symmetries < 8) {
+           throw std::invalid_argument("--symmetries must be 1, 2, 4 or 8, got " + v);
+         }
+       }},
       {"--port-file", "FLASHMAT_PORT_FILE", Kind::kString, "write the bound port to this file",
        [](O& o, S v) { o.port_file = v; }},
   };

@@ -64,6 +64,7 @@ class TorchEngine : public CaptureEngine {
     p.allow_untrained = o.allow_untrained;
     p.threads = std::max(1, o.threads);
     p.bf16 = o.bf16;
+    p.symmetries = o.symmetries;
     p.device = o.device;
     predictor_ = Predictor::load(p);
   }

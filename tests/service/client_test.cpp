@@ -295,6 +295,22 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
                          dir, {}, std::chrono::seconds(180));
   EXPECT_EQ(bad.code, 1);
   EXPECT_NE(bad.err.find("flashmat: error:"), std::string::npos);
+  // A symmetrised capture runs; a bad count is refused with a readable line.
+  auto sym = run_process({binary("client/flashmat"), "capture", dir / "tile.jpg", "-o",
+                          dir / "out4", "--allow-untrained", "--model", dir / "missing.safetensors",
+                          "--symmetries", "4"},
+                         dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(sym.code, 0) << sym.err;
+  EXPECT_EQ(decode(read_file(dir / "out4/roughness.png")).cols, 256);
+  for (const char* count : {"3", "two"}) {
+    auto refused = run_process({binary("client/flashmat"), "capture", dir / "tile.jpg", "-o",
+                                dir / "out5", "--allow-untrained", "--model",
+                                dir / "missing.safetensors", "--symmetries", count},
+                               dir, {}, std::chrono::seconds(180));
+    EXPECT_EQ(refused.code, 1) << count;
+    EXPECT_NE(refused.err.find("symmetries"), std::string::npos) << refused.err;
+    EXPECT_FALSE(fsys::exists(dir.path() / "out5" / "normal.png"));
+  }
 }
 
 }  // namespace

@@ -100,6 +100,9 @@ TEST(ServerProcess, RefusesBadFlagsAndInsecureBinds) {
   auto r = run_process({binary("server/flashmat-server"), "--port", "banana"}, dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--port"), std::string::npos);
+  r = run_process({binary("server/flashmat-server"), "--symmetries", "3"}, dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--symmetries must be 1, 2, 4 or 8"), std::string::npos) << r.err;
   r = run_process({binary("server/flashmat-server"), "--host", "0.0.0.0", "--port", "0", "--engine",
                    "fake", "--db", dir / "x.db"},
                   dir);
@@ -135,7 +138,8 @@ TEST(ServerProcess, UntrainedNetworkEndToEnd) {
     s = std::make_unique<ServerProcess>(
         dir, db,
         std::vector<std::string>{"--engine", "torch", "--allow-untrained", "--model",
-                                 dir / "missing.safetensors", "--workers", "1", "--threads", "2"});
+                                 dir / "missing.safetensors", "--workers", "1", "--threads", "2",
+                                 "--symmetries", "2"});
   } catch (const std::runtime_error& e) {
     if (std::string(e.what()).find("no torch engine") != std::string::npos)
       GTEST_SKIP() << "this build has no torch engine";

@@ -19,6 +19,7 @@ struct ServerOptions {
   int torch_threads = 0;         // intra-op threads; 0: cores / workers
   std::string device = "cpu";
   bool bf16 = true;
+  int symmetries = 1;  // forward passes averaged over turned photos: 1, 2, 4 or 8
   std::string port_file;  // write the bound port here (useful with --port 0)
   bool help = false;
 };

@@ -17,6 +17,7 @@ struct TorchEngineOptions {
   int threads = 1;               // intra-op threads (set once for the process)
   std::string device = "cpu";
   bool bf16 = true;
+  int symmetries = 1;  // PredictorOptions::symmetries
   int64_t max_pixels = 50'000'000;
 };
 
