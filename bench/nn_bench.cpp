@@ -54,11 +54,13 @@ BENCHMARK(BM_Inference256)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-// The shipped model (models/default.safetensors) as the service runs it. Args: threads, bf16.
+// The shipped model (models/default.safetensors) as the service runs it. Args: threads, bf16,
+// symmetries (forward passes averaged over turned photos).
 void BM_InferenceDefaultModel(benchmark::State& state) {
   PredictorOptions o;
   o.threads = static_cast<int>(state.range(0));
   o.bf16 = state.range(1) != 0;
+  o.symmetries = static_cast<int>(state.range(2));
   std::unique_ptr<Predictor> predictor;
   try {
     predictor = Predictor::load(o);
@@ -69,8 +71,8 @@ void BM_InferenceDefaultModel(benchmark::State& state) {
   time_predictions(state, *predictor);
 }
 BENCHMARK(BM_InferenceDefaultModel)
-    ->ArgNames({"threads", "bf16"})
-    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->ArgNames({"threads", "bf16", "symmetries"})
+    ->ArgsProduct({{1, 2}, {0, 1}, {1, 4}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
