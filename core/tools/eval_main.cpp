@@ -2,13 +2,13 @@
 // the built-in baselines, on the fixed procedural test set or a dataset folder.
 // Writes metrics.json, metrics.md and contact_sheet.png into --out and prints
 // the table.
-#include <torch/torch.h>
-
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 #include <string>
+
+#include <torch/torch.h>
 
 #include "cli_args.h"
 #include "flashmat/error.h"
@@ -20,7 +20,7 @@ using namespace flashmat;
 
 namespace {
 
-const char *kUsage = R"(usage: flashmat-eval [options]
+const char* kUsage = R"(usage: flashmat-eval [options]
   --model PATH        weights to evaluate (default: the shipped model)
   --no-model          evaluate the baselines only
   --dataset DIR       paper-format dataset folder (default: procedural test set)
@@ -53,7 +53,7 @@ struct Args {
   uint64_t seed = kTestSeed;
 };
 
-Args parse(int argc, char **argv) {
+Args parse(int argc, char** argv) {
   Args a;
   for (int i = 1; i < argc; ++i) {
     const std::string flag = argv[i];
@@ -102,13 +102,13 @@ Args parse(int argc, char **argv) {
       kTool.fail("unknown argument '" + flag + "'");
     }
   }
-  if (a.dataset.empty() && a.samples == 0) kTool.fail("--samples must be >= 1 for procedural data");
+  if (a.dataset.empty() && a.samples == 0)
+    kTool.fail("--samples must be >= 1 for procedural data");
   return a;
 }
 
-// --photos: the model and the naive baseline on real photos, as a contact
-// sheet.
-int photo_sheet(const Args &a) {
+// --photos: the model and the naive baseline on real photos, as a contact sheet.
+int photo_sheet(const Args& a) {
   PhotoOptions options;
   options.output_size = int(a.resolution);
   options.input_is_linear = a.linear;
@@ -125,7 +125,7 @@ int photo_sheet(const Args &a) {
   return 0;
 }
 
-void write_text(const std::filesystem::path &path, const std::string &text) {
+void write_text(const std::filesystem::path& path, const std::string& text) {
   std::ofstream out(path);
   out << text;
   if (!out) throw Error(ErrorCode::kIoError, "cannot write " + path.string());
@@ -133,7 +133,7 @@ void write_text(const std::filesystem::path &path, const std::string &text) {
 
 }  // namespace
 
-int main(int argc, char **argv) {
+int main(int argc, char** argv) {
   const Args a = parse(argc, argv);
   try {
     at::set_num_threads(a.threads);
@@ -151,12 +151,11 @@ int main(int argc, char **argv) {
       methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
     }
     methods.emplace_back("naive", naive_baseline());
-    // The training distribution's mean, from its own fixed seed (not the test
-    // seed).
+    // The training distribution's mean, from its own fixed seed (not the test seed).
     methods.emplace_back("mean maps", constant_maps_baseline(training_mean_maps(
                                           synth, a.mean_samples, kValidationSeed + 7)));
     std::vector<std::pair<std::string, EvalMetrics>> results;
-    for (const auto &[name, method] : methods) {
+    for (const auto& [name, method] : methods) {
       std::cerr << "evaluating " << name << " on " << set.size() << " samples\n";
       results.emplace_back(name, evaluate(method, set, a.batch));
     }
@@ -171,10 +170,10 @@ int main(int argc, char **argv) {
     write_contact_sheet((out / "contact_sheet.png").string(), set, sheet_methods, int(a.rows));
     std::cout << table;
     return 0;
-  } catch (const Error &e) {
+  } catch (const Error& e) {
     std::cerr << "flashmat-eval: " << e.what() << " [" << error_code_name(e.code()) << "]\n";
     return 1;
-  } catch (const std::exception &e) {
+  } catch (const std::exception& e) {
     std::cerr << "flashmat-eval: " << e.what() << "\n";
     return 1;
   }

@@ -1,7 +1,6 @@
-// flashmat-train: trains the network (train.h) on procedural data or a dataset
-// folder, with checkpoints, exact resume, a CSV log, a loss plot and a final
-// safetensors export. Ctrl-C writes a checkpoint and exits; running the same
-// command again resumes.
+// flashmat-train: trains the network (train.h) on procedural data or a dataset folder, with
+// checkpoints, exact resume, a CSV log, a loss plot and a final safetensors export. Ctrl-C
+// writes a checkpoint and exits; running the same command again resumes.
 #include <atomic>
 #include <csignal>
 #include <iostream>
@@ -17,7 +16,7 @@ using namespace flashmat;
 
 namespace {
 
-const char *kUsage = R"(usage: flashmat-train [options]
+const char* kUsage = R"(usage: flashmat-train [options]
   --out DIR              run folder: checkpoint.pt, log.csv, loss.png, model.safetensors
                          (default runs/train); an existing checkpoint there is resumed
   --dataset DIR          train on a paper-format dataset folder (default: procedural data)
@@ -51,14 +50,13 @@ const char *kUsage = R"(usage: flashmat-train [options]
 const cli::Tool kTool{"flashmat-train", kUsage};
 
 std::atomic<bool> g_stop{false};
-// First Ctrl-C: checkpoint and stop after the current step. A second one kills
-// at once.
+// First Ctrl-C: checkpoint and stop after the current step. A second one kills at once.
 extern "C" void on_signal(int sig) {
   g_stop.store(true);
   std::signal(sig, SIG_DFL);
 }
 
-TrainOptions parse(int argc, char **argv) {
+TrainOptions parse(int argc, char** argv) {
   TrainOptions o;
   std::ostringstream command;
   for (int i = 0; i < argc; ++i) command << (i ? " " : "") << argv[i];
@@ -118,7 +116,7 @@ TrainOptions parse(int argc, char **argv) {
     else if (flag == "--export-dtype") {
       try {
         o.export_dtype = parse_weights_dtype(value());
-      } catch (const Error &e) {
+      } catch (const Error& e) {
         kTool.fail(e.what());
       }
     } else if (flag == "--classes") {
@@ -138,7 +136,7 @@ TrainOptions parse(int argc, char **argv) {
 
 }  // namespace
 
-int main(int argc, char **argv) {
+int main(int argc, char** argv) {
   const TrainOptions options = parse(argc, argv);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -147,10 +145,10 @@ int main(int argc, char **argv) {
     if (r.interrupted) return 130;
     std::cout << r.model_path << "\n";
     return 0;
-  } catch (const Error &e) {
+  } catch (const Error& e) {
     std::cerr << "flashmat-train: " << e.what() << " [" << error_code_name(e.code()) << "]\n";
     return 1;
-  } catch (const std::exception &e) {
+  } catch (const std::exception& e) {
     std::cerr << "flashmat-train: " << e.what() << "\n";
     return 1;
   }

@@ -1,15 +1,14 @@
 // Predictor: loading, fallback, refusals, concurrent use, bf16, photos, uncertainty.
-#include "flashmat/inference.h"
-
-#include <gtest/gtest.h>
-#include <torch/torch.h>
-
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
 #include <thread>
 
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <torch/torch.h>
+
 #include "flashmat/error.h"
+#include "flashmat/inference.h"
 #include "flashmat/synth.h"
 #include "flashmat/weights.h"
 

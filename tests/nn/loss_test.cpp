@@ -1,12 +1,11 @@
 // The rendering loss and its cosine-weighted direction sampler.
-#include "flashmat/loss.h"
+#include <cmath>
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include <cmath>
-
 #include "flashmat/error.h"
+#include "flashmat/loss.h"
 #include "flashmat/synth.h"
 
 namespace flashmat {
@@ -22,10 +21,9 @@ TEST(CosineHemisphere, DirectionsAreUnitAndAbove) {
 }
 
 TEST(CosineHemisphere, MatchesTheCosineDensity) {
-  // Chi-square of counts in (theta, phi) cells against the density
-  // cos(theta)/pi restricted to sin^2(theta) <= kMaxHemisphereSinSq: a cell
-  // [t0,t1]x[p0,p1] has probability (sin^2 t1 - sin^2 t0) / max * (p1 - p0) /
-  // (2 pi).
+  // Chi-square of counts in (theta, phi) cells against the density cos(theta)/pi restricted to
+  // sin^2(theta) <= kMaxHemisphereSinSq: a cell [t0,t1]x[p0,p1] has probability
+  // (sin^2 t1 - sin^2 t0) / max * (p1 - p0) / (2 pi).
   constexpr int kTheta = 10, kPhi = 8, kN = 200000;
   auto gen = make_cpu_generator(12345);
   auto d = sample_cosine_hemisphere(kN, gen).to(at::kDouble);
@@ -45,14 +43,12 @@ TEST(CosineHemisphere, MatchesTheCosineDensity) {
       chi2 += diff * diff / expected;
     }
   }
-  // 79 degrees of freedom: the 0.1 % critical value is ~124; a uniform-area
-  // sampler gives chi2 in the tens of thousands.
+  // 79 degrees of freedom: the 0.1 % critical value is ~124; a uniform-area sampler gives
+  // chi2 in the tens of thousands.
   EXPECT_LT(chi2, 124.0);
-  EXPECT_GT(chi2,
-            30.0);  // suspiciously perfect agreement would mean a broken test
+  EXPECT_GT(chi2, 30.0);  // suspiciously perfect agreement would mean a broken test
 
-  // Mean cos(theta) of the cosine density is 2/3 (slightly less with the radius
-  // limit).
+  // Mean cos(theta) of the cosine density is 2/3 (slightly less with the radius limit).
   EXPECT_NEAR(d.select(1, 2).mean().item<double>(), 2.0 / 3.0, 0.01);
 }
 
@@ -68,25 +64,22 @@ TEST(LossScenes, FollowThePaperConfigurations) {
   }
   std::vector<at::Tensor> log_distances;
   for (int i = 3; i < 9; ++i) {
-    const auto &s = scenes[i];
+    const auto& s = scenes[i];
     EXPECT_EQ(s.camera.kind, Emitter::Kind::kPoint);
     EXPECT_EQ(s.light.emitter.kind, Emitter::Kind::kPoint);
     auto c = s.camera.where.to(at::kDouble), l = s.light.emitter.where.to(at::kDouble);
     EXPECT_GT(c.select(1, 2).min().item<double>(), 0.0);
     EXPECT_GT(l.select(1, 2).min().item<double>(), 0.0);
-    // Mirrored about the normal through one plane point p: (c - p) / c_z = -(l
-    // - p) / l_z in xy.
+    // Mirrored about the normal through one plane point p: (c - p) / c_z = -(l - p) / l_z in xy.
     auto cz = c.narrow(1, 2, 1), lz = l.narrow(1, 2, 1);
     auto p = (c.narrow(1, 0, 2) * lz + l.narrow(1, 0, 2) * cz) / (cz + lz);
-    EXPECT_LE(p.abs().max().item<double>(),
-              1.0 + 1e-5);  // the shift is U(-1,1)^2
+    EXPECT_LE(p.abs().max().item<double>(), 1.0 + 1e-5);  // the shift is U(-1,1)^2
     EXPECT_GT(p.abs().max().item<double>(), 0.95);
     auto dc = at::cat({c.narrow(1, 0, 2) - p, cz}, 1).norm(2, 1);
     auto dl = at::cat({l.narrow(1, 0, 2) - p, lz}, 1).norm(2, 1);
     log_distances.push_back(dc.log());
     log_distances.push_back(dl.log());
-    // Intensity pi d_l^2: a texel at p facing the light receives the same as a
-    // directional one.
+    // Intensity pi d_l^2: a texel at p facing the light receives the same as a directional one.
     EXPECT_LT((s.light.intensity.squeeze(1).to(at::kDouble) / (dl.square() * M_PI) - 1)
                   .abs()
                   .max()
@@ -137,7 +130,7 @@ TEST(CaptureViewLoss, ScenesLookFromTheCaptureCameraWithLightsAbove) {
   const auto scenes = sample_capture_view_scenes(64, 3, gen, at::kFloat);
   ASSERT_EQ(scenes.size(), 3u);
   const FlashGeometry geometry;
-  for (const auto &s : scenes) {
+  for (const auto& s : scenes) {
     EXPECT_EQ(s.camera.kind, Emitter::Kind::kPoint);
     EXPECT_NEAR(s.camera.where.select(1, 2).min().item<double>(), geometry.camera_distance(), 1e-5);
     EXPECT_EQ(s.light.emitter.kind, Emitter::Kind::kPoint);

@@ -1,18 +1,17 @@
 // Training runs: outputs, exact resume, stop requests, refusals, dataset input,
 // the plot.
-#include "flashmat/train.h"
-
-#include <gtest/gtest.h>
-#include <torch/torch.h>
-
 #include <atomic>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <torch/torch.h>
 
 #include "flashmat/error.h"
 #include "flashmat/map_io.h"
+#include "flashmat/train.h"
 #include "flashmat/weights.h"
 
 namespace flashmat {
@@ -32,7 +31,7 @@ class TrainTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  TrainOptions tiny(const std::string &name, int64_t steps) const {
+  TrainOptions tiny(const std::string& name, int64_t steps) const {
     TrainOptions o;
     o.network.width = 0.125;
     o.network.depth = 4;
@@ -56,7 +55,7 @@ TEST_F(TrainTest, WritesCheckpointLogPlotAndWeights) {
   EXPECT_FALSE(r.interrupted);
   EXPECT_GT(r.validation_loss, 0.0);
   const fs::path run = dir_ / "run";
-  for (const char *f : {"checkpoint.pt", "log.csv", "loss.png", "model.safetensors"}) {
+  for (const char* f : {"checkpoint.pt", "log.csv", "loss.png", "model.safetensors"}) {
     EXPECT_TRUE(fs::exists(run / f)) << f;
   }
   std::ifstream csv(run / "log.csv");
@@ -85,7 +84,7 @@ TEST_F(TrainTest, ResumeReproducesAnUninterruptedRun) {
   UNet a = load_model(straight.output_dir + "/model.safetensors");
   UNet b = load_model(split.output_dir + "/model.safetensors");
   auto pa = a->named_parameters(), pb = b->named_parameters();
-  for (const auto &item : pa) {
+  for (const auto& item : pa) {
     EXPECT_TRUE(item.value().allclose(pb[item.key()], 0, 1e-6)) << item.key();
   }
   // The log keeps one row per step across the resume.
@@ -133,7 +132,7 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   ModelInfo info;
   UNet a = load_model(base), b = load_model(r.model_path, &info);
   auto pa = a->named_parameters(), pb = b->named_parameters();
-  for (const auto &item : pa) {
+  for (const auto& item : pa) {
     EXPECT_TRUE(item.value().allclose(pb[item.key()], 1e-3, 1e-5)) << item.key();
   }
   EXPECT_EQ(info.extra["init_weights"], base);
@@ -145,7 +144,7 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   moved.decay_steps = 10;  // longer than the run, as when a time budget ends it
   UNet c = load_model(train(moved, log_).model_path);
   double change = 0;
-  for (const auto &item : c->named_parameters()) {
+  for (const auto& item : c->named_parameters()) {
     change += (item.value() - pa[item.key()]).abs().sum().item<double>();
   }
   EXPECT_GT(change, 0.0);
@@ -178,7 +177,7 @@ TEST_F(TrainTest, RefusesBadOptionsAndForeignCheckpoints) {
     try {
       train(o, log_);
       FAIL();
-    } catch (const Error &e) {
+    } catch (const Error& e) {
       EXPECT_EQ(e.code(), ErrorCode::kInvalidArgument) << e.what();
     }
   };
@@ -214,8 +213,7 @@ TEST_F(TrainTest, TrainsOnADatasetFolder) {
   TrainOptions o = tiny("data", 2);
   o.dataset_dir = data.string();
   EXPECT_EQ(train(o, log_).steps, 2);
-  EXPECT_THROW(make_dataset_source(data.string(), 64),
-               Error);  // tiles too small
+  EXPECT_THROW(make_dataset_source(data.string(), 64), Error);  // tiles too small
   EXPECT_THROW(make_dataset_source((dir_ / "none").string(), 32), Error);
 }
 

@@ -1,5 +1,4 @@
-// Synthetic batches: configuration checks, determinism, LDR photos, orientation
-// transforms.
+// Synthetic batches: configuration checks, determinism, LDR photos, orientation transforms.
 #include "flashmat/synth.h"
 
 #include <gtest/gtest.h>
@@ -22,10 +21,10 @@ SynthConfig small_config() {
   return c;
 }
 
-ErrorCode code_of(const SynthConfig &c) {
+ErrorCode code_of(const SynthConfig& c) {
   try {
     c.validate();
-  } catch (const Error &e) {
+  } catch (const Error& e) {
     return e.code();
   }
   return ErrorCode::kUnsupported;  // "did not throw"
@@ -117,8 +116,7 @@ TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
   at::Generator gen = make_cpu_generator(1);
   at::Tensor photo = simulate_flash_photo(grey, ideal, gen);
   EXPECT_TRUE(at::allclose(photo, render_flash(grey).clamp(0, 1), 1e-5, 1e-6));
-  EXPECT_NEAR(photo.max().item<double>(), 0.5,
-              0.01);  // Lambertian 0.5 under the flash
+  EXPECT_NEAR(photo.max().item<double>(), 0.5, 0.01);  // Lambertian 0.5 under the flash
 }
 
 TEST_F(SynthTest, DihedralTransformsCommuteWithFlashRendering) {

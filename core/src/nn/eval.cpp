@@ -6,10 +6,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <sstream>
+
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 
 #include "flashmat/error.h"
 #include "flashmat/inference.h"
@@ -24,7 +25,7 @@ const std::vector<std::array<double, 3>> kEvaluationLights = {
     {1.6, 0.0, 0.9},    {0.0, 1.6, 0.9},  {-1.2, -1.2, 1.0},                    // low, grazing
 };
 
-EvalSet procedural_eval_set(const SynthConfig &config, int64_t samples, uint64_t seed) {
+EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed) {
   if (samples < 1) throw Error(ErrorCode::kInvalidArgument, "evaluation needs >= 1 sample");
   SynthConfig c = config;
   c.device = "cpu";
@@ -40,7 +41,7 @@ EvalSet procedural_eval_set(const SynthConfig &config, int64_t samples, uint64_t
   return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed)};
 }
 
-EvalSet dataset_eval_set(const std::string &dir, int64_t resolution, int64_t max_samples) {
+EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples) {
   DatasetFolder folder(dir);
   if (folder.size() == 0) throw Error(ErrorCode::kIoError, "dataset folder " + dir + " is empty");
   const size_t n =
@@ -56,7 +57,7 @@ EvalSet dataset_eval_set(const std::string &dir, int64_t resolution, int64_t max
                                                    std::to_string(resolution));
     }
     const int64_t o = (size - resolution) / 2;
-    auto crop = [&](const at::Tensor &t) {
+    auto crop = [&](const at::Tensor& t) {
       return t.narrow(2, o, resolution).narrow(3, o, resolution);
     };
     photos.push_back(crop(s.input));
@@ -66,15 +67,14 @@ EvalSet dataset_eval_set(const std::string &dir, int64_t resolution, int64_t max
   return {at::cat(photos, 0).contiguous(), cat(maps), dir};
 }
 
-EvalSet photo_folder_set(const std::string &dir, const PhotoOptions &options) {
+EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw Error(ErrorCode::kIoError, "no photo folder " + dir);
   std::vector<fs::path> files;
-  for (const auto &entry : fs::directory_iterator(dir, ec)) {
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
     std::string ext = entry.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(),
-                   [](unsigned char c) { return std::tolower(c); });
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
     if (entry.is_regular_file() && (ext == ".jpg" || ext == ".jpeg" || ext == ".png"))
       files.push_back(entry.path());
   }
@@ -82,15 +82,15 @@ EvalSet photo_folder_set(const std::string &dir, const PhotoOptions &options) {
   std::sort(files.begin(), files.end());
   std::vector<at::Tensor> photos;
   std::string names;
-  for (const auto &f : files) {
+  for (const auto& f : files) {
     photos.push_back(image_to_tensor(prepare_photo(read_file_bytes(f), options).linear));
     names += (names.empty() ? "" : ", ") + f.filename().string();
   }
   return {at::cat(photos, 0), Svbrdf{}, dir + " (" + names + ")"};
 }
 
-at::Tensor evaluation_render(const Svbrdf &maps, size_t index) {
-  const auto &p = kEvaluationLights.at(index);
+at::Tensor evaluation_render(const Svbrdf& maps, size_t index) {
+  const auto& p = kEvaluationLights.at(index);
   const auto opts = maps.diffuse.options();
   const int64_t b = maps.batch();
   const FlashGeometry geometry;
@@ -100,13 +100,13 @@ at::Tensor evaluation_render(const Svbrdf &maps, size_t index) {
   return render(maps, light, geometry.camera(b, opts)).clamp(0.0, 1.0);
 }
 
-EvalMetrics evaluate(const MapPredictor &method, const EvalSet &set, int64_t batch) {
+EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch) {
   if (set.size() == 0 || batch < 1) {
     throw Error(ErrorCode::kInvalidArgument, "evaluation needs samples and a batch >= 1");
   }
   at::NoGradGuard no_grad;
   EvalMetrics m;
-  auto rmse = [](const at::Tensor &a, const at::Tensor &b) {  // per sample [B]
+  auto rmse = [](const at::Tensor& a, const at::Tensor& b) {  // per sample [B]
     return (a - b).square().flatten(1).mean(1).sqrt();
   };
   for (int64_t start = 0; start < set.size(); start += batch) {
@@ -135,7 +135,7 @@ EvalMetrics evaluate(const MapPredictor &method, const EvalSet &set, int64_t bat
 }
 
 MapPredictor naive_baseline() {
-  return [](const at::Tensor &photos) {
+  return [](const at::Tensor& photos) {
     Svbrdf maps = constant_svbrdf(photos.size(0), photos.size(2), photos.size(3), 0.0, 0.5, 0.04,
                                   photos.options().dtype(at::kFloat));
     maps.diffuse = photos.to(at::kFloat).clamp(0.0, 1.0);
@@ -143,8 +143,8 @@ MapPredictor naive_baseline() {
   };
 }
 
-MapPredictor constant_maps_baseline(const Svbrdf &mean) {
-  return [mean](const at::Tensor &photos) {
+MapPredictor constant_maps_baseline(const Svbrdf& mean) {
+  return [mean](const at::Tensor& photos) {
     const auto size = std::vector<int64_t>{photos.size(0), -1, photos.size(2), photos.size(3)};
     return Svbrdf{mean.normal.expand(size).contiguous(), mean.diffuse.expand(size).contiguous(),
                   mean.roughness.expand(size).contiguous(),
@@ -152,9 +152,9 @@ MapPredictor constant_maps_baseline(const Svbrdf &mean) {
   };
 }
 
-Svbrdf training_mean_maps(const SynthConfig &config, int64_t samples, uint64_t seed) {
+Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t seed) {
   const EvalSet set = procedural_eval_set(config, samples, seed);
-  auto mean = [](const at::Tensor &t) { return t.mean({0, 2, 3}, true); };
+  auto mean = [](const at::Tensor& t) { return t.mean({0, 2, 3}, true); };
   at::Tensor n = mean(set.maps.normal);
   return {n / n.norm(2, 1, true).clamp_min(1e-6), mean(set.maps.diffuse), mean(set.maps.roughness),
           mean(set.maps.specular)};
@@ -163,16 +163,16 @@ Svbrdf training_mean_maps(const SynthConfig &config, int64_t samples, uint64_t s
 MapPredictor network_method(UNet net, bool bf16, int symmetries) {
   net->eval();
   symmetry_codes(symmetries);  // refuse a bad count now, not at the first batch
-  return [net, bf16, symmetries](const at::Tensor &photos) {
+  return [net, bf16, symmetries](const at::Tensor& photos) {
     return predict_symmetrised(net, photos, symmetries, bf16);
   };
 }
 
-std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>> &results,
-                         const std::string &set_description) {
+std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>& results,
+                         const std::string& set_description) {
   nlohmann::json methods = nlohmann::json::object();
   int64_t samples = 0;
-  for (const auto &[name, m] : results) {
+  for (const auto& [name, m] : results) {
     methods[name] = {{"rmse_rendering", m.rendering},
                      {"rmse_normal", m.normal},
                      {"rmse_diffuse", m.diffuse},
@@ -187,12 +187,12 @@ std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>> 
   return j.dump(2);
 }
 
-std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetrics>> &results) {
+std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetrics>>& results) {
   std::ostringstream s;
   s << "| method | re-rendering | normal | diffuse | specular | roughness |\n"
     << "|---|---|---|---|---|---|\n";
   char buf[160];
-  for (const auto &[name, m] : results) {
+  for (const auto& [name, m] : results) {
     std::snprintf(buf, sizeof buf, "| %s | %.4f | %.4f | %.4f | %.4f | %.4f |\n", name.c_str(),
                   m.rendering, m.normal, m.diffuse, m.specular, m.roughness);
     s << buf;
@@ -203,7 +203,7 @@ std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetric
 namespace {
 
 // [C,H,W] in [0,1] -> tile x tile BGR 8-bit.
-cv::Mat to_tile(const at::Tensor &chw, int tile, bool srgb) {
+cv::Mat to_tile(const at::Tensor& chw, int tile, bool srgb) {
   at::Tensor t = chw.to(at::kCPU, at::kFloat).clamp(0, 1);
   if (t.size(0) == 1) t = t.expand({3, -1, -1});
   if (srgb) t = linear_to_srgb(t);
@@ -216,8 +216,8 @@ cv::Mat to_tile(const at::Tensor &chw, int tile, bool srgb) {
 
 }  // namespace
 
-void write_contact_sheet(const std::string &path, const EvalSet &set,
-                         const std::vector<std::pair<std::string, MapPredictor>> &methods, int rows,
+void write_contact_sheet(const std::string& path, const EvalSet& set,
+                         const std::vector<std::pair<std::string, MapPredictor>>& methods, int rows,
                          int tile) {
   at::NoGradGuard no_grad;
   const int n = int(std::min<int64_t>(rows, set.size()));
@@ -228,15 +228,15 @@ void write_contact_sheet(const std::string &path, const EvalSet &set,
   if (groups < 1) throw Error(ErrorCode::kInvalidArgument, "contact sheet: nothing to draw");
   const int cols = 1 + groups * per_group;
   cv::Mat sheet(header + n * tile, cols * tile, CV_8UC3, cv::Scalar(255, 255, 255));
-  auto label = [&](const std::string &text, int col) {
+  auto label = [&](const std::string& text, int col) {
     cv::putText(sheet, text, {col * tile + 4, 16}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
                 cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   };
   label("input", 0);
   std::vector<std::string> names;
   if (has_truth) names.push_back("ground truth");
-  for (const auto &m : methods) names.push_back(m.first);
-  const char *parts[] = {"normal", "diffuse", "rough", "spec", "light A", "light B"};
+  for (const auto& m : methods) names.push_back(m.first);
+  const char* parts[] = {"normal", "diffuse", "rough", "spec", "light A", "light B"};
   for (int g = 0; g < groups; ++g) {
     for (int p = 0; p < per_group; ++p) {
       label(p == 0 ? names[g] + ": " + parts[p] : parts[p], 1 + g * per_group + p);
@@ -245,9 +245,9 @@ void write_contact_sheet(const std::string &path, const EvalSet &set,
   const at::Tensor photos = set.photos.narrow(0, 0, n);
   std::vector<Svbrdf> all;
   if (has_truth) all.push_back(set.maps.slice(0, n));
-  for (const auto &m : methods) all.push_back(m.second(photos).to(at::kFloat));
+  for (const auto& m : methods) all.push_back(m.second(photos).to(at::kFloat));
   for (int g = 0; g < groups; ++g) {
-    const Svbrdf &maps = all[g];
+    const Svbrdf& maps = all[g];
     const at::Tensor a = evaluation_render(maps, 2), b = evaluation_render(maps, 6);
     for (int r = 0; r < n; ++r) {
       const std::vector<std::pair<at::Tensor, bool>> tiles = {{(maps.normal[r] + 1) * 0.5, false},

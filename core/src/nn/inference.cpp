@@ -18,8 +18,7 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-// Immutable after construction; `predict` only reads the module (see
-// inference.h).
+// Immutable after construction; `predict` only reads the module (see inference.h).
 class NetworkPredictor final : public Predictor {
  public:
   NetworkPredictor(UNet net, bool trained, std::string description, at::Device device, bool bf16,
@@ -34,12 +33,12 @@ class NetworkPredictor final : public Predictor {
     net_->to(device_);
   }
 
-  Prediction predict(const at::Tensor &linear_input) const override {
+  Prediction predict(const at::Tensor& linear_input) const override {
     return run(linear_input, /*dropout=*/false);
   }
 
-  Prediction predict_photo(const std::vector<uint8_t> &bytes,
-                           const PhotoOptions &photo_options) const override {
+  Prediction predict_photo(const std::vector<uint8_t>& bytes,
+                           const PhotoOptions& photo_options) const override {
     const auto t0 = Clock::now();
     PreparedPhoto prepared = prepare_photo(bytes, photo_options);
     const double prepare_ms = ms_since(t0);
@@ -50,8 +49,8 @@ class NetworkPredictor final : public Predictor {
     return p;
   }
 
-  Prediction predict_with_uncertainty(const at::Tensor &linear_input, int samples,
-                                      at::Tensor *uncertainty) const override {
+  Prediction predict_with_uncertainty(const at::Tensor& linear_input, int samples,
+                                      at::Tensor* uncertainty) const override {
     if (samples < 2 || samples > 64) {
       throw Error(ErrorCode::kInvalidArgument,
                   "uncertainty samples must be in [2, 64], got " + std::to_string(samples));
@@ -75,7 +74,7 @@ class NetworkPredictor final : public Predictor {
   int64_t input_stride() const override { return net_->config().stride(); }
 
  private:
-  Prediction run(const at::Tensor &linear_input, bool dropout) const {
+  Prediction run(const at::Tensor& linear_input, bool dropout) const {
     const auto t0 = Clock::now();
     check_network_input(net_->config(), linear_input);
     if (!linear_input.is_floating_point()) {
@@ -113,7 +112,7 @@ class NetworkPredictor final : public Predictor {
 
 }  // namespace
 
-std::unique_ptr<Predictor> Predictor::load(const PredictorOptions &options) {
+std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
   if (options.device != "cpu" && options.device.rfind("cuda", 0) != 0) {
     throw Error(ErrorCode::kInvalidArgument,
                 "device must be \"cpu\" or \"cuda\", got \"" + options.device + "\"");
@@ -172,7 +171,7 @@ std::vector<int> symmetry_codes(int symmetries) {
   }
 }
 
-Svbrdf predict_symmetrised(const UNet &net, const at::Tensor &photos, int symmetries, bool bf16,
+Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmetries, bool bf16,
                            bool dropout) {
   const std::vector<int> codes = symmetry_codes(symmetries);
   at::NoGradGuard no_grad;
@@ -197,7 +196,7 @@ Svbrdf predict_symmetrised(const UNet &net, const at::Tensor &photos, int symmet
           mean(&Svbrdf::roughness), mean(&Svbrdf::specular)};
 }
 
-at::Tensor image_to_tensor(const cv::Mat &rgb_linear) {
+at::Tensor image_to_tensor(const cv::Mat& rgb_linear) {
   if (rgb_linear.empty() || rgb_linear.type() != CV_32FC3) {
     throw Error(ErrorCode::kInvalidArgument, "image must be a non-empty CV_32FC3 matrix");
   }

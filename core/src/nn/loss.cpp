@@ -10,11 +10,11 @@ namespace {
 
 constexpr double kLogEps = 0.01;
 
-at::Tensor log_radiance(const at::Tensor &r) { return (r + kLogEps).log(); }
+at::Tensor log_radiance(const at::Tensor& r) { return (r + kLogEps).log(); }
 
 }  // namespace
 
-at::Tensor sample_cosine_hemisphere(int64_t n, at::Generator &gen, double max_sin_sq) {
+at::Tensor sample_cosine_hemisphere(int64_t n, at::Generator& gen, double max_sin_sq) {
   if (n < 0 || !(max_sin_sq > 0.0 && max_sin_sq <= 1.0)) {
     throw Error(ErrorCode::kInvalidArgument, "hemisphere sampler: bad count or radius");
   }
@@ -26,8 +26,8 @@ at::Tensor sample_cosine_hemisphere(int64_t n, at::Generator &gen, double max_si
   return at::stack({r * phi.cos(), r * phi.sin(), z}, 1);
 }
 
-std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOptions &options,
-                                          at::Generator &gen, const at::TensorOptions &tensor) {
+std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOptions& options,
+                                          at::Generator& gen, const at::TensorOptions& tensor) {
   if (batch < 1 || options.diffuse_configs < 0 || options.specular_configs < 0 ||
       options.diffuse_configs + options.specular_configs < 1) {
     throw Error(ErrorCode::kInvalidArgument, "rendering loss needs a batch and >= 1 scene");
@@ -59,15 +59,15 @@ std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOpti
   return scenes;
 }
 
-at::Tensor render_scenes(const Svbrdf &maps, const std::vector<LossScene> &scenes) {
+at::Tensor render_scenes(const Svbrdf& maps, const std::vector<LossScene>& scenes) {
   std::vector<at::Tensor> out;
   out.reserve(scenes.size());
-  for (const auto &s : scenes) out.push_back(render(maps, s.light, s.camera));
+  for (const auto& s : scenes) out.push_back(render(maps, s.light, s.camera));
   return at::stack(out, 1);
 }
 
-at::Tensor rendering_loss(const Svbrdf &prediction, const Svbrdf &target,
-                          const std::vector<LossScene> &scenes) {
+at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
+                          const std::vector<LossScene>& scenes) {
   at::Tensor target_log;
   {
     at::NoGradGuard no_grad;  // the ground truth needs no gradient
@@ -76,18 +76,17 @@ at::Tensor rendering_loss(const Svbrdf &prediction, const Svbrdf &target,
   return (log_radiance(render_scenes(prediction, scenes)) - target_log).abs().mean();
 }
 
-at::Tensor map_l1_loss(const Svbrdf &p, const Svbrdf &t) {
-  auto l1 = [](const at::Tensor &a, const at::Tensor &b) { return (a - b).abs().mean(); };
+at::Tensor map_l1_loss(const Svbrdf& p, const Svbrdf& t) {
+  auto l1 = [](const at::Tensor& a, const at::Tensor& b) { return (a - b).abs().mean(); };
   return l1(p.normal, t.normal) + l1(log_radiance(p.diffuse), log_radiance(t.diffuse)) +
          l1(p.roughness, t.roughness) + l1(log_radiance(p.specular), log_radiance(t.specular));
 }
 
-std::vector<LossScene> sample_capture_view_scenes(int64_t batch, int configs, at::Generator &gen,
-                                                  const at::TensorOptions &tensor) {
-  // The capture camera, and point lights above the plane at 1-2.5 plane
-  // half-widths from its centre, from overhead to grazing (sin^2 of the zenith
-  // angle up to 0.9): the range of relighting a user asks of a captured
-  // material.
+std::vector<LossScene> sample_capture_view_scenes(int64_t batch, int configs, at::Generator& gen,
+                                                  const at::TensorOptions& tensor) {
+  // The capture camera, and point lights above the plane at 1-2.5 plane half-widths from its
+  // centre, from overhead to grazing (sin^2 of the zenith angle up to 0.9): the range of
+  // relighting a user asks of a captured material.
   const FlashGeometry geometry;
   std::vector<LossScene> scenes;
   for (int i = 0; i < configs; ++i) {
@@ -101,8 +100,8 @@ std::vector<LossScene> sample_capture_view_scenes(int64_t batch, int configs, at
   return scenes;
 }
 
-at::Tensor training_loss(const Svbrdf &prediction, const Svbrdf &target,
-                         const RenderingLossOptions &options, at::Generator &gen) {
+at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
+                         const RenderingLossOptions& options, at::Generator& gen) {
   const auto tensor = prediction.diffuse.options().requires_grad(false);
   const auto scenes = sample_loss_scenes(prediction.batch(), options, gen, tensor);
   at::Tensor loss = rendering_loss(prediction, target, scenes);

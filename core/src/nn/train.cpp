@@ -1,7 +1,6 @@
 // The training loop, checkpoints and logs; see train.h.
 #include "flashmat/train.h"
 
-#include <ATen/CPUGeneratorImpl.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -10,8 +9,10 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <nlohmann/json.hpp>
 #include <sstream>
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <nlohmann/json.hpp>
 
 #include "flashmat/error.h"
 #include "flashmat/progress.h"
@@ -24,7 +25,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-void require(bool ok, const std::string &what) {
+void require(bool ok, const std::string& what) {
   if (!ok) throw Error(ErrorCode::kInvalidArgument, "train: " + what);
 }
 
@@ -35,11 +36,11 @@ uint64_t stream_seed(uint64_t seed, uint64_t stream) {  // splitmix64
   return z ^ (z >> 31);
 }
 
-at::Tensor generator_state(at::Generator &gen) {
+at::Tensor generator_state(at::Generator& gen) {
   std::lock_guard<std::mutex> lock(gen.mutex());
   return gen.get_state();
 }
-void set_generator_state(at::Generator &gen, const at::Tensor &state) {
+void set_generator_state(at::Generator& gen, const at::Tensor& state) {
   std::lock_guard<std::mutex> lock(gen.mutex());
   gen.set_state(state);
 }
@@ -49,7 +50,7 @@ struct CsvRow {
   double train, val, rate, elapsed;  // val < 0: none
 };
 
-std::vector<CsvRow> read_log(const fs::path &path, int64_t up_to_step) {
+std::vector<CsvRow> read_log(const fs::path& path, int64_t up_to_step) {
   std::vector<CsvRow> rows;
   std::ifstream in(path);
   std::string line;
@@ -67,7 +68,7 @@ std::vector<CsvRow> read_log(const fs::path &path, int64_t up_to_step) {
       r.val = f[2].empty() ? -1 : std::stod(f[2]);
       r.rate = std::stod(f[3]);
       r.elapsed = std::stod(f[4]);
-    } catch (const std::exception &) {
+    } catch (const std::exception&) {
       continue;
     }
     if (r.step <= up_to_step) rows.push_back(r);
@@ -75,13 +76,13 @@ std::vector<CsvRow> read_log(const fs::path &path, int64_t up_to_step) {
   return rows;
 }
 
-void write_log(const fs::path &path, const std::vector<CsvRow> &rows) {
+void write_log(const fs::path& path, const std::vector<CsvRow>& rows) {
   const fs::path tmp = path.string() + ".tmp";
   {
     std::ofstream out(tmp);
     out << "step,train_loss,val_loss,samples_per_second,elapsed_seconds\n";
     char buf[160];
-    for (const auto &r : rows) {
+    for (const auto& r : rows) {
       std::string train = r.train >= 0 ? std::to_string(r.train) : "";
       std::string val = r.val >= 0 ? std::to_string(r.val) : "";
       std::snprintf(buf, sizeof buf, "%lld,%s,%s,%.3f,%.1f\n", static_cast<long long>(r.step),
@@ -93,9 +94,9 @@ void write_log(const fs::path &path, const std::vector<CsvRow> &rows) {
   fs::rename(tmp, path);
 }
 
-void plot_log(const fs::path &path, const std::vector<CsvRow> &rows) {
+void plot_log(const fs::path& path, const std::vector<CsvRow>& rows) {
   std::vector<std::pair<double, double>> train, val;
-  for (const auto &r : rows) {
+  for (const auto& r : rows) {
     if (r.train >= 0) train.emplace_back(double(r.step), r.train);
     if (r.val >= 0) val.emplace_back(double(r.step), r.val);
   }
@@ -129,7 +130,7 @@ void TrainOptions::validate() const {
   require(!output_dir.empty(), "output folder must be given");
 }
 
-TrainResult train(const TrainOptions &options, std::ostream &log, const std::atomic<bool> *stop) {
+TrainResult train(const TrainOptions& options, std::ostream& log, const std::atomic<bool>* stop) {
   options.validate();
   if (options.device != "cpu" && !torch::cuda::is_available()) {
     throw Error(ErrorCode::kUnsupported, "device " + options.device +
@@ -178,9 +179,9 @@ TrainResult train(const TrainOptions &options, std::ostream &log, const std::ato
     }
     at::NoGradGuard no_grad;
     auto dst = net->named_parameters(), src = init->named_parameters();
-    for (const auto &p : src) dst[p.key()].copy_(p.value());
+    for (const auto& p : src) dst[p.key()].copy_(p.value());
     auto dst_buffers = net->named_buffers(), src_buffers = init->named_buffers();
-    for (const auto &b : src_buffers) dst_buffers[b.key()].copy_(b.value());
+    for (const auto& b : src_buffers) dst_buffers[b.key()].copy_(b.value());
     log << "starting from " << options.init_weights << " (" << init_info.training_steps
         << " steps)\n";
   }
@@ -247,9 +248,7 @@ TrainResult train(const TrainOptions &options, std::ostream &log, const std::ato
   auto elapsed = [&] {
     return elapsed_before + std::chrono::duration<double>(Clock::now() - start).count();
   };
-  auto budget_spent = [&] {
-    return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60;
-  };
+  auto budget_spent = [&] { return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60; };
 
   int64_t step = result.start_step;
   while (step < options.steps) {
@@ -271,8 +270,8 @@ TrainResult train(const TrainOptions &options, std::ostream &log, const std::ato
       encoded = net->forward_linear(photo);
     }
     at::Tensor loss = training_loss(decode_network(encoded), target, loss_options, loss_gen);
-    for (auto &group : adam.param_groups()) {
-      static_cast<torch::optim::AdamOptions &>(group.options()).lr(learning_rate_at(step));
+    for (auto& group : adam.param_groups()) {
+      static_cast<torch::optim::AdamOptions&>(group.options()).lr(learning_rate_at(step));
     }
     adam.zero_grad();
     loss.backward();

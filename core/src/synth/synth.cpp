@@ -1,5 +1,4 @@
-// Synthetic batches: class draws, generation grouped by class, mixing,
-// orientation, photos.
+// Synthetic batches: class draws, generation grouped by class, mixing, orientation, photos.
 #include "flashmat/synth.h"
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -16,11 +15,11 @@
 namespace flashmat {
 namespace {
 
-void require(bool ok, const std::string &what) {
+void require(bool ok, const std::string& what) {
   if (!ok) throw Error(ErrorCode::kInvalidArgument, "SynthConfig: " + what);
 }
 
-at::Device parse_device(const std::string &name) {
+at::Device parse_device(const std::string& name) {
   try {
     at::Device device(name);
     if (device.is_cuda() && !at::hasCUDA()) {
@@ -28,25 +27,25 @@ at::Device parse_device(const std::string &name) {
                   "SynthConfig: device '" + name + "' requested but this build has no CUDA");
     }
     return device;
-  } catch (const c10::Error &) {
+  } catch (const c10::Error&) {
     throw Error(ErrorCode::kInvalidArgument, "SynthConfig: unknown device '" + name + "'");
   }
 }
 
-Svbrdf index_select(const Svbrdf &m, const at::Tensor &index) {
+Svbrdf index_select(const Svbrdf& m, const at::Tensor& index) {
   return {m.normal.index_select(0, index), m.diffuse.index_select(0, index),
           m.roughness.index_select(0, index), m.specular.index_select(0, index)};
 }
 
-at::Tensor long_index(const std::vector<int64_t> &v, const at::Device &device) {
+at::Tensor long_index(const std::vector<int64_t>& v, const at::Device& device) {
   return at::tensor(v, at::kLong).to(device);
 }
 
-// Generates one material per entry of `classes`, grouping equal classes into
-// one call, and returns them in entry order.
-Svbrdf generate_grouped(const std::vector<int> &classes,
-                        const std::vector<std::unique_ptr<MaterialGenerator>> &generators,
-                        int64_t size, at::Generator &gen, const at::TensorOptions &options) {
+// Generates one material per entry of `classes`, grouping equal classes into one call, and
+// returns them in entry order.
+Svbrdf generate_grouped(const std::vector<int>& classes,
+                        const std::vector<std::unique_ptr<MaterialGenerator>>& generators,
+                        int64_t size, at::Generator& gen, const at::TensorOptions& options) {
   std::vector<Svbrdf> parts;
   std::vector<int64_t> position(classes.size());
   int64_t next = 0;
@@ -67,15 +66,15 @@ Svbrdf generate_grouped(const std::vector<int> &classes,
 
 void SynthConfig::validate() const {
   require(size >= 16 && size <= 4096, "size must be in [16, 4096]");
-  for (const auto &name : classes) {
+  for (const auto& name : classes) {
     try {
       material_class_id(name);
-    } catch (const Error &e) {
+    } catch (const Error& e) {
       require(false, std::string("classes: ") + e.what());
     }
   }
   require(mix_probability >= 0 && mix_probability <= 1, "mix_probability must be in [0, 1]");
-  const CameraEffects &c = camera;
+  const CameraEffects& c = camera;
   require(c.max_flash_offset >= 0 && c.max_flash_offset <= 2, "max_flash_offset not in [0, 2]");
   require(c.exposure_stops >= 0 && c.exposure_stops <= 4, "exposure_stops not in [0, 4]");
   require(c.white_balance >= 0 && c.white_balance <= 1, "white_balance not in [0, 1]");
@@ -91,22 +90,21 @@ void SynthConfig::validate() const {
 
 Synthesizer::Synthesizer(SynthConfig config) : config_(std::move(config)) {
   config_.validate();
-  for (const auto &name : material_class_names()) {
+  for (const auto& name : material_class_names()) {
     generators_.push_back(make_material_generator(name));
   }
   if (config_.classes.empty()) config_.classes = material_class_names();
-  for (const auto &name : config_.classes) class_ids_.push_back(material_class_id(name));
+  for (const auto& name : config_.classes) class_ids_.push_back(material_class_id(name));
 }
 
-SynthesisBatch Synthesizer::next(int64_t batch, at::Generator &gen) const {
+SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
   if (batch < 1) throw Error(ErrorCode::kInvalidArgument, "Synthesizer: batch must be >= 1");
   at::NoGradGuard no_grad;
   const at::TensorOptions options =
       at::TensorOptions().dtype(at::kFloat).device(parse_device(config_.device));
   const int64_t n = int64_t(class_ids_.size());
 
-  // Every per-sample choice is drawn up front, so the random stream is fixed by
-  // the batch size.
+  // Every per-sample choice is drawn up front, so the random stream is fixed by the batch size.
   at::Tensor u = at::rand({batch, 4}, gen, at::kDouble);
   auto acc = u.accessor<double, 2>();
   std::vector<int> primary(batch), secondary, codes(batch);
@@ -142,11 +140,11 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator &gen) const {
   return out;
 }
 
-SynthesisBatch synthesize(int64_t batch, const SynthConfig &config, at::Generator &gen) {
+SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generator& gen) {
   return Synthesizer(config).next(batch, gen);
 }
 
-at::Tensor apply_dihedral_image(const at::Tensor &images, int code) {
+at::Tensor apply_dihedral_image(const at::Tensor& images, int code) {
   if (code < 0 || code > 7) throw Error(ErrorCode::kInvalidArgument, "dihedral code not in 0-7");
   at::Tensor t = images;
   if (code & 4) {
@@ -165,7 +163,7 @@ int inverse_dihedral(int code) {
   return code == 5 ? 6 : code == 6 ? 5 : code;
 }
 
-Svbrdf apply_dihedral(const Svbrdf &maps, const std::vector<int> &codes) {
+Svbrdf apply_dihedral(const Svbrdf& maps, const std::vector<int>& codes) {
   if (int64_t(codes.size()) != maps.batch()) {
     throw Error(ErrorCode::kInvalidArgument, "apply_dihedral: one code per sample needed");
   }
@@ -173,12 +171,11 @@ Svbrdf apply_dihedral(const Svbrdf &maps, const std::vector<int> &codes) {
   for (int64_t b = 0; b < maps.batch(); ++b) {
     const int code = codes[b];
     const bool transpose = code & 4, flip_x = code & 1, flip_y = code & 2;
-    auto image = [&](const at::Tensor &t) { return apply_dihedral_image(t, code); };
+    auto image = [&](const at::Tensor& t) { return apply_dihedral_image(t, code); };
     Svbrdf one = maps.slice(b, 1);
     at::Tensor n = image(one.normal);
     at::Tensor nx = n.narrow(1, 0, 1), ny = n.narrow(1, 1, 1), nz = n.narrow(1, 2, 1);
-    // Pixel (row, col) -> (col, row) maps plane (x, y) to (-y, -x); flips
-    // negate one axis.
+    // Pixel (row, col) -> (col, row) maps plane (x, y) to (-y, -x); flips negate one axis.
     if (transpose) std::tie(nx, ny) = std::make_tuple(-ny, -nx);
     if (flip_x) nx = -nx;
     if (flip_y) ny = -ny;
@@ -196,9 +193,8 @@ at::Generator make_cpu_generator(uint64_t seed) {
 
 bool keep_freed_memory_in_process() {
 #if defined(__GLIBC__)
-  // Blocks up to 32 MiB (glibc's maximum) come from the heap, the heap is never
-  // trimmed, and every thread shares the main heap (per-thread arenas unmap
-  // their memory when they shrink).
+  // Blocks up to 32 MiB (glibc's maximum) come from the heap, the heap is never trimmed, and
+  // every thread shares the main heap (per-thread arenas unmap their memory when they shrink).
   const bool mmap_ok = mallopt(M_MMAP_THRESHOLD, 32 << 20) == 1;
   const bool trim_ok = mallopt(M_TRIM_THRESHOLD, 1 << 30) == 1;
   const bool arena_ok = mallopt(M_ARENA_MAX, 1) == 1;
