@@ -7,6 +7,7 @@
 // PredictorOptions::keep_memory (run it in its own process: that setting is process-wide).
 #include <sys/resource.h>
 
+#include <chrono>
 #include <cstdlib>
 
 #include <benchmark/benchmark.h>
@@ -114,6 +115,7 @@ BENCHMARK(BM_Bf16Accuracy)
 // step at batch 8 with the paper loss; samples/s = 8 / step time.
 void BM_TrainStep(benchmark::State& state) {
   at::set_num_threads(static_cast<int>(state.range(1)));
+  keep_freed_memory();  // as flashmat-train does; else the result depends on earlier benchmarks
   const bool bf16 = state.range(2) != 0;
   const int64_t size = state.range(3);
   NetworkConfig c;
@@ -153,6 +155,71 @@ BENCHMARK(BM_TrainStep)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);
+
+// Where one step of the shipped schedule's stage 2 goes (width 0.25, depth 7, 256 px, bf16,
+// mixed loss, procedural batch of 8): counters in ms per step for the generator, the network
+// forward, the loss forward (9 renders of prediction and ground truth), the backward pass and
+// Adam. Args: threads.
+void BM_TrainStepParts(benchmark::State& state) {
+  using Clock = std::chrono::steady_clock;
+  auto ms = [](Clock::time_point t) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+  };
+  at::set_num_threads(static_cast<int>(state.range(0)));
+  keep_freed_memory();  // as flashmat-train does (without it a step is ~3x slower here)
+  NetworkConfig c;
+  c.width = 0.25;
+  c.depth = 7;
+  UNet net(c);
+  net->initialize(1);
+  net->train();
+  torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(2e-4).betas({0.5, 0.999}));
+  SynthConfig sc;
+  sc.size = 256;
+  Synthesizer synth(sc);
+  auto data_gen = make_cpu_generator(2), loss_gen = make_cpu_generator(3);
+  RenderingLossOptions mixed;
+  mixed.map_weight = 0.1;
+  double parts[5] = {0, 0, 0, 0, 0};
+  auto step = [&](bool timed) {
+    auto t = Clock::now();
+    SynthesisBatch b = synth.next(8, data_gen);
+    const double data = ms(t);
+    t = Clock::now();
+    at::Tensor encoded;
+    {
+      ScopedCpuAutocast autocast(true);
+      encoded = net->forward_linear(b.photo);
+    }
+    const double forward = ms(t);
+    t = Clock::now();
+    at::Tensor loss = training_loss(decode_network(encoded), b.maps, mixed, loss_gen);
+    const double loss_ms = ms(t);
+    t = Clock::now();
+    adam.zero_grad();
+    loss.backward();
+    const double backward = ms(t);
+    t = Clock::now();
+    adam.step();
+    const double update = ms(t);
+    if (timed) {
+      const double now[5] = {data, forward, loss_ms, backward, update};
+      for (int i = 0; i < 5; ++i) parts[i] += now[i];
+    }
+  };
+  step(false);  // warm-up
+  for (auto _ : state) step(true);
+  const double n = double(state.iterations());
+  const char* names[5] = {"data_ms", "forward_ms", "loss_ms", "backward_ms", "adam_ms"};
+  for (int i = 0; i < 5; ++i) state.counters[names[i]] = parts[i] / n;
+}
+BENCHMARK(BM_TrainStepParts)
+    ->ArgNames({"threads"})
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(6);
 
 }  // namespace
 }  // namespace flashmat
