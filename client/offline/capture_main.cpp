@@ -15,24 +15,6 @@
 namespace flashmat::client {
 namespace {
 
-// A whole-number flag in [lo, hi], or `fallback` when absent; throws with the flag's name.
-int int_flag(const ParsedArgs& args, const std::string& flag, int lo, int hi, int fallback) {
-  const std::string text = args.value(flag);
-  if (text.empty()) return fallback;
-  size_t used = 0;
-  int v = 0;
-  try {
-    v = std::stoi(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || v < lo || v > hi) {
-    throw std::invalid_argument(flag + " must be a whole number in [" + std::to_string(lo) + ", " +
-                                std::to_string(hi) + "], got '" + text + "'");
-  }
-  return v;
-}
-
 int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err) {
   namespace fsys = std::filesystem;
   try {
@@ -50,8 +32,8 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     PredictorOptions po;
     po.model_path = args.value("--model");
     po.allow_untrained = args.flag("--allow-untrained");
-    po.threads = int_flag(args, "--threads", 0, 256, 0);
-    po.symmetries = int_flag(args, "--symmetries", 1, 8, 1);
+    po.threads = to_int(args, "--threads", 0, 0, 256);
+    po.symmetries = to_int(args, "--symmetries", 1, 1, 8);
     if (po.threads > 0) at::set_num_threads(po.threads);
     auto predictor = Predictor::load(po);
 

@@ -28,8 +28,6 @@ std::set<std::string> join(std::initializer_list<std::set<std::string>> sets) {
   return out;
 }
 
-int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi);
-
 ClientConfig connection(const ParsedArgs& a) {
   ClientConfig c = config_from_env();
   c.url = a.value("--url", c.url);
@@ -56,19 +54,6 @@ std::vector<std::string> take_leading_connection(std::vector<std::string>& args)
   }
   args.erase(args.begin(), args.begin() + static_cast<std::ptrdiff_t>(i));
   return taken;
-}
-
-int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi) {
-  std::string v = a.value(name);
-  if (v.empty()) return fallback;
-  try {
-    size_t used = 0;
-    int n = std::stoi(v, &used);
-    if (used == v.size() && n >= lo && n <= hi) return n;
-  } catch (const std::exception&) {
-  }
-  throw UsageError(name + " must be an integer from " + std::to_string(lo) + " to " +
-                   std::to_string(hi));
 }
 
 double to_double(const ParsedArgs& a, const std::string& name, double fallback) {
@@ -235,6 +220,19 @@ int cmd_loadtest(const ParsedArgs& a, std::ostream& out) {
 }
 
 }  // namespace
+
+int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi) {
+  std::string v = a.value(name);
+  if (v.empty()) return fallback;
+  try {
+    size_t used = 0;
+    int n = std::stoi(v, &used);
+    if (used == v.size() && n >= lo && n <= hi) return n;
+  } catch (const std::exception&) {
+  }
+  throw UsageError(name + " must be an integer from " + std::to_string(lo) + " to " +
+                   std::to_string(hi));
+}
 
 const std::set<std::string>& capture_values() {
   static const std::set<std::string> v =

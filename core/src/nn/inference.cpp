@@ -180,10 +180,14 @@ Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmet
     at::Tensor encoded;
     {
       ScopedCpuAutocast autocast(bf16 && photos.device().is_cpu());
-      encoded = net.ptr()->forward_linear(apply_dihedral_image(photos, code).contiguous(), dropout);
+      encoded = net.ptr()->forward_linear(
+          code == 0 ? photos : apply_dihedral_image(photos, code).contiguous(), dropout);
     }
     Svbrdf maps = decode_network(encoded.to(at::kFloat));
-    back.push_back(apply_dihedral(maps, std::vector<int>(maps.batch(), inverse_dihedral(code))));
+    if (code != 0) {  // the identity pass needs no turning back
+      maps = apply_dihedral(maps, std::vector<int>(maps.batch(), inverse_dihedral(code)));
+    }
+    back.push_back(maps);
   }
   if (back.size() == 1) return back[0];
   auto mean = [&](at::Tensor Svbrdf::*field) {

@@ -169,19 +169,16 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   double elapsed_before = 0;
   const bool resuming = options.resume && fs::exists(checkpoint_path);
   if (!options.init_weights.empty() && !resuming) {
+    const WeightsFile file = read_safetensors(options.init_weights);
     ModelInfo init_info;
-    UNet init = load_model(options.init_weights, &init_info);
+    model_from_weights(file, options.init_weights, &init_info);  // checks the metadata
     if (network_config_to_json(init_info.config) != network_config_to_json(options.network)) {
       throw Error(ErrorCode::kInvalidArgument,
                   "init weights " + options.init_weights + " are for network " +
                       network_config_to_json(init_info.config) + ", not " +
                       network_config_to_json(options.network));
     }
-    at::NoGradGuard no_grad;
-    auto dst = net->named_parameters(), src = init->named_parameters();
-    for (const auto& p : src) dst[p.key()].copy_(p.value());
-    auto dst_buffers = net->named_buffers(), src_buffers = init->named_buffers();
-    for (const auto& b : src_buffers) dst_buffers[b.key()].copy_(b.value());
+    load_module_tensors(*net, file, options.init_weights);
     log << "starting from " << options.init_weights << " (" << init_info.training_steps
         << " steps)\n";
   }

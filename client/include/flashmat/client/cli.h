@@ -30,6 +30,10 @@ class UsageError : public std::runtime_error {
 ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::string>& values,
                       const std::set<std::string>& flags);
 
+// The integer value of option `name` in [lo, hi], or `fallback` when absent; throws UsageError
+// naming the option otherwise.
+int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi);
+
 // `flashmat capture` runs the network offline, without a server, in the flashmat-capture
 // helper next to this executable (which links the core and torch), so that every other
 // command starts in milliseconds instead of loading torch. Replaces the process; returns only
