@@ -1,7 +1,7 @@
 // flashmat-eval: the paper's Table 1 metrics (eval.h) for a trained model and
 // the built-in baselines, on the fixed procedural test set or a dataset folder.
-// Writes metrics.json, metrics.md and contact_sheet.png into --out and prints
-// the table.
+// Writes metrics.json, metrics.md, contact_sheet.png and (procedural sets) by_class.md
+// into --out and prints the table.
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -102,8 +102,7 @@ Args parse(int argc, char** argv) {
       kTool.fail("unknown argument '" + flag + "'");
     }
   }
-  if (a.dataset.empty() && a.samples == 0)
-    kTool.fail("--samples must be >= 1 for procedural data");
+  if (a.dataset.empty() && a.samples == 0) kTool.fail("--samples must be >= 1 for procedural data");
   return a;
 }
 
@@ -155,16 +154,26 @@ int main(int argc, char** argv) {
     methods.emplace_back("mean maps", constant_maps_baseline(training_mean_maps(
                                           synth, a.mean_samples, kValidationSeed + 7)));
     std::vector<std::pair<std::string, EvalMetrics>> results;
+    std::vector<std::pair<std::string, std::vector<std::pair<std::string, EvalMetrics>>>> by_class;
     for (const auto& [name, method] : methods) {
       std::cerr << "evaluating " << name << " on " << set.size() << " samples\n";
-      results.emplace_back(name, evaluate(method, set, a.batch));
+      std::vector<EvalMetrics> per_sample;
+      results.emplace_back(name, evaluate(method, set, a.batch, &per_sample));
+      if (!set.groups.empty())
+        by_class.emplace_back(name, average_by_group(per_sample, set.groups));
     }
     std::filesystem::create_directories(a.out);
     const std::filesystem::path out(a.out);
     write_text(out / "metrics.json", metrics_json(results, set.source) + "\n");
     const std::string table = metrics_markdown(results);
-    write_text(out / "metrics.md", "RMSE on " + set.source + ", " + std::to_string(set.size()) +
-                                       " samples\n\n" + table);
+    const std::string heading =
+        "RMSE on " + set.source + ", " + std::to_string(set.size()) + " samples";
+    write_text(out / "metrics.md", heading + "\n\n" + table);
+    // Where the errors are: by the main material's class (procedural sets only).
+    if (by_class.size() >= 2) {
+      write_text(out / "by_class.md",
+                 heading + ", by the main material's class\n\n" + group_markdown(by_class));
+    }
     auto sheet_methods = methods;
     if (a.sheet_model_only && !a.no_model) sheet_methods.resize(1);  // methods[0] is the model
     write_contact_sheet((out / "contact_sheet.png").string(), set, sheet_methods, int(a.rows));

@@ -3,9 +3,9 @@
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <torch/torch.h>
 
 #include "flashmat/error.h"
 #include "flashmat/eval.h"
@@ -63,6 +63,57 @@ TEST(Evaluate, ProceduralSetIsFixedBySeedAndBaselinesRun) {
   EXPECT_TRUE(std::isfinite(n.rendering));
 }
 
+TEST(Evaluate, PerSampleMetricsAverageToTheTotalAndGroupByClass) {
+  // Three samples with diffuse errors 0.1, 0.2, 0.3 against a prediction of 0.5.
+  EvalSet set = constant_set(0.4);
+  set.maps.diffuse[1].fill_(0.3);
+  set.maps.diffuse[2].fill_(0.2);
+  set.groups = {"wood", "metal", "wood"};
+  const MapPredictor predict = [](const at::Tensor& p) {
+    return constant_svbrdf(p.size(0), 32, 32, 0.5, 0.5, 0.04);
+  };
+  std::vector<EvalMetrics> per_sample;
+  const EvalMetrics total = evaluate(predict, set, 2, &per_sample);
+  ASSERT_EQ(per_sample.size(), 3u);
+  EXPECT_NEAR(per_sample[0].diffuse, 0.1, 1e-6);
+  EXPECT_NEAR(per_sample[1].diffuse, 0.2, 1e-6);
+  EXPECT_NEAR(per_sample[2].diffuse, 0.3, 1e-6);
+  EXPECT_EQ(per_sample[2].samples, 1);
+  EXPECT_NEAR(total.diffuse, 0.2, 1e-6);
+  EXPECT_NEAR(total.rendering,
+              (per_sample[0].rendering + per_sample[1].rendering + per_sample[2].rendering) / 3,
+              1e-9);
+
+  const auto groups = average_by_group(per_sample, set.groups);
+  ASSERT_EQ(groups.size(), 2u);  // sorted by name
+  EXPECT_EQ(groups[0].first, "metal");
+  EXPECT_EQ(groups[0].second.samples, 1);
+  EXPECT_NEAR(groups[0].second.diffuse, 0.2, 1e-6);
+  EXPECT_EQ(groups[1].first, "wood");
+  EXPECT_EQ(groups[1].second.samples, 2);
+  EXPECT_NEAR(groups[1].second.diffuse, 0.2, 1e-6);  // (0.1 + 0.3) / 2
+  EXPECT_THROW(average_by_group(per_sample, {"wood"}), Error);
+  EXPECT_THROW(average_by_group({}, {}), Error);
+
+  std::vector<EvalMetrics> naive_samples;
+  evaluate(naive_baseline(), set, 8, &naive_samples);
+  const auto naive_groups = average_by_group(naive_samples, set.groups);
+  const std::string md = group_markdown({{"network", groups}, {"naive", naive_groups}});
+  EXPECT_NE(md.find("| metal | 1 |"), std::string::npos);
+  EXPECT_NE(md.find("| wood | 2 |"), std::string::npos);
+  EXPECT_NE(md.find("network / naive"), std::string::npos);
+  EXPECT_THROW(group_markdown({{"network", groups}}), Error);
+  EXPECT_THROW(group_markdown({{"network", groups}, {"naive", {groups[0]}}}), Error);
+}
+
+TEST(Evaluate, ProceduralSetNamesEachSamplesClass) {
+  SynthConfig c;
+  c.size = 32;
+  c.classes = {"metal"};
+  const EvalSet set = procedural_eval_set(c, 5, 3);
+  EXPECT_EQ(set.groups, std::vector<std::string>(5, "metal"));
+}
+
 TEST(Evaluate, ReportsAndContactSheet) {
   const EvalSet set = constant_set(0.4);
   std::vector<std::pair<std::string, EvalMetrics>> results = {
@@ -85,13 +136,15 @@ TEST(Evaluate, ReportsAndContactSheet) {
 
 TEST(Evaluate, PhotoFolderGivesASheetWithoutGroundTruth) {
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / ("flashmat_photos_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("flashmat_photos_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   EXPECT_THROW(photo_folder_set(dir.string(), {}), Error);  // missing folder
   fs::create_directories(dir);
   EXPECT_THROW(photo_folder_set(dir.string(), {}), Error);  // no photos in it
   // Two real encoded photos of different sizes and formats, and a file that is not a photo.
-  cv::Mat a(300, 400, CV_8UC3, cv::Scalar(40, 90, 160)), b(128, 128, CV_8UC3, cv::Scalar(200, 200, 200));
+  cv::Mat a(300, 400, CV_8UC3, cv::Scalar(40, 90, 160)),
+      b(128, 128, CV_8UC3, cv::Scalar(200, 200, 200));
   ASSERT_TRUE(cv::imwrite((dir / "b.png").string(), b));
   ASSERT_TRUE(cv::imwrite((dir / "a.jpg").string(), a));
   { std::ofstream((dir / "notes.txt")) << "not a photo"; }

@@ -33,6 +33,9 @@ struct EvalSet {
   at::Tensor photos;   // [N,3,S,S] linear, CPU
   Svbrdf maps;         // ground truth, CPU
   std::string source;  // "procedural seed N" or the dataset path
+  // Per-sample group for breakdowns: the main material's class on procedural sets; empty
+  // when unknown (datasets, photos).
+  std::vector<std::string> groups;
   int64_t size() const { return photos.defined() ? photos.size(0) : 0; }
 };
 
@@ -59,8 +62,14 @@ extern const std::vector<std::array<double, 3>> kEvaluationLights;
 // clipped to [0,1].
 at::Tensor evaluation_render(const Svbrdf& maps, size_t index);
 
-// Runs `method` over the set in batches of `batch` and averages the metrics.
-EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch = 8);
+// Runs `method` over the set in batches of `batch` and averages the metrics. With
+// `per_sample`, also returns each sample's own metrics (samples = 1 each), in set order.
+EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch = 8,
+                     std::vector<EvalMetrics>* per_sample = nullptr);
+// Averages per-sample metrics by group, groups sorted by name. Throws kInvalidArgument when
+// the two lists differ in length or are empty.
+std::vector<std::pair<std::string, EvalMetrics>> average_by_group(
+    const std::vector<EvalMetrics>& per_sample, const std::vector<std::string>& groups);
 
 MapPredictor naive_baseline();
 MapPredictor constant_maps_baseline(const Svbrdf& mean_maps);  // mean_maps: [1,*,1,1]
@@ -74,6 +83,13 @@ MapPredictor network_method(UNet net, bool bf16 = false, int symmetries = 1);
 std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>& results,
                          const std::string& set_description);
 std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetrics>>& results);
+// A markdown table of where the errors are: one row per group with its sample count, every
+// method's re-rendering RMSE, the first method's over the second's (a ratio), and the first
+// method's map RMSEs. `by_method` pairs each method's name with its average_by_group result;
+// all must hold the same groups. Throws kInvalidArgument otherwise.
+std::string group_markdown(
+    const std::vector<std::pair<std::string, std::vector<std::pair<std::string, EvalMetrics>>>>&
+        by_method);
 
 // Contact sheet PNG: one row per sample (up to `rows`): input, then for the ground truth (when
 // the set has maps; real photos have none) and each method its four maps and renders under two

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -25,6 +26,31 @@ const std::vector<std::array<double, 3>> kEvaluationLights = {
     {1.6, 0.0, 0.9},    {0.0, 1.6, 0.9},  {-1.2, -1.2, 1.0},                    // low, grazing
 };
 
+namespace {
+
+// The mean of per-sample metrics, weighted by their sample counts.
+EvalMetrics average(const std::vector<EvalMetrics>& list) {
+  EvalMetrics m;
+  for (const EvalMetrics& e : list) {
+    const double w = double(e.samples);
+    m.normal += e.normal * w;
+    m.diffuse += e.diffuse * w;
+    m.roughness += e.roughness * w;
+    m.specular += e.specular * w;
+    m.rendering += e.rendering * w;
+    m.samples += e.samples;
+  }
+  const double n = double(std::max<int64_t>(m.samples, 1));
+  m.normal /= n;
+  m.diffuse /= n;
+  m.roughness /= n;
+  m.specular /= n;
+  m.rendering /= n;
+  return m;
+}
+
+}  // namespace
+
 EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed) {
   if (samples < 1) throw Error(ErrorCode::kInvalidArgument, "evaluation needs >= 1 sample");
   SynthConfig c = config;
@@ -33,12 +59,17 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
   at::Generator gen = make_cpu_generator(seed);
   std::vector<at::Tensor> photos;
   std::vector<Svbrdf> maps;
+  std::vector<std::string> groups;
   for (int64_t done = 0; done < samples; done += 8) {
     SynthesisBatch b = synth.next(std::min<int64_t>(8, samples - done), gen);
     photos.push_back(b.photo);
     maps.push_back(b.maps);
+    const at::Tensor ids = b.class_ids.to(at::kCPU, at::kLong).contiguous();
+    for (int64_t i = 0; i < ids.numel(); ++i)
+      groups.push_back(material_class_names().at(size_t(ids.data_ptr<int64_t>()[i])));
   }
-  return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed)};
+  return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed),
+          std::move(groups)};
 }
 
 EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples) {
@@ -74,7 +105,8 @@ EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options) {
   std::vector<fs::path> files;
   for (const auto& entry : fs::directory_iterator(dir, ec)) {
     std::string ext = entry.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+    std::transform(ext.begin(), ext.end(), ext.begin(),
+                   [](unsigned char c) { return std::tolower(c); });
     if (entry.is_regular_file() && (ext == ".jpg" || ext == ".jpeg" || ext == ".png"))
       files.push_back(entry.path());
   }
@@ -100,38 +132,57 @@ at::Tensor evaluation_render(const Svbrdf& maps, size_t index) {
   return render(maps, light, geometry.camera(b, opts)).clamp(0.0, 1.0);
 }
 
-EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch) {
+EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch,
+                     std::vector<EvalMetrics>* per_sample) {
   if (set.size() == 0 || batch < 1) {
     throw Error(ErrorCode::kInvalidArgument, "evaluation needs samples and a batch >= 1");
   }
   at::NoGradGuard no_grad;
-  EvalMetrics m;
   auto rmse = [](const at::Tensor& a, const at::Tensor& b) {  // per sample [B]
     return (a - b).square().flatten(1).mean(1).sqrt();
   };
+  auto values = [](const at::Tensor& t) {
+    const at::Tensor c = t.to(at::kCPU, at::kDouble).contiguous();
+    return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
+  };
+  std::vector<EvalMetrics> samples;
+  samples.reserve(size_t(set.size()));
   for (int64_t start = 0; start < set.size(); start += batch) {
     const int64_t len = std::min(batch, set.size() - start);
     const Svbrdf gt = set.maps.slice(start, len);
     Svbrdf pred = method(set.photos.narrow(0, start, len)).to(at::kFloat);
     pred.check();
-    m.normal += rmse((pred.normal + 1) * 0.5, (gt.normal + 1) * 0.5).sum().item<double>();
-    m.diffuse += rmse(pred.diffuse, gt.diffuse).sum().item<double>();
-    m.roughness += rmse(pred.roughness, gt.roughness).sum().item<double>();
-    m.specular += rmse(pred.specular, gt.specular).sum().item<double>();
+    at::Tensor rendering = at::zeros({len}, at::kDouble);
     for (size_t l = 0; l < kEvaluationLights.size(); ++l) {
-      m.rendering +=
-          rmse(evaluation_render(pred, l), evaluation_render(gt, l)).sum().item<double>() /
-          double(kEvaluationLights.size());
+      rendering += rmse(evaluation_render(pred, l), evaluation_render(gt, l)).to(at::kDouble);
+    }
+    rendering /= double(kEvaluationLights.size());
+    const auto normal = values(rmse((pred.normal + 1) * 0.5, (gt.normal + 1) * 0.5));
+    const auto diffuse = values(rmse(pred.diffuse, gt.diffuse));
+    const auto roughness = values(rmse(pred.roughness, gt.roughness));
+    const auto specular = values(rmse(pred.specular, gt.specular));
+    const auto render = values(rendering);
+    for (int64_t i = 0; i < len; ++i) {
+      samples.push_back({normal[i], diffuse[i], roughness[i], specular[i], render[i], 1});
     }
   }
-  const double n = double(set.size());
-  m.normal /= n;
-  m.diffuse /= n;
-  m.roughness /= n;
-  m.specular /= n;
-  m.rendering /= n;
-  m.samples = set.size();
+  const EvalMetrics m = average(samples);
+  if (per_sample) *per_sample = std::move(samples);
   return m;
+}
+
+std::vector<std::pair<std::string, EvalMetrics>> average_by_group(
+    const std::vector<EvalMetrics>& per_sample, const std::vector<std::string>& groups) {
+  if (per_sample.empty() || per_sample.size() != groups.size()) {
+    throw Error(ErrorCode::kInvalidArgument, "grouping needs one group per sample (" +
+                                                 std::to_string(per_sample.size()) + " samples, " +
+                                                 std::to_string(groups.size()) + " groups)");
+  }
+  std::map<std::string, std::vector<EvalMetrics>> members;
+  for (size_t i = 0; i < groups.size(); ++i) members[groups[i]].push_back(per_sample[i]);
+  std::vector<std::pair<std::string, EvalMetrics>> out;
+  for (const auto& [name, list] : members) out.emplace_back(name, average(list));
+  return out;
 }
 
 MapPredictor naive_baseline() {
@@ -195,6 +246,43 @@ std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetric
   for (const auto& [name, m] : results) {
     std::snprintf(buf, sizeof buf, "| %s | %.4f | %.4f | %.4f | %.4f | %.4f |\n", name.c_str(),
                   m.rendering, m.normal, m.diffuse, m.specular, m.roughness);
+    s << buf;
+  }
+  return s.str();
+}
+
+std::string group_markdown(
+    const std::vector<std::pair<std::string, std::vector<std::pair<std::string, EvalMetrics>>>>&
+        by_method) {
+  if (by_method.size() < 2) {
+    throw Error(ErrorCode::kInvalidArgument, "a group table needs at least two methods");
+  }
+  const auto& first = by_method[0].second;
+  for (const auto& [name, groups] : by_method) {
+    bool same = groups.size() == first.size();
+    for (size_t g = 0; same && g < groups.size(); ++g) same = groups[g].first == first[g].first;
+    if (!same) throw Error(ErrorCode::kInvalidArgument, "method " + name + " has other groups");
+  }
+  std::ostringstream s;
+  s << "| group | samples |";
+  for (const auto& [name, groups] : by_method) s << " " << name << " re-rendering |";
+  s << " " << by_method[0].first << " / " << by_method[1].first << " | " << by_method[0].first
+    << " normal | diffuse | specular | roughness |\n|---|---|";
+  for (size_t i = 0; i < by_method.size() + 5; ++i) s << "---|";
+  s << "\n";
+  char buf[64];
+  for (size_t g = 0; g < first.size(); ++g) {
+    const EvalMetrics& m = first[g].second;
+    s << "| " << first[g].first << " | " << m.samples << " |";
+    for (const auto& [name, groups] : by_method) {
+      std::snprintf(buf, sizeof buf, " %.4f |", groups[g].second.rendering);
+      s << buf;
+    }
+    const double other = by_method[1].second[g].second.rendering;
+    std::snprintf(buf, sizeof buf, " %.3f |", other > 0 ? m.rendering / other : 0.0);
+    s << buf;
+    std::snprintf(buf, sizeof buf, " %.4f | %.4f | %.4f | %.4f |\n", m.normal, m.diffuse,
+                  m.specular, m.roughness);
     s << buf;
   }
   return s.str();
