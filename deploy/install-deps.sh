@@ -18,6 +18,7 @@ PACKAGES=(
   libopenblas0-openmp     # fast BLAS (the default libblas.so.3 is the slow reference one)
   zlib1g-dev              # maps.zip
   curl                    # used by the README's main command and the deploy tests
+  nginx openssl           # tests/service/nginx_test.cpp serves deploy/nginx/flashmat.conf
 )
 
 SUDO=""
@@ -33,6 +34,13 @@ if [ ${#missing[@]} -gt 0 ]; then
   export DEBIAN_FRONTEND=noninteractive
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  # The tests run their own nginx; the package's default site on port 80, which Debian starts
+  # where systemd runs, is not wanted. Only when this script installed nginx.
+  if [[ " ${missing[*]} " == *" nginx "* ]] && command -v systemctl > /dev/null &&
+     systemctl is-enabled nginx > /dev/null 2>&1; then
+    $SUDO systemctl disable --now nginx > /dev/null 2>&1 || true
+    echo "install-deps: nginx installed for the tests; its system service is left disabled"
+  fi
 fi
 
 # Point libblas.so.3 / liblapack.so.3 at OpenBLAS (OpenMP build) instead of the reference BLAS.

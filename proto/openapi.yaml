@@ -53,6 +53,10 @@ info:
     - queue-full 503: too many captures waiting (with Retry-After)
     - shutting-down 503: the server is draining (with Retry-After)
     - not-ready 503: /readyz only
+    Answered by the reverse proxy (deploy/nginx/flashmat.conf) in the same format:
+    - rate-limited 429: the client's request rate is over the proxy's limit (with Retry-After)
+    - upstream-unavailable 502: the server did not answer the proxy (with Retry-After)
+    - not-found 404 and payload-too-large 413 as above, for routes and bodies refused there
 servers:
   - url: http://127.0.0.1:8080
 security:
