@@ -137,19 +137,24 @@ void expect_problem(const httplib::Result& r, int status, const std::string& slu
       << slug;
 }
 
-TEST(NginxFront, ConfigPassesNginxCheck) {
+// nginx started in front of an in-process server; each test has its own (fresh rate zones).
+class NginxFront : public ::testing::Test {
+ protected:
+  NginxFront() : server(std::make_unique<InProcessServer>()), nginx(dir, server->port()) {
+    nginx.start();
+  }
   TempDir dir;
-  Nginx nginx(dir, free_port());
+  std::unique_ptr<InProcessServer> server;
+  Nginx nginx;
+};
+
+TEST_F(NginxFront, ConfigPassesNginxCheck) {
   const ProcessResult r = nginx.check();
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("test is successful"), std::string::npos) << r.err;
 }
 
-TEST(NginxFront, ProxiesTheApiOverHttpsEndToEnd) {
-  TempDir dir;
-  InProcessServer server;
-  Nginx nginx(dir, server.port());
-  nginx.start();
+TEST_F(NginxFront, ProxiesTheApiOverHttpsEndToEnd) {
   auto c = nginx.https();
 
   auto r = upload(c, jpeg_photo(11));
@@ -190,11 +195,7 @@ TEST(NginxFront, ProxiesTheApiOverHttpsEndToEnd) {
   expect_problem(c.Get("/admin"), 404, "not-found");  // outside the API: nginx answers
 }
 
-TEST(NginxFront, PlainHttpRedirectsToHttps) {
-  TempDir dir;
-  InProcessServer server;
-  Nginx nginx(dir, server.port());
-  nginx.start();
+TEST_F(NginxFront, PlainHttpRedirectsToHttps) {
   const RawResponse r =
       raw_request(nginx.http_port(),
                   "GET /v1/captures HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n");
@@ -202,11 +203,7 @@ TEST(NginxFront, PlainHttpRedirectsToHttps) {
   EXPECT_NE(r.text.find("Location: https://127.0.0.1/v1/captures"), std::string::npos) << r.text;
 }
 
-TEST(NginxFront, RefusesOversizedUploadsAndFastClientsAsProblems) {
-  TempDir dir;
-  InProcessServer server;
-  Nginx nginx(dir, server.port());
-  nginx.start();
+TEST_F(NginxFront, RefusesOversizedUploadsAndFastClientsAsProblems) {
   auto c = nginx.https();
   // Over the 25 MiB that server and proxy share: refused at the edge.
   expect_problem(upload(c, std::string(26u << 20, 'x')), 413, "payload-too-large");
@@ -233,11 +230,7 @@ TEST(NginxFront, RefusesOversizedUploadsAndFastClientsAsProblems) {
   EXPECT_EQ(c.Get("/healthz")->status, 200);  // reads have their own, larger allowance
 }
 
-TEST(NginxFront, AnswersForADownServerWithARetryableProblem) {
-  TempDir dir;
-  auto server = std::make_unique<InProcessServer>();
-  Nginx nginx(dir, server->port());
-  nginx.start();
+TEST_F(NginxFront, AnswersForADownServerWithARetryableProblem) {
   server.reset();  // nothing listens upstream now
   auto c = nginx.https();
   auto r = c.Get(proto::captures_path().c_str());
