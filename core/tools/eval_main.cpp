@@ -1,7 +1,7 @@
-// flashmat-eval: the paper's Table 1 metrics (eval.h) for a trained model and
-// the built-in baselines, on the fixed procedural test set or a dataset folder.
-// Writes metrics.json, metrics.md, contact_sheet.png and (procedural sets) by_class.md
-// into --out and prints the table.
+// flashmat-eval: the paper's Table 1 metrics (eval.h) for a trained model and the built-in
+// baselines, on the fixed procedural test set or a dataset folder. Writes metrics.json,
+// metrics.md, contact_sheet.png and (procedural sets) by_class.md into --out and prints the
+// table.
 #include <filesystem>
 #include <fstream>
 #include <iostream>

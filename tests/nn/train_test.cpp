@@ -1,5 +1,4 @@
-// Training runs: outputs, exact resume, stop requests, refusals, dataset input,
-// the plot.
+// Training runs: outputs, exact resume, stop requests, refusals, dataset input, the plot.
 #include <atomic>
 #include <filesystem>
 #include <fstream>
