@@ -12,18 +12,23 @@ namespace {
 constexpr const char* kNginx = "/usr/sbin/nginx";
 constexpr const char* kOpenssl = "/usr/bin/openssl";
 
-// A free loopback port: bound, read and released (nginx needs numbers in its config).
-int free_port() {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof addr;
-  const bool ok = bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
-                  getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0;
-  close(fd);
-  if (!ok) throw std::runtime_error("no free loopback port");
-  return ntohs(addr.sin_port);
+// Free loopback ports for nginx's config: all bound at once (so they differ), read, released.
+std::vector<int> free_ports(size_t count) {
+  std::vector<int> fds, ports;
+  for (size_t k = 0; k < count; ++k) {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    fds.push_back(fd);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof addr;
+    if (bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
+        getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0)
+      ports.push_back(ntohs(addr.sin_port));
+  }
+  for (int fd : fds) close(fd);
+  if (ports.size() != count) throw std::runtime_error("no free loopback ports");
+  return ports;
 }
 
 // Replaces the one occurrence of `from`; throws if it is missing, so a reshaped config fails
@@ -49,8 +54,9 @@ class Nginx {
         dir);
     if (made.code != 0) throw std::runtime_error("openssl req failed: " + made.err);
 
-    http_port_ = free_port();
-    https_port_ = free_port();
+    const std::vector<int> ports = free_ports(2);
+    http_port_ = ports[0];
+    https_port_ = ports[1];
     std::string site = read_file(std::string(FLASHMAT_SOURCE_DIR) + "/deploy/nginx/flashmat.conf");
     replace_once(site, "server 127.0.0.1:8080;",
                  "server 127.0.0.1:" + std::to_string(upstream_port) + ";");
