@@ -153,8 +153,8 @@ int main(int argc, char** argv) {
     // The training distribution's mean, from its own fixed seed (not the test seed).
     methods.emplace_back("mean maps", constant_maps_baseline(training_mean_maps(
                                           synth, a.mean_samples, kValidationSeed + 7)));
-    std::vector<std::pair<std::string, EvalMetrics>> results;
-    std::vector<std::pair<std::string, std::vector<std::pair<std::string, EvalMetrics>>>> by_class;
+    NamedMetrics results;
+    std::vector<std::pair<std::string, NamedMetrics>> by_class;
     for (const auto& [name, method] : methods) {
       std::cerr << "evaluating " << name << " on " << set.size() << " samples\n";
       std::vector<EvalMetrics> per_sample;

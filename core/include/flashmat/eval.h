@@ -62,14 +62,17 @@ extern const std::vector<std::array<double, 3>> kEvaluationLights;
 // clipped to [0,1].
 at::Tensor evaluation_render(const Svbrdf& maps, size_t index);
 
+// Metrics with a name each: one per method, or one per group of samples.
+using NamedMetrics = std::vector<std::pair<std::string, EvalMetrics>>;
+
 // Runs `method` over the set in batches of `batch` and averages the metrics. With
 // `per_sample`, also returns each sample's own metrics (samples = 1 each), in set order.
 EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch = 8,
                      std::vector<EvalMetrics>* per_sample = nullptr);
 // Averages per-sample metrics by group, groups sorted by name. Throws kInvalidArgument when
 // the two lists differ in length or are empty.
-std::vector<std::pair<std::string, EvalMetrics>> average_by_group(
-    const std::vector<EvalMetrics>& per_sample, const std::vector<std::string>& groups);
+NamedMetrics average_by_group(const std::vector<EvalMetrics>& per_sample,
+                              const std::vector<std::string>& groups);
 
 MapPredictor naive_baseline();
 MapPredictor constant_maps_baseline(const Svbrdf& mean_maps);  // mean_maps: [1,*,1,1]
@@ -87,9 +90,7 @@ std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetric
 // method's re-rendering RMSE, the first method's over the second's (a ratio), and the first
 // method's map RMSEs. `by_method` pairs each method's name with its average_by_group result;
 // all must hold the same groups. Throws kInvalidArgument otherwise.
-std::string group_markdown(
-    const std::vector<std::pair<std::string, std::vector<std::pair<std::string, EvalMetrics>>>>&
-        by_method);
+std::string group_markdown(const std::vector<std::pair<std::string, NamedMetrics>>& by_method);
 
 // Contact sheet PNG: one row per sample (up to `rows`): input, then for the ground truth (when
 // the set has maps; real photos have none) and each method its four maps and renders under two

@@ -64,9 +64,8 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
     SynthesisBatch b = synth.next(std::min<int64_t>(8, samples - done), gen);
     photos.push_back(b.photo);
     maps.push_back(b.maps);
-    const at::Tensor ids = b.class_ids.to(at::kCPU, at::kLong).contiguous();
-    for (int64_t i = 0; i < ids.numel(); ++i)
-      groups.push_back(material_class_names().at(size_t(ids.data_ptr<int64_t>()[i])));
+    for (int64_t i = 0; i < b.class_ids.numel(); ++i)  // a CPU batch: c.device is "cpu"
+      groups.push_back(material_class_names().at(size_t(b.class_ids[i].item<int64_t>())));
   }
   return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed),
           std::move(groups)};
@@ -171,8 +170,8 @@ EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t bat
   return m;
 }
 
-std::vector<std::pair<std::string, EvalMetrics>> average_by_group(
-    const std::vector<EvalMetrics>& per_sample, const std::vector<std::string>& groups) {
+NamedMetrics average_by_group(const std::vector<EvalMetrics>& per_sample,
+                              const std::vector<std::string>& groups) {
   if (per_sample.empty() || per_sample.size() != groups.size()) {
     throw Error(ErrorCode::kInvalidArgument, "grouping needs one group per sample (" +
                                                  std::to_string(per_sample.size()) + " samples, " +
@@ -180,7 +179,7 @@ std::vector<std::pair<std::string, EvalMetrics>> average_by_group(
   }
   std::map<std::string, std::vector<EvalMetrics>> members;
   for (size_t i = 0; i < groups.size(); ++i) members[groups[i]].push_back(per_sample[i]);
-  std::vector<std::pair<std::string, EvalMetrics>> out;
+  NamedMetrics out;
   for (const auto& [name, list] : members) out.emplace_back(name, average(list));
   return out;
 }
@@ -251,9 +250,7 @@ std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetric
   return s.str();
 }
 
-std::string group_markdown(
-    const std::vector<std::pair<std::string, std::vector<std::pair<std::string, EvalMetrics>>>>&
-        by_method) {
+std::string group_markdown(const std::vector<std::pair<std::string, NamedMetrics>>& by_method) {
   if (by_method.size() < 2) {
     throw Error(ErrorCode::kInvalidArgument, "a group table needs at least two methods");
   }
