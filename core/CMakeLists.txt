@@ -8,6 +8,10 @@ flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
   DEPS ${OpenCV_LIBS} PkgConfig::EXIF SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
 flashmat_add_module(maps ${CMAKE_CURRENT_SOURCE_DIR}/src/maps TORCH DEPS ${OpenCV_LIBS})
 flashmat_add_module(render ${CMAKE_CURRENT_SOURCE_DIR}/src/render TORCH DEPS flashmat_maps)
+# The fused render kernels are written for the vectoriser (see render_fused.cpp): their loops
+# need sqrt without errno and `omp simd`; these flags would not match the shared PCH.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/render/render_fused.cpp PROPERTIES
+  COMPILE_OPTIONS "-fopenmp-simd;-fno-math-errno;-fno-trapping-math" SKIP_PRECOMPILE_HEADERS ON)
 flashmat_add_module(synth ${CMAKE_CURRENT_SOURCE_DIR}/src/synth TORCH DEPS flashmat_render)
 flashmat_add_module(nn ${CMAKE_CURRENT_SOURCE_DIR}/src/nn TORCH
   DEPS flashmat_synth flashmat_photo Threads::Threads

@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 namespace flashmat::detail {
 namespace {
@@ -38,96 +40,152 @@ struct Scene {
   }
 };
 
+// Kernels are written for the compiler's vectoriser: a row of texels is one `omp simd` loop
+// of straight-line code (selects, no calls but inlined ones), and the float entry points are
+// compiled for AVX-512, AVX2 and baseline x86-64, chosen at load time (target_clones), because
+// the project builds for baseline x86-64 and the loss spends most of a training step here.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define FLASHMAT_INLINE inline __attribute__((always_inline))
+#define FLASHMAT_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define FLASHMAT_INLINE inline
+#define FLASHMAT_CLONES
+#endif
+
 template <typename T>
-inline void unit(T x, T y, T z, T out[3], T* length_sq = nullptr) {
-  const T l2 = x * x + y * y + z * z;
-  if (length_sq) *length_sq = l2;
-  const T inv = T(1) / std::sqrt(std::max(l2, T(1e-24)));
-  out[0] = x * inv, out[1] = y * inv, out[2] = z * inv;
+FLASHMAT_INLINE T reciprocal_length(T x, T y, T z) {
+  return T(1) / std::sqrt(std::max(x * x + y * y + z * z, T(1e-24)));
+}
+
+// 2^x for the Fresnel weight's exponent (x in [-12.6, 0]). float: round to the nearest integer
+// n, 2^n from the exponent bits, 2^f (|f| <= 0.5) by a degree-6 series (relative error
+// ~1.2e-7), so that the loop vectorises; double keeps the library function (tests).
+FLASHMAT_INLINE double exp2_loop(double x) { return std::exp2(x); }
+FLASHMAT_INLINE float exp2_loop(float x) {
+  x = std::min(0.0f, std::max(-100.0f, x));
+  const float rounded = (x + 12582912.0f) - 12582912.0f;  // 1.5 * 2^23: round to integer
+  const float y = (x - rounded) * 0.69314718f;
+  const float p =
+      1.0f + y * (1.0f + y * (0.5f + y * (1.0f / 6 +
+                                          y * (1.0f / 24 + y * (1.0f / 120 + y * (1.0f / 720))))));
+  const int32_t bits = (static_cast<int32_t>(rounded) + 127) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
 }
 
 // Everything about one texel that does not depend on the colour channel.
 template <typename T>
 struct Texel {
-  T l[3], v[3], hv[3];
+  T lx, ly, lz, vx, vy, vz, hx, hy, hz;
   T nh_raw, nl_raw, nv_raw, nh, nl, nv;
-  T rough, alpha, a2, k, q, D, m_l, m_v, G1l, G1v, G, fresnel_w, falloff;
+  T raw_rough, alpha, a2, k, q, D, m_l, m_v, G1l, G1v, G, fresnel_w, falloff;
+};
 
-  Texel(const Scene<T>& sc, int64_t b, int64_t i, int64_t j) {
-    const int64_t base3 = b * 3 * sc.plane, p = i * sc.w + j;
-    const T px = T(2 * j + 1) / T(sc.w) - T(1), py = T(1) - T(2 * i + 1) / T(sc.h);
-    const T* L = sc.lwp + 3 * b;
-    const T* C = sc.cwp + 3 * b;
-    T dist_sq = 1;
-    if (sc.light_point) unit(L[0] - px, L[1] - py, L[2], l, &dist_sq); else unit(L[0], L[1], L[2], l);
-    if (sc.camera_point) unit(C[0] - px, C[1] - py, C[2], v); else unit(C[0], C[1], C[2], v);
-    unit(l[0] + v[0], l[1] + v[1], l[2] + v[2], hv);
-    falloff = sc.light_point ? T(1) / dist_sq : T(1);
-    const T nx = sc.np[base3 + p], ny = sc.np[base3 + sc.plane + p], nz = sc.np[base3 + 2 * sc.plane + p];
-    nh_raw = nx * hv[0] + ny * hv[1] + nz * hv[2];
-    nl_raw = nx * l[0] + ny * l[1] + nz * l[2];
-    nv_raw = nx * v[0] + ny * v[1] + nz * v[2];
-    nh = std::max(T(0), nh_raw), nl = std::max(T(0), nl_raw), nv = std::max(T(0), nv_raw);
-    const T vh = std::max(T(0), v[0] * hv[0] + v[1] * hv[1] + v[2] * hv[2]);
-    rough = std::max(sc.rp[b * sc.plane + p], T(ggx::kMinRoughness));
-    alpha = rough * rough, a2 = alpha * alpha, k = alpha * T(0.5);
-    q = nh * nh * (a2 - 1) + 1;
-    const T qc = std::max(T(0.001), q);
-    D = a2 / (T(M_PI) * qc * qc);
-    m_l = nl * (1 - k) + k, m_v = nv * (1 - k) + k;
-    G1l = T(1) / std::max(T(0.001), m_l), G1v = T(1) / std::max(T(0.001), m_v);
-    G = G1l * G1v;
-    fresnel_w = std::exp2((T(-5.55473) * vh - T(6.98316)) * vh);
+// One row of the plane: the sample's light and camera, its flat offsets.
+template <typename T>
+struct Row {
+  const T *L, *C, *I;
+  int64_t base3, p0, b;
+  T py, inv_w;
+
+  Row(const Scene<T>& sc, int64_t row) {
+    b = row / sc.h;
+    const int64_t i = row % sc.h;
+    base3 = b * 3 * sc.plane, p0 = i * sc.w;
+    L = sc.lwp + 3 * b, C = sc.cwp + 3 * b, I = sc.lip + sc.li_channels * b;
+    py = T(1) - T(2 * i + 1) / T(sc.h), inv_w = T(1) / T(sc.w);
   }
 };
 
-// Calls body(texel, b, p, base3, I) for every texel (b: sample, p: pixel index in the plane,
-// base3: offset of the sample's 3-channel block, I: its light intensity); rows go to threads.
-template <typename T, typename Body>
-void for_each_texel(const Scene<T>& sc, Body&& body) {
-  at::parallel_for(0, sc.batch * sc.h, 16, [&](int64_t begin, int64_t end) {
-    for (int64_t row = begin; row < end; ++row) {
-      const int64_t b = row / sc.h, i = row % sc.h, base3 = b * 3 * sc.plane;
-      const T* I = sc.lip + sc.li_channels * b;
-      for (int64_t j = 0; j < sc.w; ++j) body(Texel<T>(sc, b, i, j), b, i * sc.w + j, base3, I);
-    }
-  });
+template <typename T, bool kLightPoint, bool kCameraPoint>
+FLASHMAT_INLINE Texel<T> texel_at(const Scene<T>& sc, const Row<T>& r, int j) {
+  Texel<T> t;
+  const int64_t p = r.p0 + j;
+  const T px = T(2 * j + 1) * r.inv_w - T(1);  // int j: int64 -> float does not vectorise
+  T lx = r.L[0], ly = r.L[1], lz = r.L[2], vx = r.C[0], vy = r.C[1], vz = r.C[2];
+  if (kLightPoint) lx -= px, ly -= r.py;
+  if (kCameraPoint) vx -= px, vy -= r.py;
+  const T dist_sq = lx * lx + ly * ly + lz * lz;
+  const T il = reciprocal_length(lx, ly, lz), iv = reciprocal_length(vx, vy, vz);
+  t.lx = lx * il, t.ly = ly * il, t.lz = lz * il;
+  t.vx = vx * iv, t.vy = vy * iv, t.vz = vz * iv;
+  const T ih = reciprocal_length(t.lx + t.vx, t.ly + t.vy, t.lz + t.vz);
+  t.hx = (t.lx + t.vx) * ih, t.hy = (t.ly + t.vy) * ih, t.hz = (t.lz + t.vz) * ih;
+  t.falloff = kLightPoint ? T(1) / dist_sq : T(1);
+  const T nx = sc.np[r.base3 + p], ny = sc.np[r.base3 + sc.plane + p];
+  const T nz = sc.np[r.base3 + 2 * sc.plane + p];
+  t.nh_raw = nx * t.hx + ny * t.hy + nz * t.hz;
+  t.nl_raw = nx * t.lx + ny * t.ly + nz * t.lz;
+  t.nv_raw = nx * t.vx + ny * t.vy + nz * t.vz;
+  t.nh = std::max(T(0), t.nh_raw), t.nl = std::max(T(0), t.nl_raw);
+  t.nv = std::max(T(0), t.nv_raw);
+  const T vh = std::max(T(0), t.vx * t.hx + t.vy * t.hy + t.vz * t.hz);
+  t.raw_rough = sc.rp[r.b * sc.plane + p];
+  const T rough = std::max(t.raw_rough, T(ggx::kMinRoughness));
+  t.alpha = rough * rough, t.a2 = t.alpha * t.alpha, t.k = t.alpha * T(0.5);
+  t.q = t.nh * t.nh * (t.a2 - 1) + 1;
+  const T qc = std::max(T(0.001), t.q);
+  t.D = t.a2 / (T(M_PI) * qc * qc);
+  t.m_l = t.nl * (1 - t.k) + t.k, t.m_v = t.nv * (1 - t.k) + t.k;
+  t.G1l = T(1) / std::max(T(0.001), t.m_l), t.G1v = T(1) / std::max(T(0.001), t.m_v);
+  t.G = t.G1l * t.G1v;
+  t.fresnel_w = exp2_loop((T(-5.55473) * vh - T(6.98316)) * vh);
+  return t;
 }
 
-template <typename T>
-void forward_kernel(const Scene<T>& sc, T* out) {
-  for_each_texel(sc, [&](const Texel<T>& t, int64_t, int64_t p, int64_t base3, const T* I) {
+template <typename T, bool kLightPoint, bool kCameraPoint>
+FLASHMAT_INLINE void forward_row(const Scene<T>& sc, int64_t row, T* out) {
+  const Row<T> r(sc, row);
+  const int one = sc.li_channels == 1 ? 0 : 1;
+  const T I0 = r.I[0], I1 = r.I[one], I2 = r.I[2 * one];
+#pragma omp simd
+  for (int j = 0; j < int(sc.w); ++j) {
+    const Texel<T> t = texel_at<T, kLightPoint, kCameraPoint>(sc, r, j);
     const T scale = t.nl * t.falloff, gd = t.G * t.D * T(0.25);
-    for (int c = 0; c < 3; ++c) {
-      const int64_t at_c = base3 + c * sc.plane + p;
-      const T spec = sc.sp[at_c];
-      const T F = spec + (1 - spec) * t.fresnel_w;
-      const T value = sc.dp[at_c] * (1 - spec) * T(M_1_PI) + F * gd;
-      out[at_c] = value * scale * I[sc.li_channels == 1 ? 0 : c];
-    }
-  });
+    const int64_t a0 = r.base3 + r.p0 + j, a1 = a0 + sc.plane, a2 = a1 + sc.plane;
+    const T s0 = sc.sp[a0], s1 = sc.sp[a1], s2 = sc.sp[a2];
+    out[a0] = (sc.dp[a0] * (1 - s0) * T(M_1_PI) + (s0 + (1 - s0) * t.fresnel_w) * gd) * scale * I0;
+    out[a1] = (sc.dp[a1] * (1 - s1) * T(M_1_PI) + (s1 + (1 - s1) * t.fresnel_w) * gd) * scale * I1;
+    out[a2] = (sc.dp[a2] * (1 - s2) * T(M_1_PI) + (s2 + (1 - s2) * t.fresnel_w) * gd) * scale * I2;
+  }
 }
 
+// One colour channel of the backward pass: the diffuse and specular albedo gradients, and
+// its share of the weights the roughness and normal gradients need.
 template <typename T>
-void backward_kernel(const Scene<T>& sc, const T* grad_out, T* gn, T* gd, T* gr, T* gs) {
-  for_each_texel(sc, [&](const Texel<T>& t, int64_t b, int64_t p, int64_t base3, const T* I) {
-    const T scale = t.nl * t.falloff;
+FLASHMAT_INLINE void channel_grads(const Scene<T>& sc, const Texel<T>& t, int64_t at, T gi, T scale,
+                                   T gdv, T* gd, T* gs, T& spec_weight, T& value_weight) {
+  const T spec = sc.sp[at], diff = sc.dp[at];
+  const T F = spec + (1 - spec) * t.fresnel_w;
+  spec_weight += gi * F * T(0.25);
+  value_weight += gi * (diff * (1 - spec) * T(M_1_PI) + F * gdv);
+  gd[at] = gi * scale * (1 - spec) * T(M_1_PI);
+  gs[at] = gi * scale * (-diff * T(M_1_PI) + (1 - t.fresnel_w) * gdv);
+}
+
+template <typename T, bool kLightPoint, bool kCameraPoint>
+FLASHMAT_INLINE void backward_row(const Scene<T>& sc, int64_t row, const T* go, T* gn, T* gd, T* gr,
+                                  T* gs) {
+  const Row<T> r(sc, row);
+  const int one = sc.li_channels == 1 ? 0 : 1;
+  const T I0 = r.I[0], I1 = r.I[one], I2 = r.I[2 * one];
+#pragma omp simd
+  for (int j = 0; j < int(sc.w); ++j) {
+    const Texel<T> t = texel_at<T, kLightPoint, kCameraPoint>(sc, r, j);
+    const T scale = t.nl * t.falloff, gdv = t.G * t.D * T(0.25);
     // sum_c g_c I_c F_c / 4 (the specular lobe's weight) and the full per-texel value.
     T spec_weight = 0, value_weight = 0;
-    for (int c = 0; c < 3; ++c) {
-      const int64_t at_c = base3 + c * sc.plane + p;
-      const T gi = grad_out[at_c] * I[sc.li_channels == 1 ? 0 : c];
-      const T spec = sc.sp[at_c], diff = sc.dp[at_c];
-      const T F = spec + (1 - spec) * t.fresnel_w;
-      spec_weight += gi * F * T(0.25);
-      value_weight += gi * (diff * (1 - spec) * T(M_1_PI) + F * t.G * t.D * T(0.25));
-      gd[at_c] = gi * scale * (1 - spec) * T(M_1_PI);
-      gs[at_c] = gi * scale * (-diff * T(M_1_PI) + (1 - t.fresnel_w) * t.G * t.D * T(0.25));
-    }
+    const int64_t a0 = r.base3 + r.p0 + j;
+    channel_grads(sc, t, a0, go[a0] * I0, scale, gdv, gd, gs, spec_weight, value_weight);
+    channel_grads(sc, t, a0 + sc.plane, go[a0 + sc.plane] * I1, scale, gdv, gd, gs, spec_weight,
+                  value_weight);
+    channel_grads(sc, t, a0 + 2 * sc.plane, go[a0 + 2 * sc.plane] * I2, scale, gdv, gd, gs,
+                  spec_weight, value_weight);
     // Derivatives of D and G1 (zero where a max(0.001, .) clamp is active).
     const bool q_free = t.q > T(0.001);
-    const T q3 = t.q * t.q * t.q;
-    const T dD_da2 = q_free ? T(1) / (T(M_PI) * t.q * t.q) - 2 * t.a2 * t.nh * t.nh / (T(M_PI) * q3)
+    const T qs = q_free ? t.q : T(1), q3 = qs * qs * qs;
+    const T dD_da2 = q_free ? T(1) / (T(M_PI) * qs * qs) - 2 * t.a2 * t.nh * t.nh / (T(M_PI) * q3)
                             : T(1) / (T(M_PI) * T(1e-6));
     const T dD_dnh = q_free ? -4 * t.a2 * t.nh * (t.a2 - 1) / (T(M_PI) * q3) : T(0);
     const T dG1l_dm = t.m_l > T(0.001) ? -t.G1l * t.G1l : T(0);
@@ -135,24 +193,96 @@ void backward_kernel(const Scene<T>& sc, const T* grad_out, T* gn, T* gd, T* gr,
     // alpha: D through a2 = alpha^2, G1 through k = alpha / 2 and m = x (1 - k) + k.
     const T dG_dalpha = T(0.5) * (dG1l_dm * (1 - t.nl) * t.G1v + t.G1l * dG1v_dm * (1 - t.nv));
     const T dspec_dalpha = dG_dalpha * t.D + t.G * dD_da2 * 2 * t.alpha;
-    const T raw_rough = sc.rp[b * sc.plane + p];
-    gr[b * sc.plane + p] = raw_rough >= T(ggx::kMinRoughness)
-                               ? spec_weight * scale * dspec_dalpha * 2 * raw_rough : T(0);
+    gr[r.b * sc.plane + r.p0 + j] = t.raw_rough >= T(ggx::kMinRoughness)
+                                        ? spec_weight * scale * dspec_dalpha * 2 * t.raw_rough
+                                        : T(0);
     // Normal: through n.l (cosine factor and G1(l)), n.v (G1(v)) and n.h (D).
     const T d_nl = t.nl_raw >= 0 ? value_weight * t.falloff +
                                        spec_weight * scale * t.D * dG1l_dm * (1 - t.k) * t.G1v
                                  : T(0);
     const T d_nv = t.nv_raw >= 0 ? spec_weight * scale * t.D * t.G1l * dG1v_dm * (1 - t.k) : T(0);
     const T d_nh = t.nh_raw >= 0 ? spec_weight * scale * t.G * dD_dnh : T(0);
-    for (int c = 0; c < 3; ++c) {
-      gn[base3 + c * sc.plane + p] = d_nl * t.l[c] + d_nv * t.v[c] + d_nh * t.hv[c];
-    }
+    gn[a0] = d_nl * t.lx + d_nv * t.vx + d_nh * t.hx;
+    gn[a0 + sc.plane] = d_nl * t.ly + d_nv * t.vy + d_nh * t.hy;
+    gn[a0 + 2 * sc.plane] = d_nl * t.lz + d_nv * t.vz + d_nh * t.hz;
+  }
+}
+
+// Rows [begin, end), with the emitter kinds as compile-time constants.
+template <typename T>
+FLASHMAT_INLINE void forward_rows(const Scene<T>& sc, int64_t begin, int64_t end, T* out) {
+  for (int64_t row = begin; row < end; ++row) {
+    if (sc.light_point && sc.camera_point)
+      forward_row<T, true, true>(sc, row, out);
+    else if (sc.light_point)
+      forward_row<T, true, false>(sc, row, out);
+    else if (sc.camera_point)
+      forward_row<T, false, true>(sc, row, out);
+    else
+      forward_row<T, false, false>(sc, row, out);
+  }
+}
+
+template <typename T>
+FLASHMAT_INLINE void backward_rows(const Scene<T>& sc, int64_t begin, int64_t end, const T* go,
+                                   T* gn, T* gd, T* gr, T* gs) {
+  for (int64_t row = begin; row < end; ++row) {
+    if (sc.light_point && sc.camera_point)
+      backward_row<T, true, true>(sc, row, go, gn, gd, gr, gs);
+    else if (sc.light_point)
+      backward_row<T, true, false>(sc, row, go, gn, gd, gr, gs);
+    else if (sc.camera_point)
+      backward_row<T, false, true>(sc, row, go, gn, gd, gr, gs);
+    else
+      backward_row<T, false, false>(sc, row, go, gn, gd, gr, gs);
+  }
+}
+
+// The float entry points, one machine-code clone per instruction set.
+FLASHMAT_CLONES void forward_rows_float(const Scene<float>& sc, int64_t begin, int64_t end,
+                                        float* out) {
+  forward_rows(sc, begin, end, out);
+}
+FLASHMAT_CLONES void backward_rows_float(const Scene<float>& sc, int64_t begin, int64_t end,
+                                         const float* go, float* gn, float* gd, float* gr,
+                                         float* gs) {
+  backward_rows(sc, begin, end, go, gn, gd, gr, gs);
+}
+void forward_rows_any(const Scene<float>& sc, int64_t b, int64_t e, float* out) {
+  forward_rows_float(sc, b, e, out);
+}
+void forward_rows_any(const Scene<double>& sc, int64_t b, int64_t e, double* out) {
+  forward_rows(sc, b, e, out);
+}
+void backward_rows_any(const Scene<float>& sc, int64_t b, int64_t e, const float* go, float* gn,
+                       float* gd, float* gr, float* gs) {
+  backward_rows_float(sc, b, e, go, gn, gd, gr, gs);
+}
+void backward_rows_any(const Scene<double>& sc, int64_t b, int64_t e, const double* go, double* gn,
+                       double* gd, double* gr, double* gs) {
+  backward_rows(sc, b, e, go, gn, gd, gr, gs);
+}
+
+// Rows go to intra-op threads in blocks.
+template <typename T>
+void forward_kernel(const Scene<T>& sc, T* out) {
+  at::parallel_for(0, sc.batch * sc.h, 16,
+                   [&](int64_t begin, int64_t end) { forward_rows_any(sc, begin, end, out); });
+}
+
+template <typename T>
+void backward_kernel(const Scene<T>& sc, const T* go, T* gn, T* gd, T* gr, T* gs) {
+  at::parallel_for(0, sc.batch * sc.h, 16, [&](int64_t begin, int64_t end) {
+    backward_rows_any(sc, begin, end, go, gn, gd, gr, gs);
   });
 }
 
 template <typename F>
 void dispatch(at::ScalarType type, F&& f) {
-  if (type == at::kDouble) f(double{}); else f(float{});
+  if (type == at::kDouble)
+    f(double{});
+  else
+    f(float{});
 }
 
 struct RenderFunction : public torch::autograd::Function<RenderFunction> {
@@ -161,10 +291,12 @@ struct RenderFunction : public torch::autograd::Function<RenderFunction> {
                             const at::Tensor& specular, const at::Tensor& light_where,
                             const at::Tensor& camera_where, const at::Tensor& intensity,
                             bool light_point, bool camera_point) {
-    ctx->save_for_backward({normal, diffuse, roughness, specular, light_where, camera_where, intensity});
+    ctx->save_for_backward(
+        {normal, diffuse, roughness, specular, light_where, camera_where, intensity});
     ctx->saved_data["light_point"] = light_point;
     ctx->saved_data["camera_point"] = camera_point;
-    at::Tensor out = at::empty({diffuse.size(0), 3, diffuse.size(2), diffuse.size(3)}, diffuse.options());
+    at::Tensor out =
+        at::empty({diffuse.size(0), 3, diffuse.size(2), diffuse.size(3)}, diffuse.options());
     dispatch(out.scalar_type(), [&](auto tag) {
       using T = decltype(tag);
       Scene<T> sc(normal, diffuse, roughness, specular, light_where, camera_where, intensity,
@@ -185,8 +317,8 @@ struct RenderFunction : public torch::autograd::Function<RenderFunction> {
     at::Tensor gs = at::empty_like(saved[1]);
     dispatch(gd.scalar_type(), [&](auto tag) {
       using T = decltype(tag);
-      Scene<T> sc(saved[0], saved[1], saved[2], saved[3], saved[4], saved[5], saved[6],
-                  light_point, camera_point);
+      Scene<T> sc(saved[0], saved[1], saved[2], saved[3], saved[4], saved[5], saved[6], light_point,
+                  camera_point);
       backward_kernel<T>(sc, grad_out.data_ptr<T>(), gn.data_ptr<T>(), gd.data_ptr<T>(),
                          gr.data_ptr<T>(), gs.data_ptr<T>());
     });
@@ -198,11 +330,12 @@ struct RenderFunction : public torch::autograd::Function<RenderFunction> {
 
 bool can_render_fused(const Svbrdf& maps, const Light& light) {
   const auto type = maps.diffuse.scalar_type();
-  const bool same_type = maps.normal.scalar_type() == type && maps.roughness.scalar_type() == type &&
+  const bool same_type = maps.normal.scalar_type() == type &&
+                         maps.roughness.scalar_type() == type &&
                          maps.specular.scalar_type() == type;
   // Gradients for lights and cameras are not derived by hand: those go the tensor path.
-  const bool emitter_grad = at::GradMode::is_enabled() &&
-                            (light.intensity.requires_grad() || light.emitter.where.requires_grad());
+  const bool emitter_grad = at::GradMode::is_enabled() && (light.intensity.requires_grad() ||
+                                                           light.emitter.where.requires_grad());
   return maps.diffuse.device().is_cpu() && (type == at::kFloat || type == at::kDouble) &&
          same_type && !emitter_grad;
 }
