@@ -1,6 +1,10 @@
-// Renderer throughput: megapixels per second for render_flash at 256x256, batch 8, forward only
-// and forward + backward, on 1 and 2 intra-op threads. Run: build/bench/bench_render
+// Renderer throughput: megapixels per second for the flash render at 256x256, batch 8, forward
+// only and forward + backward, on 1 and 2 intra-op threads, for the fused kernels and for the
+// tensor-op path (the baseline, measured in the same run). Memory is kept as flashmat-train
+// keeps it (no mmap, no trim), so freshly touched pages do not dominate the backward pass.
+// Run: build/bench/bench_render
 #include <benchmark/benchmark.h>
+#include <malloc.h>
 #include <torch/torch.h>
 
 #include "flashmat/render.h"
@@ -22,12 +26,17 @@ flashmat::Svbrdf random_maps(int64_t batch, int64_t size, bool grad) {
 
 void BM_RenderFlash(benchmark::State& state) {
   at::set_num_threads(state.range(0));
-  const bool backward = state.range(1) != 0;
+  const bool backward = state.range(1) != 0, tensor_ops = state.range(2) != 0;
+  mallopt(M_MMAP_MAX, 0);              // as keep_freed_memory() in flashmat-train
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   const int64_t batch = 8, size = 256;
   flashmat::Svbrdf maps = random_maps(batch, size, backward);
   flashmat::FlashGeometry geometry;
+  const flashmat::Light light = geometry.flash(batch, maps.diffuse.options());
+  const flashmat::Camera camera = geometry.camera(batch, maps.diffuse.options());
   for (auto _ : state) {
-    at::Tensor img = flashmat::render_flash(maps, geometry);
+    at::Tensor img = tensor_ops ? flashmat::render_tensor_ops(maps, light, camera)
+                                : flashmat::render(maps, light, camera);
     if (backward) {
       img.sum().backward();
     }
@@ -38,8 +47,8 @@ void BM_RenderFlash(benchmark::State& state) {
 }
 
 BENCHMARK(BM_RenderFlash)
-    ->ArgNames({"threads", "backward"})
-    ->Args({1, 0})->Args({2, 0})->Args({1, 1})->Args({2, 1})
+    ->ArgNames({"threads", "backward", "tensor_ops"})
+    ->ArgsProduct({{1, 2}, {0, 1}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

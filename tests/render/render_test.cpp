@@ -21,7 +21,9 @@ double hand_brdf_cos(double nx, double ny, double nz, const double l[3], const d
   double h[3] = {l[0] + v[0], l[1] + v[1], l[2] + v[2]};
   double hn = std::sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
   for (double& c : h) c /= hn;
-  auto dot = [](const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+  auto dot = [](const double* a, const double* b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  };
   double n[3] = {nx, ny, nz};
   double nh = std::max(0.0, dot(n, h)), nl = std::max(0.0, dot(n, l));
   double nv = std::max(0.0, dot(n, v)), vh = std::max(0.0, dot(v, h));
@@ -52,18 +54,22 @@ TEST(Render, DirectionalValueAtPixelMatchesHandComputation) {
   Camera camera{Emitter::Kind::kDirectional, vec3(0, 0, 1, at::kDouble)};
   at::Tensor img = render(maps, light, camera);
   ASSERT_EQ(img.sizes(), (at::IntArrayRef{1, 3, 4, 4}));
-  EXPECT_NEAR(img[0][0][1][2].item<double>(), 2.0 * hand_brdf_cos(tn[0], tn[1], tn[2], l, v, 0.6, 0.4, 0.05), 1e-9);
-  EXPECT_NEAR(img[0][1][0][0].item<double>(), 2.0 * hand_brdf_cos(0, 0, 1, l, v, 0.6, 0.4, 0.05), 1e-9);
+  EXPECT_NEAR(img[0][0][1][2].item<double>(),
+              2.0 * hand_brdf_cos(tn[0], tn[1], tn[2], l, v, 0.6, 0.4, 0.05), 1e-9);
+  EXPECT_NEAR(img[0][1][0][0].item<double>(), 2.0 * hand_brdf_cos(0, 0, 1, l, v, 0.6, 0.4, 0.05),
+              1e-9);
 }
 
 TEST(Render, PointLightFallsOffWithSquaredDistance) {
   Svbrdf maps = constant_svbrdf(1, 2, 2, 0.5, 0.7, 0.04, at::kDouble);
   // Texel (0, 0) is the plane point (-0.5, 0.5). Put the light 1.5 above it, camera overhead.
-  Light light{{Emitter::Kind::kPoint, vec3(-0.5, 0.5, 1.5, at::kDouble)}, at::full({1, 1}, 3.0, at::kDouble)};
+  Light light{{Emitter::Kind::kPoint, vec3(-0.5, 0.5, 1.5, at::kDouble)},
+              at::full({1, 1}, 3.0, at::kDouble)};
   Camera camera{Emitter::Kind::kPoint, vec3(-0.5, 0.5, 4.0, at::kDouble)};
   at::Tensor img = render(maps, light, camera);
   const double l[3] = {0, 0, 1}, v[3] = {0, 0, 1};
-  EXPECT_NEAR(img[0][0][0][0].item<double>(), 3.0 / 2.25 * hand_brdf_cos(0, 0, 1, l, v, 0.5, 0.7, 0.04), 1e-9);
+  EXPECT_NEAR(img[0][0][0][0].item<double>(),
+              3.0 / 2.25 * hand_brdf_cos(0, 0, 1, l, v, 0.5, 0.7, 0.04), 1e-9);
 }
 
 TEST(Render, PlaneGeometryMatchesTexelCentres) {
@@ -131,6 +137,7 @@ TEST(FlashGeometry, WhiteLambertianUnderFlashRendersOne) {
 
 TEST(RenderFused, AgreesWithTensorPath) {
   at::manual_seed(11);
+  // 17 texels a row: a full 16-lane vector step and a remainder.
   const int64_t b = 3, n = 17;
   Svbrdf maps = constant_svbrdf(b, n, n, 0.5, 0.5, 0.04);
   maps.normal = at::randn({b, 3, n, n}) * 0.3;
@@ -145,6 +152,14 @@ TEST(RenderFused, AgreesWithTensorPath) {
        {K::kPoint, at::randn({b, 3}) + at::tensor({0.f, 0.f, 2.f})}},
       {{{K::kDirectional, at::rand({b, 3}) + 0.1}, at::rand({b, 1})},
        {K::kDirectional, vec3(0.1, 0.2, 1.0)}},
+      // Mixed kinds: each of the kernel's four compiled emitter combinations is checked.
+      {{{K::kPoint, at::randn({b, 3}) + at::tensor({0.f, 0.f, 3.f})}, at::rand({b, 3}) * 5},
+       {K::kDirectional, vec3(-0.2, 0.1, 1.0)}},
+      {{{K::kDirectional, vec3(0.3, -0.1, 1.0)}, at::rand({b, 3})},
+       {K::kPoint, at::randn({b, 3}) + at::tensor({0.f, 0.f, 2.5f})}},
+      // Grazing and opposite: v.h near 0, where the Fresnel weight is largest.
+      {{{K::kDirectional, vec3(0.9, 0.1, 0.2)}, at::rand({b, 3}) * 5},
+       {K::kDirectional, vec3(-0.9, 0.05, 0.25)}},
   };
   for (const auto& [light, camera] : scenes) {
     // Forward values, then gradients of a non-linear scalar for every map.
@@ -156,8 +171,20 @@ TEST(RenderFused, AgreesWithTensorPath) {
     }
     at::Tensor fused = render(a, light, camera);
     at::Tensor reference = render_tensor_ops(b2, light, camera);
-    EXPECT_TRUE(at::allclose(fused, reference, 1e-4, 1e-5))
-        << (fused - reference).abs().max().item<float>();
+    // Values against the tensor path in double: float rounding (FMA contraction, the sharp
+    // GGX lobe of the low-roughness texels) reaches ~2e-4 relative, in either float path.
+    {
+      at::NoGradGuard no_grad;
+      auto f64 = [](const at::Tensor& t) { return t.to(at::kDouble); };
+      const Svbrdf exact_maps{f64(maps.normal), f64(maps.diffuse), f64(maps.roughness),
+                              f64(maps.specular)};
+      const Light exact_light{{light.emitter.kind, f64(light.emitter.where)}, f64(light.intensity)};
+      const at::Tensor exact =
+          render_tensor_ops(exact_maps, exact_light, {camera.kind, f64(camera.where)});
+      EXPECT_TRUE(at::allclose(f64(fused), exact, 5e-4, 1e-5))
+          << (f64(fused) - exact).abs().max().item<double>();
+      EXPECT_TRUE(at::allclose(f64(reference), exact, 5e-4, 1e-5));
+    }
     (fused + 0.01).log().sum().backward();
     (reference + 0.01).log().sum().backward();
     const char* names[] = {"normal", "diffuse", "roughness", "specular"};
@@ -188,11 +215,13 @@ TEST(Render, GradientsMatchFiniteDifferencesForEveryMap) {
   at::Tensor diffuse = leaf(at::rand({1, 3, n, n}, at::kDouble));
   at::Tensor rough = leaf(at::rand({1, 1, n, n}, at::kDouble) * 0.6 + 0.3);
   at::Tensor spec = leaf(at::rand({1, 3, n, n}, at::kDouble) * 0.5);
-  Light light{{Emitter::Kind::kPoint, vec3(0.3, -0.2, 1.5, at::kDouble)}, at::full({1, 1}, 5.0, at::kDouble)};
+  Light light{{Emitter::Kind::kPoint, vec3(0.3, -0.2, 1.5, at::kDouble)},
+              at::full({1, 1}, 5.0, at::kDouble)};
   Camera camera{Emitter::Kind::kPoint, vec3(-0.1, 0.2, 2.0, at::kDouble)};
   // Analytic gradients from the fused backward kernel, numeric ones from the fused forward;
   // the tensor-ops path is compared with both in RenderFused.AgreesWithTensorPath.
-  auto f = [&](const at::Tensor& nm, const at::Tensor& d, const at::Tensor& r, const at::Tensor& s) {
+  auto f = [&](const at::Tensor& nm, const at::Tensor& d, const at::Tensor& r,
+               const at::Tensor& s) {
     return render({nm, d, r, s}, light, camera).log1p().sum();
   };
   f(normal, diffuse, rough, spec).backward();
@@ -213,8 +242,10 @@ TEST(Render, GradientsMatchFiniteDifferencesForEveryMap) {
       }
       plus[which].view({-1})[i] += eps;
       minus[which].view({-1})[i] -= eps;
-      const double numeric = (f(plus[0], plus[1], plus[2], plus[3]) -
-                              f(minus[0], minus[1], minus[2], minus[3])).item<double>() / (2 * eps);
+      const double numeric =
+          (f(plus[0], plus[1], plus[2], plus[3]) - f(minus[0], minus[1], minus[2], minus[3]))
+              .item<double>() /
+          (2 * eps);
       EXPECT_NEAR(grad.reshape({-1})[i].item<double>(), numeric, 1e-5 * (1 + std::abs(numeric)))
           << "map " << which << " element " << i;
     }
