@@ -9,7 +9,8 @@ flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
 flashmat_add_module(maps ${CMAKE_CURRENT_SOURCE_DIR}/src/maps TORCH DEPS ${OpenCV_LIBS})
 flashmat_add_module(render ${CMAKE_CURRENT_SOURCE_DIR}/src/render TORCH DEPS flashmat_maps)
 # The fused render kernels are written for the vectoriser (see render_fused.cpp): their loops
-# need sqrt without errno and `omp simd`; these flags would not match the shared PCH.
+# need `omp simd`, sqrt without errno and selects the compiler may evaluate eagerly (no FP
+# traps); flags that would not match the shared PCH, so this file compiles without it.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/render/render_fused.cpp PROPERTIES
   COMPILE_OPTIONS "-fopenmp-simd;-fno-math-errno;-fno-trapping-math" SKIP_PRECOMPILE_HEADERS ON)
 flashmat_add_module(synth ${CMAKE_CURRENT_SOURCE_DIR}/src/synth TORCH DEPS flashmat_render)

@@ -55,7 +55,9 @@ info:
     - not-ready 503: /readyz only
     Answered by the reverse proxy (deploy/nginx/flashmat.conf) in the same format:
     - rate-limited 429: the client's request rate is over the proxy's limit (with Retry-After)
+    - forbidden 403: a route kept internal (/metrics from outside the scrapers' networks)
     - upstream-unavailable 502: the server did not answer the proxy (with Retry-After)
+    - upstream-timeout 504: the server took longer than the proxy waits (with Retry-After)
     - not-found 404 and payload-too-large 413 as above, for routes and bodies refused there
 servers:
   - url: http://127.0.0.1:8080

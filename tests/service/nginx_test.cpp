@@ -1,7 +1,8 @@
 // deploy/nginx/flashmat.conf as shipped, in a real nginx in front of a real server: the
 // config is rewritten only where a test must (loopback ports, a throw-away certificate), then
 // checked with `nginx -t` and served. HTTPS proxying end to end, the HTTP redirect, the body
-// and rate limits, and nginx's own refusals as problem+json of documented types.
+// and rate limits, and nginx's own refusals (also for /metrics from outside, a down and a
+// hung server) as problem+json of documented types.
 #include <regex>
 
 #include "test_support.h"
@@ -39,10 +40,36 @@ void replace_once(std::string& text, const std::string& from, const std::string&
   text.replace(at, from.size(), to);
 }
 
+// A loopback port that takes connections (the kernel completes them) and never answers: a
+// hung server.
+class SilentListener {
+ public:
+  SilentListener() {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof addr;
+    if (fd_ < 0 || bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
+        listen(fd_, 16) != 0 || getsockname(fd_, reinterpret_cast<sockaddr*>(&addr), &len) != 0)
+      throw std::runtime_error("cannot listen on loopback");
+    port_ = ntohs(addr.sin_port);
+  }
+  ~SilentListener() { close(fd_); }
+  int port() const { return port_; }
+
+ private:
+  int fd_ = -1, port_ = 0;
+};
+
+// One more rewrite of the shipped config, for a test that needs it: from -> to.
+using ConfigEdit = std::pair<std::string, std::string>;
+
 // The shipped config in a throw-away nginx, proxying to `upstream_port`.
 class Nginx {
  public:
-  Nginx(const TempDir& dir, int upstream_port) : dir_(dir) {
+  Nginx(const TempDir& dir, int upstream_port, const std::vector<ConfigEdit>& edits = {})
+      : dir_(dir) {
     for (const char* tool : {kNginx, kOpenssl}) {
       if (!fsys::exists(tool))
         throw std::runtime_error(std::string(tool) + " missing: run deploy/install-deps.sh");
@@ -65,6 +92,7 @@ class Nginx {
                  "listen 127.0.0.1:" + std::to_string(https_port_) + " ssl http2;");
     replace_once(site, "/etc/ssl/flashmat/fullchain.pem", cert);
     replace_once(site, "/etc/ssl/flashmat/privkey.pem", key);
+    for (const auto& [from, to] : edits) replace_once(site, from, to);
     write_file(dir / "site.conf", site);
 
     // What /etc/nginx/nginx.conf would give, with every path inside the test folder. As root
@@ -241,6 +269,31 @@ TEST_F(NginxFront, AnswersForADownServerWithARetryableProblem) {
   auto c = nginx.https();
   auto r = c.Get(proto::captures_path().c_str());
   expect_problem(r, 502, "upstream-unavailable");
+  EXPECT_EQ(r->get_header_value("Retry-After"), "5");
+}
+
+// The scrapers' allow list without loopback: a client from 127.0.0.1 then stands for one
+// from outside.
+TEST(NginxEdge, KeepsMetricsInternalWithAProblem) {
+  TempDir dir;
+  InProcessServer server;
+  Nginx nginx(dir, server.port(), {{"        allow 127.0.0.1;\n", ""}});
+  nginx.start();
+  auto c = nginx.https();
+  expect_problem(c.Get("/metrics"), 403, "forbidden");
+  EXPECT_EQ(c.Get("/healthz")->status, 200);  // only /metrics is kept in
+}
+
+// A server that takes the connection and never answers: nginx gives up after its read
+// timeout (60 s shipped, 1 s here) with a retryable problem distinct from a down server's.
+TEST(NginxEdge, AnswersAHungServerWithATimeoutProblem) {
+  TempDir dir;
+  SilentListener hung;
+  Nginx nginx(dir, hung.port(), {{"proxy_read_timeout 60s;", "proxy_read_timeout 1s;"}});
+  nginx.start();
+  auto c = nginx.https();
+  auto r = c.Get(proto::captures_path().c_str());
+  expect_problem(r, 504, "upstream-timeout");
   EXPECT_EQ(r->get_header_value("Retry-After"), "5");
 }
 

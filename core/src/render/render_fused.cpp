@@ -41,9 +41,11 @@ struct Scene {
 };
 
 // Kernels are written for the compiler's vectoriser: a row of texels is one `omp simd` loop
-// of straight-line code (selects, no calls but inlined ones), and the float entry points are
-// compiled for AVX-512, AVX2 and baseline x86-64, chosen at load time (target_clones), because
-// the project builds for baseline x86-64 and the loss spends most of a training step here.
+// of straight-line code (selects, no calls but inlined ones; int texel index, since int64 ->
+// float conversion does not vectorise before AVX-512DQ), built with the flags set for this
+// file in core/CMakeLists.txt. The float entry points are compiled for AVX-512, AVX2 and
+// baseline x86-64 and chosen at load time (target_clones): the project builds for baseline
+// x86-64, and in scalar form these kernels took ~45 % of a training step.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #define FLASHMAT_INLINE inline __attribute__((always_inline))
 #define FLASHMAT_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
@@ -102,7 +104,7 @@ template <typename T, bool kLightPoint, bool kCameraPoint>
 FLASHMAT_INLINE Texel<T> texel_at(const Scene<T>& sc, const Row<T>& r, int j) {
   Texel<T> t;
   const int64_t p = r.p0 + j;
-  const T px = T(2 * j + 1) * r.inv_w - T(1);  // int j: int64 -> float does not vectorise
+  const T px = T(2 * j + 1) * r.inv_w - T(1);
   T lx = r.L[0], ly = r.L[1], lz = r.L[2], vx = r.C[0], vy = r.C[1], vz = r.C[2];
   if (kLightPoint) lx -= px, ly -= r.py;
   if (kCameraPoint) vx -= px, vy -= r.py;
