@@ -4,7 +4,7 @@
 # and one cosine learning-rate decay from 2e-4 to 1e-5 planned over DECAY_STEPS steps; its
 # first STAGE1_STEPS steps train on 128x128 crops, the rest on 256x256 (the run is resumed at
 # the larger size) up to TOTAL_STEPS. Step counts bound the stages, so a rerun repeats the
-# shipped run's batches: that run had minute limits of 32 and 138 (2 threads of the
+# shipped run's batches: that run had minute limits of 30 and 125 (2 threads of the
 # development machine), which stopped it at the step counts below. The minute limits here
 # only guard a slower machine.
 #
@@ -19,9 +19,9 @@ build=${FLASHMAT_BUILD_DIR:-$root/build}
 run=${1:-$root/runs/default}
 threads=${THREADS:-2}
 
-STAGE1_STEPS=${STAGE1_STEPS:-4339}
-TOTAL_STEPS=${TOTAL_STEPS:-8556}
-DECAY_STEPS=${DECAY_STEPS:-9200}
+STAGE1_STEPS=${STAGE1_STEPS:-7136}
+TOTAL_STEPS=${TOTAL_STEPS:-13877}
+DECAY_STEPS=${DECAY_STEPS:-15800}
 STAGE1_MINUTES=${STAGE1_MINUTES:-40}
 TOTAL_MINUTES=${TOTAL_MINUTES:-150}
 

@@ -94,7 +94,7 @@ EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max
     maps.push_back(
         {crop(s.maps.normal), crop(s.maps.diffuse), crop(s.maps.roughness), crop(s.maps.specular)});
   }
-  return {at::cat(photos, 0).contiguous(), cat(maps), dir};
+  return {at::cat(photos, 0).contiguous(), cat(maps), dir, {}};  // no classes in a dataset
 }
 
 EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options) {
@@ -117,7 +117,7 @@ EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options) {
     photos.push_back(image_to_tensor(prepare_photo(read_file_bytes(f), options).linear));
     names += (names.empty() ? "" : ", ") + f.filename().string();
   }
-  return {at::cat(photos, 0), Svbrdf{}, dir + " (" + names + ")"};
+  return {at::cat(photos, 0), Svbrdf{}, dir + " (" + names + ")", {}};
 }
 
 at::Tensor evaluation_render(const Svbrdf& maps, size_t index) {
