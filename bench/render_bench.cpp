@@ -4,9 +4,9 @@
 // keeps it (no mmap, no trim), so freshly touched pages do not dominate the backward pass.
 // Run: build/bench/bench_render
 #include <benchmark/benchmark.h>
-#include <malloc.h>
 #include <torch/torch.h>
 
+#include "flashmat/network.h"
 #include "flashmat/render.h"
 
 namespace {
@@ -27,8 +27,7 @@ flashmat::Svbrdf random_maps(int64_t batch, int64_t size, bool grad) {
 void BM_RenderFlash(benchmark::State& state) {
   at::set_num_threads(state.range(0));
   const bool backward = state.range(1) != 0, tensor_ops = state.range(2) != 0;
-  mallopt(M_MMAP_MAX, 0);  // as keep_freed_memory() in flashmat-train
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  flashmat::keep_freed_memory();  // as flashmat-train does
   const int64_t batch = 8, size = 256;
   flashmat::Svbrdf maps = random_maps(batch, size, backward);
   flashmat::FlashGeometry geometry;

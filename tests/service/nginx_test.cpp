@@ -4,6 +4,7 @@
 // and rate limits, and nginx's own refusals (also for /metrics from outside, a down and a
 // hung server) as problem+json of documented types.
 #include <regex>
+#include <tuple>
 
 #include "test_support.h"
 
@@ -13,19 +14,26 @@ namespace {
 constexpr const char* kNginx = "/usr/sbin/nginx";
 constexpr const char* kOpenssl = "/usr/bin/openssl";
 
+// A new TCP socket bound to a free loopback port: {fd, port}; port 0 when that failed.
+std::pair<int, int> bind_loopback() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof addr;
+  if (fd < 0 || bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0)
+    return {fd, 0};
+  return {fd, ntohs(addr.sin_port)};
+}
+
 // Free loopback ports for nginx's config: all bound at once (so they differ), read, released.
 std::vector<int> free_ports(size_t count) {
   std::vector<int> fds, ports;
   for (size_t k = 0; k < count; ++k) {
-    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    const auto [fd, port] = bind_loopback();
     fds.push_back(fd);
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    socklen_t len = sizeof addr;
-    if (bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
-        getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0)
-      ports.push_back(ntohs(addr.sin_port));
+    if (port != 0) ports.push_back(port);
   }
   for (int fd : fds) close(fd);
   if (ports.size() != count) throw std::runtime_error("no free loopback ports");
@@ -45,15 +53,8 @@ void replace_once(std::string& text, const std::string& from, const std::string&
 class SilentListener {
  public:
   SilentListener() {
-    fd_ = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    socklen_t len = sizeof addr;
-    if (fd_ < 0 || bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
-        listen(fd_, 16) != 0 || getsockname(fd_, reinterpret_cast<sockaddr*>(&addr), &len) != 0)
-      throw std::runtime_error("cannot listen on loopback");
-    port_ = ntohs(addr.sin_port);
+    std::tie(fd_, port_) = bind_loopback();
+    if (port_ == 0 || listen(fd_, 16) != 0) throw std::runtime_error("cannot listen on loopback");
   }
   ~SilentListener() { close(fd_); }
   int port() const { return port_; }

@@ -64,7 +64,7 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
     SynthesisBatch b = synth.next(std::min<int64_t>(8, samples - done), gen);
     photos.push_back(b.photo);
     maps.push_back(b.maps);
-    for (int64_t i = 0; i < b.class_ids.numel(); ++i)  // a CPU batch: c.device is "cpu"
+    for (int64_t i = 0; i < b.class_ids.numel(); ++i)  // the synthesizer's batches are on the CPU
       groups.push_back(material_class_names().at(size_t(b.class_ids[i].item<int64_t>())));
   }
   return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed),

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 
 namespace flashmat::detail {
 namespace {
@@ -48,9 +49,11 @@ struct Scene {
 // x86-64, and in scalar form these kernels took ~45 % of a training step.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #define FLASHMAT_INLINE inline __attribute__((always_inline))
+#define FLASHMAT_LAMBDA_INLINE __attribute__((always_inline))
 #define FLASHMAT_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define FLASHMAT_INLINE inline
+#define FLASHMAT_LAMBDA_INLINE
 #define FLASHMAT_CLONES
 #endif
 
@@ -136,6 +139,14 @@ FLASHMAT_INLINE Texel<T> texel_at(const Scene<T>& sc, const Row<T>& r, int j) {
   return t;
 }
 
+// One channel's radiance at a texel: (diffuse lobe + specular lobe) * cos * fall-off * I.
+template <typename T>
+FLASHMAT_INLINE T radiance(const Texel<T>& t, T diffuse, T spec, T intensity) {
+  const T F = spec + (1 - spec) * t.fresnel_w;
+  return (diffuse * (1 - spec) * T(M_1_PI) + F * t.G * t.D * T(0.25)) * t.nl * t.falloff *
+         intensity;
+}
+
 template <typename T, bool kLightPoint, bool kCameraPoint>
 FLASHMAT_INLINE void forward_row(const Scene<T>& sc, int64_t row, T* out) {
   const Row<T> r(sc, row);
@@ -144,12 +155,10 @@ FLASHMAT_INLINE void forward_row(const Scene<T>& sc, int64_t row, T* out) {
 #pragma omp simd
   for (int j = 0; j < int(sc.w); ++j) {
     const Texel<T> t = texel_at<T, kLightPoint, kCameraPoint>(sc, r, j);
-    const T scale = t.nl * t.falloff, gd = t.G * t.D * T(0.25);
     const int64_t a0 = r.base3 + r.p0 + j, a1 = a0 + sc.plane, a2 = a1 + sc.plane;
-    const T s0 = sc.sp[a0], s1 = sc.sp[a1], s2 = sc.sp[a2];
-    out[a0] = (sc.dp[a0] * (1 - s0) * T(M_1_PI) + (s0 + (1 - s0) * t.fresnel_w) * gd) * scale * I0;
-    out[a1] = (sc.dp[a1] * (1 - s1) * T(M_1_PI) + (s1 + (1 - s1) * t.fresnel_w) * gd) * scale * I1;
-    out[a2] = (sc.dp[a2] * (1 - s2) * T(M_1_PI) + (s2 + (1 - s2) * t.fresnel_w) * gd) * scale * I2;
+    out[a0] = radiance(t, sc.dp[a0], sc.sp[a0], I0);
+    out[a1] = radiance(t, sc.dp[a1], sc.sp[a1], I1);
+    out[a2] = radiance(t, sc.dp[a2], sc.sp[a2], I2);
   }
 }
 
@@ -210,37 +219,40 @@ FLASHMAT_INLINE void backward_row(const Scene<T>& sc, int64_t row, const T* go, 
   }
 }
 
-// Rows [begin, end), with the emitter kinds as compile-time constants.
+// Calls fn(light_point, camera_point) with the scene's emitter kinds as std::bool_constant,
+// so the texel loops see them as compile-time constants.
+template <typename T, typename F>
+FLASHMAT_INLINE void with_emitter_kinds(const Scene<T>& sc, F&& fn) {
+  if (sc.light_point && sc.camera_point)
+    fn(std::true_type{}, std::true_type{});
+  else if (sc.light_point)
+    fn(std::true_type{}, std::false_type{});
+  else if (sc.camera_point)
+    fn(std::false_type{}, std::true_type{});
+  else
+    fn(std::false_type{}, std::false_type{});
+}
+
+// Rows [begin, end) of each pass.
 template <typename T>
 FLASHMAT_INLINE void forward_rows(const Scene<T>& sc, int64_t begin, int64_t end, T* out) {
-  for (int64_t row = begin; row < end; ++row) {
-    if (sc.light_point && sc.camera_point)
-      forward_row<T, true, true>(sc, row, out);
-    else if (sc.light_point)
-      forward_row<T, true, false>(sc, row, out);
-    else if (sc.camera_point)
-      forward_row<T, false, true>(sc, row, out);
-    else
-      forward_row<T, false, false>(sc, row, out);
-  }
+  with_emitter_kinds(sc, [&](auto lp, auto cp) FLASHMAT_LAMBDA_INLINE {
+    for (int64_t row = begin; row < end; ++row)
+      forward_row<T, decltype(lp)::value, decltype(cp)::value>(sc, row, out);
+  });
 }
 
 template <typename T>
 FLASHMAT_INLINE void backward_rows(const Scene<T>& sc, int64_t begin, int64_t end, const T* go,
                                    T* gn, T* gd, T* gr, T* gs) {
-  for (int64_t row = begin; row < end; ++row) {
-    if (sc.light_point && sc.camera_point)
-      backward_row<T, true, true>(sc, row, go, gn, gd, gr, gs);
-    else if (sc.light_point)
-      backward_row<T, true, false>(sc, row, go, gn, gd, gr, gs);
-    else if (sc.camera_point)
-      backward_row<T, false, true>(sc, row, go, gn, gd, gr, gs);
-    else
-      backward_row<T, false, false>(sc, row, go, gn, gd, gr, gs);
-  }
+  with_emitter_kinds(sc, [&](auto lp, auto cp) FLASHMAT_LAMBDA_INLINE {
+    for (int64_t row = begin; row < end; ++row)
+      backward_row<T, decltype(lp)::value, decltype(cp)::value>(sc, row, go, gn, gd, gr, gs);
+  });
 }
 
-// The float entry points, one machine-code clone per instruction set.
+// The float entry points, one machine-code clone per instruction set; double (tests) runs
+// the plain build.
 FLASHMAT_CLONES void forward_rows_float(const Scene<float>& sc, int64_t begin, int64_t end,
                                         float* out) {
   forward_rows(sc, begin, end, out);
@@ -250,32 +262,25 @@ FLASHMAT_CLONES void backward_rows_float(const Scene<float>& sc, int64_t begin, 
                                          float* gs) {
   backward_rows(sc, begin, end, go, gn, gd, gr, gs);
 }
-void forward_rows_any(const Scene<float>& sc, int64_t b, int64_t e, float* out) {
-  forward_rows_float(sc, b, e, out);
-}
-void forward_rows_any(const Scene<double>& sc, int64_t b, int64_t e, double* out) {
-  forward_rows(sc, b, e, out);
-}
-void backward_rows_any(const Scene<float>& sc, int64_t b, int64_t e, const float* go, float* gn,
-                       float* gd, float* gr, float* gs) {
-  backward_rows_float(sc, b, e, go, gn, gd, gr, gs);
-}
-void backward_rows_any(const Scene<double>& sc, int64_t b, int64_t e, const double* go, double* gn,
-                       double* gd, double* gr, double* gs) {
-  backward_rows(sc, b, e, go, gn, gd, gr, gs);
-}
 
 // Rows go to intra-op threads in blocks.
 template <typename T>
 void forward_kernel(const Scene<T>& sc, T* out) {
-  at::parallel_for(0, sc.batch * sc.h, 16,
-                   [&](int64_t begin, int64_t end) { forward_rows_any(sc, begin, end, out); });
+  at::parallel_for(0, sc.batch * sc.h, 16, [&](int64_t begin, int64_t end) {
+    if constexpr (std::is_same_v<T, float>)
+      forward_rows_float(sc, begin, end, out);
+    else
+      forward_rows(sc, begin, end, out);
+  });
 }
 
 template <typename T>
 void backward_kernel(const Scene<T>& sc, const T* go, T* gn, T* gd, T* gr, T* gs) {
   at::parallel_for(0, sc.batch * sc.h, 16, [&](int64_t begin, int64_t end) {
-    backward_rows_any(sc, begin, end, go, gn, gd, gr, gs);
+    if constexpr (std::is_same_v<T, float>)
+      backward_rows_float(sc, begin, end, go, gn, gd, gr, gs);
+    else
+      backward_rows(sc, begin, end, go, gn, gd, gr, gs);
   });
 }
 
