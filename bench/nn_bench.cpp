@@ -47,6 +47,7 @@ void BM_Inference256(benchmark::State& state) {
   o.threads = static_cast<int>(state.range(1));
   o.bf16 = state.range(2) != 0;
   o.keep_memory = std::getenv("FLASHMAT_BENCH_NO_KEEP_MEMORY") == nullptr;
+  o.symmetries = 1;  // the network itself, one pass
   time_predictions(state, *Predictor::load(o));
 }
 BENCHMARK(BM_Inference256)
@@ -73,7 +74,7 @@ void BM_InferenceDefaultModel(benchmark::State& state) {
 }
 BENCHMARK(BM_InferenceDefaultModel)
     ->ArgNames({"threads", "bf16", "symmetries"})
-    ->ArgsProduct({{1, 2}, {0, 1}, {1, 4}})
+    ->ArgsProduct({{1, 2}, {0, 1}, {1, 2, 4}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

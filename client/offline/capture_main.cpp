@@ -33,7 +33,7 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     po.model_path = args.value("--model");
     po.allow_untrained = args.flag("--allow-untrained");
     po.threads = to_int(args, "--threads", 0, 0, 256);
-    po.symmetries = to_int(args, "--symmetries", 1, 1, 8);
+    po.symmetries = to_int(args, "--symmetries", kDefaultSymmetries, 1, 8);
     if (po.threads > 0) at::set_num_threads(po.threads);
     auto predictor = Predictor::load(po);
 

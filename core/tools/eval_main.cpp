@@ -32,7 +32,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --threads T         intra-op threads (default 2)
   --bf16              CPU bf16 autocast for the network
   --symmetries K      average the network over K turns/mirrors of each photo: 1, 2, 4, 8
-                      (default 1)
+                      (default 2)
   --rows R            contact sheet rows (default 4)
   --sheet-model-only  contact sheet without the baselines (input, ground truth, model)
   --out DIR           output folder (default eval)
@@ -49,7 +49,7 @@ struct Args {
   bool no_model = false, bf16 = false, linear = false, sheet_model_only = false;
   double fov = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
-  int threads = 2, symmetries = 1;
+  int threads = 2, symmetries = kDefaultSymmetries;
   uint64_t seed = kTestSeed;
 };
 

@@ -57,7 +57,8 @@ const std::vector<Option>& options() {
       {"--max-resolution", "FLASHMAT_MAX_RESOLUTION", Kind::kInt,
        "largest 'resolution' parameter (512)",
        [](O& o, S v) { o.service.max_resolution = int(to_int("--max-resolution", v, 256, 4096)); }},
-      {"--http-threads", "FLASHMAT_HTTP_THREADS", Kind::kInt, "HTTP threads; one per open keep-alive connection (64)",
+      {"--http-threads", "FLASHMAT_HTTP_THREADS", Kind::kInt,
+       "HTTP threads; one per open keep-alive connection (64)",
        [](O& o, S v) { o.service.http_threads = int(to_int("--http-threads", v, 1, 1024)); }},
       {"--read-timeout", "FLASHMAT_READ_TIMEOUT", Kind::kInt, "socket read timeout, s (10)",
        [](O& o, S v) { o.service.read_timeout_s = int(to_int("--read-timeout", v, 1, 600)); }},
@@ -92,10 +93,10 @@ const std::vector<Option>& options() {
        [](O& o, S v) { o.bf16 = !to_bool("--no-bf16", v); }},
       {"--symmetries", "FLASHMAT_SYMMETRIES", Kind::kInt,
        "average 1, 2, 4 or 8 passes over turned/mirrored photos: better maps, that many times "
-       "the inference time (1)",
+       "the inference time (2)",
        [](O& o, S v) {
          o.symmetries = int(to_int("--symmetries", v, 1, 8));
-         if (o.symmetries == 3 || o.symmetries > 4 && o.symmetries < 8) {
+         if (!valid_symmetries(o.symmetries)) {
            throw std::invalid_argument("--symmetries must be 1, 2, 4 or 8, got " + v);
          }
        }},

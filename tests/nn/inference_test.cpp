@@ -151,8 +151,14 @@ TEST_F(PredictorTest, SymmetrisedPredictionIsEquivariantAndValid) {
   EXPECT_FALSE(plain_turned.diffuse.allclose(apply_dihedral(plain, {5, 5}).diffuse, 1e-3, 1e-4));
   EXPECT_EQ(symmetry_codes(4), (std::vector<int>{0, 3, 5, 6}));
   EXPECT_THROW(predict_symmetrised(net, photo, 3, false), Error);
-  // Through the Predictor.
+  // Through the Predictor: by default two passes, the photo and its half turn.
   PredictorOptions o = options();
+  EXPECT_EQ(o.symmetries, 2);
+  EXPECT_EQ(symmetry_codes(2), (std::vector<int>{0, 3}));
+  const Prediction by_default = Predictor::load(o)->predict(photo.narrow(0, 0, 1));
+  EXPECT_TRUE(by_default.maps.diffuse.allclose(
+      predict_symmetrised(net, photo.narrow(0, 0, 1), 2, false).diffuse, 1e-4, 1e-5));
+  EXPECT_FALSE(by_default.maps.diffuse.allclose(plain.diffuse.narrow(0, 0, 1), 1e-3, 1e-4));
   o.symmetries = 4;
   Prediction r = Predictor::load(o)->predict(photo.narrow(0, 0, 1));
   r.maps.check();

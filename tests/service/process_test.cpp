@@ -139,7 +139,7 @@ TEST(ServerProcess, UntrainedNetworkEndToEnd) {
         dir, db,
         std::vector<std::string>{"--engine", "torch", "--allow-untrained", "--model",
                                  dir / "missing.safetensors", "--workers", "1", "--threads", "2",
-                                 "--symmetries", "2"});
+                                 "--symmetries", "1"});
   } catch (const std::runtime_error& e) {
     if (std::string(e.what()).find("no torch engine") != std::string::npos)
       GTEST_SKIP() << "this build has no torch engine";

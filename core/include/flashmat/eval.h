@@ -22,6 +22,7 @@
 #include "flashmat/network.h"
 #include "flashmat/photo.h"
 #include "flashmat/svbrdf.h"
+#include "flashmat/symmetries.h"
 #include "flashmat/synth.h"
 
 namespace flashmat {
@@ -79,7 +80,7 @@ MapPredictor constant_maps_baseline(const Svbrdf& mean_maps);  // mean_maps: [1,
 // Per-channel means of `samples` generated training maps (normal renormalised).
 Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t seed);
 // The network (eval mode, deterministic), optionally under CPU bf16 autocast.
-MapPredictor network_method(UNet net, bool bf16 = false, int symmetries = 1);
+MapPredictor network_method(UNet net, bool bf16 = false, int symmetries = kDefaultSymmetries);
 
 // Results as JSON {"set": ..., "samples": N, "methods": {name: {metric: value}}} and as a
 // markdown table (one row per method, the paper's columns).

@@ -12,6 +12,7 @@
 #include "flashmat/network.h"
 #include "flashmat/photo.h"
 #include "flashmat/svbrdf.h"
+#include "flashmat/symmetries.h"
 
 namespace flashmat {
 
@@ -29,8 +30,8 @@ struct PredictorOptions {
   // makes the next call fault every page in again, which costs more than the convolutions.
   bool keep_memory = true;
   // Forward passes averaged over rotations and mirror images of the photo (1, 2, 4 or 8; see
-  // predict_symmetrised).
-  int symmetries = 1;
+  // predict_symmetrised and kDefaultSymmetries).
+  int symmetries = kDefaultSymmetries;
 };
 
 struct StageTimings {
@@ -80,8 +81,8 @@ std::vector<int> symmetry_codes(int symmetries);
 // photo: the flash sits at the photo's centre, so a turned or mirrored photo is a photo of the
 // turned material. Each prediction is transformed back (normals with it) and the maps are
 // averaged, normals renormalised. Costs `symmetries` forward passes; no gradients.
-Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmetries,
-                           bool bf16, bool dropout = false);
+Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmetries, bool bf16,
+                           bool dropout = false);
 
 // cv::Mat CV_32FC3 RGB linear -> [1,3,H,W] float tensor (copy).
 at::Tensor image_to_tensor(const cv::Mat& rgb_linear);

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "flashmat/server/service.h"
+#include "flashmat/symmetries.h"
 
 namespace flashmat::server {
 
@@ -19,8 +20,8 @@ struct ServerOptions {
   int torch_threads = 0;         // intra-op threads; 0: cores / workers
   std::string device = "cpu";
   bool bf16 = true;
-  int symmetries = 1;  // forward passes averaged over turned photos: 1, 2, 4 or 8
-  std::string port_file;  // write the bound port here (useful with --port 0)
+  int symmetries = kDefaultSymmetries;  // passes averaged over turned photos: 1, 2, 4 or 8
+  std::string port_file;                // write the bound port here (useful with --port 0)
   bool help = false;
 };
 

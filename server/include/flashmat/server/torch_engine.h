@@ -8,6 +8,7 @@
 #include <string>
 
 #include "flashmat/server/engine.h"
+#include "flashmat/symmetries.h"
 
 namespace flashmat::server {
 
@@ -17,7 +18,7 @@ struct TorchEngineOptions {
   int threads = 1;               // intra-op threads (set once for the process)
   std::string device = "cpu";
   bool bf16 = true;
-  int symmetries = 1;  // PredictorOptions::symmetries
+  int symmetries = kDefaultSymmetries;  // PredictorOptions::symmetries
   int64_t max_pixels = 50'000'000;
 };
 
