@@ -35,7 +35,10 @@ endfunction()
 # by every torch target (libraries, tests, tools, benchmarks), keeps that to once per build.
 # One PCH needs one set of code-generation flags: everything keeps the compiler's default (PIE
 # on Debian), so do not set POSITION_INDEPENDENT_CODE on individual targets.
-file(WRITE ${CMAKE_BINARY_DIR}/torch_pch.cpp "// translation unit that owns the torch PCH\n")
+# CONFIGURE, not WRITE: it leaves an unchanged file's timestamp alone, so re-running CMake does
+# not recompile this translation unit.
+file(CONFIGURE OUTPUT ${CMAKE_BINARY_DIR}/torch_pch.cpp
+     CONTENT "// translation unit that owns the torch PCH\n")
 add_library(flashmat_torch_pch OBJECT ${CMAKE_BINARY_DIR}/torch_pch.cpp)
 target_link_libraries(flashmat_torch_pch PUBLIC ${TORCH_LIBRARIES})
 target_compile_options(flashmat_torch_pch PRIVATE ${TORCH_CXX_FLAGS})

@@ -2,8 +2,9 @@
 # (de)serialisation, resource paths and problem types. proto/openapi.yaml documents the same
 # contract for everyone else; it is embedded in the library (the server serves it) and
 # tests/service checks that it agrees with the routes the server registers.
-# Depends only on nlohmann-json, the header-only core/include/flashmat/error.h and OpenSSL's
-# libcrypto (SHA-256 for content hashes, which the server and the client must compute alike).
+# Depends only on nlohmann-json, the header-only core/include/flashmat/error.h and symmetries.h,
+# and OpenSSL's libcrypto (SHA-256 for content hashes, which the server and the client must
+# compute alike).
 find_package(OpenSSL REQUIRED)
 file(GLOB proto_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 

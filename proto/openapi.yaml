@@ -89,6 +89,7 @@ paths:
         - $ref: '#/components/parameters/FocalLength'
         - $ref: '#/components/parameters/Linear'
         - $ref: '#/components/parameters/Resolution'
+        - $ref: '#/components/parameters/Symmetries'
         - name: Idempotency-Key
           in: header
           required: false
@@ -110,6 +111,7 @@ paths:
                 focal_length_35mm: {type: number}
                 linear: {type: boolean}
                 resolution: {type: integer}
+                symmetries: {type: integer, enum: [1, 2, 4, 8]}
       responses:
         '202':
           description: Accepted and stored; processing is queued.
@@ -399,6 +401,14 @@ components:
       in: query
       description: Side of the maps; a multiple of 256 up to the server's limit (512 by default).
       schema: {type: integer, default: 256, multipleOf: 256}
+    Symmetries:
+      name: symmetries
+      in: query
+      description: >-
+        Forward passes averaged over turned and mirrored copies of the photo: 1, 2, 4 or 8.
+        More passes give slightly better maps and take that many times the network time.
+        Default: the server's setting (2 unless flashmat-server --symmetries says otherwise).
+      schema: {type: integer, enum: [1, 2, 4, 8]}
   responses:
     Problem:
       description: A problem (RFC 9457).
@@ -442,6 +452,7 @@ components:
         focal_length_35mm: {type: number}
         linear: {type: boolean}
         resolution: {type: integer}
+        symmetries: {type: integer, description: Only when the upload asked for a count.}
     Photo:
       type: object
       properties:

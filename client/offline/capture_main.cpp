@@ -20,20 +20,13 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
   try {
     const std::string photo_path = args.positional.at(0);
     const std::string dir = args.value("--output");
-    std::vector<std::pair<std::string, std::string>> fields;
-    if (!args.value("--fov").empty()) fields.emplace_back("fov_degrees", args.value("--fov"));
-    if (!args.value("--focal-length").empty())
-      fields.emplace_back("focal_length_35mm", args.value("--focal-length"));
-    if (args.flag("--linear")) fields.emplace_back("linear", "true");
-    if (!args.value("--resolution").empty())
-      fields.emplace_back("resolution", args.value("--resolution"));
-    proto::CaptureParams params = proto::parse_capture_params(fields, 4096);
+    const proto::CaptureParams params = capture_params(args, 4096);
 
     PredictorOptions po;
     po.model_path = args.value("--model");
     po.allow_untrained = args.flag("--allow-untrained");
     po.threads = to_int(args, "--threads", 0, 0, 256);
-    po.symmetries = to_int(args, "--symmetries", kDefaultSymmetries, 1, 8);
+    po.symmetries = params.symmetries.value_or(kDefaultSymmetries);
     if (po.threads > 0) at::set_num_threads(po.threads);
     auto predictor = Predictor::load(po);
 
@@ -93,7 +86,8 @@ int main(int argc, char** argv) {
     std::cerr << "flashmat capture: " << e.what() << "\n"
               << "usage: flashmat capture PHOTO -o DIR [--model FILE] [--allow-untrained]\n"
                  "       [--fov DEG | --focal-length MM] [--linear] [--resolution N] "
-                 "[--threads N]\n";
+                 "[--threads N]\n"
+                 "       [--symmetries 1|2|4|8]\n";
     return 2;
   }
 }

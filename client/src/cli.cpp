@@ -20,7 +20,7 @@ namespace {
 namespace fsys = std::filesystem;
 
 const std::set<std::string> kConnection = {"--url", "--api-key", "--timeout"};
-const std::set<std::string> kParams = {"--fov", "--focal-length", "--resolution"};
+const std::set<std::string> kParams = {"--fov", "--focal-length", "--resolution", "--symmetries"};
 
 std::set<std::string> join(std::initializer_list<std::set<std::string>> sets) {
   std::set<std::string> out;
@@ -68,20 +68,24 @@ double to_double(const ParsedArgs& a, const std::string& name, double fallback) 
   throw UsageError(name + " must be a non-negative number");
 }
 
-// Capture parameters through proto's own validation, so the CLI refuses what the server would.
-proto::CaptureParams capture_params(const ParsedArgs& a) {
+}  // namespace
+
+proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution) {
   std::vector<std::pair<std::string, std::string>> fields;
   if (!a.value("--fov").empty()) fields.emplace_back("fov_degrees", a.value("--fov"));
   if (!a.value("--focal-length").empty())
     fields.emplace_back("focal_length_35mm", a.value("--focal-length"));
   if (a.flag("--linear")) fields.emplace_back("linear", "true");
   if (!a.value("--resolution").empty()) fields.emplace_back("resolution", a.value("--resolution"));
+  if (!a.value("--symmetries").empty()) fields.emplace_back("symmetries", a.value("--symmetries"));
   try {
-    return proto::parse_capture_params(fields, 1 << 14);
+    return proto::parse_capture_params(fields, max_resolution);
   } catch (const Error& e) {
     throw UsageError(e.what());
   }
 }
+
+namespace {
 
 void print_capture(const proto::CaptureResource& c, std::ostream& out) {
   out << c.id << "  " << proto::state_name(c.state);
@@ -96,7 +100,7 @@ int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   if (a.positional.empty()) throw UsageError("upload needs at least one photo");
   std::string out_dir = a.value("--output");
   bool wait = a.flag("--wait") || !out_dir.empty();
-  auto params = capture_params(a);
+  auto params = capture_params(a, 1 << 14);  // the server knows its own limit
   ApiClient api(connection(a));
   int failures = 0;
   for (const auto& path : a.positional) {
@@ -187,7 +191,7 @@ int cmd_batch(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   o.output_dir = a.value("--output");
   if (o.output_dir.empty()) throw UsageError("batch needs -o OUT");
   o.concurrency = to_int(a, "--concurrency", 4, 1, 256);
-  o.params = capture_params(a);
+  o.params = capture_params(a, 1 << 14);  // the server knows its own limit
   o.wait_timeout = std::chrono::seconds(to_int(a, "--wait-timeout", 900, 1, 86400));
   BatchReport r = run_batch(connection(a), o, err);
   out << r.total << " photos: " << r.done << " captured, " << r.skipped << " already done, "
@@ -235,8 +239,7 @@ int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, i
 }
 
 const std::set<std::string>& capture_values() {
-  static const std::set<std::string> v =
-      join({kParams, {"--output", "--model", "--threads", "--symmetries"}});
+  static const std::set<std::string> v = join({kParams, {"--output", "--model", "--threads"}});
   return v;
 }
 
@@ -285,7 +288,8 @@ ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::
 std::string cli_usage() {
   return "usage: flashmat [--url URL] [--api-key KEY] [--timeout S] COMMAND ...\n"
          "  upload PHOTO... [--wait] [-o DIR] [--fov DEG | --focal-length MM] [--linear]\n"
-         "                  [--resolution N]     upload; with -o wait and download each\n"
+         "                  [--resolution N] [--symmetries 1|2|4|8]\n"
+         "                                       upload; with -o wait and download each\n"
          "  status ID [--wait] [--json]          a capture's state\n"
          "  download ID -o DIR                   maps, input.png and capture.json\n"
          "  list [--limit N] [--all]             your captures, newest first\n"

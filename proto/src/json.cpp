@@ -70,6 +70,7 @@ struct Fields<CaptureParams> {
     f("focal_length_35mm", v.focal_length_35mm);
     f("linear", v.linear);
     f("resolution", v.resolution);
+    f("symmetries", v.symmetries);
   }
 };
 

@@ -7,6 +7,7 @@
 
 #include "flashmat/error.h"
 #include "flashmat/proto/api.h"
+#include "flashmat/symmetries.h"
 
 namespace flashmat::proto {
 namespace {
@@ -45,12 +46,12 @@ double parse_number(const std::string& name, const std::string& text, double lo,
 
 bool CaptureParams::operator==(const CaptureParams& o) const {
   return fov_degrees == o.fov_degrees && focal_length_35mm == o.focal_length_35mm &&
-         linear == o.linear && resolution == o.resolution;
+         linear == o.linear && resolution == o.resolution && symmetries == o.symmetries;
 }
 
 const std::vector<std::string>& capture_param_names() {
   static const std::vector<std::string> names = {"fov_degrees", "focal_length_35mm", "linear",
-                                                 "resolution"};
+                                                 "resolution", "symmetries"};
   return names;
 }
 
@@ -78,6 +79,11 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
         bad(name, "must be a multiple of " + std::to_string(kResolutionStep) + " up to " +
                       std::to_string(max_resolution) + ", got '" + quoted(value) + "'");
       p.resolution = static_cast<int>(r);
+    } else if (name == "symmetries") {
+      const double n = parse_number(name, value, 1, 8);
+      if (n != std::floor(n) || !valid_symmetries(static_cast<int>(n)))
+        bad(name, "must be 1, 2, 4 or 8, got '" + quoted(value) + "'");
+      p.symmetries = static_cast<int>(n);
     } else {
       std::string known;
       for (const auto& n : capture_param_names()) known += (known.empty() ? "" : ", ") + n;
@@ -99,6 +105,7 @@ std::vector<std::pair<std::string, std::string>> capture_param_fields(const Capt
   if (p.focal_length_35mm) out.emplace_back("focal_length_35mm", num(*p.focal_length_35mm));
   if (p.linear) out.emplace_back("linear", "true");
   if (p.resolution != 256) out.emplace_back("resolution", std::to_string(p.resolution));
+  if (p.symmetries) out.emplace_back("symmetries", std::to_string(*p.symmetries));
   return out;
 }
 
@@ -109,6 +116,8 @@ std::string canonical_params(const CaptureParams& p) {
                       {"resolution", p.resolution}};
   if (p.fov_degrees) j["fov_degrees"] = *p.fov_degrees;
   if (p.focal_length_35mm) j["focal_length_35mm"] = *p.focal_length_35mm;
+  // Only when asked for, so captures stored before the parameter existed keep their digests.
+  if (p.symmetries) j["symmetries"] = *p.symmetries;
   return j.dump();  // nlohmann's object keys are sorted
 }
 

@@ -4,8 +4,8 @@
 #include <thread>
 
 #include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
 #include <torch/torch.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "flashmat/error.h"
 #include "flashmat/inference.h"
@@ -159,11 +159,17 @@ TEST_F(PredictorTest, SymmetrisedPredictionIsEquivariantAndValid) {
   EXPECT_TRUE(by_default.maps.diffuse.allclose(
       predict_symmetrised(net, photo.narrow(0, 0, 1), 2, false).diffuse, 1e-4, 1e-5));
   EXPECT_FALSE(by_default.maps.diffuse.allclose(plain.diffuse.narrow(0, 0, 1), 1e-3, 1e-4));
+  // A count per call overrides the loaded one; 0 keeps it; a bad count is refused.
+  const auto two = Predictor::load(o);
+  const Svbrdf four = predict_symmetrised(net, photo.narrow(0, 0, 1), 4, false);
+  EXPECT_TRUE(
+      two->predict(photo.narrow(0, 0, 1), 4).maps.roughness.allclose(four.roughness, 1e-4, 1e-5));
+  EXPECT_TRUE(two->predict(photo.narrow(0, 0, 1), 0).maps.diffuse.equal(by_default.maps.diffuse));
+  EXPECT_THROW(two->predict(photo.narrow(0, 0, 1), 3), Error);
   o.symmetries = 4;
   Prediction r = Predictor::load(o)->predict(photo.narrow(0, 0, 1));
   r.maps.check();
-  EXPECT_TRUE(r.maps.roughness.allclose(
-      predict_symmetrised(net, photo.narrow(0, 0, 1), 4, false).roughness, 1e-4, 1e-5));
+  EXPECT_TRUE(r.maps.roughness.allclose(four.roughness, 1e-4, 1e-5));
   o.symmetries = 0;
   EXPECT_THROW(Predictor::load(o), Error);
 }

@@ -43,6 +43,19 @@ TEST(Cli, UploadWaitDownloadStatusListDelete) {
   EXPECT_NE(gone.err.find("not-found, HTTP 404"), std::string::npos) << gone.err;
 }
 
+TEST(Cli, UploadCarriesTheCaptureParameters) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "tile.jpg", jpeg_photo(2));
+  auto up = run_process(cli(server, {"upload", dir / "tile.jpg", "--wait", "-o", dir / "out",
+                                     "--symmetries", "8", "--fov", "60"}),
+                        dir);
+  ASSERT_EQ(up.code, 0) << up.err;
+  const json c = json::parse(read_file(dir / "out/tile/capture.json"));
+  EXPECT_EQ(c["params"]["symmetries"], 8) << c.dump();
+  EXPECT_EQ(c["params"]["fov_degrees"], 60.0) << c.dump();
+}
+
 TEST(Cli, ReadableErrorsAndExitCodes) {
   InProcessServer server;
   TempDir dir;
@@ -52,6 +65,10 @@ TEST(Cli, ReadableErrorsAndExitCodes) {
   EXPECT_NE(bad.err.find("not-an-image, HTTP 415"), std::string::npos) << bad.err;
   auto usage = run_process(cli(server, {"upload", dir / "notes.png", "--fov", "x"}), dir);
   EXPECT_EQ(usage.code, 2);
+  auto passes = run_process(cli(server, {"upload", dir / "notes.png", "--symmetries", "3"}), dir);
+  EXPECT_EQ(passes.code, 2);
+  EXPECT_NE(passes.err.find("parameter 'symmetries' must be 1, 2, 4 or 8"), std::string::npos)
+      << passes.err;
   auto unknown = run_process(cli(server, {"frobnicate"}), dir);
   EXPECT_EQ(unknown.code, 2);
   auto down = run_process({binary("client/flashmat"), "list", "--url", "http://127.0.0.1:1"}, dir);
@@ -296,17 +313,17 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
   EXPECT_EQ(bad.code, 1);
   EXPECT_NE(bad.err.find("flashmat: error:"), std::string::npos);
   // A symmetrised capture runs; a bad count is refused with a readable line.
-  auto sym = run_process({binary("client/flashmat"), "capture", dir / "tile.jpg", "-o",
-                          dir / "out4", "--allow-untrained", "--model", dir / "missing.safetensors",
-                          "--symmetries", "4"},
-                         dir, {}, std::chrono::seconds(180));
+  auto sym = run_process(
+      {binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out4",
+       "--allow-untrained", "--model", dir / "missing.safetensors", "--symmetries", "4"},
+      dir, {}, std::chrono::seconds(180));
   ASSERT_EQ(sym.code, 0) << sym.err;
   EXPECT_EQ(decode(read_file(dir / "out4/roughness.png")).cols, 256);
   for (const char* count : {"3", "two"}) {
-    auto refused = run_process({binary("client/flashmat"), "capture", dir / "tile.jpg", "-o",
-                                dir / "out5", "--allow-untrained", "--model",
-                                dir / "missing.safetensors", "--symmetries", count},
-                               dir, {}, std::chrono::seconds(180));
+    auto refused = run_process(
+        {binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out5",
+         "--allow-untrained", "--model", dir / "missing.safetensors", "--symmetries", count},
+        dir, {}, std::chrono::seconds(180));
     EXPECT_EQ(refused.code, 1) << count;
     EXPECT_NE(refused.err.find("symmetries"), std::string::npos) << refused.err;
     EXPECT_FALSE(fsys::exists(dir.path() / "out5" / "normal.png"));

@@ -112,6 +112,15 @@ TEST(Contract, ParamsParseValidateAndRoundTrip) {
   EXPECT_EQ(json(p).get<proto::CaptureParams>(), p);
   EXPECT_EQ(proto::canonical_params(proto::parse_capture_params({})),
             proto::canonical_params(proto::parse_capture_params({{"resolution", "256"}})));
+  // Without symmetries the canonical form (hence every stored digest) is what it always was.
+  EXPECT_EQ(proto::canonical_params(proto::parse_capture_params({})),
+            R"({"focal_length_35mm":null,"fov_degrees":null,"linear":false,"resolution":256})");
+  auto s = proto::parse_capture_params({{"symmetries", "4"}});
+  EXPECT_EQ(s.symmetries, 4);
+  EXPECT_FALSE(proto::parse_capture_params({}).symmetries.has_value());
+  EXPECT_EQ(proto::parse_capture_params(proto::capture_param_fields(s)), s);
+  EXPECT_EQ(json(s).get<proto::CaptureParams>(), s);
+  EXPECT_NE(proto::canonical_params(s), proto::canonical_params(proto::parse_capture_params({})));
   for (const auto& bad :
        std::vector<std::pair<std::string, std::string>>{{"fov_degrees", ""},
                                                         {"fov_degrees", "nan"},
@@ -121,6 +130,11 @@ TEST(Contract, ParamsParseValidateAndRoundTrip) {
                                                         {"resolution", "1024"},
                                                         {"focal_length_35mm", "0"},
                                                         {"resolution", "-256"},
+                                                        {"symmetries", "3"},
+                                                        {"symmetries", "0"},
+                                                        {"symmetries", "16"},
+                                                        {"symmetries", "2.5"},
+                                                        {"symmetries", "two"},
                                                         {"x", "1"}})
     EXPECT_THROW(proto::parse_capture_params({bad}), Error) << bad.first << "=" << bad.second;
   EXPECT_THROW(proto::parse_capture_params({{"linear", "1"}, {"linear", "0"}}), Error);

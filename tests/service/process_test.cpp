@@ -165,6 +165,18 @@ TEST(ServerProcess, UntrainedNetworkEndToEnd) {
   auto render = c.Get((proto::render_path(done["id"]) + "?light=-2,0,1").c_str());
   ASSERT_EQ(render->status, 200) << render->body;
   EXPECT_EQ(decode(render->body).cols, 256);
+  // A capture may ask for its own number of passes (this server runs 1); a bad count is a 400
+  // naming the parameter, refused before anything is stored.
+  auto four = upload(c, jpeg_photo(7), "image/jpeg", "?symmetries=4");
+  ASSERT_EQ(four->status, 202) << four->body;
+  json four_done = wait_capture(c, body_json(four)["id"], std::chrono::seconds(180));
+  ASSERT_EQ(four_done["state"], "done") << four_done.dump();
+  EXPECT_EQ(four_done["params"]["symmetries"], 4);
+  EXPECT_FALSE(done["params"].contains("symmetries"));
+  auto refused = upload(c, jpeg_photo(8), "image/jpeg", "?symmetries=3");
+  EXPECT_EQ(refused->status, 400);
+  EXPECT_EQ(refused->get_header_value("Content-Type"), "application/problem+json");
+  EXPECT_EQ(body_json(refused)["parameter"], "symmetries") << refused->body;
   // The stored maps re-render to the stored flash preview, and another light changes it.
   auto flash = c.Get(proto::preview_path(done["id"], "flash").c_str());
   auto again = c.Get(proto::render_path(done["id"]).c_str());

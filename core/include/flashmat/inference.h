@@ -54,10 +54,11 @@ class Predictor {
   static std::unique_ptr<Predictor> load(const PredictorOptions& options);
 
   // From a linear image [1,3,H,W] in [0,1] (H, W multiples of the network's stride).
-  virtual Prediction predict(const at::Tensor& linear_input) const = 0;
+  // `symmetries` passes for this call (1, 2, 4, 8); 0 = PredictorOptions::symmetries.
+  virtual Prediction predict(const at::Tensor& linear_input, int symmetries = 0) const = 0;
   // From photo bytes: prepare_photo then predict. Throws flashmat::Error on bad input.
   virtual Prediction predict_photo(const std::vector<uint8_t>& bytes,
-                                   const PhotoOptions& photo_options) const = 0;
+                                   const PhotoOptions& photo_options, int symmetries = 0) const = 0;
 
   virtual bool trained() const = 0;             // false for an untrained fallback network
   virtual std::string description() const = 0;  // model name, width, steps, source file

@@ -33,16 +33,17 @@ class NetworkPredictor final : public Predictor {
     net_->to(device_);
   }
 
-  Prediction predict(const at::Tensor& linear_input) const override {
-    return run(linear_input, /*dropout=*/false);
+  Prediction predict(const at::Tensor& linear_input, int symmetries) const override {
+    return run(linear_input, /*dropout=*/false, passes(symmetries));
   }
 
-  Prediction predict_photo(const std::vector<uint8_t>& bytes,
-                           const PhotoOptions& photo_options) const override {
+  Prediction predict_photo(const std::vector<uint8_t>& bytes, const PhotoOptions& photo_options,
+                           int symmetries) const override {
+    const int count = passes(symmetries);  // refuse a bad count before decoding the photo
     const auto t0 = Clock::now();
     PreparedPhoto prepared = prepare_photo(bytes, photo_options);
     const double prepare_ms = ms_since(t0);
-    Prediction p = predict(image_to_tensor(prepared.linear));
+    Prediction p = predict(image_to_tensor(prepared.linear), count);
     p.photo = prepared.info;
     p.timings.prepare_ms = prepare_ms;
     p.timings.total_ms += prepare_ms;
@@ -58,7 +59,7 @@ class NetworkPredictor final : public Predictor {
     std::vector<at::Tensor> unit;
     Prediction first;
     for (int i = 0; i < samples; ++i) {
-      Prediction p = run(linear_input, /*dropout=*/true);
+      Prediction p = run(linear_input, /*dropout=*/true, symmetries_);
       unit.push_back(to_unit_interval(p.maps));
       if (i == 0) first = std::move(p);
     }
@@ -74,7 +75,14 @@ class NetworkPredictor final : public Predictor {
   int64_t input_stride() const override { return net_->config().stride(); }
 
  private:
-  Prediction run(const at::Tensor& linear_input, bool dropout) const {
+  // The count for one call: the loaded default for 0, else checked.
+  int passes(int symmetries) const {
+    if (symmetries == 0) return symmetries_;
+    symmetry_codes(symmetries);  // throws Error(kInvalidArgument) for anything but 1, 2, 4, 8
+    return symmetries;
+  }
+
+  Prediction run(const at::Tensor& linear_input, bool dropout, int symmetries) const {
     const auto t0 = Clock::now();
     check_network_input(net_->config(), linear_input);
     if (!linear_input.is_floating_point()) {
@@ -83,7 +91,7 @@ class NetworkPredictor final : public Predictor {
     at::NoGradGuard no_grad;
     Prediction out;
     out.input = linear_input.to(at::kCPU, at::kFloat).clamp(0.0, 1.0);
-    if (symmetries_ == 1) {
+    if (symmetries == 1) {
       at::Tensor encoded;
       {
         ScopedCpuAutocast autocast(bf16_);
@@ -94,7 +102,7 @@ class NetworkPredictor final : public Predictor {
       out.timings.inference_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
       out.timings.decode_ms = ms_since(t1);
     } else {
-      out.maps = predict_symmetrised(net_, out.input.to(device_), symmetries_, bf16_, dropout)
+      out.maps = predict_symmetrised(net_, out.input.to(device_), symmetries, bf16_, dropout)
                      .to(at::TensorOptions(at::kCPU).dtype(at::kFloat));
       out.timings.inference_ms = ms_since(t0);  // decoding is inside the passes
     }

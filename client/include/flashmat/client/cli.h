@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "flashmat/proto/api.h"
+
 namespace flashmat::client {
 
 struct ParsedArgs {
@@ -41,6 +43,11 @@ int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, i
 int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err);
 
 int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+
+// The capture parameters in upload, batch and capture options (--fov, --focal-length, --linear,
+// --resolution, --symmetries), through proto's own validation, so the CLI refuses what the
+// server would. Throws UsageError with proto's message.
+proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution);
 
 // The options `flashmat capture` takes (shared with flashmat-capture).
 const std::set<std::string>& capture_values();

@@ -29,6 +29,9 @@ struct CaptureParams {
   std::optional<double> focal_length_35mm;  // 35 mm-equivalent focal length, overrides EXIF
   bool linear = false;                      // the photo holds linear values (no sRGB decode)
   int resolution = 256;                     // side of the output maps
+  // Forward passes averaged over turned/mirrored photos (1, 2, 4 or 8); absent: the server's
+  // setting (flashmat-server --symmetries, 2 unless set). More passes, better maps, more time.
+  std::optional<int> symmetries;
 
   bool operator==(const CaptureParams& other) const;
 };
@@ -42,7 +45,7 @@ const std::vector<std::string>& capture_param_names();
 // Validates and converts string fields. Throws flashmat::Error(kInvalidArgument) naming the
 // offending parameter: unknown name, repeated name, unparsable or out-of-range value,
 // fov_degrees together with focal_length_35mm, resolution not a multiple of kResolutionStep or
-// above max_resolution.
+// above max_resolution, symmetries other than 1, 2, 4, 8.
 CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std::string>>& fields,
                                    int max_resolution = kDefaultMaxResolution);
 
