@@ -146,7 +146,7 @@ int main(int argc, char** argv) {
     if (!a.no_model) {
       ModelInfo info;
       UNet net = load_model(a.model, &info);
-      std::cerr << "model " << a.model << " (" << info.training_steps << " steps)\n";
+      std::cerr << "model " << a.model << " (" << info.total_steps() << " steps)\n";
       methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
     }
     methods.emplace_back("naive", naive_baseline());

@@ -50,6 +50,7 @@ TEST_F(PredictorTest, LoadsAModelAndPredictsMaps) {
   auto p = Predictor::load(options());
   EXPECT_TRUE(p->trained());
   EXPECT_NE(p->description().find("42 steps"), std::string::npos) << p->description();
+  EXPECT_EQ(p->description().find("fine-tuning"), std::string::npos) << p->description();
   EXPECT_EQ(p->input_stride(), 64);
   Prediction r = p->predict(torch::rand({1, 3, 128, 128}));
   r.maps.check();

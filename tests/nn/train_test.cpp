@@ -5,8 +5,8 @@
 #include <sstream>
 
 #include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
 #include <torch/torch.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "flashmat/error.h"
 #include "flashmat/map_io.h"
@@ -136,6 +136,10 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   }
   EXPECT_EQ(info.extra["init_weights"], base);
   EXPECT_EQ(info.extra["loss"], "relit");
+  // The export counts the init's steps too: 2 before, 1 here.
+  EXPECT_EQ(info.training_steps, 1);
+  EXPECT_EQ(info.steps_before, 2);
+  EXPECT_EQ(info.total_steps(), 3);
   // A real rate moves the weights away from the init.
   TrainOptions moved = tiny("moved", 2);
   moved.init_weights = base;

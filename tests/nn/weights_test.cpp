@@ -150,6 +150,7 @@ TEST(ModelFile, RoundTripKeepsWeightsAndMetadata) {
   EXPECT_EQ(back.config.width, 0.125);
   EXPECT_EQ(back.config.depth, 4);
   EXPECT_EQ(back.training_steps, 1234);
+  EXPECT_EQ(back.steps_before, 0);
   EXPECT_EQ(back.generator_version, "synth-1");
   EXPECT_EQ(back.evaluation, info.evaluation);
   EXPECT_EQ(back.extra.at("note"), "kept");
@@ -159,6 +160,14 @@ TEST(ModelFile, RoundTripKeepsWeightsAndMetadata) {
 
   const WeightsFile raw = read_safetensors(p.string());
   EXPECT_NE(raw.metadata.at("architecture").find("\"depth\":4"), std::string::npos);
+  EXPECT_EQ(raw.metadata.count("training_steps_before"), 0u);  // only for fine-tunes
+
+  info.steps_before = 100;  // a fine-tune of a 100-step model
+  save_model(p.string(), net, info, WeightsDtype::kF32);
+  load_model(p.string(), &back);
+  EXPECT_EQ(back.steps_before, 100);
+  EXPECT_EQ(back.total_steps(), 1334);
+  EXPECT_EQ(back.extra.count("training_steps_before"), 0u);
   EXPECT_EQ(raw.metadata.at("input_transform"), kInputTransformDescription);
 
   save_model(p.string(), net, info, WeightsDtype::kF16);  // half the size, close weights
@@ -214,6 +223,20 @@ TEST(ModelFile, RefusesFilesWithoutModelMetadata) {
   write_safetensors(p.string(), tensors,
                     {{"format", "flashmat-unet/1"}, {"architecture", R"({"model":"x"})"}});
   EXPECT_THROW(load_model(p.string()), Error);
+  // A step count that is not a count.
+  for (const char* steps : {"12x", "-3", "many"}) {
+    write_safetensors(p.string(), tensors,
+                      {{"format", "flashmat-unet/1"},
+                       {"architecture", network_config_to_json(net->config())},
+                       {"training_steps_before", steps}});
+    try {
+      load_model(p.string());
+      FAIL() << steps;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::kBadWeights);
+      EXPECT_NE(std::string(e.what()).find("training_steps_before"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(WeightsDtype, NamesParse) {

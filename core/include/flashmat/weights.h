@@ -11,7 +11,8 @@
 //
 // A model file is a UNet's parameters plus metadata: "format" = "flashmat-unet/1",
 // "architecture" (network_config_to_json), "input_transform", "training_steps",
-// "generator_version", "evaluation" (JSON), "description".
+// "training_steps_before" (fine-tunes only), "generator_version", "evaluation" (JSON),
+// "description".
 #pragma once
 
 #include <cstdint>
@@ -68,11 +69,15 @@ void load_module_tensors(torch::nn::Module& module, const WeightsFile& file,
 
 struct ModelInfo {
   NetworkConfig config;
-  int64_t training_steps = 0;
+  int64_t training_steps = 0;  // of the run that wrote the file
+  // A fine-tune's init weights' own total: the model trained total_steps() in all.
+  int64_t steps_before = 0;
   std::string generator_version;             // version of the data generator it was trained on
   std::string evaluation;                    // JSON with evaluation results, "" when none
   std::string description;                   // free text (e.g. the training command)
   std::map<std::string, std::string> extra;  // any other metadata, kept on round trips
+
+  int64_t total_steps() const { return steps_before + training_steps; }
 };
 
 // Saves a network with its metadata, atomically. F16 halves the size (the paper network is
@@ -81,6 +86,9 @@ void save_model(const std::string& path, UNet& net, const ModelInfo& info,
                 WeightsDtype storage = WeightsDtype::kF16);
 // Builds the network its metadata describes and loads it (CPU, float32, eval mode).
 UNet load_model(const std::string& path, ModelInfo* info = nullptr);
+// The metadata of an already-read file, checked (format, architecture, step counts); throws
+// Error(kBadWeights) naming `origin`.
+ModelInfo model_info(const WeightsFile& file, const std::string& origin);
 // The same from an already-read file.
 UNet model_from_weights(const WeightsFile& file, const std::string& origin, ModelInfo* info);
 

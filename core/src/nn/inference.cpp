@@ -1,6 +1,7 @@
 // Predictor over a loaded UNet; see inference.h.
 #include "flashmat/inference.h"
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 
@@ -157,8 +158,12 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
   }
   ModelInfo info;
   UNet net = load_model(path, &info);
-  std::string description = describe_network(info.config) + ", " +
-                            std::to_string(info.training_steps) + " steps, " + path;
+  std::string steps = std::to_string(info.total_steps()) + " steps";
+  if (info.steps_before > 0) {
+    steps += " (" + std::to_string(info.steps_before) + " + " +
+             std::to_string(info.training_steps) + " fine-tuning)";
+  }
+  std::string description = describe_network(info.config) + ", " + steps + ", " + path;
   return std::make_unique<NetworkPredictor>(std::move(net), true, std::move(description), device,
                                             options.bf16, options.symmetries);
 }
@@ -183,29 +188,40 @@ Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmet
                            bool dropout) {
   const std::vector<int> codes = symmetry_codes(symmetries);
   at::NoGradGuard no_grad;
-  std::vector<Svbrdf> back;
-  for (int code : codes) {
+  const int64_t batch = photos.size(0);
+  // Several turned copies go through the network as one batch: at one photo a batch of 1
+  // leaves threads idle in the small deep layers. Capped at 4 rows per pass to bound memory.
+  const size_t per_pass = std::max<int64_t>(1, 4 / std::max<int64_t>(1, batch));
+  Svbrdf sum;
+  for (size_t first = 0; first < codes.size(); first += per_pass) {
+    const size_t last = std::min(codes.size(), first + per_pass);
+    std::vector<at::Tensor> inputs;
+    std::vector<int> back;  // per output row: the transform that turns its maps back
+    for (size_t k = first; k < last; ++k) {
+      inputs.push_back(codes[k] == 0 ? photos : apply_dihedral_image(photos, codes[k]));
+      back.insert(back.end(), batch, inverse_dihedral(codes[k]));
+    }
     at::Tensor encoded;
     {
       ScopedCpuAutocast autocast(bf16 && photos.device().is_cpu());
       encoded = net.ptr()->forward_linear(
-          code == 0 ? photos : apply_dihedral_image(photos, code).contiguous(), dropout);
+          inputs.size() == 1 ? inputs[0] : at::cat(inputs, 0).contiguous(), dropout);
     }
     Svbrdf maps = decode_network(encoded.to(at::kFloat));
-    if (code != 0) {  // the identity pass needs no turning back
-      maps = apply_dihedral(maps, std::vector<int>(maps.batch(), inverse_dihedral(code)));
+    if (codes.size() == 1) return maps;
+    maps = apply_dihedral(maps, back);
+    // Sum the copies: rows [k * batch, (k + 1) * batch) are copy k.
+    for (size_t k = 0; k < last - first; ++k) {
+      Svbrdf part = maps.slice(int64_t(k) * batch, batch);
+      sum = sum.normal.defined()
+                ? Svbrdf{sum.normal + part.normal, sum.diffuse + part.diffuse,
+                         sum.roughness + part.roughness, sum.specular + part.specular}
+                : part;
     }
-    back.push_back(maps);
   }
-  if (back.size() == 1) return back[0];
-  auto mean = [&](at::Tensor Svbrdf::*field) {
-    at::Tensor sum = back[0].*field;
-    for (size_t i = 1; i < back.size(); ++i) sum = sum + back[i].*field;
-    return sum / double(back.size());
-  };
-  const at::Tensor normal = mean(&Svbrdf::normal);
-  return {normal / normal.norm(2, 1, /*keepdim=*/true).clamp_min(1e-6), mean(&Svbrdf::diffuse),
-          mean(&Svbrdf::roughness), mean(&Svbrdf::specular)};
+  const double n = double(codes.size());
+  return {sum.normal / sum.normal.norm(2, 1, /*keepdim=*/true).clamp_min(1e-6), sum.diffuse / n,
+          sum.roughness / n, sum.specular / n};
 }
 
 at::Tensor image_to_tensor(const cv::Mat& rgb_linear) {

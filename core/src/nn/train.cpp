@@ -170,8 +170,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   const bool resuming = options.resume && fs::exists(checkpoint_path);
   if (!options.init_weights.empty() && !resuming) {
     const WeightsFile file = read_safetensors(options.init_weights);
-    ModelInfo init_info;
-    model_from_weights(file, options.init_weights, &init_info);  // checks the metadata
+    const ModelInfo init_info = model_info(file, options.init_weights);
     if (network_config_to_json(init_info.config) != network_config_to_json(options.network)) {
       throw Error(ErrorCode::kInvalidArgument,
                   "init weights " + options.init_weights + " are for network " +
@@ -179,7 +178,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
                       network_config_to_json(options.network));
     }
     load_module_tensors(*net, file, options.init_weights);
-    log << "starting from " << options.init_weights << " (" << init_info.training_steps
+    log << "starting from " << options.init_weights << " (" << init_info.total_steps()
         << " steps)\n";
   }
   if (resuming) {
@@ -245,7 +244,9 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   auto elapsed = [&] {
     return elapsed_before + std::chrono::duration<double>(Clock::now() - start).count();
   };
-  auto budget_spent = [&] { return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60; };
+  auto budget_spent = [&] {
+    return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60;
+  };
 
   int64_t step = result.start_step;
   while (step < options.steps) {
@@ -337,7 +338,12 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   if (options.final_learning_rate >= 0) {
     info.extra["final_learning_rate"] = std::to_string(options.final_learning_rate);
   }
-  if (!options.init_weights.empty()) info.extra["init_weights"] = options.init_weights;
+  if (!options.init_weights.empty()) {
+    info.extra["init_weights"] = options.init_weights;
+    // Read again rather than kept from the start: a resumed run never loaded the init file.
+    info.steps_before =
+        model_info(read_safetensors(options.init_weights), options.init_weights).total_steps();
+  }
   info.extra["seed"] = std::to_string(options.seed);
   net->to(at::kCPU);
   save_model(model_path.string(), net, info, options.export_dtype);

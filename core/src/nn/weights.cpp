@@ -290,6 +290,7 @@ void save_model(const std::string& path, UNet& net, const ModelInfo& info, Weigh
   meta["architecture"] = network_config_to_json(net->config());
   meta["input_transform"] = kInputTransformDescription;
   meta["training_steps"] = std::to_string(info.training_steps);
+  if (info.steps_before > 0) meta["training_steps_before"] = std::to_string(info.steps_before);
   meta["generator_version"] = info.generator_version;
   meta["evaluation"] = info.evaluation;
   meta["description"] = info.description;
@@ -297,7 +298,7 @@ void save_model(const std::string& path, UNet& net, const ModelInfo& info, Weigh
   write_safetensors(path, module_tensors(*net), meta, storage);
 }
 
-UNet model_from_weights(const WeightsFile& file, const std::string& origin, ModelInfo* info) {
+ModelInfo model_info(const WeightsFile& file, const std::string& origin) {
   auto get = [&](const std::string& key) -> std::string {
     auto it = file.metadata.find(key);
     if (it == file.metadata.end()) bad(origin, "metadata has no '" + key + "'");
@@ -315,14 +316,19 @@ UNet model_from_weights(const WeightsFile& file, const std::string& origin, Mode
   } catch (const Error& e) {
     bad(origin, e.what());
   }
-  auto steps = file.metadata.find("training_steps");
-  if (steps != file.metadata.end() && !steps->second.empty()) {
+  auto count = [&](const char* key) -> int64_t {
+    auto it = file.metadata.find(key);
+    if (it == file.metadata.end() || it->second.empty()) return 0;
     try {
-      parsed.training_steps = std::stoll(steps->second);
+      size_t used = 0;
+      const long long n = std::stoll(it->second, &used);
+      if (used == it->second.size() && n >= 0) return n;
     } catch (const std::exception&) {
-      bad(origin, "training_steps '" + steps->second + "' is not an integer");
     }
-  }
+    bad(origin, std::string(key) + " '" + it->second + "' is not a non-negative integer");
+  };
+  parsed.training_steps = count("training_steps");
+  parsed.steps_before = count("training_steps_before");
   for (const auto& [k, v] : file.metadata) {
     if (k == "generator_version")
       parsed.generator_version = v;
@@ -331,9 +337,14 @@ UNet model_from_weights(const WeightsFile& file, const std::string& origin, Mode
     else if (k == "description")
       parsed.description = v;
     else if (k != "format" && k != "architecture" && k != "input_transform" &&
-             k != "training_steps" && k != "storage_dtype")
+             k != "training_steps" && k != "training_steps_before" && k != "storage_dtype")
       parsed.extra[k] = v;
   }
+  return parsed;
+}
+
+UNet model_from_weights(const WeightsFile& file, const std::string& origin, ModelInfo* info) {
+  const ModelInfo parsed = model_info(file, origin);
   UNet net(parsed.config);
   load_module_tensors(*net, file, origin);
   net->eval();
