@@ -140,6 +140,21 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   EXPECT_EQ(info.training_steps, 1);
   EXPECT_EQ(info.steps_before, 2);
   EXPECT_EQ(info.total_steps(), 3);
+  // Resumed after its init file is gone, a fine-tune still exports, without the earlier count.
+  const std::string gone = (dir_ / "gone.safetensors").string();
+  fs::copy_file(base, gone);
+  TrainOptions orphan = tiny("orphan", 1);
+  orphan.init_weights = gone;
+  train(orphan, log_);
+  fs::remove(gone);
+  orphan.steps = 2;
+  const TrainResult resumed = train(orphan, log_);
+  EXPECT_EQ(resumed.start_step, 1);
+  ModelInfo orphan_info;
+  load_model(resumed.model_path, &orphan_info);
+  EXPECT_EQ(orphan_info.training_steps, 2);
+  EXPECT_EQ(orphan_info.steps_before, 0);
+  EXPECT_NE(log_.str().find("warning: cannot read the init weights"), std::string::npos);
   // A real rate moves the weights away from the init.
   TrainOptions moved = tiny("moved", 2);
   moved.init_weights = base;

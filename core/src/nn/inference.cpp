@@ -205,7 +205,7 @@ Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmet
     {
       ScopedCpuAutocast autocast(bf16 && photos.device().is_cpu());
       encoded = net.ptr()->forward_linear(
-          inputs.size() == 1 ? inputs[0] : at::cat(inputs, 0).contiguous(), dropout);
+          inputs.size() == 1 ? inputs[0].contiguous() : at::cat(inputs, 0), dropout);
     }
     Svbrdf maps = decode_network(encoded.to(at::kFloat));
     if (codes.size() == 1) return maps;

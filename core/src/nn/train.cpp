@@ -341,8 +341,14 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   if (!options.init_weights.empty()) {
     info.extra["init_weights"] = options.init_weights;
     // Read again rather than kept from the start: a resumed run never loaded the init file.
-    info.steps_before =
-        model_info(read_safetensors(options.init_weights), options.init_weights).total_steps();
+    // Gone or broken by now, it only costs the count: the trained weights are still exported.
+    try {
+      info.steps_before =
+          model_info(read_safetensors(options.init_weights), options.init_weights).total_steps();
+    } catch (const Error& e) {
+      log << "warning: cannot read the init weights' step count (" << e.what()
+          << "); the model records only this run's steps\n";
+    }
   }
   info.extra["seed"] = std::to_string(options.seed);
   net->to(at::kCPU);
