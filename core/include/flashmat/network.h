@@ -120,6 +120,7 @@ class ScopedCpuAutocast {
 // Process-wide and idempotent. A 256x256 forward pass allocates ~1 GB of activations; handing
 // them back to the kernel after each pass makes the next one fault every page in again, which
 // on virtual machines costs more than the convolutions. Inference and training call it.
+// Unlike keep_freed_memory_in_process (synth.h) it leaves glibc's per-thread arenas alone.
 void keep_freed_memory();
 
 // Shape check for a network input: [B, in_channels, H, W] with H and W multiples of the

@@ -93,7 +93,9 @@ at::Generator make_cpu_generator(uint64_t seed);
 // (synthesis, CPU training): by default glibc hands freed large blocks back to the kernel and
 // the next tensor faults them in again, which made synthesis 3-10x slower on the development
 // VM. Keeps freed memory in the process instead. Call once, early, from main(); a no-op
-// elsewhere than glibc. Returns false if glibc refused a setting.
+// elsewhere than glibc. Returns false if glibc refused a setting. Not keep_freed_memory
+// (network.h): this one also pins every thread to one malloc arena, right for a
+// single-threaded generator, wrong for the server's worker threads.
 bool keep_freed_memory_in_process();
 
 }  // namespace flashmat
