@@ -168,6 +168,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   TrainResult result;
   double elapsed_before = 0;
   const bool resuming = options.resume && fs::exists(checkpoint_path);
+  int64_t init_steps = 0;  // the init weights' own training, recorded in the export
   if (!options.init_weights.empty() && !resuming) {
     const WeightsFile file = read_safetensors(options.init_weights);
     const ModelInfo init_info = model_info(file, options.init_weights);
@@ -178,8 +179,19 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
                       network_config_to_json(options.network));
     }
     load_module_tensors(*net, file, options.init_weights);
-    log << "starting from " << options.init_weights << " (" << init_info.total_steps()
-        << " steps)\n";
+    init_steps = init_info.total_steps();
+    log << "starting from " << options.init_weights << " (" << init_steps << " steps)\n";
+  }
+  if (!options.init_weights.empty() && resuming) {
+    // The weights come from the checkpoint; the init file only gives its step count. Gone or
+    // broken by now, it costs only that count: the run still resumes and exports.
+    try {
+      init_steps =
+          model_info(read_safetensors(options.init_weights), options.init_weights).total_steps();
+    } catch (const Error& e) {
+      log << "warning: cannot read the init weights' step count (" << e.what()
+          << "); the model records only this run's steps\n";
+    }
   }
   if (resuming) {
     Checkpoint cp = read_checkpoint(checkpoint_path.string());
@@ -340,15 +352,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   }
   if (!options.init_weights.empty()) {
     info.extra["init_weights"] = options.init_weights;
-    // Read again rather than kept from the start: a resumed run never loaded the init file.
-    // Gone or broken by now, it only costs the count: the trained weights are still exported.
-    try {
-      info.steps_before =
-          model_info(read_safetensors(options.init_weights), options.init_weights).total_steps();
-    } catch (const Error& e) {
-      log << "warning: cannot read the init weights' step count (" << e.what()
-          << "); the model records only this run's steps\n";
-    }
+    info.steps_before = init_steps;
   }
   info.extra["seed"] = std::to_string(options.seed);
   net->to(at::kCPU);
