@@ -24,8 +24,10 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --model PATH        weights to evaluate (default: the shipped model)
   --no-model          evaluate the baselines only
   --dataset DIR       paper-format dataset folder (default: procedural test set)
+  --suite NAME        procedural suite: test (the training distribution), glossy (glossy
+                      dielectrics; also writes gloss.md), relief (strong relief) (default test)
   --samples N         procedural samples, or dataset files (0 = all) (default 200)
-  --seed S            procedural test seed (default the reserved test seed)
+  --seed S            procedural seed (default: the suite's own reserved seed)
   --resolution S      (default 256)
   --mean-samples N    generated samples for the mean-maps baseline (default 64)
   --batch B           (default 8)
@@ -50,7 +52,8 @@ struct Args {
   double fov = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2, symmetries = kDefaultSymmetries;
-  uint64_t seed = kTestSeed;
+  uint64_t seed = 0;  // 0: the suite's own
+  EvalSuite suite = EvalSuite::kTest;
 };
 
 Args parse(int argc, char** argv) {
@@ -69,7 +72,13 @@ Args parse(int argc, char** argv) {
       a.dataset = value();
     else if (flag == "--samples")
       a.samples = kTool.number<int64_t>(flag, value(), 0, 1'000'000);
-    else if (flag == "--seed")
+    else if (flag == "--suite") {
+      try {
+        a.suite = parse_eval_suite(value());
+      } catch (const Error& e) {
+        kTool.fail(e.what());
+      }
+    } else if (flag == "--seed")
       a.seed = kTool.number<uint64_t>(flag, value(), 0, UINT64_MAX);
     else if (flag == "--resolution")
       a.resolution = kTool.number<int64_t>(flag, value(), 16, 2048);
@@ -140,7 +149,7 @@ int main(int argc, char** argv) {
     if (!a.photos.empty()) return photo_sheet(a);
     SynthConfig synth;
     synth.size = a.resolution;
-    const EvalSet set = a.dataset.empty() ? procedural_eval_set(synth, a.samples, a.seed)
+    const EvalSet set = a.dataset.empty() ? suite_eval_set(a.suite, synth, a.samples, a.seed)
                                           : dataset_eval_set(a.dataset, a.resolution, a.samples);
     std::vector<std::pair<std::string, MapPredictor>> methods;
     if (!a.no_model) {
@@ -173,6 +182,17 @@ int main(int argc, char** argv) {
     if (by_class.size() >= 2) {
       write_text(out / "by_class.md",
                  heading + ", by the main material's class\n\n" + group_markdown(by_class));
+    }
+    // Glossy dielectrics: is the specular a dielectric's, is there a hole under the highlight?
+    if (a.dataset.empty() && a.suite == EvalSuite::kGlossy) {
+      std::string report = heading + ": dielectric checks (eval.h GlossCheck)\n\n";
+      for (const auto& [name, method] : methods) {
+        if (name == "mean maps") continue;
+        report += "### " + name + "\n\n" +
+                  gloss_markdown(gloss_checks(method, set, a.batch), set.groups) + "\n";
+      }
+      write_text(out / "gloss.md", report);
+      std::cout << report;
     }
     auto sheet_methods = methods;
     if (a.sheet_model_only && !a.no_model) sheet_methods.resize(1);  // methods[0] is the model

@@ -6,6 +6,7 @@
 // generator), so the output is the same for any --threads.
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -174,8 +175,10 @@ int write_dataset(const Args& a) {
           std::snprintf(name, sizeof name, "%06lld-%s.png", static_cast<long long>(first + k),
                         names[id].c_str());
           const at::Tensor photo = batch.photo.slice(0, k, k + 1).cpu();
-          write_dataset_sample(fs::path(a.out) / name, {photo, batch.maps.slice(k, 1).to(at::kCPU)});
-          if (a.photos) write_jpeg(fs::path(a.out) / fs::path(name).replace_extension(".jpg"), photo[0]);
+          write_dataset_sample(fs::path(a.out) / name,
+                               {photo, batch.maps.slice(k, 1).to(at::kCPU)});
+          if (a.photos)
+            write_jpeg(fs::path(a.out) / fs::path(name).replace_extension(".jpg"), photo[0]);
           ++done;
         }
       }
@@ -275,6 +278,41 @@ void print_statistics(const Args& a) {
               << " | " << percentiles(m.diffuse.mean(1)) << " | " << percentiles(m.specular.mean(1))
               << " |\n";
   }
+  if (!a.classes.empty()) return;
+  // The training mix as the trainer draws it (class weights, mixing, glossy finishes, photos).
+  const int64_t n = std::max<int64_t>(a.rows * 8, 64);
+  SynthConfig config;
+  config.size = a.size;
+  const Synthesizer synth(config);
+  std::vector<SynthesisBatch> batches;
+  for (int64_t done = 0; done < n; done += 8) batches.push_back(synth.next(8, gen));
+  std::vector<at::Tensor> photos, ids;
+  std::vector<Svbrdf> maps;
+  for (auto& b : batches) {
+    photos.push_back(b.photo);
+    ids.push_back(b.class_ids);
+    maps.push_back(b.maps);
+  }
+  const at::Tensor photo = at::cat(photos), id = at::cat(ids);
+  const Svbrdf m = cat(maps);
+  const at::Tensor spec = m.specular.mean({1, 2, 3}), rough = m.roughness.mean({1, 2, 3});
+  const at::Tensor diffuse = m.diffuse.mean({1, 2, 3});
+  const at::Tensor metal = spec > 0.2, glossy = (spec <= 0.2) & (rough < 0.3);
+  const at::Tensor clipped = (photo >= 0.999).to(at::kFloat).amax(1).mean({1, 2}) > 0.001;
+  auto share = [&](const at::Tensor& t) { return 100.0 * t.to(at::kFloat).mean().item<double>(); };
+  const at::Tensor tilt = at::acos(m.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
+  std::printf(
+      "\nTraining mix, %lld samples: tilt %s degrees; metal (mean specular > 0.2) %.0f %%; glossy "
+      "dielectric (mean roughness < 0.3) %.0f %%, of them dark (mean diffuse < 0.06) %.0f %%; "
+      "photos with a clipped highlight %.0f %%, of glossy dielectrics %.0f %%; photo mean %s\n",
+      (long long)n, percentiles(tilt).c_str(), share(metal), share(glossy),
+      glossy.sum().item<int64_t>() ? share(diffuse.masked_select(glossy) < 0.06) : 0.0,
+      share(clipped), glossy.sum().item<int64_t>() ? share(clipped.masked_select(glossy)) : 0.0,
+      percentiles(photo.mean(1)).c_str());
+  std::printf("main-material class shares:");
+  for (size_t c = 0; c < material_class_names().size(); ++c)
+    std::printf(" %s %.0f %%", material_class_names()[c].c_str(), share(id == int64_t(c)));
+  std::printf("\n");
 }
 
 void list_parameters() {

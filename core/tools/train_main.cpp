@@ -35,6 +35,7 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --beta1 X              Adam beta1 (default 0.5)
   --loss paper|mixed|relit   rendering loss; + 0.1 map L1; or mixed + 1.0 normal L1 + linear
                          relighting from the capture camera (default paper)
+  --normal-weight X      extra L1 weight on the unit normals (default: the loss's own, 0; relit 1)
   --bf16                 CPU bf16 autocast for the network
   --device cpu|cuda      (default cpu)
   --threads T            intra-op threads (default: torch's choice)
@@ -95,6 +96,8 @@ TrainOptions parse(int argc, char** argv) {
       o.beta1 = kTool.number(flag, value(), 0.0, 0.9999);
     else if (flag == "--loss")
       o.loss = value();
+    else if (flag == "--normal-weight")
+      o.normal_weight = kTool.number(flag, value(), 0.0, 100.0);
     else if (flag == "--bf16")
       o.bf16 = true;
     else if (flag == "--device")

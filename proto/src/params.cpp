@@ -27,8 +27,38 @@ std::string quoted(const std::string& text) {
   throw Error(ErrorCode::kInvalidArgument, "parameter '" + quoted(name) + "' " + why);
 }
 
-double parse_number(const std::string& name, const std::string& text, double lo, double hi) {
+// Plain decimal notation only: strtod alone also takes hex ("0x100" is 256), "inf" and "nan".
+bool is_decimal(const std::string& text, bool integer) {
+  size_t i = 0;
+  auto digits = [&] {
+    const size_t start = i;
+    while (i < text.size() && text[i] >= '0' && text[i] <= '9') ++i;
+    return i > start;
+  };
+  if (!integer && i < text.size() && (text[i] == '-' || text[i] == '+')) ++i;
+  bool whole = digits();
+  if (integer) return whole && i == text.size();
+  bool fraction = false;
+  if (i < text.size() && text[i] == '.') {
+    ++i;
+    fraction = digits();
+  }
+  if (!whole && !fraction) return false;
+  if (i < text.size() && (text[i] == 'e' || text[i] == 'E')) {
+    ++i;
+    if (i < text.size() && (text[i] == '-' || text[i] == '+')) ++i;
+    if (!digits()) return false;
+  }
+  return i == text.size();
+}
+
+double parse_number(const std::string& name, const std::string& text, double lo, double hi,
+                    bool integer = false) {
   if (text.empty() || text.size() > 32) bad(name, "must be a number");
+  if (!is_decimal(text, integer))
+    bad(name,
+        std::string(integer ? "must be a whole number in decimal digits" : "must be a number") +
+            ", got '" + quoted(text) + "'");
   char* end = nullptr;
   errno = 0;
   double v = std::strtod(text.c_str(), &end);
@@ -73,14 +103,14 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
       else
         bad(name, "must be true or false, got '" + quoted(value) + "'");
     } else if (name == "resolution") {
-      double r = parse_number(name, value, kResolutionStep, 1 << 14);
+      double r = parse_number(name, value, kResolutionStep, 1 << 14, true);
       if (r != std::floor(r) || static_cast<int>(r) % kResolutionStep != 0 ||
           static_cast<int>(r) > max_resolution)
         bad(name, "must be a multiple of " + std::to_string(kResolutionStep) + " up to " +
                       std::to_string(max_resolution) + ", got '" + quoted(value) + "'");
       p.resolution = static_cast<int>(r);
     } else if (name == "symmetries") {
-      const double n = parse_number(name, value, 1, 8);
+      const double n = parse_number(name, value, 1, 8, true);
       if (n != std::floor(n) || !valid_symmetries(static_cast<int>(n)))
         bad(name, "must be 1, 2, 4 or 8, got '" + quoted(value) + "'");
       p.symmetries = static_cast<int>(n);

@@ -38,9 +38,9 @@ std::vector<ApiKey> CaptureStore::list_keys() {
   return out;
 }
 
-bool CaptureStore::any_active_key() {
+bool CaptureStore::any_key_created() {
   auto c = pool_.acquire();
-  auto st = c->prepare("SELECT EXISTS (SELECT 1 FROM api_keys WHERE revoked_ms IS NULL)");
+  auto st = c->prepare("SELECT EXISTS (SELECT 1 FROM api_keys)");
   return st.step() && st.int64(0) != 0;
 }
 

@@ -145,7 +145,14 @@ InsertResult CaptureStore::find_existing(const std::string& tenant,
                                          const std::optional<std::string>& key,
                                          const std::string& sha) {
   auto c = pool_.acquire();
-  return lookup(*c, tenant, key, sha);
+  InsertResult found = lookup(*c, tenant, key, sha);
+  if (found.outcome != InsertOutcome::kDuplicate || !key) return found;
+  Transaction tx(*c);
+  found = lookup(*c, tenant, key, sha);  // again under the write lock
+  if (found.outcome == InsertOutcome::kDuplicate)
+    remember_key(*c, tenant, *key, sha, found.capture->seq);
+  tx.commit();
+  return found;
 }
 
 InsertResult CaptureStore::insert(const NewCapture& n) {

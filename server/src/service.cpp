@@ -276,6 +276,14 @@ std::optional<ApiError> Service::Impl::check_framing(const httplib::Request& req
                                                      bool before_body) const {
   bool has_te = req.has_header("Transfer-Encoding");
   bool has_cl = req.has_header("Content-Length");
+  // Framing the server and a proxy could read differently (request smuggling): cpp-httplib
+  // would use the first of several Content-Length values. Identical repeats are allowed
+  // (RFC 9110, 8.6).
+  const size_t cl_count = req.get_header_value_count("Content-Length");
+  for (size_t i = 1; i < cl_count; ++i) {
+    if (req.get_header_value("Content-Length", i) != req.get_header_value("Content-Length", 0))
+      return ApiError("bad-request", "the request has several different Content-Length headers");
+  }
   if (!expects_body(req.method)) {
     if (has_te || (has_cl && header(req, "Content-Length") != "0"))
       return ApiError("bad-request", req.method + " requests take no body");
@@ -328,7 +336,8 @@ std::string Service::Impl::authenticate(const httplib::Request& req) {
                                             : "Bearer realm=\"flashmat\"");
   };
   if (value.empty()) {
-    if (config.auth == AuthMode::kAuto && !store.any_active_key()) return kAnonymousTenant;
+    // Fail closed: revoking the last key must not open the server to anonymous uploads.
+    if (config.auth == AuthMode::kAuto && !store.any_key_created()) return kAnonymousTenant;
     throw challenge(ApiError("unauthorized",
                              "this server requires an API key: send 'Authorization: Bearer "
                              "<key>'"),

@@ -21,15 +21,12 @@ Service::~Service() = default;
 int Service::bind() {
   Impl& s = *impl_;
   bool keys_off = s.config.auth == AuthMode::kNone ||
-                  (s.config.auth == AuthMode::kAuto && !s.store.any_active_key());
+                  (s.config.auth == AuthMode::kAuto && !s.store.any_key_created());
   if (!is_loopback(s.config.host) && keys_off && !s.config.force_insecure_bind)
     throw std::runtime_error(
         "refusing to listen on " + s.config.host +
         " without API keys: create one with 'flashmat-server keys create NAME', or pass "
         "--force-insecure-bind if a proxy in front authenticates");
-  // Keys are what allowed a public address: revoking them all later must not make it anonymous.
-  if (!is_loopback(s.config.host) && s.config.auth == AuthMode::kAuto && !keys_off)
-    s.config.auth = AuthMode::kKeys;
   int port = s.config.port;
   if (port == 0) {
     port = s.http.bind_to_any_port(s.config.host);

@@ -9,6 +9,7 @@
 
 #include "flashmat/error.h"
 #include "flashmat/eval.h"
+#include "flashmat/train.h"
 
 namespace flashmat {
 namespace {
@@ -168,6 +169,58 @@ TEST(Evaluate, PhotoFolderGivesASheetWithoutGroundTruth) {
   { std::ofstream((dir / "c.png"), std::ios::binary) << "\x89PNG\r\n\x1a\n garbage"; }
   EXPECT_THROW(photo_folder_set(dir.string(), options), Error);
   fs::remove_all(dir);
+}
+
+TEST(EvalSuites, GlossySuiteIsGlossyDielectricsAndReliefSuiteIsStronglyRelieved) {
+  SynthConfig c;
+  c.size = 32;
+  EvalSet glossy = suite_eval_set(EvalSuite::kGlossy, c, 8);
+  ASSERT_EQ(glossy.size(), 8);
+  EXPECT_NE(glossy.source.find("glossy"), std::string::npos);
+  EXPECT_TRUE(glossy.photos.equal(suite_eval_set(EvalSuite::kGlossy, c, 8).photos));
+  at::Tensor rough = glossy.maps.roughness.mean({1, 2, 3});
+  EXPECT_LT(rough.max().item<double>(), 0.6);
+  EXPECT_LT(glossy.maps.specular.mean({1, 2, 3}).max().item<double>(), 0.08);
+  for (const auto& g : glossy.groups) EXPECT_NE(g, "metal");
+
+  EvalSet relief = suite_eval_set(EvalSuite::kRelief, c, 6);
+  ASSERT_EQ(relief.size(), 6);
+  at::Tensor tilt = at::acos(relief.maps.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
+  at::Tensor med = std::get<0>(tilt.flatten(1).median(1));
+  EXPECT_GE(med.min().item<double>(), kStrongReliefDegrees);
+  // The test suite is the procedural test set.
+  EXPECT_TRUE(suite_eval_set(EvalSuite::kTest, c, 3)
+                  .photos.equal(procedural_eval_set(c, 3, kTestSeed).photos));
+  EXPECT_EQ(parse_eval_suite("relief"), EvalSuite::kRelief);
+  EXPECT_STREQ(eval_suite_name(EvalSuite::kGlossy), "glossy");
+  EXPECT_THROW(parse_eval_suite("shiny"), Error);
+}
+
+TEST(EvalSuites, GlossChecksSeeAHoleUnderTheHighlightAndAMetallicSpecular) {
+  Svbrdf truth = constant_svbrdf(2, 64, 64, 0.1, 0.3, 0.04);
+  auto exact = gloss_checks(truth, truth);
+  ASSERT_EQ(exact.size(), 2u);
+  EXPECT_NEAR(exact[0].mean_specular, 0.04, 1e-6);
+  EXPECT_NEAR(exact[0].centre_ratio, 1.0, 1e-5);
+  // A hole: the centre of the diffuse at a third, and a bright specular.
+  Svbrdf holed = constant_svbrdf(2, 64, 64, 0.1, 0.3, 0.3);
+  holed.diffuse.narrow(2, 26, 12).narrow(3, 26, 12).mul_(1.0 / 3.0);
+  auto bad = gloss_checks(holed, truth);
+  EXPECT_LT(bad[1].centre_ratio, kCentreRatioMin);
+  EXPECT_GT(bad[1].mean_specular, kDielectricSpecularMax);
+  // A material whose own centre is dark is no hole when the prediction has it too.
+  EXPECT_NEAR(gloss_checks(holed, holed)[0].centre_ratio, 1.0, 1e-5);
+  const std::string table = gloss_markdown({exact[0], bad[1]}, {"wood", "leather"});
+  EXPECT_NE(table.find("| all | 2 | 50 % | 50 % |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| wood | 1 | 100 % | 100 % |"), std::string::npos) << table;
+  EXPECT_THROW(gloss_markdown({exact[0]}, {}), Error);
+  // Through a method, over a set.
+  EvalSet set;
+  set.maps = truth;
+  set.photos = torch::full({2, 3, 64, 64}, 0.2);
+  auto via = gloss_checks([&](const at::Tensor& p) { return holed.slice(0, p.size(0)); }, set, 1);
+  ASSERT_EQ(via.size(), 2u);
+  EXPECT_LT(via[0].centre_ratio, kCentreRatioMin);
 }
 
 }  // namespace

@@ -203,6 +203,30 @@ TEST(DecodeErrors, JpegBombIsRefusedFromItsHeader) {
   EXPECT_EQ(error_code_of([&] { prepare_photo(bomb); }), ErrorCode::kImageTooLarge);
 }
 
+TEST(DecodeErrors, JpegWhoseDataEndsBeforeItsDeclaredFrameIsRefused) {
+  // A real 640x480 scan under a header that declares 640x4000: libjpeg only warns and pads
+  // the missing rows grey; the photo must be refused, not stored flat grey.
+  std::vector<uint8_t> jpeg = encode(gradient_bgr(640, 480), ".jpg");
+  ASSERT_NO_THROW(prepare_photo(jpeg));
+  const size_t at = test::jpeg_sof_size_offset(jpeg);
+  ASSERT_GT(at, 0u);
+  jpeg[at] = 4000 >> 8;
+  jpeg[at + 1] = 4000 & 0xFF;
+  EXPECT_EQ(read_image_header(jpeg).height, 4000);
+  try {
+    prepare_photo(jpeg);
+    ADD_FAILURE() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kCorruptImage);
+    EXPECT_NE(std::string(e.what()).find("ends before"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(error_code_of([&] { decode_image(jpeg); }), ErrorCode::kCorruptImage);
+  // Also when libjpeg shrinks while decoding (large photos are prepared that way).
+  PhotoOptions small;
+  small.output_size = 32;
+  EXPECT_EQ(error_code_of([&] { prepare_photo(jpeg, small); }), ErrorCode::kCorruptImage);
+}
+
 TEST(DecodeErrors, PixelLimitIsConfigurable) {
   const std::vector<uint8_t> png = encode(gradient_bgr(100, 100), ".png");
   EXPECT_EQ(error_code_of([&] { decode_image(png, 9'999); }), ErrorCode::kImageTooLarge);

@@ -199,6 +199,24 @@ TEST(CaptureApi, IdempotentRetryReturnsTheSameCapture) {
   EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), 1u);
 }
 
+TEST(CaptureApi, IdempotencyKeyFirstUsedOnADuplicateIsRecorded) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string photo = jpeg_photo(22);
+  auto original = upload(c, photo);
+  ASSERT_EQ(original->status, 202);
+  // The key's first use hits a duplicate (200, the existing capture): it is bound to it.
+  auto dup = upload(c, photo, "image/jpeg", "", {{"Idempotency-Key", "dup-1"}});
+  ASSERT_EQ(dup->status, 200) << dup->body;
+  EXPECT_EQ(capture_id(dup), capture_id(original));
+  auto other = upload(c, jpeg_photo(23), "image/jpeg", "", {{"Idempotency-Key", "dup-1"}});
+  ASSERT_EQ(other->status, 422) << other->body;
+  EXPECT_EQ(problem_slug(other), "idempotency-key-reused");
+  auto retry = upload(c, photo, "image/jpeg", "", {{"Idempotency-Key", "dup-1"}});
+  EXPECT_EQ(capture_id(retry), capture_id(original));
+  EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), 1u);
+}
+
 TEST(CaptureApi, IdenticalPhotoAndParamsAreDeduplicated) {
   InProcessServer server;
   auto c = server.client();

@@ -64,6 +64,31 @@ TEST(Auth, KeysAreRequiredOnceOneExistsAndTenantsAreIsolated) {
   EXPECT_EQ(b.Get("/v1/captures")->status, 401);
 }
 
+TEST(Auth, LoopbackAutoStaysKeyedWhenTheLastKeyIsRevoked) {
+  // Behind nginx the server listens on loopback with the default --auth auto; revoking every
+  // key must lock it, not make it anonymous.
+  TempDir dir;
+  std::string db = dir / "revoked.db";
+  std::string token = add_key(db, "only", "only");
+  InProcessServer server({}, db);
+  auto keyed = server.client(token);
+  EXPECT_EQ(keyed.Get("/v1/captures")->status, 200);
+  server::CaptureStore(db).revoke_key("only");
+  auto anonymous = server.client();
+  auto up = upload(anonymous, jpeg_photo(5));
+  ASSERT_TRUE(up);
+  EXPECT_EQ(up->status, 401) << up->body;
+  EXPECT_EQ(problem_slug(up), "unauthorized");
+  EXPECT_EQ(anonymous.Get("/v1/captures")->status, 401);
+  EXPECT_EQ(keyed.Get("/v1/captures")->status, 401);  // the revoked key itself
+  // A restart reads the same store: still keyed.
+  InProcessServer restarted({}, db);
+  EXPECT_EQ(restarted.client().Get("/v1/captures")->status, 401);
+  // A new key works again.
+  std::string fresh = add_key(db, "fresh", "only");
+  EXPECT_EQ(restarted.client(fresh).Get("/v1/captures")->status, 200);
+}
+
 TEST(Auth, StoredKeysAreHashesNotTokens) {
   TempDir dir;
   std::string db = dir / "keys.db";

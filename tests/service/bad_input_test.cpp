@@ -64,6 +64,21 @@ TEST_F(BadInput, TruncatedJpeg) {
   expect_problem(upload(c, jpeg.substr(0, jpeg.size() / 3)), 422, "corrupt-image");
 }
 
+TEST_F(BadInput, JpegDeclaringMoreRowsThanItHoldsIsRefused) {
+  std::string jpeg = jpeg_photo(8);  // 640x480 of data
+  size_t pos = 2;                    // walk the segments to the frame header's height field
+  while (pos + 9 < jpeg.size() && uint8_t(jpeg[pos]) == 0xFF &&
+         !(uint8_t(jpeg[pos + 1]) >= 0xC0 && uint8_t(jpeg[pos + 1]) <= 0xC2))
+    pos += 2 + ((size_t(uint8_t(jpeg[pos + 2])) << 8) | uint8_t(jpeg[pos + 3]));
+  ASSERT_LT(pos + 9, jpeg.size());
+  jpeg[pos + 5] = char(4000 >> 8);
+  jpeg[pos + 6] = char(4000 & 0xFF);
+  auto c = server_->client();
+  const size_t before = body_json(c.Get("/v1/captures"))["items"].size();
+  expect_problem(upload(c, jpeg), 422, "corrupt-image");
+  EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), before);  // nothing stored
+}
+
 TEST_F(BadInput, HugeDeclaredDimensions) {
   auto c = server_->client();
   expect_problem(upload(c, png_declaring(100000, 100000), "image/png"), 422, "image-too-large");
@@ -101,6 +116,28 @@ TEST_F(BadInput, OversizedDeclaredLengthIsRefusedWithoutReadingTheBody) {
   EXPECT_TRUE(r.closed);
   // The smuggled request inside the body was not answered.
   EXPECT_EQ(r.text.find("\"status\":\"ok\""), std::string::npos);
+  expect_still_serving();
+}
+
+TEST_F(BadInput, ConflictingContentLengthsAreRefused) {
+  std::string photo = jpeg_photo(7);
+  const std::string n = std::to_string(photo.size());
+  auto c = server_->client();
+  const size_t before = body_json(c.Get("/v1/captures"))["items"].size();
+  RawResponse r = raw_request(server_->port(),
+                              "POST /v1/captures HTTP/1.1\r\nHost: x\r\n"
+                              "Content-Type: image/jpeg\r\nContent-Length: " +
+                                  n + "\r\nContent-Length: 5\r\n\r\n" + photo);
+  EXPECT_EQ(r.status, 400) << r.text;
+  EXPECT_NE(r.text.find("urn:flashmat:problem:bad-request"), std::string::npos) << r.text;
+  EXPECT_NE(r.text.find("Content-Length"), std::string::npos) << r.text;
+  EXPECT_EQ(body_json(c.Get("/v1/captures"))["items"].size(), before);  // nothing stored
+  // The same value twice is one length, not a conflict.
+  RawResponse same = raw_request(server_->port(),
+                                 "POST /v1/captures HTTP/1.1\r\nHost: x\r\nConnection: close\r\n"
+                                 "Content-Type: image/jpeg\r\nContent-Length: " +
+                                     n + "\r\nContent-Length: " + n + "\r\n\r\n" + photo);
+  EXPECT_EQ(same.status, 202) << same.text;
   expect_still_serving();
 }
 

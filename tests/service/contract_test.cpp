@@ -135,9 +135,28 @@ TEST(Contract, ParamsParseValidateAndRoundTrip) {
                                                         {"symmetries", "16"},
                                                         {"symmetries", "2.5"},
                                                         {"symmetries", "two"},
+                                                        // decimal digits only (strtod reads hex)
+                                                        {"resolution", "0x100"},
+                                                        {"resolution", "0x1p8"},
+                                                        {"resolution", "256.0"},
+                                                        {"resolution", "+256"},
+                                                        {"resolution", " 256"},
+                                                        {"symmetries", "0x2"},
+                                                        {"fov_degrees", "0x20"},
+                                                        {"fov_degrees", "inf"},
+                                                        {"fov_degrees", "1e"},
+                                                        {"fov_degrees", "."},
                                                         {"x", "1"}})
     EXPECT_THROW(proto::parse_capture_params({bad}), Error) << bad.first << "=" << bad.second;
   EXPECT_THROW(proto::parse_capture_params({{"linear", "1"}, {"linear", "0"}}), Error);
+  try {
+    proto::parse_capture_params({{"resolution", "0x100"}});
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("decimal digits"), std::string::npos) << e.what();
+  }
+  // Plain decimal notation with a fraction or an exponent stays accepted where numbers are real.
+  EXPECT_EQ(proto::parse_capture_params({{"fov_degrees", "6.25e1"}}).fov_degrees, 62.5);
+  EXPECT_EQ(proto::parse_capture_params({{"fov_degrees", "45."}}).fov_degrees, 45.0);
 }
 
 TEST(Contract, ResourcesRoundTripThroughJson) {

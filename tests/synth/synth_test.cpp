@@ -100,7 +100,7 @@ TEST_F(SynthTest, JpegChangesThePhotoButNotTheMaps) {
   EXPECT_TRUE(at::equal(x.maps.diffuse, y.maps.diffuse));
   const double diff = (x.photo - y.photo).abs().mean().item<double>();
   EXPECT_GT(diff, 1e-4);
-  EXPECT_LT(diff, 0.05);
+  EXPECT_LT(diff, 0.08);  // quality 60 on 64 px of strong relief: visible, not a different photo
   at::Tensor codes = linear_to_srgb(y.photo) * 255.0;
   EXPECT_LT((codes - codes.round()).abs().max().item<double>(), 2e-3);
 }
@@ -111,12 +111,124 @@ TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
   ideal.exposure_stops = 0;
   ideal.white_balance = 0;
   ideal.shot_noise_max = ideal.read_noise_max = 0;
+  ideal.auto_exposure = 0;
   ideal.quantize = false;
   Svbrdf grey = constant_svbrdf(1, 32, 32, 0.5, 1.0, 0.0);
   at::Generator gen = make_cpu_generator(1);
   at::Tensor photo = simulate_flash_photo(grey, ideal, gen);
   EXPECT_TRUE(at::allclose(photo, render_flash(grey).clamp(0, 1), 1e-5, 1e-6));
   EXPECT_NEAR(photo.max().item<double>(), 0.5, 0.01);  // Lambertian 0.5 under the flash
+}
+
+TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
+  CameraEffects fixed, metered;
+  for (CameraEffects* fx : {&fixed, &metered}) {
+    fx->max_flash_offset = fx->exposure_stops = fx->white_balance = 0;
+    fx->shot_noise_max = fx->read_noise_max = 0;
+    fx->quantize = false;
+  }
+  fixed.auto_exposure = 0;
+  metered.auto_exposure = 1;  // the strength is drawn in [0, 1] per photo
+  Svbrdf dark = constant_svbrdf(1, 32, 32, 0.03, 0.8, 0.04);
+  Svbrdf bright = constant_svbrdf(1, 32, 32, 0.7, 0.8, 0.04);
+  Svbrdf grey = constant_svbrdf(1, 32, 32, 0.18, 0.6, 0.04);
+  for (uint64_t seed : {1, 2, 3}) {
+    SCOPED_TRACE(seed);
+    auto photo = [&](const Svbrdf& m, const CameraEffects& fx) {
+      at::Generator gen = make_cpu_generator(seed);
+      return simulate_flash_photo(m, fx, gen).mean().item<double>();
+    };
+    EXPECT_GE(photo(dark, metered), photo(dark, fixed));
+    EXPECT_LE(photo(bright, metered), photo(bright, fixed));
+    // Mid-grey is what metering aims at: left (nearly) alone.
+    EXPECT_NEAR(photo(grey, metered), photo(grey, fixed), 0.01 * photo(grey, fixed));
+    // Bounded: never more than the gain limit of 4.
+    EXPECT_LE(photo(dark, metered), 4.0 * photo(dark, fixed) + 1e-6);
+  }
+  // Across a batch the spread of photo means shrinks.
+  at::Generator a = make_cpu_generator(7), b = make_cpu_generator(7);
+  SynthConfig cf = small_config(), cm = small_config();
+  cf.camera.auto_exposure = 0;
+  cm.camera.auto_exposure = 1;
+  at::Tensor mf = Synthesizer(cf).next(16, a).photo.mean({1, 2, 3}).log();
+  at::Tensor mm = Synthesizer(cm).next(16, b).photo.mean({1, 2, 3}).log();
+  EXPECT_LT(mm.std().item<double>(), mf.std().item<double>());
+}
+
+TEST_F(SynthTest, ClassWeightsSetHowOftenAClassIsDrawn) {
+  SynthConfig c = small_config();
+  c.size = 16;
+  c.mix_probability = 0;
+  c.gloss_probability = 0;
+  c.classes = {"wood", "metal"};
+  c.class_weights = {{"metal", 0.25}};
+  Synthesizer s(c);
+  at::Generator gen = make_cpu_generator(11);
+  int64_t metal = 0, total = 0;
+  for (int i = 0; i < 25; ++i) {
+    at::Tensor ids = s.next(8, gen).class_ids;
+    metal += (ids == material_class_id("metal")).sum().item<int64_t>();
+    total += ids.numel();
+  }
+  const double share = double(metal) / double(total);  // expected 0.2 of 200 draws
+  EXPECT_GT(share, 0.1);
+  EXPECT_LT(share, 0.3);
+  c.class_weights = {{"metal", 0}};
+  at::Tensor ids = Synthesizer(c).next(16, gen).class_ids;
+  EXPECT_EQ((ids == material_class_id("metal")).sum().item<int64_t>(), 0);
+  // The default mix keeps metals rare.
+  EXPECT_LT(SynthConfig{}.class_weights.at("metal"), 1.0);
+  c.class_weights = {{"unobtainium", 1}};
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c.class_weights = {{"wood", -1}};
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c.class_weights = {{"wood", 0}, {"metal", 0}};
+  EXPECT_THROW(Synthesizer{c}, Error);  // nothing left to draw
+  c = small_config();
+  c.gloss_probability = -0.1;
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c = small_config();
+  c.camera.auto_exposure = 2;
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+}
+
+TEST_F(SynthTest, GlossyFinishesAreLowRoughnessDielectricsAndSkipMetalsAndFabrics) {
+  SynthConfig matte = small_config(), glossy = small_config();
+  for (SynthConfig* c : {&matte, &glossy}) {
+    c->mix_probability = 0;
+    c->classes = {"wood", "leather", "stone"};
+    c->gloss_dark_share = 1;
+  }
+  matte.gloss_probability = 0;
+  glossy.gloss_probability = 1;
+  at::Generator a = make_cpu_generator(4), b = make_cpu_generator(4);
+  SynthesisBatch m = Synthesizer(matte).next(8, a), g = Synthesizer(glossy).next(8, b);
+  at::Tensor rough = g.maps.roughness.mean({1, 2, 3});
+  EXPECT_LT(rough.max().item<double>(), 0.6);
+  EXPECT_LT(at::median(rough).item<double>(), 0.3);
+  EXPECT_GE(g.maps.roughness.min().item<double>(), 0.02 - 1e-6);
+  // Darkened: each sample's diffuse is 0.1-0.5 of the same draw's matte diffuse (same stream).
+  at::Tensor ratio = g.maps.diffuse.mean({1, 2, 3}) / m.maps.diffuse.mean({1, 2, 3});
+  EXPECT_GT(ratio.min().item<double>(), 0.1 - 1e-3);
+  EXPECT_LT(ratio.max().item<double>(), 0.5 + 1e-3);
+  // Still dielectrics: grey specular near 0.04.
+  at::Tensor spec = g.maps.specular.mean({1, 2, 3});
+  EXPECT_GT(spec.min().item<double>(), 0.02);
+  EXPECT_LT(spec.max().item<double>(), 0.08);
+  // A glossy dark sample photographs with a clipped highlight somewhere in the batch.
+  EXPECT_GT((g.photo >= 0.999).sum().item<int64_t>(), 0);
+  // Metals and fabrics never take a finish.
+  for (const char* name : {"metal", "fabric", "ground"}) {
+    SynthConfig c = small_config(), c0 = small_config();
+    c.classes = c0.classes = {name};
+    c.mix_probability = c0.mix_probability = 0;
+    c.gloss_probability = 1;
+    c0.gloss_probability = 0;
+    at::Generator x = make_cpu_generator(6), y = make_cpu_generator(6);
+    EXPECT_TRUE(at::equal(Synthesizer(c).next(4, x).maps.roughness,
+                          Synthesizer(c0).next(4, y).maps.roughness))
+        << name;
+  }
 }
 
 TEST_F(SynthTest, DihedralTransformsCommuteWithFlashRendering) {

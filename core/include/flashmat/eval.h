@@ -40,8 +40,11 @@ struct EvalSet {
   int64_t size() const { return photos.defined() ? photos.size(0) : 0; }
 };
 
-// `samples` procedural samples drawn with `seed` (a seed never used for training).
-EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed);
+// `samples` procedural samples drawn with `seed` (a seed never used for training). With
+// `keep`, only the samples (maps [1,*,H,W]) it accepts, drawn on until there are `samples`;
+// throws kInvalidArgument when 1000 batches do not give them.
+EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed,
+                            const std::function<bool(const Svbrdf&)>& keep = {});
 // The first `max_samples` files of a dataset folder (0 = all), centre-cropped to `resolution`.
 // Throws kIoError for a missing or empty folder, kInvalidArgument for tiles that are too small.
 EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples = 0);
@@ -49,6 +52,42 @@ EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max
 // name, prepared as the service does (photo.h). Throws kIoError for a missing or empty folder
 // and the photo errors of prepare_photo.
 EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options);
+
+// The fixed suites of `flashmat-eval --suite`, each from its own seed (never a training seed):
+//   kTest:   the training distribution (the default test set, kTestSeed);
+//   kGlossy: the classes that take a clear finish (paint, plastic, leather, wood, stone,
+//            tiles), every sample glossy, half of them darkened, no mixing: the phone's
+//            clipped flash highlight on dielectrics;
+//   kRelief: the structured classes (leather, wood, fabric, stone, tiles, ground, metal),
+//            keeping only samples whose median tilt is at least kStrongReliefDegrees.
+enum class EvalSuite { kTest, kGlossy, kRelief };
+constexpr double kStrongReliefDegrees = 6.0;
+// "test", "glossy" or "relief"; throws Error(kInvalidArgument) naming the choices.
+EvalSuite parse_eval_suite(const std::string& name);
+const char* eval_suite_name(EvalSuite suite);
+// `samples` samples of `suite` at `config.size`. `seed` 0 means the suite's own fixed seed.
+EvalSet suite_eval_set(EvalSuite suite, const SynthConfig& config, int64_t samples,
+                       uint64_t seed = 0);
+
+// Does a prediction read a glossy dielectric as one? Per sample: the mean predicted specular
+// (dielectrics: 0.02-0.08), and the "hole" ratio: the predicted diffuse luminance in the
+// central disk (radius 0.15 of the width, where the flash highlight is) over the ring around
+// it (0.25-0.4 of the width), divided by the same ratio of the true diffuse (1 = no hole
+// beyond what the material has; the bar asks 0.8-1.25).
+struct GlossCheck {
+  double mean_specular = 0;
+  double centre_ratio = 1;
+};
+constexpr double kDielectricSpecularMin = 0.02, kDielectricSpecularMax = 0.08;
+constexpr double kCentreRatioMin = 0.8, kCentreRatioMax = 1.25;
+std::vector<GlossCheck> gloss_checks(const Svbrdf& predicted, const Svbrdf& truth);
+// Runs `method` over the set and returns gloss_checks for every sample, in set order.
+std::vector<GlossCheck> gloss_checks(const MapPredictor& method, const EvalSet& set,
+                                     int64_t batch = 8);
+// A markdown table, one row per group (and "all"): samples, the share with a dielectric
+// specular, the share without a hole, the median specular and ratio.
+std::string gloss_markdown(const std::vector<GlossCheck>& checks,
+                           const std::vector<std::string>& groups);
 
 struct EvalMetrics {
   double normal = 0, diffuse = 0, roughness = 0, specular = 0;  // map RMSE in [0,1]

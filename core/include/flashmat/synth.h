@@ -13,6 +13,7 @@
 
 #include <ATen/ATen.h>
 
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -28,6 +29,10 @@ struct CameraEffects {
   double white_balance = 0.05;    // std of the per-channel log gains (mean gain 1)
   double shot_noise_max = 2e-3;   // shot-noise variance per unit signal, log-uniform up to this
   double read_noise_max = 4e-3;   // read-noise std, log-uniform up to this
+  // Metering: a phone exposes dark materials longer and bright ones shorter. Each photo's gain
+  // is (reference / its mean)^a with a ~ U(0, auto_exposure): 0 is a fixed exposure, 1 would
+  // normalise every photo to the same mean (and lose the albedo's absolute level).
+  double auto_exposure = 0.5;
   bool quantize = true;           // 8-bit sRGB quantisation (the LDR photo a phone stores)
   double jpeg_probability = 0.0;  // share of samples JPEG-compressed (CPU round trip)
   int jpeg_quality_min = 70;      // JPEG quality drawn uniformly in [min, max]
@@ -36,9 +41,19 @@ struct CameraEffects {
 
 struct SynthConfig {
   int64_t size = 256;                // output maps and photos are size x size
-  std::vector<std::string> classes;  // class names to draw from, uniformly; empty = all nine
-  double mix_probability = 0.3;      // share of samples that blend two materials
-  bool dihedral = true;              // random 90-degree rotations and mirror flips
+  std::vector<std::string> classes;  // class names to draw from; empty = all nine
+  // Draw weight of a class relative to 1 for the others (absent: 1): metals are rarer among
+  // the materials people photograph than one class in nine.
+  std::map<std::string, double> class_weights = {{"metal", 0.5}};
+  double mix_probability = 0.3;  // share of samples that blend two materials
+  // Share of main materials of the classes that take a clear finish (paint, plastic, leather,
+  // wood, stone, tiles) given a glossy one: varnish, lacquer, polish or glaze, roughness
+  // log-uniform in [0.05, 0.45] keeping some of the material's own roughness pattern.
+  double gloss_probability = 0.3;
+  // Share of those glossy samples whose diffuse is also darkened x U(0.1, 0.5): black leather,
+  // dark varnished wood, granite, dark paint, where the flash highlight outshines the diffuse.
+  double gloss_dark_share = 0.5;
+  bool dihedral = true;  // random 90-degree rotations and mirror flips
   CameraEffects camera;
   std::string device = "cpu";  // where the batch is built: "cpu" or "cuda[:N]"
 
@@ -66,6 +81,8 @@ class Synthesizer {
  private:
   SynthConfig config_;
   std::vector<int> class_ids_;                                  // the classes drawn from
+  std::vector<double> class_cdf_;                               // cumulative draw weights
+  std::vector<bool> takes_gloss_;                               // indexed by class id
   std::vector<std::unique_ptr<MaterialGenerator>> generators_;  // indexed by class id
 };
 

@@ -38,7 +38,7 @@ struct TrainOptions {
   std::string dataset_dir;   // paper-format PNG folder; empty = on-the-fly procedural data
   SynthConfig synth;         // generator settings (its size is set to `resolution`)
   int64_t resolution = 256;  // training crop side; a multiple of the network's stride
-  std::string generator_version = "flashmat-synth/1";  // recorded in the weights metadata
+  std::string generator_version = "flashmat-synth/2";  // recorded in the weights metadata
   // Model and optimisation
   NetworkConfig network;
   int64_t batch = 8;
@@ -51,13 +51,16 @@ struct TrainOptions {
   // when a checkpoint is resumed. The network config must match.
   std::string init_weights;
   double beta1 = 0.5;
-  int64_t steps = 400000;      // total steps, including those of a resumed run
+  int64_t steps = 400000;  // total steps, including those of a resumed run
   // Wall-clock budget in minutes (0 = none), counted across resumes: when reached the run ends
   // as if `steps` were done (weights exported), so candidates can be compared at equal time.
   double max_minutes = 0;
   // "paper" (rendering loss), "mixed" (+ 0.1 map L1) or "relit" (mixed + 1.0 normal L1 +
   // linear capture-view relighting L1 under 3 lights; see RenderingLossOptions)
   std::string loss = "paper";
+  // Extra L1 on the unit normals (RenderingLossOptions::normal_weight); < 0 keeps the loss's
+  // own (0, or 1.0 for "relit").
+  double normal_weight = -1;
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
   int threads = 0;             // intra-op threads; 0 = leave torch's default

@@ -51,7 +51,8 @@ EvalMetrics average(const std::vector<EvalMetrics>& list) {
 
 }  // namespace
 
-EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed) {
+EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t seed,
+                            const std::function<bool(const Svbrdf&)>& keep) {
   if (samples < 1) throw Error(ErrorCode::kInvalidArgument, "evaluation needs >= 1 sample");
   SynthConfig c = config;
   c.device = "cpu";
@@ -60,12 +61,20 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
   std::vector<at::Tensor> photos;
   std::vector<Svbrdf> maps;
   std::vector<std::string> groups;
-  for (int64_t done = 0; done < samples; done += 8) {
-    SynthesisBatch b = synth.next(std::min<int64_t>(8, samples - done), gen);
-    photos.push_back(b.photo);
-    maps.push_back(b.maps);
-    for (int64_t i = 0; i < b.class_ids.numel(); ++i)  // the synthesizer's batches are on the CPU
+  constexpr int64_t kMaxDraws = 1000;  // batches, bounding a filter that keeps too little
+  for (int64_t draws = 0; int64_t(groups.size()) < samples; ++draws) {
+    if (draws == kMaxDraws)
+      throw Error(ErrorCode::kInvalidArgument, "evaluation filter kept too few samples");
+    const int64_t want = samples - int64_t(groups.size());
+    SynthesisBatch b = synth.next(keep ? 8 : std::min<int64_t>(8, want), gen);
+    for (int64_t i = 0; i < b.photo.size(0) && int64_t(groups.size()) < samples; ++i) {
+      Svbrdf one = b.maps.slice(i, 1);
+      if (keep && !keep(one)) continue;
+      photos.push_back(b.photo.narrow(0, i, 1));
+      maps.push_back(std::move(one));
+      // the synthesizer's batches are on the CPU
       groups.push_back(material_class_names().at(size_t(b.class_ids[i].item<int64_t>())));
+    }
   }
   return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed),
           std::move(groups)};

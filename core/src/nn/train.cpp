@@ -118,6 +118,7 @@ void TrainOptions::validate() const {
   require(max_minutes >= 0, "max minutes must be >= 0");
   require(loss == "paper" || loss == "mixed" || loss == "relit",
           "loss must be \"paper\", \"mixed\" or \"relit\"");
+  require(normal_weight <= 100, "normal weight must be at most 100 (negative: the loss's own)");
   require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
   require(decay_steps >= 0, "decay steps must be >= 0");
   require(device == "cpu" || device.rfind("cuda", 0) == 0, "device must be cpu or cuda");
@@ -220,6 +221,7 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
     loss_options.capture_view_configs = 3;
     loss_options.capture_view_weight = 1.0;
   }
+  if (options.normal_weight >= 0) loss_options.normal_weight = options.normal_weight;
   auto learning_rate_at = [&](int64_t step) {
     if (options.final_learning_rate < 0) return options.learning_rate;
     const int64_t length = options.decay_steps > 0 ? options.decay_steps : options.steps;

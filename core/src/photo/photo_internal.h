@@ -28,6 +28,11 @@ Container parse_container(const std::vector<uint8_t>& bytes);
 cv::Mat decode_pixels(const std::vector<uint8_t>& bytes, const Container& container,
                       int reduction = 1);
 
+// JPEG only, through libjpeg (reduction 1, 2, 4 or 8). Throws kCorruptImage when libjpeg
+// fails or the data ends before the declared frame (libjpeg would only warn and pad the
+// missing rows); returns an empty Mat for CMYK / YCCK, which OpenCV converts instead.
+cv::Mat decode_jpeg_pixels(const std::vector<uint8_t>& bytes, int reduction);
+
 struct ExifInfo {
   int orientation = 1;  // 1..8
   std::optional<double> focal_length_35mm;

@@ -66,6 +66,15 @@ const at::Tensor& quantised_table() {
   return table;
 }
 
+constexpr double kMaxMeteringGain = 4.0;
+
+// What metering aims at: the mean photo of a mid-grey (0.18) matte plane under the flash.
+double metering_reference() {
+  static const double mean =
+      render_flash(constant_svbrdf(1, 64, 64, 0.18, 0.6, 0.04)).mean().item<double>();
+  return mean;
+}
+
 }  // namespace
 
 at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at::Generator& gen) {
@@ -85,6 +94,7 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
                            .floor()
                            .clamp_max(fx.jpeg_quality_max);
   at::Tensor noise = at::randn({B, 3, H, W}, gen, at::kFloat).to(options);
+  at::Tensor metering = uniform(B, 0, fx.auto_exposure, gen);
 
   FlashGeometry geometry;
   at::Tensor where = at::stack({radius * at::cos(angle), radius * at::sin(angle),
@@ -94,8 +104,13 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
               at::full({B, 1}, geometry.flash_intensity(), options)};
   at::Tensor x = render(maps, flash, geometry.camera(B, options));
 
+  // Metering pulls each photo's mean towards a mid-grey plane's by its strength; the gain is
+  // bounded as a phone's exposure range is.
+  at::Tensor mean = x.mean({1, 2, 3}).to(at::kCPU, at::kFloat).clamp_min(1e-4);
+  at::Tensor metered = at::pow(metering_reference() / mean, metering)
+                           .clamp(1.0 / kMaxMeteringGain, kMaxMeteringGain);
   // White balance keeps the mean log gain at zero so it does not act as exposure.
-  at::Tensor gains = at::exp(log_wb - log_wb.mean(1, true)) * exposure.view({B, 1});
+  at::Tensor gains = at::exp(log_wb - log_wb.mean(1, true)) * (exposure * metered).view({B, 1});
   x = x * gains.view({B, 3, 1, 1}).to(options);
   at::Tensor variance = x.clamp_min(0.0) * shot.view({B, 1, 1, 1}).to(options) +
                         read.square().view({B, 1, 1, 1}).to(options);

@@ -14,6 +14,7 @@
 // | fuzz               | 0 .. 1       | 0 .. 3    | fibre fuzz (fine relief and colour noise) |
 // | roughness          | 0.7 .. 1     | 0.02 .. 1 | roughness                                 |
 // | specular           | 0.03 .. 0.05 | 0 .. 0.1  | grey specular albedo                      |
+// | relief_scale       | 1 .. 1.5     | 0 .. 10   | multiplier on all relief                  |
 #include "material_kit.h"
 
 namespace flashmat::kit {
@@ -32,6 +33,10 @@ std::vector<ParameterSpec> fabric_specs() {
       {"fuzz", {0, 1}, {0, 3}, "fibre fuzz (fine relief and colour noise)"},
       {"roughness", {0.7, 1}, {0.02, 1}, "roughness"},
       {"specular", {0.03, 0.05}, {0, 0.1}, "grey specular albedo"},
+      {"relief_scale",
+       {1, 1.5},
+       {0, 10},
+       "multiplier on all relief (tilts as in artist materials)"},
   };
 }
 

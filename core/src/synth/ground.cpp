@@ -13,6 +13,7 @@
 // | crack_cells | 3 .. 10       | 1 .. 40   | mud plates across the sample                    |
 // | wet_chance  | 0.1           | 0 .. 1    | probability of wet patches                      |
 // | specular    | 0.03 .. 0.05  | 0 .. 0.1  | grey specular albedo                            |
+// | relief_scale| 2 .. 5        | 0 .. 10   | multiplier on all relief                        |
 #include "material_kit.h"
 
 namespace flashmat::kit {
@@ -30,6 +31,7 @@ std::vector<ParameterSpec> ground_specs() {
       {"crack_cells", {3, 10}, {1, 40}, "mud plates across the sample"},
       {"wet_chance", {0.1, 0.1}, {0, 1}, "probability of wet patches"},
       {"specular", {0.03, 0.05}, {0, 0.1}, "grey specular albedo"},
+      {"relief_scale", {2, 5}, {0, 10}, "multiplier on all relief (tilts as in artist materials)"},
   };
 }
 

@@ -9,6 +9,7 @@
 // | dyed_chance  | 0.25          | 0 .. 1    | probability of a dyed leather of any hue       |
 // | roughness    | 0.35 .. 0.75  | 0.02 .. 1 | roughness of the cell tops                     |
 // | specular     | 0.035 .. 0.05 | 0 .. 0.1  | grey specular albedo                           |
+// | relief_scale | 1.2 .. 3      | 0 .. 10   | multiplier on all relief                       |
 // | grain_cells  | 14 .. 40      | 2 .. 100  | grain cells across the sample                  |
 // | grain_depth  | 0.5 .. 1.5    | 0 .. 4    | depth of the creases between cells             |
 // | wrinkle      | 0 .. 1        | 0 .. 3    | large folds and wrinkles                       |
@@ -26,6 +27,10 @@ std::vector<ParameterSpec> leather_specs() {
       {"dyed_chance", {0.25, 0.25}, {0, 1}, "probability of a dyed leather of any hue"},
       {"roughness", {0.35, 0.75}, {0.02, 1}, "roughness of the cell tops"},
       {"specular", {0.035, 0.05}, {0, 0.1}, "grey specular albedo"},
+      {"relief_scale",
+       {1.2, 3},
+       {0, 10},
+       "multiplier on all relief (tilts as in artist materials)"},
       {"grain_cells", {14, 40}, {2, 100}, "grain cells across the sample"},
       {"grain_depth", {0.5, 1.5}, {0, 4}, "depth of the creases between cells"},
       {"wrinkle", {0, 1}, {0, 3}, "large folds and wrinkles"},

@@ -241,10 +241,13 @@ at::Tensor vary(const at::Tensor& color, const at::Tensor& field, double amount)
 Svbrdf assemble(const Context& ctx, const at::Tensor& height, const at::Tensor& diffuse,
                 const at::Tensor& roughness, const at::Tensor& specular) {
   const int64_t B = ctx.batch(), H = ctx.height(), W = ctx.width();
+  // Every class scales its whole relief by its `relief_scale`, drawn per sample: the class's
+  // shapes stay, their tilts are matched to artist-made materials (docs/materials.md).
+  const at::Tensor relief = ctx.param("relief_scale").reshape({-1});
   Svbrdf out;
   out.normal =
       height.defined()
-          ? noise::height_to_normal(height.expand({B, 1, H, W}), 1.0)
+          ? noise::height_to_normal(height.expand({B, 1, H, W}), relief)
           : at::cat({at::zeros({B, 2, H, W}, ctx.options()), at::ones({B, 1, H, W}, ctx.options())},
                     1);
   out.diffuse = diffuse.clamp(0.0, 1.0).expand({B, 3, H, W}).contiguous();

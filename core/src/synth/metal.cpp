@@ -10,6 +10,7 @@
 // | tint_saturation | 0.2 .. 0.5    | 0 .. 1    | saturation of coloured metals               |
 // | roughness       | 0.12 .. 0.6   | 0.02 .. 1 | roughness of the finish                     |
 // | diffuse         | 0 .. 0.02     | 0 .. 0.05 | diffuse albedo of the clean metal           |
+// | relief_scale    | 1.5 .. 4      | 0 .. 10   | multiplier on all relief                    |
 // | scratch         | 0 .. 1        | 0 .. 3    | scratches                                   |
 // | rust_chance     | 0.25          | 0 .. 1    | probability that a sample is rusty          |
 // | rust_coverage   | 0.05 .. 0.6   | 0 .. 1    | rusted fraction of a rusty sample           |
@@ -28,6 +29,10 @@ std::vector<ParameterSpec> metal_specs() {
       {"tint_saturation", {0.2, 0.5}, {0, 1}, "saturation of coloured metals"},
       {"roughness", {0.12, 0.6}, {0.02, 1}, "roughness of the finish"},
       {"diffuse", {0, 0.02}, {0, 0.05}, "diffuse albedo of the clean metal"},
+      {"relief_scale",
+       {1.5, 4},
+       {0, 10},
+       "multiplier on all relief (tilts as in artist materials)"},
       {"scratch", {0, 1}, {0, 3}, "scratches"},
       {"rust_chance", {0.25, 0.25}, {0, 1}, "probability that a sample is rusty"},
       {"rust_coverage", {0.05, 0.6}, {0, 1}, "rusted fraction of a rusty sample"},

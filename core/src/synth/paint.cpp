@@ -8,6 +8,7 @@
 // | albedo           | 0.04 .. 0.75 | 0 .. 0.95| paint luminance (linear)                     |
 // | roughness        | 0.15 .. 0.8  | 0.02 .. 1| gloss (low) to matte (high)                  |
 // | specular         | 0.035 .. 0.05| 0 .. 0.1 | grey specular albedo                         |
+// | relief_scale     | 1 .. 3       | 0 .. 10  | multiplier on all relief                     |
 // | brush            | 0 .. 1       | 0 .. 3   | brush-stroke relief                          |
 // | orange_peel      | 0 .. 1       | 0 .. 3   | fine bumpy relief of sprayed paint           |
 // | chip_chance      | 0.35         | 0 .. 1   | probability that a sample is chipped         |
@@ -26,6 +27,7 @@ std::vector<ParameterSpec> paint_specs() {
       {"albedo", {0.04, 0.75}, {0, 0.95}, "paint luminance (linear)"},
       {"roughness", {0.15, 0.8}, {0.02, 1}, "gloss (low) to matte (high)"},
       {"specular", {0.035, 0.05}, {0, 0.1}, "grey specular albedo"},
+      {"relief_scale", {1, 3}, {0, 10}, "multiplier on all relief (tilts as in artist materials)"},
       {"brush", {0, 1}, {0, 3}, "brush-stroke relief"},
       {"orange_peel", {0, 1}, {0, 3}, "fine bumpy relief of sprayed paint"},
       {"chip_chance", {0.35, 0.35}, {0, 1}, "probability that a sample is chipped"},

@@ -8,6 +8,7 @@
 // | albedo       | 0.02 .. 0.6  | 0 .. 0.95 | luminance (linear)                              |
 // | roughness    | 0.05 .. 0.55 | 0.02 .. 1 | glossy to satin                                 |
 // | specular     | 0.04 .. 0.05 | 0 .. 0.1  | grey specular albedo                            |
+// | relief_scale | 0.8 .. 2     | 0 .. 10   | multiplier on all relief                        |
 // | relief       | 0.4 .. 1.2   | 0 .. 3    | height multiplier of the texture                |
 // | feature_size | 0.03 .. 0.12 | 0.01 .. 1 | spacing of dots, ribs and grain (plane units)   |
 // | scratch      | 0 .. 1       | 0 .. 3    | scratches (rougher, slightly recessed lines)    |
@@ -23,6 +24,10 @@ std::vector<ParameterSpec> plastic_specs() {
       {"albedo", {0.02, 0.6}, {0, 0.95}, "luminance (linear)"},
       {"roughness", {0.05, 0.55}, {0.02, 1}, "glossy to satin"},
       {"specular", {0.04, 0.05}, {0, 0.1}, "grey specular albedo"},
+      {"relief_scale",
+       {0.8, 2},
+       {0, 10},
+       "multiplier on all relief (tilts as in artist materials)"},
       {"relief", {0.4, 1.2}, {0, 3}, "height multiplier of the texture"},
       {"feature_size", {0.03, 0.12}, {0.01, 1}, "spacing of dots, ribs and grain (plane units)"},
       {"scratch", {0, 1}, {0, 3}, "scratches (rougher, slightly recessed lines)"},

@@ -17,6 +17,7 @@
 // | mortar_width       | 0.03 .. 0.12  | 0 .. 0.5  | mortar width (cell units)                |
 // | mortar_albedo      | 0.05 .. 0.45  | 0 .. 0.95 | mortar luminance (linear)                |
 // | specular           | 0.035 .. 0.05 | 0 .. 0.1  | grey specular albedo                     |
+// | relief_scale       | 1.5 .. 4      | 0 .. 10   | multiplier on all relief                 |
 #include "material_kit.h"
 
 namespace flashmat::kit {
@@ -37,6 +38,10 @@ std::vector<ParameterSpec> stone_specs() {
       {"mortar_width", {0.03, 0.12}, {0, 0.5}, "mortar width (cell units)"},
       {"mortar_albedo", {0.05, 0.45}, {0, 0.95}, "mortar luminance (linear)"},
       {"specular", {0.035, 0.05}, {0, 0.1}, "grey specular albedo"},
+      {"relief_scale",
+       {1.5, 4},
+       {0, 10},
+       "multiplier on all relief (tilts as in artist materials)"},
   };
 }
 

@@ -73,13 +73,24 @@ void SynthConfig::validate() const {
       require(false, std::string("classes: ") + e.what());
     }
   }
+  for (const auto& [name, weight] : class_weights) {
+    try {
+      material_class_id(name);
+    } catch (const Error& e) {
+      require(false, std::string("class_weights: ") + e.what());
+    }
+    require(weight >= 0 && weight <= 100, "class_weights must be in [0, 100]");
+  }
   require(mix_probability >= 0 && mix_probability <= 1, "mix_probability must be in [0, 1]");
+  require(gloss_probability >= 0 && gloss_probability <= 1, "gloss_probability not in [0, 1]");
+  require(gloss_dark_share >= 0 && gloss_dark_share <= 1, "gloss_dark_share not in [0, 1]");
   const CameraEffects& c = camera;
   require(c.max_flash_offset >= 0 && c.max_flash_offset <= 2, "max_flash_offset not in [0, 2]");
   require(c.exposure_stops >= 0 && c.exposure_stops <= 4, "exposure_stops not in [0, 4]");
   require(c.white_balance >= 0 && c.white_balance <= 1, "white_balance not in [0, 1]");
   require(c.shot_noise_max >= 0 && c.shot_noise_max <= 0.1, "shot_noise_max not in [0, 0.1]");
   require(c.read_noise_max >= 0 && c.read_noise_max <= 0.2, "read_noise_max not in [0, 0.2]");
+  require(c.auto_exposure >= 0 && c.auto_exposure <= 1, "auto_exposure not in [0, 1]");
   require(c.jpeg_probability >= 0 && c.jpeg_probability <= 1, "jpeg_probability not in [0, 1]");
   require(c.jpeg_quality_min >= 1 && c.jpeg_quality_min <= c.jpeg_quality_max &&
               c.jpeg_quality_max <= 100,
@@ -94,7 +105,19 @@ Synthesizer::Synthesizer(SynthConfig config) : config_(std::move(config)) {
     generators_.push_back(make_material_generator(name));
   }
   if (config_.classes.empty()) config_.classes = material_class_names();
-  for (const auto& name : config_.classes) class_ids_.push_back(material_class_id(name));
+  double total = 0;
+  for (const auto& name : config_.classes) {
+    class_ids_.push_back(material_class_id(name));
+    auto w = config_.class_weights.find(name);
+    total += w == config_.class_weights.end() ? 1.0 : w->second;
+    class_cdf_.push_back(total);
+  }
+  require(total > 0, "class_weights leave no class to draw");
+  for (double& c : class_cdf_) c /= total;
+  static const std::vector<std::string> kGlossy = {"paint", "plastic", "leather",
+                                                   "wood",  "stone",   "tiles"};
+  for (const auto& name : material_class_names())
+    takes_gloss_.push_back(std::find(kGlossy.begin(), kGlossy.end(), name) != kGlossy.end());
 }
 
 SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
@@ -102,23 +125,49 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
   at::NoGradGuard no_grad;
   const at::TensorOptions options =
       at::TensorOptions().dtype(at::kFloat).device(parse_device(config_.device));
-  const int64_t n = int64_t(class_ids_.size());
+  auto draw_class = [&](double u) {
+    size_t i =
+        size_t(std::upper_bound(class_cdf_.begin(), class_cdf_.end(), u) - class_cdf_.begin());
+    return class_ids_[std::min(i, class_ids_.size() - 1)];
+  };
 
   // Every per-sample choice is drawn up front, so the random stream is fixed by the batch size.
-  at::Tensor u = at::rand({batch, 4}, gen, at::kDouble);
+  at::Tensor u = at::rand({batch, 6}, gen, at::kDouble);
+  at::Tensor gloss_roughness = at::exp(
+      at::rand({batch}, gen, at::kFloat) * (std::log(0.45) - std::log(0.05)) + std::log(0.05));
+  at::Tensor darkening = at::rand({batch}, gen, at::kFloat) * 0.4 + 0.1;
   auto acc = u.accessor<double, 2>();
+  auto dark_acc = darkening.accessor<float, 1>();
   std::vector<int> primary(batch), secondary, codes(batch);
-  std::vector<int64_t> mixed;
+  std::vector<int64_t> mixed, glossy;
+  std::vector<float> dark_gain;
   for (int64_t b = 0; b < batch; ++b) {
-    primary[b] = class_ids_[std::min<int64_t>(n - 1, int64_t(acc[b][0] * n))];
+    primary[b] = draw_class(acc[b][0]);
     if (acc[b][1] < config_.mix_probability) {
       mixed.push_back(b);
-      secondary.push_back(class_ids_[std::min<int64_t>(n - 1, int64_t(acc[b][2] * n))]);
+      secondary.push_back(draw_class(acc[b][2]));
     }
     codes[b] = config_.dihedral ? std::min(7, int(acc[b][3] * 8)) : 0;
+    if (takes_gloss_[primary[b]] && acc[b][4] < config_.gloss_probability) {
+      glossy.push_back(b);
+      dark_gain.push_back(acc[b][5] < config_.gloss_dark_share ? dark_acc[b] : 1.f);
+    }
   }
 
   Svbrdf maps = generate_grouped(primary, generators_, config_.size, gen, options);
+  if (!glossy.empty()) {
+    // A clear finish: low roughness that keeps the square root of the material's own pattern
+    // (grooves and grout stay rougher than the faces), the diffuse optionally darkened.
+    at::Tensor index = long_index(glossy, options.device());
+    at::Tensor r = maps.roughness.index_select(0, index);
+    at::Tensor target = gloss_roughness.index_select(0, long_index(glossy, at::kCPU))
+                            .to(options.device())
+                            .view({-1, 1, 1, 1});
+    at::Tensor pattern = (r / r.mean({1, 2, 3}, true).clamp_min(1e-3)).sqrt();
+    maps.roughness = maps.roughness.index_copy(0, index, (target * pattern).clamp(0.02, 1.0));
+    at::Tensor gain = at::tensor(dark_gain, at::kFloat).to(options.device()).view({-1, 1, 1, 1});
+    maps.diffuse = maps.diffuse.index_copy(0, index, maps.diffuse.index_select(0, index) * gain);
+  }
   if (!mixed.empty()) {
     const int64_t m = int64_t(mixed.size());
     Svbrdf other = generate_grouped(secondary, generators_, config_.size, gen, options);

@@ -17,6 +17,7 @@
 // | waviness        | 0 .. 1        | 0 .. 3    | waviness of the glaze                       |
 // | roughness       | 0.04 .. 0.35  | 0.02 .. 1 | glaze roughness                             |
 // | specular        | 0.04 .. 0.06  | 0 .. 0.1  | glaze specular albedo                       |
+// | relief_scale    | 1 .. 2.5      | 0 .. 10   | multiplier on all relief                    |
 // | grout_albedo    | 0.04 .. 0.6   | 0 .. 0.95 | grout luminance (linear)                    |
 // | grout_roughness | 0.75 .. 1     | 0.02 .. 1 | grout roughness                             |
 #include "material_kit.h"
@@ -40,6 +41,7 @@ std::vector<ParameterSpec> tiles_specs() {
       {"waviness", {0, 1}, {0, 3}, "waviness of the glaze"},
       {"roughness", {0.04, 0.35}, {0.02, 1}, "glaze roughness"},
       {"specular", {0.04, 0.06}, {0, 0.1}, "glaze specular albedo"},
+      {"relief_scale", {1, 2.5}, {0, 10}, "multiplier on all relief (tilts as in artist materials)"},
       {"grout_albedo", {0.04, 0.6}, {0, 0.95}, "grout luminance (linear)"},
       {"grout_roughness", {0.75, 1}, {0.02, 1}, "grout roughness"},
   };
@@ -72,8 +74,9 @@ Svbrdf tiles(const Context& ctx) {
   at::Tensor lu = grid.local.narrow(1, 0, 1) - 0.5, lv = grid.local.narrow(1, 1, 1) - 0.5;
   at::Tensor tilt = ((grid.id - 0.5) * lu * aspect + (grid.id2 - 0.5) * lv) * ctx.param("tilt");
   at::Tensor wave = ctx.fbm({ctx.uniform_scalar(2, 5), 4, 0.5}) * ctx.param("waviness");
-  at::Tensor height = (top * (1.0 + tilt) - 1.0) * tile * 0.03 + wave * 0.0004 +
-                      ctx.fbm({ctx.uniform_scalar(40, 80), 2, 0.5}) * 0.00004;
+  // Faces undulate and the glaze has a fine orange peel (artist tiles are never plane).
+  at::Tensor height = (top * (1.0 + tilt) - 1.0) * tile * 0.03 + wave * 0.003 +
+                      ctx.fbm({ctx.uniform_scalar(40, 80), 2, 0.5}) * 0.0004;
 
   at::Tensor variation = ctx.param("tile_variation") + mosaic * 0.4;
   at::Tensor per_tile = at::exp((grid.id - 0.5) * 2.0 * variation);

@@ -17,6 +17,7 @@
 // | plank_width    | 0.25 .. 0.8   | 0.05 .. 4 | plank width (plane units)                    |
 // | roughness      | 0.2 .. 0.75   | 0.02 .. 1 | varnished (low) to raw (high)                |
 // | specular       | 0.035 .. 0.05 | 0 .. 0.1  | grey specular albedo                         |
+// | relief_scale   | 3 .. 9        | 0 .. 10   | multiplier on all relief                     |
 #include "material_kit.h"
 
 namespace flashmat::kit {
@@ -36,6 +37,7 @@ std::vector<ParameterSpec> wood_specs() {
       {"plank_width", {0.25, 0.8}, {0.05, 4}, "plank width (plane units)"},
       {"roughness", {0.2, 0.75}, {0.02, 1}, "varnished (low) to raw (high)"},
       {"specular", {0.035, 0.05}, {0, 0.1}, "grey specular albedo"},
+      {"relief_scale", {3, 9}, {0, 10}, "multiplier on all relief (tilts as in artist materials)"},
   };
 }
 

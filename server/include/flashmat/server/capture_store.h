@@ -89,8 +89,10 @@ class CaptureStore {
   // at once; more callers wait for one (see Pool).
   explicit CaptureStore(const std::string& path, size_t max_connections = Pool::kDefaultMaxOpen);
 
-  // Looks up what an upload would hit without writing: a replay, a duplicate or a key conflict
-  // (outcome kCreated means none). Lets the caller skip decoding and queueing for repeats.
+  // Looks up what an upload would hit: a replay, a duplicate or a key conflict (outcome
+  // kCreated means none). Lets the caller skip decoding and queueing for repeats. Writes only
+  // on a duplicate with a key: the key is then recorded for the capture it hit, as insert()
+  // does, so the same key on another photo is a conflict.
   InsertResult find_existing(const std::string& tenant, const std::optional<std::string>& key,
                              const std::string& content_sha256);
   // The same checks, then the insert, atomically.
@@ -126,7 +128,9 @@ class CaptureStore {
                   const std::string& token_sha256);
   bool revoke_key(const std::string& name);
   std::vector<ApiKey> list_keys();
-  bool any_active_key();
+  // Keys are only ever revoked, never deleted: true once any key was created, even if every
+  // key has been revoked since (so `--auth auto` never falls back to anonymous).
+  bool any_key_created();
   std::optional<std::string> tenant_for_token(const std::string& token_sha256);
 
   const std::string& path() const { return pool_.path(); }

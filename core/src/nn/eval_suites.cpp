@@ -1,0 +1,150 @@
+// The fixed evaluation suites and the glossy-dielectric checks; see eval.h.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <sstream>
+
+#include "flashmat/error.h"
+#include "flashmat/eval.h"
+#include "flashmat/train.h"  // kTestSeed
+
+namespace flashmat {
+namespace {
+
+constexpr uint64_t kGlossySuiteSeed = 0x6C055EEDull;
+constexpr uint64_t kReliefSuiteSeed = 0x4E11EF5Dull;
+
+at::Tensor luminance(const at::Tensor& rgb) {  // [B,3,H,W] -> [B,1,H,W]
+  return rgb.narrow(1, 0, 1) * 0.2126 + rgb.narrow(1, 1, 1) * 0.7152 + rgb.narrow(1, 2, 1) * 0.0722;
+}
+
+// Per-sample ratio of the mean of `x` [B,1,H,W] over the central disk to that over the ring.
+at::Tensor centre_over_ring(const at::Tensor& x) {
+  const int64_t H = x.size(2), W = x.size(3);
+  at::Tensor ys = (at::arange(H, at::kFloat) + 0.5 - H / 2.0) / double(W);
+  at::Tensor xs = (at::arange(W, at::kFloat) + 0.5 - W / 2.0) / double(W);
+  at::Tensor r = (ys.view({H, 1}).square() + xs.view({1, W}).square()).sqrt();
+  at::Tensor disk = (r < 0.15).to(at::kFloat), ring = ((r >= 0.25) & (r < 0.4)).to(at::kFloat);
+  at::Tensor c = (x * disk).sum({1, 2, 3}) / disk.sum();
+  at::Tensor a = (x * ring).sum({1, 2, 3}) / ring.sum();
+  return c / a.clamp_min(1e-6);
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+EvalSuite parse_eval_suite(const std::string& name) {
+  if (name == "test") return EvalSuite::kTest;
+  if (name == "glossy") return EvalSuite::kGlossy;
+  if (name == "relief") return EvalSuite::kRelief;
+  throw Error(ErrorCode::kInvalidArgument,
+              "unknown suite '" + name + "' (known: test, glossy, relief)");
+}
+
+const char* eval_suite_name(EvalSuite suite) {
+  switch (suite) {
+    case EvalSuite::kGlossy:
+      return "glossy";
+    case EvalSuite::kRelief:
+      return "relief";
+    default:
+      return "test";
+  }
+}
+
+EvalSet suite_eval_set(EvalSuite suite, const SynthConfig& config, int64_t samples, uint64_t seed) {
+  SynthConfig c = config;
+  switch (suite) {
+    case EvalSuite::kTest:
+      return procedural_eval_set(c, samples, seed ? seed : kTestSeed);
+    case EvalSuite::kGlossy: {
+      c.classes = {"paint", "plastic", "leather", "wood", "stone", "tiles"};
+      c.class_weights.clear();
+      c.mix_probability = 0;
+      c.gloss_probability = 1;
+      c.gloss_dark_share = 0.5;
+      EvalSet set = procedural_eval_set(c, samples, seed ? seed : kGlossySuiteSeed);
+      set.source = "glossy suite, " + set.source;
+      return set;
+    }
+    case EvalSuite::kRelief: {
+      c.classes = {"leather", "wood", "fabric", "stone", "tiles", "ground", "metal"};
+      c.class_weights.clear();
+      auto strong = [](const Svbrdf& m) {
+        at::Tensor tilt = at::acos(m.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
+        return tilt.median().item<double>() >= kStrongReliefDegrees;
+      };
+      EvalSet set = procedural_eval_set(c, samples, seed ? seed : kReliefSuiteSeed, strong);
+      set.source = "relief suite, " + set.source;
+      return set;
+    }
+  }
+  throw Error(ErrorCode::kInvalidArgument, "unknown suite");
+}
+
+std::vector<GlossCheck> gloss_checks(const Svbrdf& predicted, const Svbrdf& truth) {
+  at::NoGradGuard no_grad;
+  at::Tensor spec = predicted.specular.to(at::kFloat).mean({1, 2, 3});
+  at::Tensor ratio = centre_over_ring(luminance(predicted.diffuse.to(at::kFloat))) /
+                     centre_over_ring(luminance(truth.diffuse.to(at::kFloat))).clamp_min(1e-6);
+  std::vector<GlossCheck> out;
+  for (int64_t b = 0; b < spec.size(0); ++b)
+    out.push_back({spec[b].item<double>(), ratio[b].item<double>()});
+  return out;
+}
+
+std::vector<GlossCheck> gloss_checks(const MapPredictor& method, const EvalSet& set,
+                                     int64_t batch) {
+  if (!set.maps.normal.defined())
+    throw Error(ErrorCode::kInvalidArgument, "gloss checks need ground-truth maps");
+  std::vector<GlossCheck> out;
+  for (int64_t i = 0; i < set.size(); i += batch) {
+    const int64_t n = std::min(batch, set.size() - i);
+    Svbrdf p = method(set.photos.narrow(0, i, n));
+    for (const auto& g : gloss_checks(p, set.maps.slice(i, n))) out.push_back(g);
+  }
+  return out;
+}
+
+std::string gloss_markdown(const std::vector<GlossCheck>& checks,
+                           const std::vector<std::string>& groups) {
+  if (checks.size() != groups.size() || checks.empty())
+    throw Error(ErrorCode::kInvalidArgument, "gloss_markdown: one group per check needed");
+  std::map<std::string, std::vector<GlossCheck>> by;
+  for (size_t i = 0; i < checks.size(); ++i) {
+    by[groups[i]].push_back(checks[i]);
+    by["all"].push_back(checks[i]);
+  }
+  std::ostringstream out;
+  out << "| group | samples | specular in " << kDielectricSpecularMin << "-"
+      << kDielectricSpecularMax << " | centre/ring in " << kCentreRatioMin << "-" << kCentreRatioMax
+      << " | median specular | median centre/ring |\n|---|---|---|---|---|---|\n";
+  auto row = [&](const std::string& name, const std::vector<GlossCheck>& v) {
+    int spec_ok = 0, ratio_ok = 0;
+    std::vector<double> specs, ratios;
+    for (const auto& g : v) {
+      spec_ok +=
+          g.mean_specular >= kDielectricSpecularMin && g.mean_specular <= kDielectricSpecularMax;
+      ratio_ok += g.centre_ratio >= kCentreRatioMin && g.centre_ratio <= kCentreRatioMax;
+      specs.push_back(g.mean_specular);
+      ratios.push_back(g.centre_ratio);
+    }
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "| %s | %zu | %.0f %% | %.0f %% | %.4f | %.3f |\n", name.c_str(),
+                  v.size(), 100.0 * spec_ok / double(v.size()), 100.0 * ratio_ok / double(v.size()),
+                  median(specs), median(ratios));
+    out << buf;
+  };
+  for (const auto& [name, v] : by)
+    if (name != "all") row(name, v);
+  row("all", by["all"]);
+  return out.str();
+}
+
+}  // namespace flashmat
