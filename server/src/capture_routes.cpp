@@ -42,6 +42,9 @@ Upload read_upload(const httplib::Request& req, httplib::Response& res,
                    "the upload is " + length + " bytes; the limit is " + std::to_string(max_body));
   }
 
+  // The body is read through `reader`, so req.body stays empty: the access log takes the
+  // length from here.
+  if (!length.empty()) request_context().bytes_in = static_cast<int64_t>(std::stoull(length));
   Upload up;
   for (const auto& [name, value] : req.params) up.fields.emplace_back(name, value);
   if (req.is_multipart_form_data()) {

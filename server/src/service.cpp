@@ -368,7 +368,7 @@ void Service::Impl::log_request(const httplib::Request& req, const httplib::Resp
                          {"route", ctx.route},
                          {"status", res.status},
                          {"duration_ms", seconds * 1000.0},
-                         {"bytes_in", req.body.size()},
+                         {"bytes_in", ctx.bytes_in >= 0 ? uint64_t(ctx.bytes_in) : req.body.size()},
                          {"bytes_out", res.body.empty() ? res.content_length_ : res.body.size()},
                          {"remote", req.remote_addr}};
   if (!ctx.tenant.empty()) line["tenant"] = ctx.tenant;

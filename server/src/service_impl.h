@@ -34,7 +34,8 @@ struct RequestContext {
   std::string request_id;
   std::string route = "unmatched";  // OpenAPI template, the metrics label
   std::string tenant;
-  std::string capture;  // capture id the request touched, for the access log
+  std::string capture;    // capture id the request touched, for the access log
+  int64_t bytes_in = -1;  // body bytes read by a content reader (req.body is empty then)
 };
 RequestContext& request_context();
 

@@ -70,7 +70,15 @@ void Service::drain() {
   Impl& s = *impl_;
   int running = s.workers.running();
   s.workers.drain(std::chrono::milliseconds(s.config.drain_timeout_ms));
-  s.log({{"event", "drained"}, {"were_running", running}, {"queued", s.queue.depth()}});
+  // What the next start will find: the store's queued captures, including those the drain
+  // cancelled back to queued (the in-memory queue no longer holds them).
+  int64_t queued = static_cast<int64_t>(s.queue.depth());
+  try {
+    queued = s.store.count_by_state()[proto::CaptureState::kQueued];
+  } catch (const std::exception&) {
+    // The store is unreachable: report what the memory queue knows.
+  }
+  s.log({{"event", "drained"}, {"were_running", running}, {"queued", queued}});
 }
 
 bool Service::wait_until_serving(int timeout_ms) {

@@ -293,6 +293,26 @@ TEST(CaptureApi, AccessLogHasRequestIdsAndTimings) {
       }
     return found;
   }));
+  // Uploads are read through a content reader: their body size is logged all the same.
+  std::string photo = jpeg_photo(24);
+  auto up =
+      c.Post(proto::captures_path().c_str(), {{"X-Request-Id", "upload-7"}}, photo, "image/jpeg");
+  ASSERT_EQ(up->status, 202);
+  httplib::MultipartFormDataItems form = {{"photo", photo, "p.jpg", "image/jpeg"},
+                                          {"fov_degrees", "45", "", ""}};
+  auto multipart = c.Post(proto::captures_path().c_str(), {{"X-Request-Id", "upload-8"}}, form);
+  ASSERT_EQ(multipart->status, 202);
+  int64_t plain_in = -1, form_in = -1;
+  ASSERT_TRUE(wait_for([&] {
+    for (const auto& e : server.log()) {
+      if (e.value("event", "") != "request") continue;
+      if (e.value("request_id", "") == "upload-7") plain_in = e.value("bytes_in", int64_t(-1));
+      if (e.value("request_id", "") == "upload-8") form_in = e.value("bytes_in", int64_t(-1));
+    }
+    return plain_in >= 0 && form_in >= 0;
+  }));
+  EXPECT_EQ(plain_in, int64_t(photo.size()));
+  EXPECT_GT(form_in, int64_t(photo.size()));  // the photo plus the form's framing
 }
 
 }  // namespace

@@ -88,6 +88,13 @@ TEST(ServerProcess, DrainTimeoutRequeuesWhatIsStillRunning) {
     ASSERT_TRUE(wait_for([&] { return is_running(c, id); }));
     s.process().signal(SIGTERM);
     EXPECT_EQ(s.process().wait(std::chrono::seconds(20)), 0) << s.stderr_text();
+    // The drain event counts what the next start will find, the requeued capture included.
+    const std::string err = s.stderr_text();
+    const size_t at = err.find("\"event\":\"drained\"");
+    ASSERT_NE(at, std::string::npos) << err;
+    const std::string line =
+        err.substr(err.rfind('\n', at) + 1, err.find('\n', at) - err.rfind('\n', at) - 1);
+    EXPECT_EQ(json::parse(line).value("queued", -1), 1) << line;
   }
   EXPECT_EQ(state_in_db(db, id), "queued");
   ServerProcess s(dir, db, {"--engine", "fake", "--workers", "1"}, "second");
