@@ -3,7 +3,8 @@
 #   render  GGX microfacet functions and the differentiable renderer
 #   photo   decoding and preparing phone flash photos (OpenCV, libjpeg, libexif; no torch)
 #   synth   procedural materials, mixing and synthetic flash photos
-#   nn      network, rendering loss, weights, training, evaluation, inference
+#   model   network, weights files, inference: what serving links (no generator, no trainer)
+#   train   rendering loss, training, evaluation (uses synth and model)
 flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
   DEPS ${OpenCV_LIBS} PkgConfig::EXIF JPEG::JPEG SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
 flashmat_add_module(maps ${CMAKE_CURRENT_SOURCE_DIR}/src/maps TORCH DEPS ${OpenCV_LIBS})
@@ -14,14 +15,18 @@ flashmat_add_module(render ${CMAKE_CURRENT_SOURCE_DIR}/src/render TORCH DEPS fla
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/render/render_fused.cpp PROPERTIES
   COMPILE_OPTIONS "-fopenmp-simd;-fno-math-errno;-fno-trapping-math" SKIP_PRECOMPILE_HEADERS ON)
 flashmat_add_module(synth ${CMAKE_CURRENT_SOURCE_DIR}/src/synth TORCH DEPS flashmat_render)
-flashmat_add_module(nn ${CMAKE_CURRENT_SOURCE_DIR}/src/nn TORCH
-  DEPS flashmat_synth flashmat_photo Threads::Threads
+flashmat_add_module(model ${CMAKE_CURRENT_SOURCE_DIR}/src/model TORCH
+  DEPS flashmat_maps flashmat_photo Threads::Threads
   DEFINES FLASHMAT_DEFAULT_MODEL="${FLASHMAT_DEFAULT_MODEL}")
-target_link_libraries(flashmat_nn PRIVATE nlohmann_json::nlohmann_json)  # weights file header
+target_link_libraries(flashmat_model PRIVATE nlohmann_json::nlohmann_json)  # weights file header
+flashmat_add_module(train ${CMAKE_CURRENT_SOURCE_DIR}/src/train TORCH
+  DEPS flashmat_model flashmat_synth flashmat_photo Threads::Threads)
+target_link_libraries(flashmat_train PRIVATE nlohmann_json::nlohmann_json)  # metrics.json
 
+# Everything: the tools, tests and benchmarks. Serving links flashmat::model instead.
 add_library(flashmat_core INTERFACE)
-target_link_libraries(flashmat_core INTERFACE flashmat_nn flashmat_synth flashmat_render
-  flashmat_maps flashmat_photo)
+target_link_libraries(flashmat_core INTERFACE flashmat_train flashmat_model flashmat_synth
+  flashmat_render flashmat_maps flashmat_photo)
 add_library(flashmat::core ALIAS flashmat_core)
 
 # Thin command-line tools over the library: tools/<name>_main.cpp -> flashmat-<name>.

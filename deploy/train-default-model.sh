@@ -1,22 +1,31 @@
 #!/usr/bin/env bash
-# Retrains the shipped model (models/default.safetensors) from scratch on this CPU, with the
-# schedule and seeds in models/README.md: one run with the mixed loss (rendering + 0.1 map L1)
-# and one cosine learning-rate decay from 2e-4 to 1e-5 planned over DECAY_STEPS steps; its
-# first STAGE1_STEPS steps train on 128x128 crops, the rest on 256x256 (the run is resumed at
-# the larger size) up to TOTAL_STEPS. Then a fine-tune from its weights (RUN_DIR/finetune):
-# fresh optimiser, new data seed, 256x256, cosine decay from 1.7e-5 to 1e-6 planned over 2,000
-# steps, FINETUNE_STEPS steps. Step counts bound the stages, so a rerun repeats the shipped
-# run's batches: that run had minute limits of 30, 125 and 25 (2 threads of the development
-# machine), which stopped it at the step counts below. The minute limits here only guard a
-# slower machine.
+# Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
+# seeds in models/README.md, in two parts:
+#
+# 1. Schedule D (sessions 5-6), from scratch: one run with the mixed loss (rendering + 0.1 map
+#    L1) and one cosine learning-rate decay from 2e-4 to 1e-5 planned over DECAY_STEPS steps;
+#    its first STAGE1_STEPS steps train on 128x128 crops, the rest on 256x256 (the run is
+#    resumed at the larger size) up to TOTAL_STEPS. Then a fine-tune from its weights
+#    (RUN_DIR/finetune): fresh optimiser, new data seed, 256x256, cosine decay from 1.7e-5 to
+#    1e-6 planned over 2,000 steps, FINETUNE_STEPS steps. The shipped D saw generator version 1
+#    (flashmat-synth/1), which this tree no longer has: rerun here, part 1 trains on version 2.
+# 2. Schedule E (session 7), on generator version 2 (realistic relief, glossy finishes,
+#    metering, highlight roll-off): E1 from part 1's result (or from INIT, e.g. the shipped D
+#    weights kept elsewhere), mixed loss + 1.0 normal L1, 1e-4 -> 2e-5 planned over 1,500
+#    steps, E1_STEPS steps on 1 thread; then E2 from E1, same loss, 1e-4 -> 1e-6 planned over
+#    E2_STEPS steps, 2 threads.
+#
+# Step counts bound the stages, so a rerun repeats the shipped run's batches; the minute
+# limits only guard a slower machine.
 #
 # usage: deploy/train-default-model.sh [RUN_DIR]    (default runs/default; resumable: run it
 #        again after Ctrl-C and it continues from the last checkpoint)
 # environment: THREADS (default 2), FLASHMAT_BUILD_DIR (default build), STAGE1_STEPS,
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
-#              FINETUNE_MINUTES
-# Result: RUN_DIR/finetune/model.safetensors (log.csv, loss.png beside it; the run before the
-# fine-tune is RUN_DIR/model.safetensors); copy it to models/ yourself.
+#              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
+#              E1_STEPS, E2_STEPS
+# Result: RUN_DIR/e2/model.safetensors (log.csv, loss.png beside it); copy it to models/
+# yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${FLASHMAT_BUILD_DIR:-$root/build}
@@ -31,7 +40,12 @@ TOTAL_MINUTES=${TOTAL_MINUTES:-150}
 FINETUNE_STEPS=${FINETUNE_STEPS:-1911}
 FINETUNE_MINUTES=${FINETUNE_MINUTES:-35}
 
+E1_STEPS=${E1_STEPS:-827}
+E2_STEPS=${E2_STEPS:-5500}
+
 cmake --build "$build" --target flashmat-train > /dev/null
+init=${INIT:-}
+if [ -z "$init" ]; then
 common=(--width 0.25 --depth 7 --loss mixed --lr 2e-4 --lr-final 1e-5
         --lr-decay-steps "$DECAY_STEPS" --bf16 --threads "$threads" --seed 1 --log-every 50
         --eval-every 500 --eval-samples 32 --out "$run")
@@ -43,5 +57,16 @@ common=(--width 0.25 --depth 7 --loss mixed --lr 2e-4 --lr-final 1e-5
   --lr-decay-steps 2000 --bf16 --threads "$threads" --seed 2 --log-every 50 --eval-every 500 \
   --eval-samples 32 --init "$run/model.safetensors" --resolution 256 \
   --steps "$FINETUNE_STEPS" --max-minutes "$FINETUNE_MINUTES" --out "$run/finetune"
-echo "== trained: $run/finetune/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/finetune/model.safetensors)"
+init=$run/finetune/model.safetensors
+fi
+
+e_common=(--width 0.25 --depth 7 --loss mixed --normal-weight 1.0 --bf16 --log-every 50
+          --eval-samples 32 --resolution 256)
+"$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 2e-5 --lr-decay-steps 1500 \
+  --threads 1 --seed 3 --eval-every 500 --init "$init" --steps "$E1_STEPS" --max-minutes 40 \
+  --out "$run/e1"
+"$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 1e-6 --lr-decay-steps 5500 \
+  --threads "$threads" --seed 4 --eval-every 1000 --init "$run/e1/model.safetensors" \
+  --steps "$E2_STEPS" --max-minutes 100 --out "$run/e2"
+echo "== trained: $run/e2/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/e2/model.safetensors)"

@@ -21,7 +21,7 @@ option(FLASHMAT_TORCH_ENGINE "Build the server's torch engine" ON)
 set(build_torch_engine ${FLASHMAT_TORCH_ENGINE})
 if(build_torch_engine)
   add_library(flashmat_engine_torch STATIC ${CMAKE_CURRENT_SOURCE_DIR}/torch/torch_engine.cpp)
-  target_link_libraries(flashmat_engine_torch PUBLIC flashmat_service flashmat_core
+  target_link_libraries(flashmat_engine_torch PUBLIC flashmat_service flashmat::model flashmat::render
                         PRIVATE flashmat_warnings)
   flashmat_use_torch_pch(flashmat_engine_torch)
   target_compile_definitions(flashmat_engine_torch PUBLIC FLASHMAT_HAS_TORCH_ENGINE=1)

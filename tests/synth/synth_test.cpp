@@ -112,6 +112,7 @@ TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
   ideal.white_balance = 0;
   ideal.shot_noise_max = ideal.read_noise_max = 0;
   ideal.auto_exposure = 0;
+  ideal.highlight_rolloff_probability = 0;
   ideal.quantize = false;
   Svbrdf grey = constant_svbrdf(1, 32, 32, 0.5, 1.0, 0.0);
   at::Generator gen = make_cpu_generator(1);
@@ -125,6 +126,7 @@ TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
   for (CameraEffects* fx : {&fixed, &metered}) {
     fx->max_flash_offset = fx->exposure_stops = fx->white_balance = 0;
     fx->shot_noise_max = fx->read_noise_max = 0;
+    fx->highlight_rolloff_probability = 0;
     fx->quantize = false;
   }
   fixed.auto_exposure = 0;
@@ -153,6 +155,35 @@ TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
   at::Tensor mf = Synthesizer(cf).next(16, a).photo.mean({1, 2, 3}).log();
   at::Tensor mm = Synthesizer(cm).next(16, b).photo.mean({1, 2, 3}).log();
   EXPECT_LT(mm.std().item<double>(), mf.std().item<double>());
+}
+
+TEST_F(SynthTest, HighlightRolloffCompressesOnlyAboveItsKnee) {
+  CameraEffects clip, roll;
+  for (CameraEffects* fx : {&clip, &roll}) {
+    fx->max_flash_offset = fx->exposure_stops = fx->white_balance = 0;
+    fx->shot_noise_max = fx->read_noise_max = 0;
+    fx->auto_exposure = 0;
+    fx->quantize = false;
+  }
+  clip.highlight_rolloff_probability = 0;
+  roll.highlight_rolloff_probability = 1;
+  // A glossy plane: its highlight goes far above 1, its edges stay dark.
+  Svbrdf glossy = constant_svbrdf(1, 64, 64, 0.05, 0.2, 0.04);
+  at::Generator a = make_cpu_generator(2), b = make_cpu_generator(2);
+  at::Tensor x = simulate_flash_photo(glossy, clip, a), y = simulate_flash_photo(glossy, roll, b);
+  at::Tensor raw = render_flash(glossy);
+  ASSERT_GT(raw.max().item<double>(), 1.5);
+  EXPECT_LE(y.max().item<double>(), 1.0);
+  // Below 0.4 (the lowest knee) nothing changes; above it the roll-off never brightens.
+  at::Tensor dark = raw < 0.4;
+  EXPECT_TRUE(at::allclose(y.masked_select(dark), x.masked_select(dark), 1e-6, 1e-7));
+  EXPECT_TRUE((y <= x + 1e-6).all().item<bool>());
+  // It is monotone: brighter rendering, brighter photo.
+  at::Tensor order = raw.flatten().argsort();
+  at::Tensor sorted = y.flatten().index_select(0, order);
+  EXPECT_TRUE((sorted.diff() >= -1e-6).all().item<bool>());
+  // Fewer pure-white pixels than a hard clip: the highlight's shape survives, compressed.
+  EXPECT_LT((y >= 0.999).sum().item<int64_t>(), (x >= 0.999).sum().item<int64_t>());
 }
 
 TEST_F(SynthTest, ClassWeightsSetHowOftenAClassIsDrawn) {

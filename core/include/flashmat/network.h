@@ -59,6 +59,8 @@ struct NetworkConfig {
 // Error(kBadWeights) on malformed or out-of-range values.
 std::string network_config_to_json(const NetworkConfig& config);
 NetworkConfig network_config_from_json(const std::string& json);
+// "flashmat-unet width W depth D", for logs and the service's model description.
+std::string describe_network(const NetworkConfig& config);
 
 // The paper's input transform of a linear image (any shape, values clamped to [0,1]):
 // ((log(x+0.01) - log(0.01)) / (log(1.01) - log(0.01))) * 2 - 1, in [-1,1].

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "flashmat/dihedral.h"  // the orientation step
 #include "flashmat/materials.h"
 #include "flashmat/svbrdf.h"
 
@@ -33,6 +34,10 @@ struct CameraEffects {
   // is (reference / its mean)^a with a ~ U(0, auto_exposure): 0 is a fixed exposure, 1 would
   // normalise every photo to the same mean (and lose the albedo's absolute level).
   double auto_exposure = 0.5;
+  // Phones roll highlights off instead of clipping them at once: with this probability a photo
+  // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
+  // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
+  double highlight_rolloff_probability = 0.5;
   bool quantize = true;           // 8-bit sRGB quantisation (the LDR photo a phone stores)
   double jpeg_probability = 0.0;  // share of samples JPEG-compressed (CPU round trip)
   int jpeg_quality_min = 70;      // JPEG quality drawn uniformly in [min, max]
@@ -88,16 +93,6 @@ class Synthesizer {
 
 // Convenience: one batch without keeping a Synthesizer.
 SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generator& gen);
-
-// Random 90-degree rotations and flips [B] (codes 0-7) applied to maps, with the normals'
-// tangent components transformed to match (rendering commutes with the transform).
-Svbrdf apply_dihedral(const Svbrdf& maps, const std::vector<int>& codes);
-// The same transform of plain images [B,C,H,W] (photos): pixels only. Code bits: 4 transpose,
-// then 1 mirror x, then 2 mirror y.
-at::Tensor apply_dihedral_image(const at::Tensor& images, int code);
-// The code that undoes `code` (a transpose followed by one mirror is a quarter turn, undone by
-// the other quarter turn; every other code undoes itself).
-int inverse_dihedral(int code);
 
 // The photo a phone would store of `maps` under its flash, with the effects above.
 at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& effects,

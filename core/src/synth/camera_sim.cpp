@@ -95,6 +95,8 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
                            .clamp_max(fx.jpeg_quality_max);
   at::Tensor noise = at::randn({B, 3, H, W}, gen, at::kFloat).to(options);
   at::Tensor metering = uniform(B, 0, fx.auto_exposure, gen);
+  at::Tensor rolloff_u = uniform(B, 0, 1, gen);
+  at::Tensor knee = uniform(B, 0.4, 0.9, gen);
 
   FlashGeometry geometry;
   at::Tensor where = at::stack({radius * at::cos(angle), radius * at::sin(angle),
@@ -114,7 +116,14 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
   x = x * gains.view({B, 3, 1, 1}).to(options);
   at::Tensor variance = x.clamp_min(0.0) * shot.view({B, 1, 1, 1}).to(options) +
                         read.square().view({B, 1, 1, 1}).to(options);
-  x = (x + variance.sqrt() * noise).clamp(0.0, 1.0);
+  x = (x + variance.sqrt() * noise).clamp_min(0.0);
+  // Highlight roll-off (where drawn; elsewhere the knee is 1, a plain clip).
+  at::Tensor k = at::where(rolloff_u < fx.highlight_rolloff_probability, knee, at::ones_like(knee))
+                     .view({B, 1, 1, 1})
+                     .to(options);
+  at::Tensor span = (1.0 - k).clamp_min(1e-6);
+  at::Tensor shoulder = 1.0 - span * at::exp(-(x - k) / span);
+  x = at::where(x > k, shoulder, x).clamp(0.0, 1.0);
   if (!fx.quantize) return x;
 
   at::Tensor index = (x.sqrt_() * double(kSteps - 1) + 0.5).to(at::kLong).flatten();

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "flashmat/proto/api.h"
+#include "flashmat/server/output.h"
 #include "flashmat/server/sqlite.h"
 
 namespace flashmat::server {
@@ -60,13 +61,6 @@ enum class InsertOutcome {
 struct InsertResult {
   InsertOutcome outcome = InsertOutcome::kCreated;
   std::optional<CaptureRecord> capture;  // absent for kKeyConflict
-};
-
-struct Output {
-  std::string name;  // "normal.png", ..., "input.png", "render-flash.png", "svbrdf.bin"
-  std::string content_type;
-  std::string etag;  // strong, quoted
-  std::vector<uint8_t> bytes;
 };
 
 struct RecoveryReport {

@@ -16,7 +16,7 @@
 
 #include "flashmat/photo.h"
 #include "flashmat/proto/api.h"
-#include "flashmat/server/capture_store.h"
+#include "flashmat/server/output.h"
 
 namespace flashmat::server {
 

@@ -44,6 +44,4 @@ ValidationSet make_validation_set(const SynthConfig& config, int64_t samples, ui
 double validation_loss(UNetImpl& net, const ValidationSet& set, bool bf16,
                        const at::Device& device);
 
-std::string describe_network(const NetworkConfig& config);
-
 }  // namespace flashmat

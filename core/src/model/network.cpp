@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <mutex>
+#include <sstream>
 
 #include <ATen/CPUGeneratorImpl.h>
 #include <ATen/autocast_mode.h>
@@ -50,6 +51,12 @@ void NetworkConfig::validate() const {
   for (double p : {prior_diffuse, prior_roughness, prior_specular}) {
     if (!(p > 0.0 && p < 1.0)) fail("output priors must be in (0, 1)");
   }
+}
+
+std::string describe_network(const NetworkConfig& c) {
+  std::ostringstream s;
+  s << "flashmat-unet width " << c.width << " depth " << c.depth;
+  return s.str();
 }
 
 std::string network_config_to_json(const NetworkConfig& c) {

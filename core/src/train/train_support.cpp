@@ -89,12 +89,6 @@ std::unique_ptr<BatchSource> make_dataset_source(const std::string& dir, int64_t
   return std::make_unique<DatasetSource>(dir, resolution);
 }
 
-std::string describe_network(const NetworkConfig& c) {
-  std::ostringstream s;
-  s << "flashmat-unet width " << c.width << " depth " << c.depth;
-  return s.str();
-}
-
 // ---- Checkpoints ------------------------------------------------------------------------
 
 void write_checkpoint(const std::string& path, const Checkpoint& cp, torch::nn::Module& model,

@@ -5,11 +5,10 @@
 #include <chrono>
 #include <filesystem>
 
+#include "flashmat/dihedral.h"
 #include "flashmat/error.h"
 #include "flashmat/network.h"
-#include "flashmat/synth.h"
 #include "flashmat/weights.h"
-#include "train_internal.h"
 
 namespace flashmat {
 namespace {
