@@ -40,6 +40,7 @@ info:
     - uri-too-long 414
     - unsupported-media-type 415: not image/jpeg, image/png or multipart/form-data
     - unsupported-content-encoding 415: a compressed body
+    - header-fields-too-large 431: more than 100 header fields or 64 KiB of them
     - not-an-image 415: bytes that no decoder recognises
     - corrupt-image 422: a JPEG or PNG that does not decode (truncated, say)
     - image-too-large 422: declared pixels over the server's limit

@@ -18,6 +18,7 @@ const std::vector<ProblemDef>& problem_defs() {
       {"uri-too-long", 414, "URI too long"},
       {"unsupported-media-type", 415, "Unsupported media type"},
       {"unsupported-content-encoding", 415, "Unsupported content encoding"},
+      {"header-fields-too-large", 431, "Request header fields too large"},
       {"not-an-image", 415, "Not an image"},
       {"corrupt-image", 422, "Corrupt image"},
       {"image-too-large", 422, "Image too large"},

@@ -274,6 +274,19 @@ void Service::Impl::begin_request(const httplib::Request& req, httplib::Response
 
 std::optional<ApiError> Service::Impl::check_framing(const httplib::Request& req,
                                                      bool before_body) const {
+  // cpp-httplib 0.11 bounds each header line but not their number: without this, 10^6 header
+  // lines are parsed and answered 200. (Their memory is spent before this check; the proxy in
+  // front caps them earlier, deploy/nginx.)
+  if (req.headers.size() > kMaxHeaderFields)
+    return ApiError("header-fields-too-large",
+                    "the request has " + std::to_string(req.headers.size()) +
+                        " header fields; the limit is " + std::to_string(kMaxHeaderFields));
+  size_t header_bytes = 0;
+  for (const auto& [name, value] : req.headers) header_bytes += name.size() + value.size() + 4;
+  if (header_bytes > kMaxHeaderBytes)
+    return ApiError("header-fields-too-large",
+                    "the request's header fields total " + std::to_string(header_bytes) +
+                        " bytes; the limit is " + std::to_string(kMaxHeaderBytes));
   bool has_te = req.has_header("Transfer-Encoding");
   bool has_cl = req.has_header("Content-Length");
   // Framing the server and a proxy could read differently (request smuggling): cpp-httplib

@@ -26,6 +26,10 @@ namespace flashmat::server {
 
 using Clock = std::chrono::steady_clock;
 
+// Request header bounds (431 beyond): far above what a browser, curl or the proxy sends.
+constexpr size_t kMaxHeaderFields = 100;
+constexpr size_t kMaxHeaderBytes = 64 * 1024;
+
 // Per-request state. cpp-httplib runs a request's pre-routing handler, route handler, error
 // handler and logger on the same thread, one request at a time, so a thread-local suffices.
 struct RequestContext {

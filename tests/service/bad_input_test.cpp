@@ -141,6 +141,26 @@ TEST_F(BadInput, ConflictingContentLengthsAreRefused) {
   expect_still_serving();
 }
 
+TEST_F(BadInput, TooManyOrTooLargeHeaderFieldsAre431) {
+  std::string many = "GET /healthz HTTP/1.1\r\nHost: x\r\n";
+  for (int i = 0; i < 10000; ++i) many += "X-Filler-" + std::to_string(i) + ": y\r\n";
+  RawResponse r = raw_request(server_->port(), many + "\r\n");
+  EXPECT_EQ(r.status, 431) << r.text.substr(0, 300);
+  EXPECT_NE(r.text.find("urn:flashmat:problem:header-fields-too-large"), std::string::npos);
+  EXPECT_TRUE(r.closed);
+  // Few but large: 20 fields of 4 KiB.
+  std::string large = "GET /healthz HTTP/1.1\r\nHost: x\r\n";
+  for (int i = 0; i < 20; ++i)
+    large += "X-Big-" + std::to_string(i) + ": " + std::string(4000, 'v') + "\r\n";
+  RawResponse l = raw_request(server_->port(), large + "\r\n");
+  EXPECT_EQ(l.status, 431) << l.text.substr(0, 300);
+  // An ordinary request with a few dozen fields is fine.
+  std::string normal = "GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n";
+  for (int i = 0; i < 40; ++i) normal += "X-Ok-" + std::to_string(i) + ": y\r\n";
+  EXPECT_EQ(raw_request(server_->port(), normal + "\r\n").status, 200);
+  expect_still_serving();
+}
+
 TEST_F(BadInput, CompressedBodyIsRefused) {
   auto c = server_->client();
   auto r = c.Post(proto::captures_path().c_str(), {{"Content-Encoding", "gzip"}}, jpeg_photo(4),
