@@ -51,6 +51,8 @@ info:
     - internal 500: the server failed; the detail is generic, the log has the rest
     - processing-failed 500: the capture failed on the server
     - processing-crashed 500: the capture stopped the server repeatedly and is not retried
+    - insufficient-storage 507: the database (or its disk, or --db-max-mb) is full (with
+      Retry-After); deleting captures frees space
     - queue-full 503: too many captures waiting (with Retry-After)
     - shutting-down 503: the server is draining (with Retry-After)
     - not-ready 503: /readyz only

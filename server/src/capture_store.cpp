@@ -136,8 +136,8 @@ std::string format_time(int64_t ms) {
   return buf;
 }
 
-CaptureStore::CaptureStore(const std::string& path, size_t max_connections)
-    : pool_(path, max_connections) {
+CaptureStore::CaptureStore(const std::string& path, size_t max_connections, int64_t max_bytes)
+    : pool_(path, max_connections, 8, Pool::kDefaultWait, max_bytes > 0 ? max_bytes / 4096 : 0) {
   migrate();
 }
 

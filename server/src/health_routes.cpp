@@ -10,7 +10,8 @@ proto::Readiness Service::Impl::readiness() {
   r.model_loaded = status.loaded;
   r.model_trained = status.trained;
   r.model = status.description;
-  r.db_writable = store.writable();
+  // A full disk still grants the write lock: a recent refused write is what tells.
+  r.db_writable = store.writable() && now_ms() - storage_full_ms.load() > kStorageFullHoldMs;
   r.accepting = accepting.load();
   r.queue_depth = static_cast<int64_t>(queue.depth());
   r.queue_capacity = static_cast<int64_t>(queue.capacity());
@@ -34,7 +35,7 @@ void Service::Impl::register_health_routes() {
           if (r.ready) return send_json(res, 200, r);
           // Not ready is an error response, so a problem, with the checks as an extension.
           std::string why = !r.model_loaded  ? "the model is not loaded"
-                            : !r.db_writable ? "the database is not writable"
+                            : !r.db_writable ? "the database is not writable (or full)"
                             : !r.accepting   ? "the server is shutting down"
                                              : "the capture queue is full";
           nlohmann::json body = {{"type", proto::problem_type("not-ready")},

@@ -52,6 +52,9 @@ const std::vector<Option>& options() {
        [](O& o, S v) {
          o.service.max_body_bytes = size_t(to_int("--max-body-bytes", v, 1024, 1LL << 32));
        }},
+      {"--db-max-mb", "FLASHMAT_DB_MAX_MB", Kind::kInt,
+       "cap on the database file in MB, 507 beyond (0: the disk's size)",
+       [](O& o, S v) { o.service.db_max_bytes = to_int("--db-max-mb", v, 0, 1LL << 24) << 20; }},
       {"--max-pixels", "FLASHMAT_MAX_PIXELS", Kind::kInt, "largest photo, pixels (50000000)",
        [](O& o, S v) { o.service.max_pixels = to_int("--max-pixels", v, 1, 1LL << 32); }},
       {"--max-resolution", "FLASHMAT_MAX_RESOLUTION", Kind::kInt,

@@ -27,6 +27,7 @@ const std::vector<ProblemDef>& problem_defs() {
       {"unsupported", 422, "Unsupported request"},
       {"idempotency-key-reused", 422, "Idempotency key reused"},
       {"internal", 500, "Internal server error"},
+      {"insufficient-storage", 507, "Storage full"},
       {"processing-failed", 500, "Processing failed"},
       {"processing-crashed", 500, "Processing crashed"},
       {"queue-full", 503, "Capture queue full"},

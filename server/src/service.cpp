@@ -75,7 +75,7 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
     : config(std::move(c)),
       engine(std::move(e)),
       log(std::move(l)),
-      store(config.db_path, store_connections(config)),
+      store(config.db_path, store_connections(config), config.db_max_bytes),
       queue(config.queue_capacity),
       workers(store, queue, *engine, metrics, log) {
   if (config.workers <= 0) config.workers = std::max(1u, std::thread::hardware_concurrency());
@@ -232,6 +232,14 @@ void Service::Impl::run_route(const Route& r, const httplib::Request& req, httpl
     }
   } catch (const ApiError& e) {
     write_problem(res, e, req.path);
+  } catch (const DbFullError& e) {
+    storage_full_ms.store(now_ms());
+    log({{"event", "storage_full"}, {"request_id", ctx.request_id}, {"error", e.what()}});
+    write_problem(res,
+                  ApiError("insufficient-storage",
+                           "the server's storage is full; deleting captures frees space")
+                      .header("Retry-After", std::to_string(config.retry_after_s)),
+                  req.path);
   } catch (const Error& e) {
     ApiError api = problem_for(e);
     if (api.slug() == "internal")

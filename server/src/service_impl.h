@@ -29,6 +29,8 @@ using Clock = std::chrono::steady_clock;
 // Request header bounds (431 beyond): far above what a browser, curl or the proxy sends.
 constexpr size_t kMaxHeaderFields = 100;
 constexpr size_t kMaxHeaderBytes = 64 * 1024;
+// How long a write refused for lack of space keeps /readyz not ready.
+constexpr int64_t kStorageFullHoldMs = 10000;
 
 // Per-request state. cpp-httplib runs a request's pre-routing handler, route handler, error
 // handler and logger on the same thread, one request at a time, so a thread-local suffices.
@@ -102,6 +104,7 @@ struct Service::Impl {
   std::atomic<bool> accepting{true};
   std::atomic<bool> serving{false};
   std::atomic<bool> stopped{false};
+  std::atomic<int64_t> storage_full_ms{0};  // when a write was last refused for lack of space
   bool bound = false;
 };
 

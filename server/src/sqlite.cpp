@@ -8,7 +8,9 @@ namespace flashmat::server {
 namespace {
 
 [[noreturn]] void fail(sqlite3* db, const std::string& what) {
-  throw DbError(what + ": " + (db ? sqlite3_errmsg(db) : "out of memory"));
+  const std::string msg = what + ": " + (db ? sqlite3_errmsg(db) : "out of memory");
+  if (db && sqlite3_errcode(db) == SQLITE_FULL) throw DbFullError(msg);
+  throw DbError(msg);
 }
 
 }  // namespace
@@ -93,7 +95,7 @@ std::optional<std::string> Statement::opt_text(int c) const {
   return text(c);
 }
 
-Connection::Connection(const std::string& path) {
+Connection::Connection(const std::string& path, int64_t max_pages) {
   int rc =
       sqlite3_open_v2(path.c_str(), &db_,
                       SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
@@ -106,6 +108,7 @@ Connection::Connection(const std::string& path) {
   sqlite3_busy_timeout(db_, 10000);
   try {
     exec("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; PRAGMA foreign_keys=ON;");
+    if (max_pages > 0) exec("PRAGMA max_page_count=" + std::to_string(max_pages) + ";");
   } catch (...) {
     sqlite3_close(db_);
     throw;
@@ -130,9 +133,11 @@ Statement Connection::prepare(const std::string& sql) {
 
 void Connection::exec(const std::string& sql) {
   char* err = nullptr;
-  if (sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
+  const int rc = sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, &err);
+  if (rc != SQLITE_OK) {
     std::string msg = err ? err : "unknown error";
     sqlite3_free(err);
+    if ((rc & 0xff) == SQLITE_FULL) throw DbFullError("exec: " + msg);
     throw DbError("exec: " + msg);
   }
 }
@@ -162,11 +167,13 @@ void Transaction::commit() {
   done_ = true;
 }
 
-Pool::Pool(std::string path, size_t max_open, size_t max_idle, std::chrono::milliseconds wait)
+Pool::Pool(std::string path, size_t max_open, size_t max_idle, std::chrono::milliseconds wait,
+           int64_t max_pages)
     : path_(std::move(path)),
       max_open_(std::max<size_t>(1, max_open)),
       max_idle_(max_idle),
-      wait_(wait) {}
+      wait_(wait),
+      max_pages_(max_pages) {}
 
 Pool::Lease::~Lease() {
   if (c_) pool_->release(std::move(c_));
@@ -186,7 +193,7 @@ Pool::Lease Pool::acquire() {
     ++open_;  // reserved: opened below, outside the lock
   }
   try {
-    return Lease(*this, std::make_unique<Connection>(path_));
+    return Lease(*this, std::make_unique<Connection>(path_, max_pages_));
   } catch (...) {
     std::lock_guard<std::mutex> lock(mutex_);
     --open_;

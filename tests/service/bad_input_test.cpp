@@ -298,5 +298,45 @@ TEST(FailedCapture, ReportsAProblemWithoutInternals) {
   EXPECT_NE(body_json(retry)["id"], id);
 }
 
+TEST(Storage, AFullDatabaseGives507AndNotReadyAndDeletesFreeSpace) {
+  TempDir dir;
+  ServerSetup setup;
+  // --db-max-mb: the same SQLITE_FULL as a full disk. A capture's outputs take ~3 MB (the
+  // float SVBRDF kept for re-rendering is 2.6 MB), so 12 MB hold a few.
+  setup.config.db_max_bytes = 12 << 20;
+  setup.config.workers = 1;
+  InProcessServer server(setup, dir / "full.db");
+  auto c = server.client();
+  std::vector<std::string> ids;
+  std::optional<httplib::Response> refused;
+  for (int seed = 100; seed < 160; ++seed) {
+    auto r = upload(c, jpeg_photo(seed, 2048, 1536));
+    ASSERT_TRUE(r);
+    if (r->status == 507) {
+      refused = *r;
+      break;
+    }
+    ASSERT_EQ(r->status, 202) << r->body;
+    ids.push_back(body_json(r)["id"]);
+  }
+  ASSERT_TRUE(refused) << "12 MB never filled";
+  ASSERT_GE(ids.size(), 3u);
+  EXPECT_EQ(refused->get_header_value("Content-Type"), "application/problem+json");
+  EXPECT_EQ(json::parse(refused->body)["type"], proto::problem_type("insufficient-storage"));
+  EXPECT_FALSE(refused->get_header_value("Retry-After").empty());
+  auto ready = c.Get("/readyz");
+  EXPECT_EQ(ready->status, 503);
+  EXPECT_FALSE(body_json(ready)["readiness"]["db_writable"].get<bool>());
+  // Deleting frees pages: the captures kept finish (their workers were waiting to store
+  // outputs), and a new upload fits.
+  for (size_t i = 2; i < ids.size(); ++i)
+    EXPECT_EQ(c.Delete(proto::capture_path(ids[i]).c_str())->status, 204) << ids[i];
+  for (size_t i = 0; i < 2; ++i) EXPECT_EQ(wait_capture(c, ids[i])["state"], "done") << ids[i];
+  auto again = upload(c, jpeg_photo(200, 2048, 1536));
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->status, 202) << again->body;
+  EXPECT_EQ(wait_capture(c, body_json(again)["id"])["state"], "done");
+}
+
 }  // namespace
 }  // namespace flashmat::test

@@ -81,7 +81,10 @@ class CaptureStore {
 
   // Opens (creating if needed) and migrates. Throws DbError. At most `max_connections` are open
   // at once; more callers wait for one (see Pool).
-  explicit CaptureStore(const std::string& path, size_t max_connections = Pool::kDefaultMaxOpen);
+  // max_bytes > 0 caps the database file (a quota; writes beyond throw DbFullError, as on a
+  // full disk).
+  explicit CaptureStore(const std::string& path, size_t max_connections = Pool::kDefaultMaxOpen,
+                        int64_t max_bytes = 0);
 
   // Looks up what an upload would hit: a replay, a duplicate or a key conflict (outcome
   // kCreated means none). Lets the caller skip decoding and queueing for repeats. Writes only

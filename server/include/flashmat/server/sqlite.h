@@ -29,6 +29,12 @@ class DbError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The database or its disk is full (SQLITE_FULL): retrying helps once space is freed.
+class DbFullError : public DbError {
+ public:
+  using DbError::DbError;
+};
+
 class Statement {
  public:
   explicit Statement(sqlite3_stmt* stmt) : stmt_(stmt) {}
@@ -64,7 +70,8 @@ class Statement {
 
 class Connection {
  public:
-  explicit Connection(const std::string& path);
+  // max_pages > 0 caps the database file at that many pages (SQLite's max_page_count).
+  explicit Connection(const std::string& path, int64_t max_pages = 0);
   ~Connection();
   Connection(const Connection&) = delete;
   Connection& operator=(const Connection&) = delete;
@@ -104,7 +111,7 @@ class Pool {
   static constexpr std::chrono::milliseconds kDefaultWait{10000};  // the busy timeout
 
   explicit Pool(std::string path, size_t max_open = kDefaultMaxOpen, size_t max_idle = 8,
-                std::chrono::milliseconds wait = kDefaultWait);
+                std::chrono::milliseconds wait = kDefaultWait, int64_t max_pages = 0);
 
   class Lease {
    public:
@@ -128,6 +135,7 @@ class Pool {
   std::string path_;
   size_t max_open_, max_idle_;
   std::chrono::milliseconds wait_;
+  int64_t max_pages_;
   std::mutex mutex_;  // guards idle_ and open_
   std::condition_variable returned_;
   std::vector<std::unique_ptr<Connection>> idle_;
