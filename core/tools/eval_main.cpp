@@ -11,6 +11,7 @@
 #include <torch/torch.h>
 
 #include "cli_args.h"
+#include "flashmat/capture_geometry.h"
 #include "flashmat/error.h"
 #include "flashmat/eval.h"
 #include "flashmat/train.h"
@@ -101,7 +102,7 @@ Args parse(int argc, char** argv) {
     else if (flag == "--photos")
       a.photos = value();
     else if (flag == "--fov")
-      a.fov = kTool.number(flag, value(), 1.0, 179.0);
+      a.fov = kTool.number(flag, value(), kMinFovDegrees, kMaxFovDegrees);
     else if (flag == "--linear")
       a.linear = true;
     else if (flag == "--help" || flag == "-h") {

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <set>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/error.h"
 #include "flashmat/proto/api.h"
 #include "flashmat/symmetries.h"
@@ -92,7 +93,7 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
   for (const auto& [name, value] : fields) {
     if (!seen.insert(name).second) bad(name, "is given more than once");
     if (name == "fov_degrees") {
-      p.fov_degrees = parse_number(name, value, 1.0, 179.0);
+      p.fov_degrees = parse_number(name, value, kMinFovDegrees, kMaxFovDegrees);
     } else if (name == "focal_length_35mm") {
       p.focal_length_35mm = parse_number(name, value, 1.0, 2000.0);
     } else if (name == "linear") {

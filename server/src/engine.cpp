@@ -66,7 +66,6 @@ RenderRequest preview_render(const std::string& preview) {
 }
 
 double render_default_intensity(const std::array<double, 3>& light) {
-  constexpr double kPi = 3.14159265358979323846;
   double d2 = light[0] * light[0] + light[1] * light[1] + light[2] * light[2];
   double cos_theta = std::max(0.2, light[2] / std::sqrt(std::max(d2, 1e-12)));
   return kPi * d2 / cos_theta;

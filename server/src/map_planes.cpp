@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/photo.h"
 
 namespace flashmat::server {
@@ -106,7 +107,6 @@ std::vector<uint8_t> encode_linear_rgb_png(const cv::Mat& rgb_linear) {
 }
 
 cv::Mat render_lambert_planes(const MapPlanes& maps, const RenderRequest& request) {
-  constexpr float kPi = 3.14159265f;
   double intensity =
       request.intensity >= 0 ? request.intensity : render_default_intensity(request.light);
   cv::Mat out(maps.height, maps.width, CV_32FC3);
@@ -125,7 +125,7 @@ cv::Mat render_lambert_planes(const MapPlanes& maps, const RenderRequest& reques
       float nlen = std::sqrt(nx * nx + ny * ny + nz * nz) + 1e-8f;
       float cos_l = std::max(0.f, (nx * lx + ny * ly + nz * lz) * inv / nlen);
       for (int c = 0; c < 3; ++c) {
-        float diffuse = maps.plane(3 + c)[i] * (1.f - maps.plane(7 + c)[i]) / kPi;
+        float diffuse = maps.plane(3 + c)[i] * (1.f - maps.plane(7 + c)[i]) / float(kPi);
         row[x][c] = float(diffuse * cos_l * intensity / d2);
       }
     }

@@ -14,7 +14,7 @@ struct Option {
   const char* flag;
   const char* env;
   Kind kind;
-  const char* help;
+  std::string help;
   std::function<void(ServerOptions&, const std::string&)> set;
 };
 
@@ -55,7 +55,8 @@ const std::vector<Option>& options() {
       {"--db-max-mb", "FLASHMAT_DB_MAX_MB", Kind::kInt,
        "cap on the database file in MB, 507 beyond (0: the disk's size)",
        [](O& o, S v) { o.service.db_max_bytes = to_int("--db-max-mb", v, 0, 1LL << 24) << 20; }},
-      {"--max-pixels", "FLASHMAT_MAX_PIXELS", Kind::kInt, "largest photo, pixels (50000000)",
+      {"--max-pixels", "FLASHMAT_MAX_PIXELS", Kind::kInt,
+       "largest photo, pixels (" + std::to_string(kDefaultMaxPixels) + ")",
        [](O& o, S v) { o.service.max_pixels = to_int("--max-pixels", v, 1, 1LL << 32); }},
       {"--max-resolution", "FLASHMAT_MAX_RESOLUTION", Kind::kInt,
        "largest 'resolution' parameter (512)",

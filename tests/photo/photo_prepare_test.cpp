@@ -4,6 +4,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/error.h"
 #include "flashmat/photo.h"
 #include "photo_test_images.h"
@@ -179,8 +180,14 @@ TEST(PreparePhoto, InvalidOptionsAreRefused) {
   };
   EXPECT_EQ(code_with([](PhotoOptions& o) { o.output_size = 15; }), ErrorCode::kInvalidArgument);
   EXPECT_EQ(code_with([](PhotoOptions& o) { o.output_size = 4097; }), ErrorCode::kInvalidArgument);
-  EXPECT_EQ(code_with([](PhotoOptions& o) { o.fov_degrees = 1.0; }), ErrorCode::kInvalidArgument);
-  EXPECT_EQ(code_with([](PhotoOptions& o) { o.fov_degrees = 179.0; }), ErrorCode::kInvalidArgument);
+  // The range is capture_geometry.h's, bounds included, as the API's parameter accepts them.
+  EXPECT_EQ(code_with([](PhotoOptions& o) { o.fov_degrees = 0.99; }), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(code_with([](PhotoOptions& o) { o.fov_degrees = 179.01; }),
+            ErrorCode::kInvalidArgument);
+  EXPECT_NE(code_with([](PhotoOptions& o) { o.fov_degrees = kMinFovDegrees; }),
+            ErrorCode::kInvalidArgument);
+  EXPECT_NE(code_with([](PhotoOptions& o) { o.fov_degrees = kMaxFovDegrees; }),
+            ErrorCode::kInvalidArgument);
   EXPECT_EQ(code_with([](PhotoOptions& o) { o.fov_degrees = std::nan(""); }),
             ErrorCode::kInvalidArgument);
   EXPECT_EQ(code_with([](PhotoOptions& o) { o.target_fov_degrees = 0; }),

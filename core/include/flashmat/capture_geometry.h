@@ -7,10 +7,19 @@
 
 namespace flashmat {
 
+constexpr double kPi = 3.14159265358979323846;
+
+// The fields of view a capture accepts, in degrees, bounds included: the API's parameter, the
+// photo preparation (and its EXIF fallback) and the tools' --fov flags all check this range.
+constexpr double kMinFovDegrees = 1.0;
+constexpr double kMaxFovDegrees = 179.0;
+inline bool valid_fov_degrees(double degrees) {
+  return degrees >= kMinFovDegrees && degrees <= kMaxFovDegrees;  // false for NaN
+}
+
 // Camera height over the plane for a full field of view across the square crop: 1 / tan(fov/2),
 // ~2.1445 for the 50 degree training field of view.
 inline double camera_distance_for_fov(double fov_degrees) {
-  constexpr double kPi = 3.14159265358979323846;
   return 1.0 / std::tan(fov_degrees * kPi / 360.0);
 }
 

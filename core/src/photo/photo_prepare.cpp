@@ -5,6 +5,7 @@
 #include <cmath>
 #include <string>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/error.h"
 #include "flashmat/photo.h"
 #include "photo_internal.h"
@@ -13,12 +14,10 @@ namespace flashmat {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
 void check_fov(double degrees, const char* what) {
-  if (!(degrees > 1.0 && degrees < 179.0)) {
+  if (!valid_fov_degrees(degrees)) {
     throw Error(ErrorCode::kInvalidArgument,
-                std::string(what) + " must be in (1, 179) degrees, got " + std::to_string(degrees));
+                std::string(what) + " must be in [1, 179] degrees, got " + std::to_string(degrees));
   }
 }
 
@@ -80,7 +79,7 @@ std::pair<double, const char*> choose_fov(const PhotoOptions& o, const PhotoInfo
   }
   if (info.exif_focal_length_35mm) {
     const double fov = fov_from_focal_length_35mm(*info.exif_focal_length_35mm);
-    if (fov > 1.0 && fov < 179.0) return {fov, "exif"};  // absurd EXIF values are ignored
+    if (valid_fov_degrees(fov)) return {fov, "exif"};  // absurd EXIF values are ignored
   }
   return {kDefaultPhoneFovDegrees, "default"};
 }

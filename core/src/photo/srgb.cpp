@@ -3,14 +3,13 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/error.h"
 #include "flashmat/photo.h"
 
 namespace flashmat {
 
-namespace {
-constexpr double kPi = 3.14159265358979323846;
-}  // namespace
+namespace {}  // namespace
 
 float srgb_to_linear(float v) {
   // Clamp first so NaN and out-of-range values cannot leak through the power.

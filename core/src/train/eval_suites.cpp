@@ -68,7 +68,7 @@ EvalSet suite_eval_set(EvalSuite suite, const SynthConfig& config, int64_t sampl
       c.class_weights.clear();
       c.mix_probability = 0;
       c.gloss_probability = 1;
-      c.gloss_dark_share = 0.5;
+      c.gloss_dark_share = 1;
       EvalSet set = procedural_eval_set(c, samples, seed ? seed : kGlossySuiteSeed);
       set.source = "glossy suite, " + set.source;
       return set;

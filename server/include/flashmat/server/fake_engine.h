@@ -19,7 +19,7 @@ namespace flashmat::server {
 struct FakeEngineOptions {
   std::string name = "fake";  // fake, fake-slow, fake-fail
   int delay_ms = 0;           // per capture (fake-slow)
-  int64_t max_pixels = 50'000'000;
+  int64_t max_pixels = kDefaultMaxPixels;
 };
 
 // Throws std::invalid_argument for an unknown name.

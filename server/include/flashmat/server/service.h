@@ -36,9 +36,9 @@ struct ServiceConfig {
   int workers = 0;                    // inference workers; 0: one per core
   size_t queue_capacity = 64;         // queued captures before uploads get 503
   size_t max_body_bytes = 25u << 20;  // larger uploads get 413
-  int64_t db_max_bytes = 0;         // cap on the database file (0: the disk's size); beyond it 507
-  int64_t max_pixels = 50'000'000;  // photos declaring more get 422
-  int max_resolution = 512;         // largest `resolution` parameter
+  int64_t db_max_bytes = 0;  // cap on the database file (0: the disk's size); beyond it 507
+  int64_t max_pixels = kDefaultMaxPixels;  // photos declaring more get 422
+  int max_resolution = 512;                // largest `resolution` parameter
   // HTTP worker threads. cpp-httplib holds one for each open keep-alive connection, so this
   // must exceed the concurrent clients (or the proxy's upstream keep-alive pool) or they queue.
   int http_threads = 64;

@@ -19,7 +19,7 @@ struct TorchEngineOptions {
   std::string device = "cpu";
   bool bf16 = true;
   int symmetries = kDefaultSymmetries;  // PredictorOptions::symmetries
-  int64_t max_pixels = 50'000'000;
+  int64_t max_pixels = kDefaultMaxPixels;
 };
 
 // Loads the model; throws flashmat::Error (kBadWeights, kIoError, kUnsupported) on failure.
