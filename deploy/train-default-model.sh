@@ -13,7 +13,8 @@
 #    metering, highlight roll-off): E1 from part 1's result (or from INIT, e.g. the shipped D
 #    weights kept elsewhere), mixed loss + 1.0 normal L1, 1e-4 -> 2e-5 planned over 1,500
 #    steps, E1_STEPS steps on 1 thread; then E2 from E1, same loss, 1e-4 -> 1e-6 planned over
-#    E2_STEPS steps, 2 threads.
+#    E2_STEPS steps, 2 threads. (The shipped E2 was planned over 5,500 steps and re-planned to
+#    3,800 at its step 1,293, so its first 1,293 rates were a little higher than a rerun's.)
 #
 # Step counts bound the stages, so a rerun repeats the shipped run's batches; the minute
 # limits only guard a slower machine.
@@ -41,7 +42,7 @@ FINETUNE_STEPS=${FINETUNE_STEPS:-1911}
 FINETUNE_MINUTES=${FINETUNE_MINUTES:-35}
 
 E1_STEPS=${E1_STEPS:-827}
-E2_STEPS=${E2_STEPS:-5500}
+E2_STEPS=${E2_STEPS:-3800}
 
 cmake --build "$build" --target flashmat-train > /dev/null
 init=${INIT:-}
@@ -65,7 +66,7 @@ e_common=(--width 0.25 --depth 7 --loss mixed --normal-weight 1.0 --bf16 --log-e
 "$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 2e-5 --lr-decay-steps 1500 \
   --threads 1 --seed 3 --eval-every 500 --init "$init" --steps "$E1_STEPS" --max-minutes 40 \
   --out "$run/e1"
-"$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 1e-6 --lr-decay-steps 5500 \
+"$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 1e-6 --lr-decay-steps "$E2_STEPS" \
   --threads "$threads" --seed 4 --eval-every 1000 --init "$run/e1/model.safetensors" \
   --steps "$E2_STEPS" --max-minutes 100 --out "$run/e2"
 echo "== trained: $run/e2/model.safetensors" \
