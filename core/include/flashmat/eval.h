@@ -56,7 +56,8 @@ EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options);
 // The fixed suites of `flashmat-eval --suite`, each from its own seed (never a training seed):
 //   kTest:   the training distribution (the default test set, kTestSeed);
 //   kGlossy: the classes that take a clear finish (paint, plastic, leather, wood, stone,
-//            tiles), every sample glossy, half of them darkened, no mixing: the phone's
+//            tiles), every sample glossy and darkened (dark dielectrics are where real
+//            photos fail), no mixing: the phone's
 //            clipped flash highlight on dielectrics;
 //   kRelief: the structured classes (leather, wood, fabric, stone, tiles, ground, metal),
 //            keeping only samples whose median tilt is at least kStrongReliefDegrees.
