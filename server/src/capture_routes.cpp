@@ -225,10 +225,8 @@ void Service::Impl::register_capture_routes() {
         InsertResult existing = store.find_existing(ctx.tenant, key, sha);
         if (existing.outcome != InsertOutcome::kCreated) return respond(existing);
 
-        proto::PhotoSummary summary = engine->validate(photo, params);
-        summary.bytes = static_cast<int64_t>(photo.size());
-        summary.content_type = up.content_type;
-
+        // Admission before decoding: a refused upload must not cost a full decode, or a flood
+        // of them takes the CPU from the workers.
         if (!accepting.load())
           throw ApiError("shutting-down", "the server is shutting down; retry shortly")
               .header("Retry-After", std::to_string(config.retry_after_s));
@@ -239,6 +237,9 @@ void Service::Impl::register_capture_routes() {
               .header("Retry-After", std::to_string(config.retry_after_s));
         InsertResult inserted;
         try {
+          proto::PhotoSummary summary = engine->validate(photo, params);
+          summary.bytes = static_cast<int64_t>(photo.size());
+          summary.content_type = up.content_type;
           NewCapture n;
           n.id = new_capture_id();
           n.tenant = ctx.tenant;

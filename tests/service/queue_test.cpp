@@ -45,6 +45,36 @@ TEST(Queue, FullQueueAnswers503WithRetryAfterAndDropsNothing) {
   EXPECT_EQ(upload(c, jpeg_photo(103))->status, 202);
 }
 
+TEST(Queue, AFullQueueRefusesBeforeDecodingAndABadPhotoFreesItsSlot) {
+  InProcessServer server(slow_single_worker(1500, 1));
+  auto c = server.client();
+  std::string truncated = jpeg_photo(110);
+  truncated.resize(truncated.size() / 3);  // would be 422 corrupt-image once decoded
+  // One running, one queued: full.
+  std::vector<std::string> accepted;
+  for (int i = 0; i < 3 && accepted.size() < 2; ++i) {
+    auto r = upload(c, jpeg_photo(111 + i));
+    ASSERT_TRUE(r);
+    if (r->status == 202) accepted.push_back(body_json(r)["id"]);
+  }
+  ASSERT_TRUE(
+      wait_for([&] { return body_json(c.Get("/readyz"))["readiness"]["queue_depth"] == 1; }));
+  auto refused = upload(c, truncated);
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 503) << refused->body;  // admission first: it was never decoded
+  EXPECT_EQ(problem_slug(refused), "queue-full");
+  for (const auto& id : accepted)
+    EXPECT_EQ(wait_capture(c, id, std::chrono::seconds(30))["state"], "done");
+  // With room, the bad photo is decoded and refused, and its reserved slot is given back.
+  auto bad = upload(c, truncated);
+  EXPECT_EQ(bad->status, 422) << bad->body;
+  EXPECT_EQ(problem_slug(bad), "corrupt-image");
+  auto ready = c.Get("/readyz");  // ready again: the refused photo holds no slot
+  EXPECT_EQ(ready->status, 200);
+  EXPECT_EQ(body_json(ready)["queue_depth"], 0);
+  EXPECT_EQ(upload(c, jpeg_photo(119))->status, 202);
+}
+
 TEST(Queue, DuplicatesAreAnsweredEvenWhenTheQueueIsFull) {
   InProcessServer server(slow_single_worker(1500, 1));
   auto c = server.client();
