@@ -175,10 +175,8 @@ int write_dataset(const Args& a) {
           std::snprintf(name, sizeof name, "%06lld-%s.png", static_cast<long long>(first + k),
                         names[id].c_str());
           const at::Tensor photo = batch.photo.slice(0, k, k + 1).cpu();
-          write_dataset_sample(fs::path(a.out) / name,
-                               {photo, batch.maps.slice(k, 1).to(at::kCPU)});
-          if (a.photos)
-            write_jpeg(fs::path(a.out) / fs::path(name).replace_extension(".jpg"), photo[0]);
+          write_dataset_sample(fs::path(a.out) / name, {photo, batch.maps.slice(k, 1).to(at::kCPU)});
+          if (a.photos) write_jpeg(fs::path(a.out) / fs::path(name).replace_extension(".jpg"), photo[0]);
           ++done;
         }
       }
@@ -273,7 +271,7 @@ void print_statistics(const Args& a) {
     for (int64_t r = 0; r < a.rows; ++r)
       parts.push_back(generator->generate(1, a.size, a.size, gen));
     const Svbrdf m = cat(parts);
-    const at::Tensor tilt = at::acos(m.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
+    const at::Tensor tilt = tilt_degrees(m.normal);
     std::cout << "| " << name << " | " << percentiles(tilt) << " | " << percentiles(m.roughness)
               << " | " << percentiles(m.diffuse.mean(1)) << " | " << percentiles(m.specular.mean(1))
               << " |\n";
@@ -300,7 +298,7 @@ void print_statistics(const Args& a) {
   const at::Tensor metal = spec > 0.2, glossy = (spec <= 0.2) & (rough < 0.3);
   const at::Tensor clipped = (photo >= 0.999).to(at::kFloat).amax(1).mean({1, 2}) > 0.001;
   auto share = [&](const at::Tensor& t) { return 100.0 * t.to(at::kFloat).mean().item<double>(); };
-  const at::Tensor tilt = at::acos(m.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
+  const at::Tensor tilt = tilt_degrees(m.normal);
   std::printf(
       "\nTraining mix, %lld samples: tilt %s degrees; metal (mean specular > 0.2) %.0f %%; glossy "
       "dielectric (mean roughness < 0.3) %.0f %%, of them dark (mean diffuse < 0.06) %.0f %%; "

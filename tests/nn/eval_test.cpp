@@ -185,7 +185,7 @@ TEST(EvalSuites, GlossySuiteIsGlossyDielectricsAndReliefSuiteIsStronglyRelieved)
 
   EvalSet relief = suite_eval_set(EvalSuite::kRelief, c, 6);
   ASSERT_EQ(relief.size(), 6);
-  at::Tensor tilt = at::acos(relief.maps.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
+  at::Tensor tilt = tilt_degrees(relief.maps.normal);
   at::Tensor med = std::get<0>(tilt.flatten(1).median(1));
   EXPECT_GE(med.min().item<double>(), kStrongReliefDegrees);
   // The test suite is the procedural test set.

@@ -105,7 +105,8 @@ TEST_F(SynthTest, JpegChangesThePhotoButNotTheMaps) {
   EXPECT_LT((codes - codes.round()).abs().max().item<double>(), 2e-3);
 }
 
-TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
+// Every camera effect off: a test turns on the one it studies.
+CameraEffects ideal_camera() {
   CameraEffects ideal;
   ideal.max_flash_offset = 0;
   ideal.exposure_stops = 0;
@@ -114,6 +115,11 @@ TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
   ideal.auto_exposure = 0;
   ideal.highlight_rolloff_probability = 0;
   ideal.quantize = false;
+  return ideal;
+}
+
+TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
+  const CameraEffects ideal = ideal_camera();
   Svbrdf grey = constant_svbrdf(1, 32, 32, 0.5, 1.0, 0.0);
   at::Generator gen = make_cpu_generator(1);
   at::Tensor photo = simulate_flash_photo(grey, ideal, gen);
@@ -122,14 +128,8 @@ TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {
 }
 
 TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
-  CameraEffects fixed, metered;
-  for (CameraEffects* fx : {&fixed, &metered}) {
-    fx->max_flash_offset = fx->exposure_stops = fx->white_balance = 0;
-    fx->shot_noise_max = fx->read_noise_max = 0;
-    fx->highlight_rolloff_probability = 0;
-    fx->quantize = false;
-  }
-  fixed.auto_exposure = 0;
+  const CameraEffects fixed = ideal_camera();
+  CameraEffects metered = ideal_camera();
   metered.auto_exposure = 1;  // the strength is drawn in [0, 1] per photo
   Svbrdf dark = constant_svbrdf(1, 32, 32, 0.03, 0.8, 0.04);
   Svbrdf bright = constant_svbrdf(1, 32, 32, 0.7, 0.8, 0.04);
@@ -158,14 +158,8 @@ TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
 }
 
 TEST_F(SynthTest, HighlightRolloffCompressesOnlyAboveItsKnee) {
-  CameraEffects clip, roll;
-  for (CameraEffects* fx : {&clip, &roll}) {
-    fx->max_flash_offset = fx->exposure_stops = fx->white_balance = 0;
-    fx->shot_noise_max = fx->read_noise_max = 0;
-    fx->auto_exposure = 0;
-    fx->quantize = false;
-  }
-  clip.highlight_rolloff_probability = 0;
+  const CameraEffects clip = ideal_camera();
+  CameraEffects roll = ideal_camera();
   roll.highlight_rolloff_probability = 1;
   // A glossy plane: its highlight goes far above 1, its edges stay dark.
   Svbrdf glossy = constant_svbrdf(1, 64, 64, 0.05, 0.2, 0.04);

@@ -27,13 +27,13 @@ constexpr int64_t kDefaultMaxPixels = 50'000'000;
 constexpr double kTrainingFovDegrees = 50.0;
 
 struct PhotoOptions {
-  int output_size = 256;                    // side of the prepared square
-  bool input_is_linear = false;             // skip the sRGB decode (already linear data)
-  std::optional<double> fov_degrees;        // camera field of view across the longer side
-  std::optional<double> focal_length_35mm;  // overrides EXIF; converted to a field of view
+  int output_size = 256;                      // side of the prepared square
+  bool input_is_linear = false;               // skip the sRGB decode (already linear data)
+  std::optional<double> fov_degrees;          // camera field of view across the longer side
+  std::optional<double> focal_length_35mm;    // overrides EXIF; converted to a field of view
   double target_fov_degrees = kTrainingFovDegrees;
-  int64_t max_pixels = kDefaultMaxPixels;  // declared width*height above this is refused
-  int min_crop_pixels = 64;                // crop side below this is refused (too small)
+  int64_t max_pixels = kDefaultMaxPixels;     // declared width*height above this is refused
+  int min_crop_pixels = 64;                   // crop side below this is refused (too small)
   // JPEG only: let libjpeg shrink 2, 4 or 8 times while decoding, keeping at least four times
   // the output resolution in the crop. About 4x faster on 12 MP photos; the first shrink
   // averages sRGB codes rather than light (differences ~0.001 mean, ~0.02 max in linear).
@@ -41,12 +41,12 @@ struct PhotoOptions {
 };
 
 struct PhotoInfo {
-  std::string format;         // "jpeg" or "png"
-  int width = 0, height = 0;  // decoded size after orientation
-  int exif_orientation = 1;   // 1..8, 1 when absent
-  double fov_degrees = 0;     // field of view used for the crop (longer side)
-  std::string fov_source;     // "exif", "focal-length", "fov", or "default"
-  int crop_side = 0;          // side of the square crop in source pixels
+  std::string format;          // "jpeg" or "png"
+  int width = 0, height = 0;   // decoded size after orientation
+  int exif_orientation = 1;    // 1..8, 1 when absent
+  double fov_degrees = 0;      // field of view used for the crop (longer side)
+  std::string fov_source;      // "exif", "focal-length", "fov", or "default"
+  int crop_side = 0;           // side of the square crop in source pixels
   // The camera's field of view is narrower than the target: the whole shorter side was used,
   // so the prepared square covers less than target_fov_degrees.
   bool crop_clamped = false;
@@ -62,7 +62,7 @@ struct PreparedPhoto {
 // (under a millisecond for a 12 MP photo; no pixel is decoded). Throws kEmptyInput,
 // kNotAnImage, or kCorruptImage for an unreadable header or a truncated file.
 struct ImageHeader {
-  std::string format;         // "jpeg" or "png"
+  std::string format;  // "jpeg" or "png"
   int width = 0, height = 0;  // as stored, before EXIF orientation
 };
 ImageHeader read_image_header(const std::vector<uint8_t>& bytes);

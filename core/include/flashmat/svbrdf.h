@@ -35,6 +35,10 @@ struct Svbrdf {
   void check() const;
 };
 
+// Angle between each unit normal [B,3,H,W] and +z, in degrees: [B,1,H,W]. The relief
+// statistics (flashmat-synth --stats, the relief suite) are percentiles of it.
+at::Tensor tilt_degrees(const at::Tensor& normal);
+
 // Concatenate along the batch dimension.
 Svbrdf cat(const std::vector<Svbrdf>& parts);
 

@@ -51,7 +51,7 @@ struct TrainOptions {
   // when a checkpoint is resumed. The network config must match.
   std::string init_weights;
   double beta1 = 0.5;
-  int64_t steps = 400000;  // total steps, including those of a resumed run
+  int64_t steps = 400000;      // total steps, including those of a resumed run
   // Wall-clock budget in minutes (0 = none), counted across resumes: when reached the run ends
   // as if `steps` were done (weights exported), so candidates can be compared at equal time.
   double max_minutes = 0;

@@ -1,6 +1,7 @@
 // SVBRDF container helpers and the network's 9-channel encoding (see svbrdf.h).
 #include "flashmat/svbrdf.h"
 
+#include <cmath>
 #include <string>
 
 #include "flashmat/error.h"
@@ -39,6 +40,10 @@ void Svbrdf::check() const {
       throw Error(ErrorCode::kInvalidArgument, "SVBRDF maps disagree in batch or size");
     }
   }
+}
+
+at::Tensor tilt_degrees(const at::Tensor& normal) {
+  return at::acos(normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
 }
 
 Svbrdf cat(const std::vector<Svbrdf>& parts) {

@@ -16,18 +16,10 @@ cv::Mat decode_pixels(const std::vector<uint8_t>& bytes, const Container& contai
   int flags = cv::IMREAD_COLOR | cv::IMREAD_ANYDEPTH | cv::IMREAD_IGNORE_ORIENTATION;
   if (container.format != "jpeg") reduction = 1;  // OpenCV would decode, then resize
   switch (reduction) {
-    case 2:
-      flags = cv::IMREAD_REDUCED_COLOR_2 | cv::IMREAD_IGNORE_ORIENTATION;
-      break;
-    case 4:
-      flags = cv::IMREAD_REDUCED_COLOR_4 | cv::IMREAD_IGNORE_ORIENTATION;
-      break;
-    case 8:
-      flags = cv::IMREAD_REDUCED_COLOR_8 | cv::IMREAD_IGNORE_ORIENTATION;
-      break;
-    default:
-      reduction = 1;
-      break;
+    case 2: flags = cv::IMREAD_REDUCED_COLOR_2 | cv::IMREAD_IGNORE_ORIENTATION; break;
+    case 4: flags = cv::IMREAD_REDUCED_COLOR_4 | cv::IMREAD_IGNORE_ORIENTATION; break;
+    case 8: flags = cv::IMREAD_REDUCED_COLOR_8 | cv::IMREAD_IGNORE_ORIENTATION; break;
+    default: reduction = 1; break;
   }
   cv::Mat image;
   if (container.format == "jpeg") image = decode_jpeg_pixels(bytes, reduction);
@@ -55,18 +47,10 @@ cv::Mat decode_pixels(const std::vector<uint8_t>& bytes, const Container& contai
 cv::Mat apply_orientation(const cv::Mat& image, int orientation) {
   cv::Mat out;
   switch (orientation) {
-    case 2:
-      cv::flip(image, out, 1);
-      break;  // mirrored horizontally
-    case 3:
-      cv::flip(image, out, -1);
-      break;  // rotated 180
-    case 4:
-      cv::flip(image, out, 0);
-      break;  // mirrored vertically
-    case 5:
-      cv::transpose(image, out);
-      break;
+    case 2: cv::flip(image, out, 1); break;   // mirrored horizontally
+    case 3: cv::flip(image, out, -1); break;  // rotated 180
+    case 4: cv::flip(image, out, 0); break;   // mirrored vertically
+    case 5: cv::transpose(image, out); break;
     case 6:  // stored rotated: turn 90 degrees clockwise to display
       cv::rotate(image, out, cv::ROTATE_90_CLOCKWISE);
       break;
@@ -74,12 +58,8 @@ cv::Mat apply_orientation(const cv::Mat& image, int orientation) {
       cv::transpose(image, out);
       cv::flip(out, out, -1);
       break;
-    case 8:
-      cv::rotate(image, out, cv::ROTATE_90_COUNTERCLOCKWISE);
-      break;
-    default:
-      out = image;
-      break;
+    case 8: cv::rotate(image, out, cv::ROTATE_90_COUNTERCLOCKWISE); break;
+    default: out = image; break;
   }
   return out;
 }

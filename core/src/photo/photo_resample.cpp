@@ -134,22 +134,14 @@ cv::Rect stored_rect(const cv::Rect& r, cv::Size oriented, int orientation) {
   const int w = oriented.width, h = oriented.height;
   const int right = w - r.x - r.width, bottom = h - r.y - r.height;  // margins
   switch (orientation) {
-    case 2:
-      return {right, r.y, r.width, r.height};
-    case 3:
-      return {right, bottom, r.width, r.height};
-    case 4:
-      return {r.x, bottom, r.width, r.height};
-    case 5:
-      return {r.y, r.x, r.height, r.width};
-    case 6:
-      return {r.y, right, r.height, r.width};
-    case 7:
-      return {bottom, right, r.height, r.width};
-    case 8:
-      return {bottom, r.x, r.height, r.width};
-    default:
-      return r;
+    case 2: return {right, r.y, r.width, r.height};
+    case 3: return {right, bottom, r.width, r.height};
+    case 4: return {r.x, bottom, r.width, r.height};
+    case 5: return {r.y, r.x, r.height, r.width};
+    case 6: return {r.y, right, r.height, r.width};
+    case 7: return {bottom, right, r.height, r.width};
+    case 8: return {bottom, r.x, r.height, r.width};
+    default: return r;
   }
 }
 

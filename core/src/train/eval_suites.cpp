@@ -77,8 +77,7 @@ EvalSet suite_eval_set(EvalSuite suite, const SynthConfig& config, int64_t sampl
       c.classes = {"leather", "wood", "fabric", "stone", "tiles", "ground", "metal"};
       c.class_weights.clear();
       auto strong = [](const Svbrdf& m) {
-        at::Tensor tilt = at::acos(m.normal.narrow(1, 2, 1).clamp(-1, 1)) * (180.0 / M_PI);
-        return tilt.median().item<double>() >= kStrongReliefDegrees;
+        return tilt_degrees(m.normal).median().item<double>() >= kStrongReliefDegrees;
       };
       EvalSet set = procedural_eval_set(c, samples, seed ? seed : kReliefSuiteSeed, strong);
       set.source = "relief suite, " + set.source;

@@ -36,14 +36,14 @@ struct ServiceConfig {
   int workers = 0;                    // inference workers; 0: one per core
   size_t queue_capacity = 64;         // queued captures before uploads get 503
   size_t max_body_bytes = 25u << 20;  // larger uploads get 413
-  int64_t db_max_bytes = 0;  // cap on the database file (0: the disk's size); beyond it 507
+  int64_t db_max_bytes = 0;           // cap on the database file (0: the disk's size); 507 beyond
   int64_t max_pixels = kDefaultMaxPixels;  // photos declaring more get 422
-  int max_resolution = 512;                // largest `resolution` parameter
+  int max_resolution = 512;           // largest `resolution` parameter
   // HTTP worker threads. cpp-httplib holds one for each open keep-alive connection, so this
   // must exceed the concurrent clients (or the proxy's upstream keep-alive pool) or they queue.
   int http_threads = 64;
-  size_t http_backlog = 64;  // accepted connections waiting for a thread
-  int read_timeout_s = 10;   // per socket read (slow clients lose the connection)
+  size_t http_backlog = 64;           // accepted connections waiting for a thread
+  int read_timeout_s = 10;            // per socket read (slow clients lose the connection)
   int write_timeout_s = 10;
   int keep_alive_timeout_s = 2;
   AuthMode auth = AuthMode::kAuto;
