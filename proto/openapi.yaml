@@ -55,6 +55,9 @@ info:
       Retry-After); deleting captures frees space
     - queue-full 503: too many captures waiting (with Retry-After)
     - shutting-down 503: the server is draining (with Retry-After)
+    - overloaded 503: every HTTP thread is busy with active clients and the connection
+      backlog is full (answered at once, before the request is read), or an upload waited
+      too long for memory to decode its photo (--decode-budget-mb); with Retry-After
     - not-ready 503: /readyz only
     Answered by the reverse proxy (deploy/nginx/flashmat.conf) in the same format:
     - rate-limited 429: the client's request rate is over the proxy's limit (with Retry-After)

@@ -5,6 +5,8 @@ flashmat_add_test(synth ${CMAKE_CURRENT_SOURCE_DIR}/synth TORCH flashmat::synth)
 flashmat_add_test(nn ${CMAKE_CURRENT_SOURCE_DIR}/nn TORCH flashmat::core)
 if(FLASHMAT_BUILD_SERVICE AND TARGET flashmat_service)
   flashmat_add_test(service ${CMAKE_CURRENT_SOURCE_DIR}/service flashmat_service flashmat_proto)
+  # slow_client_test.cpp checks the server's private eviction policy (connection_guard.h).
+  target_include_directories(test_service PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 endif()
 # tests/synth runs the flashmat-synth tool end to end.
 if(TARGET test_synth AND TARGET flashmat-synth)

@@ -59,7 +59,7 @@ struct Args {
   uint64_t seed = 0;
   int64_t size = 256, threads = 2, rows = 0, tile = 128;  // rows 0: 4 per sheet, 24 for stats
   std::vector<std::string> classes;
-  double jpeg_prob = 0.0, mix_prob = 0.3;
+  double jpeg_prob = CameraEffects{}.jpeg_probability, mix_prob = 0.3;
 };
 
 Args parse(int argc, char** argv) {

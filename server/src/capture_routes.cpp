@@ -3,6 +3,7 @@
 #include <cctype>
 #include <charconv>
 
+#include "flashmat/photo.h"
 #include "flashmat/server/crypto.h"
 #include "service_impl.h"
 
@@ -237,7 +238,19 @@ void Service::Impl::register_capture_routes() {
               .header("Retry-After", std::to_string(config.retry_after_s));
         InsertResult inserted;
         try {
+          // The decode's memory, from the header; a size over the pixel limit is refused by
+          // validate before any pixel is decoded, so it needs none.
+          ImageHeader declared = read_image_header(photo);
+          DecodeBudget::Lease lease;
+          if (int64_t(declared.width) * declared.height <= config.max_pixels) {
+            lease = decode_budget.acquire(DecodeBudget::estimate(declared.width, declared.height),
+                                          std::chrono::milliseconds(config.decode_wait_ms));
+            if (!lease)
+              throw ApiError("overloaded", "too many large photos are being decoded; retry later")
+                  .header("Retry-After", std::to_string(config.retry_after_s));
+          }
           proto::PhotoSummary summary = engine->validate(photo, params);
+          lease = {};
           summary.bytes = static_cast<int64_t>(photo.size());
           summary.content_type = up.content_type;
           NewCapture n;

@@ -32,6 +32,7 @@ const std::vector<ProblemDef>& problem_defs() {
       {"processing-crashed", 500, "Processing crashed"},
       {"queue-full", 503, "Capture queue full"},
       {"shutting-down", 503, "Server shutting down"},
+      {"overloaded", 503, "Server overloaded"},
       {"not-ready", 503, "Not ready"},
   };
   return defs;

@@ -9,7 +9,6 @@
 #include <iostream>
 #include <thread>
 
-#include "bounded_task_queue.h"
 #include "flashmat/server/crypto.h"
 #include "service_impl.h"
 
@@ -53,6 +52,30 @@ size_t store_connections(const ServiceConfig& c) {
   return static_cast<size_t>(std::max(1, c.http_threads) + std::max(1, workers) + 4);
 }
 
+ConnectionLimits connection_limits(const ServiceConfig& c) {
+  ConnectionLimits l;
+  l.header_deadline = std::chrono::seconds(c.header_timeout_s);
+  l.read_timeout = std::chrono::seconds(c.read_timeout_s);
+  l.write_timeout = std::chrono::seconds(c.write_timeout_s);
+  l.keep_alive_idle = std::chrono::seconds(c.keep_alive_timeout_s);
+  l.min_body_rate = c.min_body_rate;
+  return l;
+}
+
+// The whole response of the fast 503, written before the request is read.
+std::string overload_response(const ServiceConfig& c) {
+  const ProblemDef& def = problem_def("overloaded");
+  proto::Problem p;
+  p.type = proto::problem_type(def.slug);
+  p.title = def.title;
+  p.status = def.status;
+  p.detail = "every HTTP thread is busy; retry later";
+  std::string body = dump_json(nlohmann::json(p));
+  return "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/problem+json\r\n"
+         "Retry-After: " + std::to_string(c.retry_after_s) + "\r\nConnection: close\r\n"
+         "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+}
+
 }  // namespace
 
 RequestContext& request_context() {
@@ -77,7 +100,9 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
       log(std::move(l)),
       store(config.db_path, store_connections(config), config.db_max_bytes),
       queue(config.queue_capacity),
-      workers(store, queue, *engine, metrics, log) {
+      workers(store, queue, *engine, metrics, log),
+      connections(connection_limits(config)),
+      http(connections, overload_response(config)) {
   if (config.workers <= 0) config.workers = std::max(1u, std::thread::hardware_concurrency());
   RecoveryReport report = store.recover(config.max_attempts);
   for (auto& id : report.queued) queue.push_recovered(std::move(id));
@@ -90,14 +115,10 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
 
 void Service::Impl::configure_http() {
   http.new_task_queue = [this] {
-    return new BoundedTaskQueue(static_cast<size_t>(std::max(1, config.http_threads)),
-                                std::max<size_t>(1, config.http_backlog));
+    return new AdmissionTaskQueue(connections, static_cast<size_t>(std::max(1, config.http_threads)),
+                                  config.http_backlog);
   };
   http.set_payload_max_length(config.max_body_bytes);
-  http.set_read_timeout(config.read_timeout_s, 0);
-  http.set_write_timeout(config.write_timeout_s, 0);
-  http.set_keep_alive_timeout(config.keep_alive_timeout_s);
-  http.set_keep_alive_max_count(100);
   // Our own listening-socket options, which accepted sockets inherit. cpp-httplib's defaults
   // set SO_REUSEPORT (a second server on the same port would silently share its traffic) and
   // not TCP_NODELAY: it writes headers and body separately, so with Nagle on every small
@@ -265,6 +286,7 @@ bool Service::Impl::dispatch_bodyless(const httplib::Request& req, httplib::Resp
 }
 
 void Service::Impl::begin_request(const httplib::Request& req, httplib::Response& res) {
+  connection_headers_parsed(req, config.max_body_bytes);  // the body's deadline starts
   RequestContext& ctx = request_context();
   if (ctx.active) return;
   ctx = RequestContext{};

@@ -14,6 +14,8 @@
 #include <thread>
 #include <vector>
 
+#include "connection_guard.h"
+#include "decode_budget.h"
 #include "flashmat/server/capture_store.h"
 #include "flashmat/server/engine.h"
 #include "flashmat/server/job_queue.h"
@@ -99,7 +101,9 @@ struct Service::Impl {
   JobQueue queue;
   Metrics metrics;
   WorkerPool workers;
-  httplib::Server http;
+  DecodeBudget decode_budget{config.decode_budget_bytes};
+  ConnectionTable connections;  // the HTTP threads' clients (connection_guard.h)
+  GuardedHttpServer http;
   std::vector<Route> routes;
   std::atomic<bool> accepting{true};
   std::atomic<bool> serving{false};

@@ -114,8 +114,26 @@ CameraEffects ideal_camera() {
   ideal.shot_noise_max = ideal.read_noise_max = 0;
   ideal.auto_exposure = 0;
   ideal.highlight_rolloff_probability = 0;
+  ideal.sharpen_probability = 0;
   ideal.quantize = false;
+  ideal.jpeg_probability = 0;
   return ideal;
+}
+
+TEST_F(SynthTest, SharpeningRingsAtEdgesAndLeavesFlatAreas) {
+  CameraEffects sharp = ideal_camera();
+  sharp.sharpen_probability = 1;
+  // Left half dark, right half bright: a step the unsharp mask overshoots on both sides.
+  Svbrdf step = constant_svbrdf(1, 32, 32, 0.1, 1.0, 0.0);
+  step.diffuse.narrow(3, 16, 16).fill_(0.6);
+  at::Generator a = make_cpu_generator(3), b = make_cpu_generator(3);
+  at::Tensor plain = simulate_flash_photo(step, ideal_camera(), a);
+  at::Tensor x = simulate_flash_photo(step, sharp, b);
+  // Far from the edge nothing changes (up to the flash fall-off's own gentle curvature).
+  EXPECT_TRUE(at::allclose(x.narrow(3, 2, 10), plain.narrow(3, 2, 10), 0.02, 1e-3));
+  // At the edge: darker on the dark side, brighter on the bright side.
+  EXPECT_LT(x[0][1][16][15].item<double>(), plain[0][1][16][15].item<double>() - 1e-3);
+  EXPECT_GT(x[0][1][16][16].item<double>(), plain[0][1][16][16].item<double>() + 1e-3);
 }
 
 TEST_F(SynthTest, IdealCameraRecordsTheFlashRendering) {

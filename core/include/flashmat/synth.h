@@ -27,7 +27,10 @@ namespace flashmat {
 struct CameraEffects {
   double max_flash_offset = 0.3;  // flash offset from the lens, uniform in a disc (plane units)
   double exposure_stops = 0.5;    // exposure scale 2^U(-stops, +stops)
-  double white_balance = 0.05;    // std of the per-channel log gains (mean gain 1)
+  // Std of the per-channel log gains (mean gain 1). Phones balance for the scene, not for the
+  // flash, so a flash highlight is often visibly warm or cool: a tint that is the light's, not a
+  // coloured (metallic) specular.
+  double white_balance = 0.12;
   double shot_noise_max = 2e-3;   // shot-noise variance per unit signal, log-uniform up to this
   double read_noise_max = 4e-3;   // read-noise std, log-uniform up to this
   // Metering: a phone exposes dark materials longer and bright ones shorter. Each photo's gain
@@ -38,8 +41,11 @@ struct CameraEffects {
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
   double highlight_rolloff_probability = 0.5;
+  // Phones sharpen: with this probability the display-encoded photo gets an unsharp mask of
+  // amount ~ U(0.3, 1.2) over a 3x3 binomial blur, which rings around highlights and edges.
+  double sharpen_probability = 0.5;
   bool quantize = true;           // 8-bit sRGB quantisation (the LDR photo a phone stores)
-  double jpeg_probability = 0.0;  // share of samples JPEG-compressed (CPU round trip)
+  double jpeg_probability = 0.3;  // share of samples JPEG-compressed (CPU round trip)
   int jpeg_quality_min = 70;      // JPEG quality drawn uniformly in [min, max]
   int jpeg_quality_max = 95;
 };

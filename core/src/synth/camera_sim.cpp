@@ -97,6 +97,8 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
   at::Tensor metering = uniform(B, 0, fx.auto_exposure, gen);
   at::Tensor rolloff_u = uniform(B, 0, 1, gen);
   at::Tensor knee = uniform(B, 0.4, 0.9, gen);
+  at::Tensor sharpen_u = uniform(B, 0, 1, gen);
+  at::Tensor sharpen_amount = uniform(B, 0.3, 1.2, gen);
 
   FlashGeometry geometry;
   at::Tensor where = at::stack({radius * at::cos(angle), radius * at::sin(angle),
@@ -124,6 +126,19 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
   at::Tensor span = (1.0 - k).clamp_min(1e-6);
   at::Tensor shoulder = 1.0 - span * at::exp(-(x - k) / span);
   x = at::where(x > k, shoulder, x).clamp(0.0, 1.0);
+  // Sharpening works on display values (square root, close to sRGB), as a phone's does.
+  at::Tensor amount =
+      at::where(sharpen_u < fx.sharpen_probability, sharpen_amount, at::zeros_like(sharpen_amount));
+  if (amount.gt(0).any().item<bool>()) {
+    at::Tensor display = x.sqrt();
+    at::Tensor taps = at::tensor({1.f, 2.f, 1.f}, at::kFloat).to(options) / 4.0;
+    at::Tensor kernel = (taps.view({3, 1}) * taps.view({1, 3})).expand({3, 1, 3, 3}).contiguous();
+    at::Tensor blurred = at::conv2d(at::replication_pad2d(display, {1, 1, 1, 1}), kernel,
+                                    c10::nullopt, at::IntArrayRef{1}, at::IntArrayRef{0},
+                                    at::IntArrayRef{1}, 3);
+    display = display + amount.view({B, 1, 1, 1}).to(options) * (display - blurred);
+    x = display.clamp(0.0, 1.0).square();
+  }
   if (!fx.quantize) return x;
 
   at::Tensor index = (x.sqrt_() * double(kSteps - 1) + 0.5).to(at::kLong).flatten();

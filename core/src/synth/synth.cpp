@@ -93,6 +93,8 @@ void SynthConfig::validate() const {
   require(c.auto_exposure >= 0 && c.auto_exposure <= 1, "auto_exposure not in [0, 1]");
   require(c.highlight_rolloff_probability >= 0 && c.highlight_rolloff_probability <= 1,
           "highlight_rolloff_probability not in [0, 1]");
+  require(c.sharpen_probability >= 0 && c.sharpen_probability <= 1,
+          "sharpen_probability not in [0, 1]");
   require(c.jpeg_probability >= 0 && c.jpeg_probability <= 1, "jpeg_probability not in [0, 1]");
   require(c.jpeg_quality_min >= 1 && c.jpeg_quality_min <= c.jpeg_quality_max &&
               c.jpeg_quality_max <= 100,

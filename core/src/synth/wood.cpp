@@ -11,7 +11,7 @@
 // | ring_frequency | 4 .. 18       | 0.5 .. 60 | growth rings per plane unit                  |
 // | ring_contrast  | 0.15 .. 0.6   | 0 .. 0.95 | latewood darkening                           |
 // | ring_sharpness | 1.5 .. 5      | 1 .. 20   | how abruptly latewood turns into earlywood   |
-// | grain          | 0.3 .. 1      | 0 .. 3    | fibre streaks and pores                      |
+// | grain          | 0.3 .. 1.6    | 0 .. 3    | fibre streaks and pores                      |
 // | weathering     | 0 .. 1        | 0 .. 3    | raised latewood relief (weathered boards)    |
 // | plank_chance   | 0.5           | 0 .. 1    | probability of a floor of planks             |
 // | plank_width    | 0.25 .. 0.8   | 0.05 .. 4 | plank width (plane units)                    |
@@ -31,7 +31,7 @@ std::vector<ParameterSpec> wood_specs() {
       {"ring_frequency", {4, 18}, {0.5, 60}, "growth rings per plane unit"},
       {"ring_contrast", {0.15, 0.6}, {0, 0.95}, "latewood darkening"},
       {"ring_sharpness", {1.5, 5}, {1, 20}, "how abruptly latewood turns into earlywood"},
-      {"grain", {0.3, 1}, {0, 3}, "fibre streaks and pores"},
+      {"grain", {0.3, 1.6}, {0, 3}, "fibre streaks and pores"},
       {"weathering", {0, 1}, {0, 3}, "raised latewood relief (weathered boards)"},
       {"plank_chance", {0.5, 0.5}, {0, 1}, "probability of a floor of planks"},
       {"plank_width", {0.25, 0.8}, {0.05, 4}, "plank width (plane units)"},

@@ -38,14 +38,24 @@ struct ServiceConfig {
   size_t max_body_bytes = 25u << 20;  // larger uploads get 413
   int64_t db_max_bytes = 0;           // cap on the database file (0: the disk's size); 507 beyond
   int64_t max_pixels = kDefaultMaxPixels;  // photos declaring more get 422
+  // Memory that upload decodes may hold at once (decode_budget.h), and how long an upload
+  // waits for its share before a 503 `overloaded`.
+  int64_t decode_budget_bytes = int64_t(2) << 30;
+  int decode_wait_ms = 5000;
   int max_resolution = 512;           // largest `resolution` parameter
-  // HTTP worker threads. cpp-httplib holds one for each open keep-alive connection, so this
-  // must exceed the concurrent clients (or the proxy's upstream keep-alive pool) or they queue.
+  // HTTP worker threads, one per open connection. When none is free, a new connection takes
+  // the thread of one that is doing least (idle keep-alive, stalled headers, a body below
+  // min_body_rate); when none qualifies it waits, up to http_backlog of them, and beyond that
+  // gets a 503 `overloaded` at once.
   int http_threads = 64;
-  size_t http_backlog = 64;           // accepted connections waiting for a thread
+  size_t http_backlog = 64;
+  int header_timeout_s = 10;          // total, from a request's first byte to its last header
   int read_timeout_s = 10;            // per socket read (slow clients lose the connection)
   int write_timeout_s = 10;
   int keep_alive_timeout_s = 2;
+  // A body must arrive at this average rate (bytes/s): its deadline is read_timeout_s plus
+  // its declared length over this.
+  int min_body_rate = 8192;
   AuthMode auth = AuthMode::kAuto;
   bool force_insecure_bind = false;  // allow a non-loopback address without API keys
   int retry_after_s = 5;             // Retry-After on 503
