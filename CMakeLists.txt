@@ -20,6 +20,7 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 find_package(Torch REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(JPEG REQUIRED)  # JPEG pixels: libjpeg reports a scan shorter than its frame
+find_package(PNG REQUIRED)   # PNG pixels: libpng with its warnings kept out of stderr
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)  # weights metadata (core) and the API contract (proto)
 find_package(PkgConfig REQUIRED)

@@ -1,5 +1,9 @@
 // Decoding: formats and sample layouts, and every way an upload can be refused.
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <functional>
 
 #include "flashmat/error.h"
 #include "flashmat/photo.h"
@@ -236,5 +240,50 @@ TEST(DecodeErrors, PixelLimitIsConfigurable) {
   EXPECT_EQ(error_code_of([&] { prepare_photo(png, options); }), ErrorCode::kImageTooLarge);
 }
 
+// What a decode writes to stderr (libpng's and libjpeg's default handlers print there; the
+// server's log is JSON lines on stderr).
+std::string stderr_of(const std::function<void()>& f) {
+  std::fflush(stderr);
+  const int saved = dup(2);
+  char path[] = "/tmp/flashmat-stderr-XXXXXX";
+  const int fd = mkstemp(path);
+  dup2(fd, 2);
+  f();
+  std::fflush(stderr);
+  dup2(saved, 2);
+  close(saved);
+  std::string text;
+  char buf[512];
+  lseek(fd, 0, SEEK_SET);
+  for (ssize_t n; (n = read(fd, buf, sizeof buf)) > 0;) text.append(buf, size_t(n));
+  close(fd);
+  unlink(path);
+  return text;
+}
+
+TEST(DecodeWarnings, PngWarningsStayOutOfStderr) {
+  const cv::Mat bgr = gradient_bgr(40, 30);
+  const std::vector<uint8_t> png = encode(bgr, ".png");
+  // An ancillary chunk with a wrong CRC: libpng warns and skips it, the pixels are fine.
+  std::vector<uint8_t> chunk;
+  test::png_chunk(chunk, "tEXt", {'a', 0, 'b'});
+  chunk[chunk.size() - 1] ^= 0xFF;
+  std::vector<uint8_t> damaged(png.begin(), png.begin() + 33);
+  damaged.insert(damaged.end(), chunk.begin(), chunk.end());
+  damaged.insert(damaged.end(), png.begin() + 33, png.end());
+  cv::Mat a, b;
+  EXPECT_EQ(stderr_of([&] { a = decode_image(damaged); }), "");
+  b = decode_image(png);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+  // Errors are still errors, and silent too.
+  std::vector<uint8_t> broken = png;
+  for (size_t i = 60; i < 90; ++i) broken[i] ^= 0x5A;
+  EXPECT_EQ(stderr_of([&] {
+              EXPECT_EQ(error_code_of([&] { decode_image(broken); }), ErrorCode::kCorruptImage);
+            }),
+            "");
+}
+
 }  // namespace
 }  // namespace flashmat
+

@@ -1,4 +1,4 @@
-// Pixel decoding (JPEG through libjpeg, the rest through OpenCV) and the EXIF orientation,
+// Pixel decoding (JPEG through libjpeg, PNG through libpng, the rest through OpenCV) and the EXIF orientation,
 // behind the container checks.
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -23,6 +23,7 @@ cv::Mat decode_pixels(const std::vector<uint8_t>& bytes, const Container& contai
   }
   cv::Mat image;
   if (container.format == "jpeg") image = decode_jpeg_pixels(bytes, reduction);
+  if (container.format == "png") image = decode_png_pixels(bytes);
   try {
     if (image.empty()) image = cv::imdecode(bytes, flags);
   } catch (const cv::Exception& e) {

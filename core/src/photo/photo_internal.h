@@ -32,6 +32,9 @@ cv::Mat decode_pixels(const std::vector<uint8_t>& bytes, const Container& contai
 // fails or the data ends before the declared frame (libjpeg would only warn and pad the
 // missing rows); returns an empty Mat for CMYK / YCCK, which OpenCV converts instead.
 cv::Mat decode_jpeg_pixels(const std::vector<uint8_t>& bytes, int reduction);
+// PNG through libpng: CV_8UC3 or CV_16UC3, BGR, as cv::imdecode would give, with libpng's
+// warnings dropped instead of printed. Throws kCorruptImage with libpng's error message.
+cv::Mat decode_png_pixels(const std::vector<uint8_t>& bytes);
 
 struct ExifInfo {
   int orientation = 1;  // 1..8
