@@ -21,6 +21,7 @@ PACKAGES=(
   zlib1g-dev              # maps.zip
   curl                    # used by the README's main command and the deploy tests
   nginx openssl           # tests/service/nginx_test.cpp serves deploy/nginx/flashmat.conf
+  clang libclang-rt-14-dev  # libFuzzer targets with ASan/UBSan (fuzz/run.sh)
 )
 
 SUDO=""

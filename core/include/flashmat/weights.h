@@ -24,15 +24,9 @@
 #include <ATen/ATen.h>
 
 #include "flashmat/network.h"
+#include "flashmat/safetensors.h"  // the container, the dtypes
 
 namespace flashmat {
-
-enum class WeightsDtype { kF32, kF16, kBF16 };
-
-// "F32", "F16", "BF16".
-const char* weights_dtype_name(WeightsDtype dtype);
-// Parses "F32"/"f32"/"fp32"/"float32", "F16"/"fp16", "BF16"; throws Error(kInvalidArgument).
-WeightsDtype parse_weights_dtype(const std::string& name);
 
 using NamedTensors = std::vector<std::pair<std::string, at::Tensor>>;
 

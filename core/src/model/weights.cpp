@@ -18,7 +18,6 @@ static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
 namespace flashmat {
 namespace {
 
-constexpr uint64_t kMaxHeaderBytes = 100u << 20;  // the reference implementation's limit
 constexpr const char* kFormat = "flashmat-unet/1";
 
 at::ScalarType scalar_type(WeightsDtype d) {
@@ -33,39 +32,11 @@ at::ScalarType scalar_type(WeightsDtype d) {
   return at::kFloat;
 }
 
-std::string shape_str(const std::vector<int64_t>& shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 [[noreturn]] void bad(const std::string& origin, const std::string& what) {
   throw Error(ErrorCode::kBadWeights, origin + ": " + what);
 }
 
 }  // namespace
-
-const char* weights_dtype_name(WeightsDtype d) {
-  switch (d) {
-    case WeightsDtype::kF32:
-      return "F32";
-    case WeightsDtype::kF16:
-      return "F16";
-    case WeightsDtype::kBF16:
-      return "BF16";
-  }
-  return "?";
-}
-
-WeightsDtype parse_weights_dtype(const std::string& name) {
-  std::string n = name;
-  std::transform(n.begin(), n.end(), n.begin(), ::tolower);
-  if (n == "f32" || n == "fp32" || n == "float32") return WeightsDtype::kF32;
-  if (n == "f16" || n == "fp16" || n == "float16") return WeightsDtype::kF16;
-  if (n == "bf16" || n == "bfloat16") return WeightsDtype::kBF16;
-  throw Error(ErrorCode::kInvalidArgument,
-              "unknown weights dtype '" + name + "' (expected F32, F16 or BF16)");
-}
 
 const at::Tensor* WeightsFile::find(const std::string& name) const {
   for (const auto& [n, t] : tensors) {
@@ -110,116 +81,16 @@ std::string encode_safetensors(const NamedTensors& tensors,
 }
 
 WeightsFile decode_safetensors(const std::string& bytes, const std::string& origin) {
-  if (bytes.size() < 8)
-    bad(origin,
-        "file too short for a safetensors header (" + std::to_string(bytes.size()) + " bytes)");
-  uint64_t n = 0;
-  std::memcpy(&n, bytes.data(), 8);
-  if (n < 2 || n > kMaxHeaderBytes || n > bytes.size() - 8) {
-    bad(origin, "header length " + std::to_string(n) + " is not plausible for a file of " +
-                    std::to_string(bytes.size()) + " bytes (truncated or not safetensors)");
-  }
-  if (bytes[8] != '{') bad(origin, "header does not start with '{' (not safetensors)");
-  nlohmann::json header;
-  try {
-    header = nlohmann::json::parse(bytes.begin() + 8, bytes.begin() + 8 + n);
-  } catch (const nlohmann::json::exception& e) {
-    bad(origin, std::string("header is not valid JSON: ") + e.what());
-  }
-  if (!header.is_object()) bad(origin, "header is not a JSON object");
-
+  SafetensorsLayout layout = parse_safetensors_layout(bytes, origin);
   WeightsFile file;
-  const uint64_t data_size = bytes.size() - 8 - n;
-  const char* data = bytes.data() + 8 + n;
-  struct Span {
-    uint64_t begin, end;
-    std::string name;
-  };
-  std::vector<Span> spans;
-  bool first = true;
-  for (const auto& [name, entry] : header.items()) {
-    if (name == "__metadata__") {
-      if (!entry.is_object()) bad(origin, "__metadata__ is not an object");
-      for (const auto& [k, v] : entry.items()) {
-        if (!v.is_string()) bad(origin, "metadata '" + k + "' is not a string");
-        file.metadata[k] = v.get<std::string>();
-      }
-      continue;
-    }
-    const std::string where = "tensor '" + name + "': ";
-    if (!entry.is_object() || !entry.contains("dtype") || !entry.contains("shape") ||
-        !entry.contains("data_offsets")) {
-      bad(origin, where + "entry needs dtype, shape and data_offsets");
-    }
-    if (!entry["dtype"].is_string()) bad(origin, where + "dtype is not a string");
-    const std::string dtype_name = entry["dtype"].get<std::string>();
-    WeightsDtype dtype;
-    if (dtype_name == "F32")
-      dtype = WeightsDtype::kF32;
-    else if (dtype_name == "F16")
-      dtype = WeightsDtype::kF16;
-    else if (dtype_name == "BF16")
-      dtype = WeightsDtype::kBF16;
-    else
-      bad(origin, where + "unsupported dtype " + dtype_name + " (expected F32, F16 or BF16)");
-    if (first) file.storage = dtype;
-    first = false;
-
-    const auto& shape_json = entry["shape"];
-    const auto& offsets = entry["data_offsets"];
-    if (!shape_json.is_array() || shape_json.size() > 8) bad(origin, where + "bad shape");
-    std::vector<int64_t> shape;
-    uint64_t numel = 1;
-    for (const auto& d : shape_json) {
-      if (!d.is_number_unsigned())
-        bad(origin, where + "shape entries must be non-negative integers");
-      const uint64_t v = d.get<uint64_t>();
-      if (v > data_size || (v && numel > data_size / v)) bad(origin, where + "shape too large");
-      numel *= v;
-      shape.push_back(static_cast<int64_t>(v));
-    }
-    if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() ||
-        !offsets[1].is_number_unsigned()) {
-      bad(origin, where + "data_offsets must be two non-negative integers");
-    }
-    const uint64_t begin = offsets[0].get<uint64_t>(), end = offsets[1].get<uint64_t>();
-    const uint64_t elem = dtype == WeightsDtype::kF32 ? 4 : 2;
-    if (begin > end || end > data_size) {
-      bad(origin, where + "data_offsets [" + std::to_string(begin) + ", " + std::to_string(end) +
-                      "] outside the " + std::to_string(data_size) + "-byte data (truncated?)");
-    }
-    if (end - begin != numel * elem) {
-      bad(origin, where + "shape " + shape_str(shape) + " " + dtype_name + " needs " +
-                      std::to_string(numel * elem) + " bytes, offsets give " +
-                      std::to_string(end - begin));
-    }
-    auto raw = at::empty(shape, at::TensorOptions(scalar_type(dtype)));
-    if (numel) std::memcpy(raw.data_ptr(), data + begin, numel * elem);
-    file.tensors.emplace_back(name, raw.to(at::kFloat));
-    spans.push_back({begin, end, name});
+  file.metadata = std::move(layout.metadata);
+  if (!layout.entries.empty()) file.storage = layout.entries.front().dtype;
+  const char* data = bytes.data() + layout.data_offset;
+  for (const auto& e : layout.entries) {
+    auto raw = at::empty(e.shape, at::TensorOptions(scalar_type(e.dtype)));
+    if (e.end > e.begin) std::memcpy(raw.data_ptr(), data + e.begin, e.end - e.begin);
+    file.tensors.emplace_back(e.name, raw.to(at::kFloat));
   }
-  // The buffer must be covered exactly: no holes, no overlaps, nothing trailing.
-  std::vector<size_t> order(spans.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    return spans[a].begin != spans[b].begin ? spans[a].begin < spans[b].begin
-                                            : spans[a].end < spans[b].end;
-  });
-  uint64_t cursor = 0;
-  for (size_t i : order) {
-    if (spans[i].begin != cursor) {
-      bad(origin, "tensor '" + spans[i].name + "' starts at byte " +
-                      std::to_string(spans[i].begin) + ", expected " + std::to_string(cursor) +
-                      " (overlapping or missing data)");
-    }
-    cursor = spans[i].end;
-  }
-  if (cursor != data_size) {
-    bad(origin, std::to_string(data_size - cursor) + " trailing bytes after the last tensor");
-  }
-  NamedTensors sorted;
-  for (size_t i : order) sorted.push_back(std::move(file.tensors[i]));
-  file.tensors = std::move(sorted);
   return file;
 }
 
@@ -274,10 +145,10 @@ void load_module_tensors(torch::nn::Module& module, const WeightsFile& file,
     const at::Tensor* src = file.find(name);
     if (!src)
       bad(origin,
-          "missing tensor '" + name + "', expected shape " + shape_str(target.sizes().vec()));
+          "missing tensor '" + name + "', expected shape " + shape_text(target.sizes().vec()));
     if (src->sizes() != target.sizes()) {
-      bad(origin, "tensor '" + name + "': expected shape " + shape_str(target.sizes().vec()) +
-                      ", got " + shape_str(src->sizes().vec()));
+      bad(origin, "tensor '" + name + "': expected shape " + shape_text(target.sizes().vec()) +
+                      ", got " + shape_text(src->sizes().vec()));
     }
   }
   torch::NoGradGuard no_grad;
