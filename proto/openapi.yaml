@@ -20,6 +20,12 @@ info:
     capture belongs to its key's tenant; another tenant's capture answers 404. Health routes
     need no key.
 
+    Web pages on other origins: when the operator lists their origins (`--cors-origins`), every
+    answer to such a page carries `Access-Control-Allow-Origin` (errors too) and exposes
+    Location, ETag, Retry-After and X-Request-Id; `OPTIONS` on any path answers its methods
+    and, to a listed origin's preflight, the headers a page may send (Authorization,
+    Content-Type, Idempotency-Key, If-None-Match, X-Request-Id). Off by default.
+
     Uploads must carry `Content-Length` (chunked bodies and `Content-Encoding` are refused) and
     stay under the server's body limit (25 MiB by default). In production the service sits
     behind a reverse proxy (deploy/nginx/flashmat.conf) that terminates TLS.

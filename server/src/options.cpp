@@ -5,6 +5,8 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "cors.h"
+
 namespace flashmat::server {
 namespace {
 
@@ -79,6 +81,15 @@ const std::vector<Option>& options() {
        [](O& o, S v) { o.service.read_timeout_s = int(to_int("--read-timeout", v, 1, 600)); }},
       {"--write-timeout", "FLASHMAT_WRITE_TIMEOUT", Kind::kInt, "socket write timeout, s (10)",
        [](O& o, S v) { o.service.write_timeout_s = int(to_int("--write-timeout", v, 1, 600)); }},
+      {"--cors-origins", "FLASHMAT_CORS_ORIGINS", Kind::kString,
+       "origins whose pages may call the API, comma-separated, or * (none: CORS off)",
+       [](O& o, S v) {
+         try {
+           o.service.cors_origins = parse_cors_origins(v);
+         } catch (const std::invalid_argument& e) {
+           throw std::invalid_argument(std::string("--cors-origins: ") + e.what());
+         }
+       }},
       {"--auth", "FLASHMAT_AUTH", Kind::kString,
        "auto (keys once one has been created, even if revoked), keys, none (auto)",
        [](O& o, S v) { o.service.auth = parse_auth_mode(v); }},

@@ -146,6 +146,10 @@ void Service::Impl::configure_http() {
       close_after_response(res);
       return httplib::Server::HandlerResponse::Handled;
     }
+    if (req.method == "OPTIONS") {
+      answer_options_for(req, res);
+      return httplib::Server::HandlerResponse::Handled;
+    }
     // cpp-httplib would wait for a body on a DELETE without Content-Length (curl sends none).
     if (req.method == "DELETE" && !req.has_header("Content-Length") && dispatch_bodyless(req, res))
       return httplib::Server::HandlerResponse::Handled;
@@ -272,6 +276,23 @@ void Service::Impl::run_route(const Route& r, const httplib::Request& req, httpl
   }
 }
 
+void Service::Impl::answer_options_for(const httplib::Request& req, httplib::Response& res) {
+  std::vector<std::string> methods;
+  for (const auto& r : routes) {
+    if (!std::regex_match(req.path, r.pattern)) continue;
+    if (std::find(methods.begin(), methods.end(), r.spec.method) == methods.end())
+      methods.push_back(r.spec.method);
+    if (r.spec.method == "GET" && std::find(methods.begin(), methods.end(), "HEAD") == methods.end())
+      methods.push_back("HEAD");
+  }
+  if (methods.empty()) {
+    write_problem(res, ApiError("not-found", "no route for " + printable(req.path)), req.path);
+    return;
+  }
+  methods.push_back("OPTIONS");
+  answer_options(config.cors_origins, methods, req, res);
+}
+
 bool Service::Impl::dispatch_bodyless(const httplib::Request& req, httplib::Response& res) {
   for (const auto& r : routes) {
     if (r.spec.method != req.method) continue;
@@ -290,6 +311,7 @@ void Service::Impl::begin_request(const httplib::Request& req, httplib::Response
   RequestContext& ctx = request_context();
   if (ctx.active) return;
   ctx = RequestContext{};
+  add_cors_headers(config.cors_origins, req, res);
   ctx.active = true;
   ctx.start = Clock::now();
   for (const auto& r : routes)

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "connection_guard.h"
+#include "cors.h"
 #include "decode_budget.h"
 #include "flashmat/server/capture_store.h"
 #include "flashmat/server/engine.h"
@@ -88,6 +89,8 @@ struct Service::Impl {
   void run_route(const Route& route, const httplib::Request& req, httplib::Response& res,
                  const PathParams& params, const httplib::ContentReader* reader);
   bool dispatch_bodyless(const httplib::Request& req, httplib::Response& res);
+  // OPTIONS: the methods the path's routes take, and the CORS preflight answer (cors.h).
+  void answer_options_for(const httplib::Request& req, httplib::Response& res);
 
   // Shared by routes.
   proto::CaptureResource resource(const CaptureRecord& r) const;

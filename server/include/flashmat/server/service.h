@@ -58,6 +58,8 @@ struct ServiceConfig {
   int min_body_rate = 8192;
   AuthMode auth = AuthMode::kAuto;
   bool force_insecure_bind = false;  // allow a non-loopback address without API keys
+  // Origins whose web pages may call the API (CORS; "*" for any); empty: CORS off.
+  std::vector<std::string> cors_origins;
   int retry_after_s = 5;             // Retry-After on 503
   int drain_timeout_ms = 30000;      // grace for running captures on drain
   int max_attempts = 3;              // starts before a crashing capture is marked failed
