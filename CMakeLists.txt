@@ -25,6 +25,7 @@ find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)  # weights metadata (core) and the API contract (proto)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EXIF REQUIRED IMPORTED_TARGET libexif)
+pkg_check_modules(HEIF REQUIRED IMPORTED_TARGET libheif)  # HEIC, the iPhone's default format
 include(FlashmatTargets)  # after find_package(Torch): it builds the torch PCH
 
 # Default model shipped in the repository; the core, server and CLI load it unless told otherwise.

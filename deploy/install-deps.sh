@@ -17,6 +17,7 @@ PACKAGES=(
   libexif-dev             # EXIF orientation and focal length
   libjpeg-dev             # JPEG decoding (libjpeg-turbo): refuses scans shorter than the frame
   libpng-dev              # PNG decoding with libpng's warnings kept out of the JSON log
+  libheif-dev             # HEIC/HEIF decoding (the iPhone's default format)
   libopenblas0-openmp     # fast BLAS (the default libblas.so.3 is the slow reference one)
   zlib1g-dev              # maps.zip
   curl                    # used by the README's main command and the deploy tests

@@ -15,6 +15,7 @@ endif()
 find_package(OpenCV REQUIRED core imgproc imgcodecs)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EXIF REQUIRED IMPORTED_TARGET libexif)
+pkg_check_modules(HEIF REQUIRED IMPORTED_TARGET libheif)
 find_package(JPEG REQUIRED)
 find_package(PNG REQUIRED)
 find_package(nlohmann_json REQUIRED)
@@ -28,7 +29,7 @@ include_directories(${root}/core/include ${root}/proto/include)
 file(GLOB photo_srcs ${root}/core/src/photo/*.cpp)
 add_executable(photo_fuzz photo_fuzz.cpp ${photo_srcs})
 target_include_directories(photo_fuzz SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-target_link_libraries(photo_fuzz PRIVATE ${OpenCV_LIBS} PkgConfig::EXIF JPEG::JPEG PNG::PNG
+target_link_libraries(photo_fuzz PRIVATE ${OpenCV_LIBS} PkgConfig::EXIF PkgConfig::HEIF JPEG::JPEG PNG::PNG
                       -fsanitize=fuzzer)
 
 add_executable(params_fuzz params_fuzz.cpp ${root}/proto/src/params.cpp)

@@ -44,7 +44,8 @@ info:
     - length-required 411: no Content-Length, or a chunked body (never accepted)
     - payload-too-large 413: over the server's body limit
     - uri-too-long 414
-    - unsupported-media-type 415: not image/jpeg, image/png or multipart/form-data
+    - unsupported-media-type 415: not image/jpeg, image/png, image/heic (or image/heif) or
+      multipart/form-data
     - unsupported-content-encoding 415: a compressed body
     - header-fields-too-large 431: more than 100 header fields or 64 KiB of them
     - not-an-image 415: bytes that no decoder recognises
@@ -87,7 +88,8 @@ paths:
       operationId: createCapture
       summary: Upload a photo and queue a capture
       description: |
-        The photo is the raw body (`image/jpeg` or `image/png`), or the `photo` part of
+        The photo is the raw body (`image/jpeg`, `image/png` or `image/heic`; HEIC's own
+        rotation is applied, its EXIF focal length used as for JPEG), or the `photo` part of
         `multipart/form-data` whose other (non-file) parts are parameters. Parameters may also
         be query parameters; unknown or repeated parameters are refused. The photo is decoded
         and validated before the answer, so bad photos fail here, not later.
@@ -112,6 +114,10 @@ paths:
           image/jpeg:
             schema: {type: string, format: binary}
           image/png:
+            schema: {type: string, format: binary}
+          image/heic:
+            schema: {type: string, format: binary}
+          image/heif:
             schema: {type: string, format: binary}
           multipart/form-data:
             schema:

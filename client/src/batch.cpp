@@ -67,7 +67,7 @@ std::vector<std::string> list_photos(const std::string& dir) {
     if (!entry.is_regular_file()) continue;
     std::string ext = entry.path().extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
-    if (ext == ".jpg" || ext == ".jpeg" || ext == ".png")
+    if (ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".heic" || ext == ".heif")
       out.push_back(entry.path().filename().string());
   }
   std::sort(out.begin(), out.end());

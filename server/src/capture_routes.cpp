@@ -19,8 +19,8 @@ std::string media_type(const std::string& content_type) {
 }
 
 bool photo_media_type(const std::string& t) {
-  return t == "image/jpeg" || t == "image/jpg" || t == "image/png" ||
-         t == "application/octet-stream";
+  return t == "image/jpeg" || t == "image/jpg" || t == "image/png" || t == "image/heic" ||
+         t == "image/heif" || t == "application/octet-stream";
 }
 
 struct Upload {
@@ -75,7 +75,7 @@ Upload read_upload(const httplib::Request& req, httplib::Response& res,
         if (!up.content_type.empty() && !photo_media_type(up.content_type))
           throw ApiError("unsupported-media-type", "the 'photo' part is " +
                                                        printable(part.content_type) +
-                                                       "; send image/jpeg or image/png");
+                                                       "; send image/jpeg, image/png or image/heic");
       } else if (part.filename.empty()) {
         up.fields.emplace_back(part.name, part.content);
       } else {
@@ -100,11 +100,11 @@ Upload read_upload(const httplib::Request& req, httplib::Response& res,
   std::string type = media_type(header(req, "Content-Type"));
   if (type.empty())
     throw ApiError("unsupported-media-type",
-                   "Content-Type is missing; send image/jpeg, image/png or multipart/form-data");
+                   "Content-Type is missing; send image/jpeg, image/png, image/heic or multipart/form-data");
   if (!photo_media_type(type))
     throw ApiError("unsupported-media-type",
                    "Content-Type " + printable(type) +
-                       " is not accepted; send image/jpeg, image/png or multipart/form-data");
+                       " is not accepted; send image/jpeg, image/png, image/heic or multipart/form-data");
   up.content_type = type;
   return up;
 }

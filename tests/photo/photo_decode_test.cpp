@@ -146,8 +146,9 @@ TEST(DecodeErrors, EmptyAndUnknownBytes) {
             ErrorCode::kNotAnImage);
   const std::vector<uint8_t> gif = {'G', 'I', 'F', '8', '9', 'a', 1, 0, 1, 0, 0, 0, 0};
   EXPECT_EQ(error_code_of([&] { decode_image(gif); }), ErrorCode::kNotAnImage);
+  // A HEIC's first box and nothing else: a HEIC, truncated (heif_test.cpp has whole ones).
   const std::vector<uint8_t> heic = {0, 0, 0, 24, 'f', 't', 'y', 'p', 'h', 'e', 'i', 'c'};
-  EXPECT_EQ(error_code_of([&] { decode_image(heic); }), ErrorCode::kNotAnImage);
+  EXPECT_EQ(error_code_of([&] { decode_image(heic); }), ErrorCode::kCorruptImage);
   EXPECT_EQ(error_code_of([] { decode_image({0xFF}); }), ErrorCode::kNotAnImage);
 }
 

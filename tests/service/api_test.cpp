@@ -1,5 +1,6 @@
 // End to end through a real server (fake engine) and a real HTTP client: upload, wait,
 // download, list, delete, ETags, idempotency, deduplication.
+#include "../photo/heic_encode.h"
 #include "test_support.h"
 
 namespace flashmat::test {
@@ -96,6 +97,20 @@ std::vector<ZipEntry> read_stored_zip(const std::string& zip) {
   EXPECT_EQ(u32(zip.size() - 22), 0x06054b50u);
   EXPECT_EQ(u16(zip.size() - 22 + 10), out.size());
   return out;
+}
+
+TEST(CaptureApi, HeicUploadsAreCaptured) {
+  InProcessServer server;
+  auto c = server.client();
+  std::vector<uint8_t> heic = encode_heic(synthetic_image(320, 240, 5), 6);
+  ASSERT_FALSE(heic.empty());
+  auto r = upload(c, std::string(heic.begin(), heic.end()), "image/heic");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
+  EXPECT_EQ(body_json(r)["photo"]["format"], "heif");
+  EXPECT_EQ(body_json(r)["photo"]["width"], 240);  // its own rotation applied
+  EXPECT_EQ(body_json(r)["photo"]["height"], 320);
+  EXPECT_EQ(wait_capture(c, capture_id(r))["state"], "done");
 }
 
 TEST(CaptureApi, ZipHoldsMapsInputAndDescription) {

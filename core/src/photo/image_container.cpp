@@ -136,11 +136,12 @@ Container parse_container(const std::vector<uint8_t>& bytes) {
   if (n >= sizeof(kPngMagic) && std::memcmp(d, kPngMagic, sizeof(kPngMagic)) == 0) {
     return parse_png(bytes);
   }
+  if (looks_like_heif(bytes)) return parse_heif(bytes);
   if (n >= 12 && std::memcmp(d + 4, "ftyp", 4) == 0) {
     throw Error(ErrorCode::kNotAnImage,
-                "HEIF/HEIC and other ISO-media images are not supported; send JPEG or PNG");
+                "an ISO-media file that is not a HEIF/HEIC image; send JPEG, PNG or HEIC");
   }
-  throw Error(ErrorCode::kNotAnImage, "not a JPEG or PNG image (unrecognised signature)");
+  throw Error(ErrorCode::kNotAnImage, "not a JPEG, PNG or HEIC image (unrecognised signature)");
 }
 
 }  // namespace flashmat::photo_detail

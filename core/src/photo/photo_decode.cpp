@@ -1,4 +1,5 @@
-// Pixel decoding (JPEG through libjpeg, PNG through libpng, the rest through OpenCV) and the EXIF orientation,
+// Pixel decoding (JPEG through libjpeg, PNG through libpng, HEIF through libheif, the rest
+// through OpenCV) and the EXIF orientation,
 // behind the container checks.
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -24,6 +25,7 @@ cv::Mat decode_pixels(const std::vector<uint8_t>& bytes, const Container& contai
   cv::Mat image;
   if (container.format == "jpeg") image = decode_jpeg_pixels(bytes, reduction);
   if (container.format == "png") image = decode_png_pixels(bytes);
+  if (container.format == "heif") image = decode_heif_pixels(bytes);
   try {
     if (image.empty()) image = cv::imdecode(bytes, flags);
   } catch (const cv::Exception& e) {

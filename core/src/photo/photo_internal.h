@@ -12,7 +12,7 @@ namespace flashmat::photo_detail {
 
 // What a walk over the container's markers or chunks finds, without decoding pixels.
 struct Container {
-  std::string format;  // "jpeg" or "png"
+  std::string format;  // "jpeg", "png" or "heif"
   int width = 0, height = 0;
   // The EXIF block as libexif wants it: "Exif\0\0" followed by the TIFF structure; empty if none.
   std::vector<uint8_t> exif;
@@ -35,6 +35,14 @@ cv::Mat decode_jpeg_pixels(const std::vector<uint8_t>& bytes, int reduction);
 // PNG through libpng: CV_8UC3 or CV_16UC3, BGR, as cv::imdecode would give, with libpng's
 // warnings dropped instead of printed. Throws kCorruptImage with libpng's error message.
 cv::Mat decode_png_pixels(const std::vector<uint8_t>& bytes);
+
+// HEIF / HEIC through libheif (heif_decode.cpp): an ISO-media file libheif can read; its
+// primary image's displayed size and EXIF block (no pixels decoded); its pixels, BGR, CV_8UC3
+// or CV_16UC3 (10/12-bit scaled to 16), rotation and mirroring applied. kCorruptImage on
+// failure.
+bool looks_like_heif(const std::vector<uint8_t>& bytes);
+Container parse_heif(const std::vector<uint8_t>& bytes);
+cv::Mat decode_heif_pixels(const std::vector<uint8_t>& bytes);
 
 struct ExifInfo {
   int orientation = 1;  // 1..8

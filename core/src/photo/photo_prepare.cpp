@@ -50,7 +50,9 @@ photo_detail::Container inspect(const std::vector<uint8_t>& bytes, int64_t max_p
                                                " pixels, over the limit of " +
                                                std::to_string(max_pixels));
   }
-  const photo_detail::ExifInfo exif = photo_detail::read_exif(container.exif);
+  photo_detail::ExifInfo exif = photo_detail::read_exif(container.exif);
+  // HEIF's own rotation and mirroring are applied while decoding and supersede EXIF's.
+  if (container.format == "heif") exif.orientation = 1;
   const cv::Size oriented =
       photo_detail::oriented_size({container.width, container.height}, exif.orientation);
   info.format = container.format;
