@@ -5,8 +5,11 @@
 #   synth   procedural materials, mixing and synthetic flash photos
 #   model   network, weights files, inference: what serving links (no generator, no trainer)
 #   train   rendering loss, training, evaluation (uses synth and model)
+#   export  glb and other formats from the stored map PNGs (OpenCV, JSON; no torch)
 flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
   DEPS ${OpenCV_LIBS} PkgConfig::EXIF PkgConfig::HEIF JPEG::JPEG PNG::PNG SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
+flashmat_add_module(export ${CMAKE_CURRENT_SOURCE_DIR}/src/export
+  DEPS flashmat_photo ${OpenCV_LIBS} nlohmann_json::nlohmann_json SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
 flashmat_add_module(maps ${CMAKE_CURRENT_SOURCE_DIR}/src/maps TORCH DEPS ${OpenCV_LIBS})
 flashmat_add_module(render ${CMAKE_CURRENT_SOURCE_DIR}/src/render TORCH DEPS flashmat_maps)
 # The fused render kernels are written for the vectoriser (see render_fused.cpp): their loops
@@ -26,7 +29,7 @@ target_link_libraries(flashmat_train PRIVATE nlohmann_json::nlohmann_json)  # me
 # Everything: the tools, tests and benchmarks. Serving links flashmat::model instead.
 add_library(flashmat_core INTERFACE)
 target_link_libraries(flashmat_core INTERFACE flashmat_train flashmat_model flashmat_synth
-  flashmat_render flashmat_maps flashmat_photo)
+  flashmat_render flashmat_maps flashmat_photo flashmat_export)
 add_library(flashmat::core ALIAS flashmat_core)
 
 # Thin command-line tools over the library: tools/<name>_main.cpp -> flashmat-<name>.

@@ -23,6 +23,7 @@ PACKAGES=(
   curl                    # used by the README's main command and the deploy tests
   nginx openssl           # tests/service/nginx_test.cpp serves deploy/nginx/flashmat.conf
   clang libclang-rt-14-dev  # libFuzzer targets with ASan/UBSan (fuzz/run.sh)
+  nodejs                  # the Khronos glTF validator (tools/gltf) for the export tests
 )
 
 SUDO=""
@@ -55,4 +56,14 @@ for lib in libblas.so.3 liblapack.so.3; do
     $SUDO update-alternatives --set "$lib-$arch" "$cand" >/dev/null 2>&1 || true
   fi
 done
-echo "install-deps: all packages present"
+# npm packages the tests use, pinned by tools/gltf/package-lock.json. Debian's nodejs comes
+# without npm (the npm package); NodeSource's bundles it, and conflicts with that package.
+if ! command -v npm > /dev/null; then
+  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends npm
+fi
+root=$(cd "$(dirname "$0")/.." && pwd)
+if [ ! -d "$root/tools/gltf/node_modules/gltf-validator" ]; then
+  echo "install-deps: npm ci in tools/gltf (the glTF validator)"
+  npm ci --prefix "$root/tools/gltf" --no-audit --no-fund --loglevel=error
+fi
+echo "install-deps: all packages and npm tools present"

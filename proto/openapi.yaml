@@ -254,6 +254,38 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '409': {$ref: '#/components/responses/Problem'}
+  /v1/captures/{id}/export:
+    parameters:
+      - $ref: '#/components/parameters/CaptureId'
+    get:
+      tags: [outputs]
+      operationId: exportCapture
+      summary: The maps in a format other tools import
+      description: |
+        `glb`: glTF 2.0 binary, one square plane 1 m wide facing +Z with the material
+        (metallic-roughness with KHR_materials_specular for the dielectric specular), every
+        texture embedded as PNG. A texel is read as metal when its specular is bright and its
+        diffuse dark (core/include/flashmat/export.h states the rule); dielectrics keep F0
+        through the specular extension. Validated by the Khronos glTF validator in the tests.
+      parameters:
+        - name: format
+          in: query
+          required: true
+          schema: {type: string, enum: [glb]}
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The exported file, as an attachment named after the capture.
+          headers:
+            ETag: {schema: {type: string}}
+          content:
+            model/gltf-binary:
+              schema: {type: string, format: binary}
+        '304': {$ref: '#/components/responses/NotModified'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
   /v1/captures/{id}/render.png:
     parameters:
       - $ref: '#/components/parameters/CaptureId'

@@ -1,4 +1,5 @@
 flashmat_add_test(photo ${CMAKE_CURRENT_SOURCE_DIR}/photo flashmat::photo)
+flashmat_add_test(export ${CMAKE_CURRENT_SOURCE_DIR}/export flashmat::export)
 flashmat_add_test(maps ${CMAKE_CURRENT_SOURCE_DIR}/maps TORCH flashmat::maps)
 flashmat_add_test(render ${CMAKE_CURRENT_SOURCE_DIR}/render TORCH flashmat::render)
 flashmat_add_test(synth ${CMAKE_CURRENT_SOURCE_DIR}/synth TORCH flashmat::synth)

@@ -152,12 +152,30 @@ int cmd_download(const ParsedArgs& a, std::ostream& out) {
   if (a.positional.size() != 1) throw UsageError("download needs one capture id");
   std::string dir = a.value("--output");
   if (dir.empty()) throw UsageError("download needs -o DIR");
+  // Exports beside the maps: --format glb (a comma list once there are more formats).
+  std::vector<std::string> formats;
+  const std::string list = a.value("--format");
+  for (size_t start = 0; !list.empty() && start <= list.size();) {
+    const size_t end = std::min(list.find(',', start), list.size());
+    formats.push_back(list.substr(start, end - start));
+    const auto& known = proto::export_formats();
+    if (std::find(known.begin(), known.end(), formats.back()) == known.end())
+      throw UsageError("--format must be glb, got '" + formats.back() + "'");
+    start = end + 1;
+  }
   ApiClient api(connection(a));
   auto c = api.get(a.positional[0]);
   if (c.state != proto::CaptureState::kDone)
     throw ClientError(409, std::nullopt,
                       "capture " + c.id + " is " + proto::state_name(c.state) + ", not done");
   download_capture(api, c, dir);
+  for (const auto& f : formats) {
+    std::vector<uint8_t> bytes;
+    with_retries([&] { bytes = api.fetch(proto::export_path(c.id, f)); }, {});
+    const std::string path = (fsys::path(dir) / (c.id + "." + f)).string();
+    write_file_atomic(path, bytes.data(), bytes.size());
+    out << "saved " << path << "\n";
+  }
   out << "saved " << c.id << " to " << dir << "\n";
   return 0;
 }
@@ -291,7 +309,8 @@ std::string cli_usage() {
          "                  [--resolution N] [--symmetries 1|2|4|8]\n"
          "                                       upload; with -o wait and download each\n"
          "  status ID [--wait] [--json]          a capture's state\n"
-         "  download ID -o DIR                   maps, input.png and capture.json\n"
+         "  download ID -o DIR [--format glb]    maps, input.png and capture.json; with\n"
+         "                                       --format also ID.glb (glTF 2.0 binary)\n"
          "  list [--limit N] [--all]             your captures, newest first\n"
          "  delete ID...                         delete captures\n"
          "  batch DIR -o OUT [--concurrency N]   capture a folder; resumable (OUT/manifest.json)\n"
@@ -346,7 +365,8 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
     if (cmd == "status")
       return cmd_status(parse_args(rest, kConnection, {"--wait", "--json"}), out);
     if (cmd == "download")
-      return cmd_download(parse_args(rest, join({kConnection, {"--output"}}), {}), out);
+      return cmd_download(parse_args(rest, join({kConnection, {"--output", "--format"}}), {}),
+                          out);
     if (cmd == "list")
       return cmd_list(parse_args(rest, join({kConnection, {"--limit"}}), {"--all"}), out);
     if (cmd == "delete") return cmd_delete(parse_args(rest, kConnection, {}), out);

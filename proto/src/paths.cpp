@@ -34,6 +34,11 @@ const std::vector<std::string>& preview_names() {
   return names;
 }
 
+const std::vector<std::string>& export_formats() {
+  static const std::vector<std::string> formats = {"glb"};
+  return formats;
+}
+
 std::string captures_path() { return std::string(kApiPrefix) + "/captures"; }
 std::string capture_path(const std::string& id) { return captures_path() + "/" + id; }
 std::string map_path(const std::string& id, const std::string& map) {
@@ -42,6 +47,9 @@ std::string map_path(const std::string& id, const std::string& map) {
 std::string input_path(const std::string& id) { return capture_path(id) + "/input.png"; }
 std::string zip_path(const std::string& id) { return capture_path(id) + "/maps.zip"; }
 std::string render_path(const std::string& id) { return capture_path(id) + "/render.png"; }
+std::string export_path(const std::string& id, const std::string& format) {
+  return capture_path(id) + "/export?format=" + format;
+}
 std::string preview_path(const std::string& id, const std::string& preview) {
   return capture_path(id) + "/renders/" + preview + ".png";
 }
@@ -54,6 +62,7 @@ std::map<std::string, std::string> capture_links(const std::string& id, CaptureS
     for (const auto& p : preview_names()) links["render_" + p] = preview_path(id, p);
     links["zip"] = zip_path(id);
     links["render"] = render_path(id);
+    for (const auto& f : export_formats()) links["export_" + f] = export_path(id, f);
   }
   return links;
 }

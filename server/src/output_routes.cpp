@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "flashmat/export.h"
 #include "flashmat/server/crypto.h"
 #include "flashmat/server/zip_writer.h"
 #include "service_impl.h"
@@ -66,6 +67,22 @@ std::string point_text(const std::array<double, 3>& p) {
 
 }  // namespace
 
+// For an answer made from stored outputs (the zip, exports): its ETag from theirs and what
+// it is (`kind`, versioned), set on `res`; true (and 304) when the client has it already.
+bool Service::Impl::derived_not_modified(const httplib::Request& req, httplib::Response& res,
+                                         const std::string& id, const std::string& kind,
+                                         const std::vector<std::string>& outputs) {
+  Sha256 tag;
+  tag.update(kind + "\n");
+  for (const auto& n : outputs) tag.update(store.output_etag(id, n).value_or("-"));
+  const std::string etag = "\"" + tag.hex().substr(0, 32) + "\"";
+  res.set_header("ETag", etag);
+  res.set_header("Cache-Control", kImmutable);
+  if (!not_modified(req, etag)) return false;
+  res.status = 304;
+  return true;
+}
+
 void Service::Impl::register_output_routes() {
   // A stored output of a done capture, with its ETag.
   auto serve_output = [this](const httplib::Request& req, httplib::Response& res,
@@ -114,16 +131,7 @@ void Service::Impl::register_output_routes() {
           std::vector<std::string> names;
           for (const auto& m : proto::map_names()) names.push_back(map_output(m));
           names.push_back(kInputOutput);
-          Sha256 tag;
-          tag.update("maps.zip v1\n");
-          for (const auto& n : names) tag.update(store.output_etag(id, n).value_or("-"));
-          std::string etag = "\"" + tag.hex().substr(0, 32) + "\"";
-          res.set_header("ETag", etag);
-          res.set_header("Cache-Control", kImmutable);
-          if (not_modified(req, etag)) {
-            res.status = 304;
-            return;
-          }
+          if (derived_not_modified(req, res, id, "maps.zip v1", names)) return;
           ZipWriter zip;
           for (const auto& n : names) {
             auto out = store.output(id, n);
@@ -152,6 +160,36 @@ void Service::Impl::register_output_routes() {
           res.set_header("Content-Disposition", "attachment; filename=\"" + id + ".zip\"");
           res.set_content(reinterpret_cast<const char*>(bytes.data()), bytes.size(),
                           "application/zip");
+        });
+
+  route("GET", "/v1/captures/{id}/export", true,
+        [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
+          check_query(req, {"format"});
+          const std::string format = req.has_param("format") ? req.get_param_value("format") : "";
+          const auto& formats = proto::export_formats();
+          if (std::find(formats.begin(), formats.end(), format) == formats.end())
+            throw ApiError("invalid-parameter",
+                           "format must be glb, got '" + printable(format) + "'", "format");
+          const std::string& id = p.at(0);
+          CaptureRecord r = find_capture(id);
+          require_done(r, config.retry_after_s);
+          std::vector<std::string> names;
+          for (const auto& m : proto::map_names()) names.push_back(map_output(m));
+          if (derived_not_modified(req, res, id, "export " + format + " v1", names)) return;
+          auto map_bytes = [&](const std::string& name) {
+            auto out = store.output(id, map_output(name));
+            if (!out) throw ApiError("not-found", "capture " + id + " has no " + name + " map");
+            return out->bytes;
+          };
+          MapPngs maps{map_bytes("normal"), map_bytes("diffuse"), map_bytes("roughness"),
+                       map_bytes("specular")};
+          GlbOptions options;
+          options.name = "flashmat " + id;
+          std::vector<uint8_t> glb = export_glb(maps, options);
+          res.status = 200;
+          res.set_header("Content-Disposition", "attachment; filename=\"" + id + ".glb\"");
+          res.set_content(reinterpret_cast<const char*>(glb.data()), glb.size(),
+                          "model/gltf-binary");
         });
 
   route("GET", "/v1/captures/{id}/render.png", true,

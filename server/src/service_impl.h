@@ -89,6 +89,9 @@ struct Service::Impl {
   void run_route(const Route& route, const httplib::Request& req, httplib::Response& res,
                  const PathParams& params, const httplib::ContentReader* reader);
   bool dispatch_bodyless(const httplib::Request& req, httplib::Response& res);
+  bool derived_not_modified(const httplib::Request& req, httplib::Response& res,
+                            const std::string& id, const std::string& kind,
+                            const std::vector<std::string>& outputs);
   // OPTIONS: the methods the path's routes take, and the CORS preflight answer (cors.h).
   void answer_options_for(const httplib::Request& req, httplib::Response& res);
 

@@ -1,5 +1,6 @@
 // End to end through a real server (fake engine) and a real HTTP client: upload, wait,
 // download, list, delete, ETags, idempotency, deduplication.
+#include "../export/gltf_validator.h"
 #include "../photo/heic_encode.h"
 #include "test_support.h"
 
@@ -111,6 +112,36 @@ TEST(CaptureApi, HeicUploadsAreCaptured) {
   EXPECT_EQ(body_json(r)["photo"]["width"], 240);  // its own rotation applied
   EXPECT_EQ(body_json(r)["photo"]["height"], 320);
   EXPECT_EQ(wait_capture(c, capture_id(r))["state"], "done");
+}
+
+TEST(CaptureApi, ExportsAValidGlb) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string id = capture_id(upload(c, jpeg_photo(6)));
+  json done = wait_capture(c, id);
+  ASSERT_EQ(done["state"], "done");
+  EXPECT_EQ(done["links"]["export_glb"], proto::export_path(id, "glb"));
+  auto r = c.Get(proto::export_path(id, "glb").c_str());
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(r->get_header_value("Content-Type"), "model/gltf-binary");
+  EXPECT_NE(r->get_header_value("Content-Disposition").find(id + ".glb"), std::string::npos);
+  ASSERT_GT(r->body.size(), 20u);
+  EXPECT_EQ(r->body.substr(0, 4), "glTF");
+  // The Khronos validator accepts what the server sends.
+  TempDir dir;
+  const std::string path = (dir.path() / "export.glb").string();
+  write_file(path, r->body);
+  const ValidatorReport report = validate_gltf(path);
+  EXPECT_EQ(report.exit_code, 0) << report.text;
+  EXPECT_NE(report.text.find(": 0 errors"), std::string::npos) << report.text;
+  // Conditional GET, an unknown format, a capture that is not done.
+  httplib::Headers if_none{{"If-None-Match", r->get_header_value("ETag")}};
+  EXPECT_EQ(c.Get(proto::export_path(id, "glb").c_str(), if_none)->status, 304);
+  auto obj = c.Get((proto::capture_path(id) + "/export?format=obj").c_str());
+  EXPECT_EQ(obj->status, 400);
+  EXPECT_EQ(problem_slug(obj), "invalid-parameter");
+  EXPECT_EQ(c.Get((proto::capture_path(id) + "/export").c_str())->status, 400);
 }
 
 TEST(CaptureApi, ZipHoldsMapsInputAndDescription) {

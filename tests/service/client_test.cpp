@@ -36,6 +36,12 @@ TEST(Cli, UploadWaitDownloadStatusListDelete) {
   auto download = run_process(cli(server, {"download", id, "-o", dir / "again"}), dir);
   EXPECT_EQ(download.code, 0) << download.err;
   EXPECT_EQ(read_file(dir / "again/normal.png"), read_file(dir / "out/tile/normal.png"));
+  auto glb = run_process(cli(server, {"download", id, "-o", dir / "glb", "--format", "glb"}), dir);
+  EXPECT_EQ(glb.code, 0) << glb.err;
+  EXPECT_EQ(read_file(dir / ("glb/" + id + ".glb")).substr(0, 4), "glTF");
+  auto bad = run_process(cli(server, {"download", id, "-o", dir / "x", "--format", "fbx"}), dir);
+  EXPECT_EQ(bad.code, 2) << bad.err;
+  EXPECT_NE(bad.err.find("--format must be glb"), std::string::npos) << bad.err;
   auto del = run_process(cli(server, {"delete", id}), dir);
   EXPECT_EQ(del.code, 0);
   auto gone = run_process(cli(server, {"status", id}), dir);

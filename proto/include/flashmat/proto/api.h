@@ -127,6 +127,7 @@ struct Readiness {
 // The four maps, in the order the network produces them.
 const std::vector<std::string>& map_names();      // normal, diffuse, roughness, specular
 const std::vector<std::string>& preview_names();  // flash, raking, top
+const std::vector<std::string>& export_formats();  // glb
 
 constexpr const char* kApiPrefix = "/v1";
 std::string captures_path();                                                  // /v1/captures
@@ -135,6 +136,7 @@ std::string map_path(const std::string& id, const std::string& map);          //
 std::string input_path(const std::string& id);                                // .../input.png
 std::string zip_path(const std::string& id);                                  // .../maps.zip
 std::string render_path(const std::string& id);                               // .../render.png
+std::string export_path(const std::string& id, const std::string& format);    // .../export?format=
 std::string preview_path(const std::string& id, const std::string& preview);  // .../renders/x.png
 std::map<std::string, std::string> capture_links(const std::string& id, CaptureState state);
 

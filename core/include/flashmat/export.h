@@ -1,0 +1,42 @@
+// Exports of a capture's maps into formats other tools read. Torch-free: it works on the four
+// map PNGs as stored (normal, diffuse, roughness, specular: docs/conventions.md), so the
+// server exports stored captures without the network.
+//
+// glb (glTF 2.0 binary): one square plane PLANE_SIZE metres wide in the XY plane facing +Z,
+// UVs with the image's row 0 at +Y, and one material, metallic-roughness with
+// KHR_materials_specular, every texture embedded as PNG:
+// - metal or not, per texel, from the specular/diffuse regime: dielectrics have a grey F0
+//   near 0.04 (under 0.1 for nearly every material) and carry their colour in the diffuse,
+//   metals have a bright, often coloured F0 and almost no diffuse. metalness =
+//   smoothstep(0.12, 0.3, luminance(F0)) * smoothstep(0.5, 0.8, lum(F0) / (lum(F0) + lum(diffuse))).
+// - baseColor = mix(diffuse, F0, metalness), sRGB; metallicRoughness: G = roughness (the map's r
+//   is glTF's perceptual roughness: alpha = r^2 in both), B = metalness;
+// - the dielectric F0 through KHR_materials_specular: with the default IOR 1.5 a glTF
+//   dielectric's F0 is 0.04 x specularColor, so specularColor = F0 / 0.04, stored as a texture
+//   scaled into [0, 1] and a specularColorFactor that scales it back;
+// - normalTexture: the normal map as is (glTF's tangent space is ours: +X right, +Y up).
+// Contract: throws Error(kCorruptImage) when a PNG does not decode or the maps differ in size.
+// Thread-safe (no state).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace flashmat {
+
+struct MapPngs {
+  std::vector<uint8_t> normal, diffuse, roughness, specular;  // as the service stores them
+};
+
+struct GlbOptions {
+  double plane_size_m = 1.0;  // side of the square plane, metres
+  std::string name = "flashmat capture";
+};
+
+std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options = {});
+
+// The metalness rule above for one texel: linear F0 and diffuse (RGB).
+double metalness(const float specular[3], const float diffuse[3]);
+
+}  // namespace flashmat

@@ -1,0 +1,205 @@
+// glb export; see export.h for the conversion and its rules.
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cstring>
+
+#include "flashmat/error.h"
+#include "flashmat/export.h"
+#include "flashmat/photo.h"  // srgb_to_linear, linear_to_srgb
+
+namespace flashmat {
+namespace {
+
+using nlohmann::json;
+
+constexpr double kDielectricF0 = 0.04;  // glTF's dielectric F0 at its default IOR of 1.5
+constexpr uint32_t kGlbMagic = 0x46546C67;  // "glTF"
+constexpr uint32_t kJsonChunk = 0x4E4F534A;  // "JSON"
+constexpr uint32_t kBinChunk = 0x004E4942;   // "BIN\0"
+
+double smoothstep(double e0, double e1, double x) {
+  double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
+  return t * t * (3 - 2 * t);
+}
+
+double luminance(const float c[3]) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
+
+// A stored map PNG as 8-bit RGB (grey maps expanded), or kCorruptImage.
+cv::Mat decode_rgb8(const std::vector<uint8_t>& png, const char* name) {
+  cv::Mat m = png.empty() ? cv::Mat() : cv::imdecode(png, cv::IMREAD_COLOR);
+  if (m.empty()) throw Error(ErrorCode::kCorruptImage, std::string(name) + " map does not decode");
+  if (m.depth() != CV_8U) m.convertTo(m, CV_8U, 1.0 / 257);
+  cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
+  return m;
+}
+
+std::vector<uint8_t> encode_png_rgb(const cv::Mat& rgb) {
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  std::vector<uint8_t> out;
+  cv::imencode(".png", bgr, out);
+  return out;
+}
+
+uint8_t to_srgb8(double linear) {
+  return uint8_t(std::lround(std::clamp(double(linear_to_srgb(float(std::clamp(linear, 0.0, 1.0)))), 0.0, 1.0) * 255));
+}
+
+// The binary buffer and its views, each 4-byte aligned.
+struct Buffer {
+  std::vector<uint8_t> bytes;
+  json views = json::array();
+  int add(const void* data, size_t size, int target = 0) {
+    while (bytes.size() % 4) bytes.push_back(0);
+    json view = {{"buffer", 0}, {"byteOffset", bytes.size()}, {"byteLength", size}};
+    if (target) view["target"] = target;
+    bytes.insert(bytes.end(), static_cast<const uint8_t*>(data),
+                 static_cast<const uint8_t*>(data) + size);
+    views.push_back(view);
+    return int(views.size()) - 1;
+  }
+};
+
+void put_u32(std::vector<uint8_t>& out, uint32_t v) {
+  for (int i = 0; i < 4; ++i) out.push_back(uint8_t(v >> (8 * i)));
+}
+
+}  // namespace
+
+double metalness(const float specular[3], const float diffuse[3]) {
+  const double s = luminance(specular), d = luminance(diffuse);
+  return smoothstep(0.12, 0.3, s) * smoothstep(0.5, 0.8, s / std::max(s + d, 1e-6));
+}
+
+std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options) {
+  const cv::Mat normal = decode_rgb8(maps.normal, "normal");
+  const cv::Mat diffuse = decode_rgb8(maps.diffuse, "diffuse");
+  const cv::Mat roughness = decode_rgb8(maps.roughness, "roughness");
+  const cv::Mat specular = decode_rgb8(maps.specular, "specular");
+  for (const cv::Mat* m : {&diffuse, &roughness, &specular})
+    if (m->size() != normal.size())
+      throw Error(ErrorCode::kCorruptImage, "the maps differ in size");
+  const int h = normal.rows, w = normal.cols;
+
+  // Per texel: metalness, base colour, metallic-roughness and the dielectric specular colour.
+  cv::Mat base(h, w, CV_8UC3), orm(h, w, CV_8UC3), f0(h, w, CV_32FC3);
+  double max_dielectric = 0;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      float d[3], s[3];
+      for (int c = 0; c < 3; ++c) {
+        d[c] = srgb_to_linear(diffuse.at<cv::Vec3b>(y, x)[c] / 255.f);
+        s[c] = srgb_to_linear(specular.at<cv::Vec3b>(y, x)[c] / 255.f);
+      }
+      const double m = metalness(s, d);
+      cv::Vec3b& b = base.at<cv::Vec3b>(y, x);
+      for (int c = 0; c < 3; ++c) b[c] = to_srgb8((1 - m) * d[c] + m * s[c]);
+      orm.at<cv::Vec3b>(y, x) = {255, roughness.at<cv::Vec3b>(y, x)[0], uint8_t(std::lround(m * 255))};
+      cv::Vec3f& f = f0.at<cv::Vec3f>(y, x);
+      for (int c = 0; c < 3; ++c) {
+        f[c] = s[c];
+        if (m < 0.5) max_dielectric = std::max(max_dielectric, double(s[c]));
+      }
+    }
+  }
+  // specularColor = F0 / 0.04 may exceed 1: the texture holds it divided by `scale`.
+  const double scale = std::max(1.0, max_dielectric / kDielectricF0);
+  cv::Mat spec_color(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c)
+        spec_color.at<cv::Vec3b>(y, x)[c] =
+            to_srgb8(f0.at<cv::Vec3f>(y, x)[c] / kDielectricF0 / scale);
+
+  // The plane: 4 vertices, 2 triangles; UV row 0 (v = 0) at +Y.
+  const float half = float(options.plane_size_m / 2);
+  const float positions[] = {-half, -half, 0, half, -half, 0, half, half, 0, -half, half, 0};
+  const float normals[] = {0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1};
+  const float tangents[] = {1, 0, 0, 1, 1, 0, 0, 1, 1, 0, 0, 1, 1, 0, 0, 1};
+  const float uvs[] = {0, 1, 1, 1, 1, 0, 0, 0};
+  const uint16_t indices[] = {0, 1, 2, 0, 2, 3};
+
+  Buffer buffer;
+  constexpr int kArray = 34962, kElements = 34963;
+  const int pos_view = buffer.add(positions, sizeof positions, kArray);
+  const int nrm_view = buffer.add(normals, sizeof normals, kArray);
+  const int tan_view = buffer.add(tangents, sizeof tangents, kArray);
+  const int uv_view = buffer.add(uvs, sizeof uvs, kArray);
+  const int idx_view = buffer.add(indices, sizeof indices, kElements);
+  json images = json::array(), textures = json::array();
+  auto add_image = [&](const std::vector<uint8_t>& png, const std::string& name) {
+    const int view = buffer.add(png.data(), png.size());
+    images.push_back({{"bufferView", view}, {"mimeType", "image/png"}, {"name", name}});
+    textures.push_back({{"sampler", 0}, {"source", int(images.size()) - 1}});
+    return int(textures.size()) - 1;
+  };
+  const int base_tex = add_image(encode_png_rgb(base), "baseColor");
+  const int orm_tex = add_image(encode_png_rgb(orm), "metallicRoughness");
+  const int normal_tex = add_image(maps.normal, "normal");
+  const int spec_tex = add_image(encode_png_rgb(spec_color), "specularColor");
+
+  auto accessor = [](int view, const char* type, int count, int component) {
+    return json{{"bufferView", view}, {"componentType", component}, {"count", count},
+                {"type", type}};
+  };
+  json acc = json::array();
+  json position = accessor(pos_view, "VEC3", 4, 5126);
+  position["min"] = {-half, -half, 0};
+  position["max"] = {half, half, 0};
+  acc.push_back(position);
+  acc.push_back(accessor(nrm_view, "VEC3", 4, 5126));
+  acc.push_back(accessor(tan_view, "VEC4", 4, 5126));
+  acc.push_back(accessor(uv_view, "VEC2", 4, 5126));
+  acc.push_back(accessor(idx_view, "SCALAR", 6, 5123));
+
+  json gltf = {
+      {"asset", {{"version", "2.0"}, {"generator", "flashmat"}}},
+      {"extensionsUsed", {"KHR_materials_specular"}},
+      {"scene", 0},
+      {"scenes", {{{"nodes", {0}}}}},
+      {"nodes", {{{"mesh", 0}, {"name", options.name}}}},
+      {"meshes",
+       {{{"name", options.name},
+         {"primitives",
+          {{{"attributes", {{"POSITION", 0}, {"NORMAL", 1}, {"TANGENT", 2}, {"TEXCOORD_0", 3}}},
+            {"indices", 4},
+            {"material", 0}}}}}}},
+      {"materials",
+       {{{"name", options.name},
+         {"pbrMetallicRoughness",
+          {{"baseColorTexture", {{"index", base_tex}}},
+           {"metallicRoughnessTexture", {{"index", orm_tex}}}}},
+         {"normalTexture", {{"index", normal_tex}}},
+         {"extensions",
+          {{"KHR_materials_specular",
+            {{"specularColorTexture", {{"index", spec_tex}}},
+             {"specularColorFactor", {scale, scale, scale}}}}}}}}},
+      {"samplers", {{{"magFilter", 9729}, {"minFilter", 9987}, {"wrapS", 10497}, {"wrapT", 10497}}}},
+      {"images", images},
+      {"textures", textures},
+      {"accessors", acc},
+      {"bufferViews", buffer.views},
+      {"buffers", {{{"byteLength", 0}}}},
+  };
+  while (buffer.bytes.size() % 4) buffer.bytes.push_back(0);
+  gltf["buffers"][0]["byteLength"] = buffer.bytes.size();
+  std::string text = gltf.dump();
+  while (text.size() % 4) text.push_back(' ');
+
+  std::vector<uint8_t> out;
+  put_u32(out, kGlbMagic);
+  put_u32(out, 2);
+  put_u32(out, uint32_t(12 + 8 + text.size() + 8 + buffer.bytes.size()));
+  put_u32(out, uint32_t(text.size()));
+  put_u32(out, kJsonChunk);
+  out.insert(out.end(), text.begin(), text.end());
+  put_u32(out, uint32_t(buffer.bytes.size()));
+  put_u32(out, kBinChunk);
+  out.insert(out.end(), buffer.bytes.begin(), buffer.bytes.end());
+  return out;
+}
+
+}  // namespace flashmat
