@@ -17,6 +17,7 @@ PHASE_S=${PHASE_S:-30}
 WORKERS=${WORKERS:-2}
 E2E=${E2E:-4}
 UPLOADERS=${UPLOADERS:-32}
+FLOOD_NICE=${FLOOD_NICE:-0}
 tmp=$(mktemp -d)
 pids=()
 cleanup() {
@@ -45,7 +46,7 @@ measure() {  # $1: extra uploaders (0 or more); prints captures per minute
     --duration $((PHASE_S + 10)) --photo "$photo" --unique --routes capture > /dev/null 2>&1 &
   load+=($!)
   if [ "$1" -gt 0 ]; then
-    timeout $((PHASE_S + 30)) "$build/client/flashmat" --url "$url" loadtest --concurrency "$1" \
+    timeout $((PHASE_S + 30)) nice -n "$FLOOD_NICE" "$build/client/flashmat" --url "$url" loadtest --concurrency "$1" \
       --duration $((PHASE_S + 10)) --photo "$photo" --unique --routes upload > "$tmp/flood.txt" 2>&1 &
     load+=($!)
   fi

@@ -193,6 +193,13 @@ CaptureRecord Service::Impl::find_capture(const std::string& id) {
   return *r;
 }
 
+void Service::Impl::pace_refusal() {
+  const int limit = std::max(1, config.http_threads * 3 / 4);
+  if (pacing.fetch_add(1) < limit)
+    std::this_thread::sleep_for(std::chrono::milliseconds(config.queue_full_delay_ms));
+  pacing.fetch_sub(1);
+}
+
 void Service::Impl::register_capture_routes() {
   route_with_reader(
       "/v1/captures", true,
@@ -231,11 +238,13 @@ void Service::Impl::register_capture_routes() {
         if (!accepting.load())
           throw ApiError("shutting-down", "the server is shutting down; retry shortly")
               .header("Retry-After", std::to_string(config.retry_after_s));
-        if (!queue.try_reserve())
+        if (!queue.try_reserve()) {
+          pace_refusal();
           throw ApiError("queue-full", "the capture queue is full (" +
                                            std::to_string(queue.capacity()) +
                                            " waiting); retry later")
               .header("Retry-After", std::to_string(config.retry_after_s));
+        }
         InsertResult inserted;
         try {
           // The decode's memory, from the header; a size over the pixel limit is refused by

@@ -92,6 +92,9 @@ struct Service::Impl {
   bool derived_not_modified(const httplib::Request& req, httplib::Response& res,
                             const std::string& id, const std::string& kind,
                             const std::vector<std::string>& outputs);
+  // Delays a queue-full refusal by queue_full_delay_ms unless 3/4 of the HTTP threads
+  // already wait so.
+  void pace_refusal();
   // OPTIONS: the methods the path's routes take, and the CORS preflight answer (cors.h).
   void answer_options_for(const httplib::Request& req, httplib::Response& res);
 
@@ -114,7 +117,8 @@ struct Service::Impl {
   std::atomic<bool> accepting{true};
   std::atomic<bool> serving{false};
   std::atomic<bool> stopped{false};
-  std::atomic<int64_t> storage_full_ms{0};  // when a write was last refused for lack of space
+  std::atomic<int64_t> storage_full_ms{0};
+  std::atomic<int> pacing{0};  // queue-full refusals waiting (pace_refusal)  // when a write was last refused for lack of space
   bool bound = false;
 };
 

@@ -61,6 +61,10 @@ struct ServiceConfig {
   // Origins whose web pages may call the API (CORS; "*" for any); empty: CORS off.
   std::vector<std::string> cors_origins;
   int retry_after_s = 5;             // Retry-After on 503
+  // A queue-full refusal waits this long before it is answered (at most 3/4 of the HTTP
+  // threads at once): a client that ignores Retry-After and retries at once cannot take the
+  // workers' CPU with a flood of fast refusals.
+  int queue_full_delay_ms = 250;
   int drain_timeout_ms = 30000;      // grace for running captures on drain
   int max_attempts = 3;              // starts before a crashing capture is marked failed
 };
