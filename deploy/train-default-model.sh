@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in two parts:
+# seeds in models/README.md, in three parts (a rerun trains every part on generator version 3,
+# the only one this tree has):
 #
 # 1. Schedule D (sessions 5-6), from scratch: one run with the mixed loss (rendering + 0.1 map
 #    L1) and one cosine learning-rate decay from 2e-4 to 1e-5 planned over DECAY_STEPS steps;
@@ -15,6 +16,9 @@
 #    steps, E1_STEPS steps on 1 thread; then E2 from E1, same loss, 1e-4 -> 1e-6 planned over
 #    E2_STEPS steps, 2 threads. (The shipped E2 was planned over 5,500 steps and re-planned to
 #    3,800 at its step 1,293, so its first 1,293 rates were a little higher than a rerun's.)
+# 3. Schedule F (session 8), on generator version 3 (version 2 plus phone white balance,
+#    sharpening and JPEG): from E2, same loss, data seed 5, cosine 5e-5 -> 1e-6 planned over
+#    6,000 steps, F_STEPS steps (the shipped F stopped at its 130-minute limit at 4,794).
 #
 # Step counts bound the stages, so a rerun repeats the shipped run's batches; the minute
 # limits only guard a slower machine.
@@ -24,8 +28,8 @@
 # environment: THREADS (default 2), FLASHMAT_BUILD_DIR (default build), STAGE1_STEPS,
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
-#              E1_STEPS, E2_STEPS
-# Result: RUN_DIR/e2/model.safetensors (log.csv, loss.png beside it); copy it to models/
+#              E1_STEPS, E2_STEPS, F_STEPS
+# Result: RUN_DIR/f/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -43,6 +47,7 @@ FINETUNE_MINUTES=${FINETUNE_MINUTES:-35}
 
 E1_STEPS=${E1_STEPS:-827}
 E2_STEPS=${E2_STEPS:-3800}
+F_STEPS=${F_STEPS:-4794}
 
 cmake --build "$build" --target flashmat-train > /dev/null
 init=${INIT:-}
@@ -69,5 +74,8 @@ e_common=(--width 0.25 --depth 7 --loss mixed --normal-weight 1.0 --bf16 --log-e
 "$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 1e-6 --lr-decay-steps "$E2_STEPS" \
   --threads "$threads" --seed 4 --eval-every 1000 --init "$run/e1/model.safetensors" \
   --steps "$E2_STEPS" --max-minutes 100 --out "$run/e2"
-echo "== trained: $run/e2/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/e2/model.safetensors)"
+"$build/core/flashmat-train" "${e_common[@]}" --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 6000 \
+  --threads "$threads" --seed 5 --eval-every 1000 --init "$run/e2/model.safetensors" \
+  --steps "$F_STEPS" --max-minutes 160 --out "$run/f"
+echo "== trained: $run/f/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/f/model.safetensors)"
