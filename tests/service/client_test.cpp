@@ -278,8 +278,9 @@ TEST(Cli, LoadtestCaptureRouteWaitsUntilDone) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(loadtest_row(r.out, "capture end-to-end").find("200:4"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("captures: 4 done"), std::string::npos) << r.out;
-  for (const auto& c : json::parse(server.client().Get("/v1/captures")->body)["items"])
-    EXPECT_EQ(c["state"], "done");
+  // Named: a range-for over a member of a temporary would iterate freed memory (TSan saw it).
+  const json list = json::parse(server.client().Get("/v1/captures")->body);
+  for (const auto& c : list["items"]) EXPECT_EQ(c["state"], "done");
 }
 
 TEST(Cli, LoadtestRefusesRoutesItCannotRun) {
