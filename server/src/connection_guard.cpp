@@ -276,13 +276,7 @@ bool ConnectionTable::evict_one() {
   Entry& e = entries_[*victim];
   ::shutdown(e.fd, SHUT_RDWR);  // its thread wakes, reads the end and closes it
   e.view.waiting = false;       // not chosen twice
-  ++evictions_;
   return true;
-}
-
-uint64_t ConnectionTable::evictions() const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  return evictions_;
 }
 
 void connection_headers_parsed(const httplib::Request& req, size_t max_body) {
@@ -313,7 +307,7 @@ bool GuardedHttpServer::process_and_close_socket(socket_t sock) {
     t_stream = &stream;
     for (size_t n = 0; n < limits.max_requests && is_running(); ++n) {
       if (!stream.wait_for_request(n == 0)) break;
-      if (n > 0 || stream.phase() != ConnectionPhase::kHeaders)
+      if (n > 0)  // a new connection's wait already started its headers' deadline
         stream.enter(ConnectionPhase::kHeaders, SteadyClock::now() + limits.header_deadline);
       bool closed = false;
       ok = process_request(stream, n + 1 == limits.max_requests, closed, nullptr);

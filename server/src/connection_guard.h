@@ -83,7 +83,6 @@ class ConnectionTable {
   void add_bytes(size_t slot, uint64_t n);
   // Shuts down the socket choose_victim picks; false when none qualifies.
   bool evict_one();
-  uint64_t evictions() const;
 
  private:
   struct Entry {
@@ -91,10 +90,9 @@ class ConnectionTable {
     ConnectionView view;
   };
   const ConnectionLimits limits_;
-  mutable std::mutex mutex_;  // guards entries_, free_, evictions_
+  mutable std::mutex mutex_;  // guards entries_ and free_
   std::vector<Entry> entries_;
   std::vector<size_t> free_;
-  uint64_t evictions_ = 0;
 };
 
 // Called from the request handlers once the headers are parsed (pre-routing or 100-continue):
