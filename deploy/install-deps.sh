@@ -24,6 +24,7 @@ PACKAGES=(
   nginx openssl           # tests/service/nginx_test.cpp serves deploy/nginx/flashmat.conf
   clang libclang-rt-14-dev  # libFuzzer targets with ASan/UBSan (fuzz/run.sh)
   nodejs                  # the Khronos glTF validator (tools/gltf) for the export tests
+  chromium fonts-dejavu-core  # the web app's tests in a real browser (tools/web, headless)
 )
 
 SUDO=""
@@ -56,8 +57,9 @@ for lib in libblas.so.3 liblapack.so.3; do
     $SUDO update-alternatives --set "$lib-$arch" "$cand" >/dev/null 2>&1 || true
   fi
 done
-# npm packages the tests use, pinned by tools/gltf/package-lock.json. Debian's nodejs comes
-# without npm (the npm package); NodeSource's bundles it, and conflicts with that package.
+# npm packages the tests use, pinned by the package-lock.json of tools/gltf and tools/web.
+# Debian's nodejs comes without npm (the npm package); NodeSource's bundles it, and conflicts
+# with that package.
 if ! command -v npm > /dev/null; then
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends npm
 fi
@@ -65,5 +67,9 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 if [ ! -d "$root/tools/gltf/node_modules/gltf-validator" ]; then
   echo "install-deps: npm ci in tools/gltf (the glTF validator)"
   npm ci --prefix "$root/tools/gltf" --no-audit --no-fund --loglevel=error
+fi
+if [ ! -d "$root/tools/web/node_modules/puppeteer-core" ]; then
+  echo "install-deps: npm ci in tools/web (puppeteer-core, driving the system chromium)"
+  npm ci --prefix "$root/tools/web" --no-audit --no-fund --loglevel=error
 fi
 echo "install-deps: all packages and npm tools present"

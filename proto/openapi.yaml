@@ -81,6 +81,7 @@ tags:
   - name: captures
   - name: outputs
   - name: operations
+  - name: web
 paths:
   /v1/captures:
     post:
@@ -413,6 +414,50 @@ paths:
           content:
             text/plain:
               schema: {type: string}
+  /:
+    get:
+      tags: [web]
+      operationId: webRoot
+      summary: Redirects to the web app (/app/)
+      security: [{}]
+      responses:
+        '302':
+          description: To /app/.
+          headers:
+            Location: {schema: {type: string}}
+  /app/:
+    get:
+      tags: [web]
+      operationId: webApp
+      summary: The web app's page (capture, gallery, material with the relighting viewer)
+      description: |
+        One page for phones and desktops; its views are addressed by the URL fragment
+        (`#/capture`, `#/gallery`, `#/captures/{id}`). It calls this API with the key the
+        user gives it (kept in the browser's storage, sent only as a Bearer header).
+      security: [{}]
+      responses:
+        '200':
+          description: HTML.
+          content:
+            text/html:
+              schema: {type: string}
+        '304': {$ref: '#/components/responses/NotModified'}
+  /app/{file}:
+    get:
+      tags: [web]
+      operationId: webAsset
+      summary: A file of the web app (scripts, style sheet, icon), embedded in the server
+      security: [{}]
+      parameters:
+        - name: file
+          in: path
+          required: true
+          schema: {type: string, example: app.js}
+      responses:
+        '200':
+          description: The file, with ETag and Cache-Control no-cache.
+        '304': {$ref: '#/components/responses/NotModified'}
+        '404': {$ref: '#/components/responses/Problem'}
 components:
   securitySchemes:
     bearer:

@@ -9,7 +9,17 @@ find_package(OpenSSL REQUIRED)  # SHA-256 and random tokens (cpp-httplib links i
 find_package(ZLIB REQUIRED)     # CRC-32 for maps.zip
 
 file(GLOB service_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(flashmat_service STATIC ${service_srcs})
+# The web app (web/) compiled into the server: regenerated whenever one of its files changes.
+file(GLOB web_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/web/*)
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
+  COMMAND ${CMAKE_COMMAND} -DWEB_DIR=${PROJECT_SOURCE_DIR}/web
+          -DOUT=${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
+          -P ${PROJECT_SOURCE_DIR}/cmake/EmbedWebAssets.cmake
+  DEPENDS ${web_files} ${PROJECT_SOURCE_DIR}/cmake/EmbedWebAssets.cmake
+  COMMENT "Embedding the web app")
+add_library(flashmat_service STATIC ${service_srcs} ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp)
+target_include_directories(flashmat_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 add_library(flashmat::service ALIAS flashmat_service)
 target_include_directories(flashmat_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flashmat_service

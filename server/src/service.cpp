@@ -192,6 +192,7 @@ void Service::Impl::configure_http() {
   register_capture_routes();
   register_output_routes();
   register_health_routes();
+  register_web_routes();
 }
 
 void Service::Impl::route(const std::string& method, const std::string& path, bool authenticated,

@@ -75,6 +75,7 @@ struct Service::Impl {
   void register_capture_routes();  // capture_routes.cpp
   void register_output_routes();   // output_routes.cpp
   void register_health_routes();   // health_routes.cpp
+  void register_web_routes();      // web_routes.cpp
 
   // Per request (service.cpp).
   void begin_request(const httplib::Request& req, httplib::Response& res);
@@ -117,8 +118,8 @@ struct Service::Impl {
   std::atomic<bool> accepting{true};
   std::atomic<bool> serving{false};
   std::atomic<bool> stopped{false};
-  std::atomic<int64_t> storage_full_ms{0};
-  std::atomic<int> pacing{0};  // queue-full refusals waiting (pace_refusal)  // when a write was last refused for lack of space
+  std::atomic<int64_t> storage_full_ms{0};  // when a write was last refused for lack of space
+  std::atomic<int> pacing{0};               // queue-full refusals waiting (pace_refusal)
   bool bound = false;
 };
 
