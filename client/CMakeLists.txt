@@ -11,6 +11,7 @@ target_include_directories(flashmat_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/in
 target_link_libraries(flashmat_client
   PUBLIC flashmat_proto PkgConfig::HTTPLIB Threads::Threads
   PRIVATE flashmat_warnings)
+target_compile_definitions(flashmat_client PRIVATE FLASHMAT_VERSION="${PROJECT_VERSION}")
 
 add_executable(flashmat ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat PRIVATE flashmat_client flashmat_warnings)

@@ -105,6 +105,7 @@ paths:
         - $ref: '#/components/parameters/Linear'
         - $ref: '#/components/parameters/Resolution'
         - $ref: '#/components/parameters/Symmetries'
+        - $ref: '#/components/parameters/CaptureName'
         - name: Idempotency-Key
           in: header
           required: false
@@ -131,6 +132,7 @@ paths:
                 linear: {type: boolean}
                 resolution: {type: integer}
                 symmetries: {type: integer, enum: [1, 2, 4, 8]}
+                name: {type: string, minLength: 1, maxLength: 200}
       responses:
         '202':
           description: Accepted and stored; processing is queued.
@@ -504,6 +506,14 @@ components:
         More passes give slightly better maps and take that many times the network time.
         Default: the server's setting (2 unless flashmat-server --symmetries says otherwise).
       schema: {type: integer, enum: [1, 2, 4, 8]}
+    CaptureName:
+      name: name
+      in: query
+      description: >-
+        A label for people, such as the photo's file name (the web app sends it): 1-200 bytes
+        of UTF-8 without control characters. Not part of the content digest, so the same photo
+        with the same options under another name returns the existing capture and its name.
+      schema: {type: string, minLength: 1, maxLength: 200}
   responses:
     Problem:
       description: A problem (RFC 9457).
@@ -548,6 +558,7 @@ components:
         linear: {type: boolean}
         resolution: {type: integer}
         symmetries: {type: integer, description: Only when the upload asked for a count.}
+        name: {type: string, description: Only when the upload gave one.}
     Photo:
       type: object
       properties:

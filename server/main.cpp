@@ -98,6 +98,10 @@ std::unique_ptr<fs::CaptureEngine> make_engine(const fs::ServerOptions& o,
 int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
   try {
+    if (args.size() == 1 && args[0] == "--version") {
+      std::cout << "flashmat-server " << FLASHMAT_VERSION << "\n";
+      return 0;
+    }
     if (!args.empty() && args[0] == "keys")
       return keys_command(std::vector<std::string>(args.begin() + 1, args.end()));
     fs::ServerOptions o = fs::parse_server_options(args, env);

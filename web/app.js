@@ -220,6 +220,8 @@ function capturePage(main, route) {
     if (fov.value) query.set('fov_degrees', fov.value);
     if (resolution.value) query.set('resolution', resolution.value);
     if (symmetries.value) query.set('symmetries', symmetries.value);
+    const name = labelFor(chosen.name);
+    if (name) query.set('name', name);
     submit.disabled = true;
     status.replaceChildren(h('span', {}, 'Uploading...'));
     try {
@@ -237,6 +239,14 @@ function capturePage(main, route) {
     h('h1', {}, 'New capture'),
     h('p', {}, 'One flash photo of a flat material becomes normal, diffuse, roughness and specular maps.'),
     form, guide()));
+}
+
+// A file name as a capture name: the API takes 1-200 bytes of UTF-8 without controls.
+function labelFor(fileName) {
+  let name = (fileName || '').replace(/[\u0000-\u001f\u007f-\u009f]/g, ' ').trim();
+  const bytes = new TextEncoder();
+  while (bytes.encode(name).length > 200) name = Array.from(name).slice(0, -1).join('');
+  return name;
 }
 
 function guide() {
@@ -318,7 +328,8 @@ async function galleryPage(main, route) {
   for (const c of list.items) {
     const thumb = h('div', { class: 'thumb' }, stateBadge(c.state));
     grid.append(h('a', { class: 'card', href: '#/captures/' + c.id, 'data-id': c.id }, thumb,
-      h('div', { class: 'label' }, h('span', {}, when(c.created_at)),
+      h('div', { class: 'label' }, h('strong', { class: 'name' }, c.params.name || c.id),
+        h('span', {}, when(c.created_at)),
         h('span', { class: 'muted' }, (c.photo && c.photo.width ? c.photo.width + 'x' + c.photo.height + ' ' : '') +
           (c.photo && c.photo.format ? c.photo.format : '')))));
     if (c.state === 'done' && c.links.render_flash) {
@@ -370,7 +381,7 @@ async function materialPage(main, route, id) {
     h('button', { type: 'button', class: 'danger', onclick: () => remove(id, downloads) }, 'Delete'));
 
   main.replaceChildren(h('section', { class: 'material' },
-    h('h1', {}, 'Material ', h('code', {}, id)),
+    h('h1', {}, c.params.name || 'Material', ' ', h('code', {}, id)),
     h('p', { class: 'muted' }, 'Captured ' + when(c.created_at) + (c.model ? ' with ' + c.model : '')),
     h('div', { class: 'viewer-box' }, canvas,
       h('div', { class: 'controls' },

@@ -47,8 +47,35 @@ int parse_retry_after(const httplib::Response& res) {
 }
 
 // Turns a failed exchange into a ClientError; returns the response when it is 2xx/304.
-const httplib::Response& check(const httplib::Result& result, const std::string& what) {
-  if (!result) throw ClientError(0, std::nullopt, what + ": " + httplib::to_string(result.error()));
+// What went wrong before any answer, said with what was tried and what to do about it.
+std::string transport_failure(const httplib::Result& result, const ClientConfig& config) {
+  const std::string& url = config.url;
+  switch (result.error()) {
+    case httplib::Error::Connection:
+      return "cannot connect to " + url +
+             " (connection refused or unreachable): is flashmat-server running there? Give "
+             "its address with --url or FLASHMAT_URL";
+    case httplib::Error::ConnectionTimeout:
+      return "no connection to " + url + " within " + std::to_string(config.connect_timeout_s) +
+             " s: check the address (--url) and the network";
+    case httplib::Error::Read:
+      return "the connection to " + url + " broke or timed out while reading (--timeout " +
+             std::to_string(config.timeout_s) + " s); retry, or raise --timeout";
+    case httplib::Error::Write:
+      return "the connection to " + url + " broke while sending (--timeout " +
+             std::to_string(config.timeout_s) + " s); retry, or raise --timeout";
+    case httplib::Error::SSLConnection:
+    case httplib::Error::SSLServerVerification:
+      return "TLS with " + url + " failed (" + httplib::to_string(result.error()) +
+             "): check the certificate and that the URL's scheme is right";
+    default:
+      return "request to " + url + " failed: " + httplib::to_string(result.error());
+  }
+}
+
+const httplib::Response& check(const httplib::Result& result, const std::string& what,
+                               const ClientConfig& config) {
+  if (!result) throw ClientError(0, std::nullopt, what + ": " + transport_failure(result, config));
   const httplib::Response& res = *result;
   if ((res.status >= 200 && res.status < 300) || res.status == 304) return res;
   std::optional<proto::Problem> problem;
@@ -106,35 +133,35 @@ UploadResult ApiClient::upload(const std::vector<uint8_t>& photo, const std::str
   auto path = with_query(proto::captures_path(), proto::capture_param_fields(params));
   auto result = http_->Post(path.c_str(), headers, reinterpret_cast<const char*>(photo.data()),
                             photo.size(), content_type.c_str());
-  const auto& res = check(result, "upload");
+  const auto& res = check(result, "upload", config_);
   return {parse_body<proto::CaptureResource>(res, "upload"), res.status};
 }
 
 proto::CaptureResource ApiClient::get(const std::string& id) {
   auto result = http_->Get(proto::capture_path(id).c_str());
-  return parse_body<proto::CaptureResource>(check(result, "status " + id), "status");
+  return parse_body<proto::CaptureResource>(check(result, "status " + id, config_), "status");
 }
 
 proto::CaptureList ApiClient::list(int limit, const std::string& cursor) {
   std::vector<std::pair<std::string, std::string>> q = {{"limit", std::to_string(limit)}};
   if (!cursor.empty()) q.emplace_back("cursor", cursor);
   auto result = http_->Get(with_query(proto::captures_path(), q).c_str());
-  return parse_body<proto::CaptureList>(check(result, "list"), "list");
+  return parse_body<proto::CaptureList>(check(result, "list", config_), "list");
 }
 
 void ApiClient::remove(const std::string& id) {
   auto result = http_->Delete(proto::capture_path(id).c_str());
-  check(result, "delete " + id);
+  check(result, "delete " + id, config_);
 }
 
 proto::Readiness ApiClient::ready() {
   auto result = http_->Get("/readyz");
-  return parse_body<proto::Readiness>(check(result, "readyz"), "readyz");
+  return parse_body<proto::Readiness>(check(result, "readyz", config_), "readyz");
 }
 
 std::vector<uint8_t> ApiClient::fetch(const std::string& path) {
   auto result = http_->Get(path.c_str());
-  const auto& res = check(result, "download " + path);
+  const auto& res = check(result, "download " + path, config_);
   return std::vector<uint8_t>(res.body.begin(), res.body.end());
 }
 

@@ -141,8 +141,11 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
       int attempt = entry.value("attempt", 1);
       std::string key = "batch-" + sha.substr(0, 40);
       if (attempt > 1) key += "-" + std::to_string(attempt);
+      // Named by its path in the folder; the name is a label outside the digest and the key.
+      proto::CaptureParams named = o.params;
+      named.name = proto::capture_name_from(file);
       UploadResult up;
-      with_retries([&] { up = api.upload(bytes, sniff_content_type(bytes), o.params, key); },
+      with_retries([&] { up = api.upload(bytes, sniff_content_type(bytes), named, key); },
                    o.retry);
       id = up.capture.id;
       entry["capture"] = id;

@@ -89,6 +89,7 @@ namespace {
 
 void print_capture(const proto::CaptureResource& c, std::ostream& out) {
   out << c.id << "  " << proto::state_name(c.state);
+  if (c.params.name) out << "  " << *c.params.name;
   if (c.timings.count("total"))
     out << "  " << std::fixed << std::setprecision(0) << c.timings.at("total") << " ms";
   if (c.model_trained && !*c.model_trained) out << "  (untrained model)";
@@ -106,8 +107,10 @@ int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   for (const auto& path : a.positional) {
     try {
       auto bytes = read_file(path);
+      proto::CaptureParams named = params;
+      named.name = proto::capture_name_from(fsys::path(path).filename().string());
       UploadResult up;
-      with_retries([&] { up = api.upload(bytes, sniff_content_type(bytes), params, ""); }, {},
+      with_retries([&] { up = api.upload(bytes, sniff_content_type(bytes), named, ""); }, {},
                    [&](const ClientError& e, std::chrono::milliseconds d) {
                      err << "flashmat: " << describe(e) << "; retrying in " << d.count() << " ms\n";
                    });
@@ -303,24 +306,66 @@ ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::
   return p;
 }
 
+namespace {
+
+// One entry per command: its usage lines, every flag it takes (cli_usage, `COMMAND --help`).
+struct CommandUsage {
+  const char* command;
+  const char* text;
+};
+
+const std::vector<CommandUsage>& command_usages() {
+  static const std::vector<CommandUsage> usages = {
+      {"upload",
+       "  upload PHOTO... [--wait] [-o DIR] [--wait-timeout S] [--fov DEG | --focal-length MM]\n"
+       "                  [--linear] [--resolution N] [--symmetries 1|2|4|8]\n"
+       "                                       upload (named by file); with -o wait, download\n"},
+      {"status", "  status ID [--wait] [--json]          a capture's state\n"},
+      {"download",
+       "  download ID -o DIR [--format glb]    maps, input.png and capture.json; with\n"
+       "                                       --format also ID.glb (glTF 2.0 binary)\n"},
+      {"list", "  list [--limit N] [--all]             your captures, newest first, with names\n"},
+      {"delete", "  delete ID...                         delete captures\n"},
+      {"batch",
+       "  batch DIR -o OUT [--concurrency N] [--wait-timeout S] [--fov DEG | --focal-length MM]\n"
+       "                   [--linear] [--resolution N] [--symmetries 1|2|4|8]\n"
+       "                                       capture a folder; resumable (OUT/manifest.json)\n"},
+      {"capture",
+       "  capture PHOTO -o DIR [--model FILE] [--allow-untrained] [--threads N]\n"
+       "                [--fov DEG | --focal-length MM] [--linear] [--resolution N]\n"
+       "                [--symmetries 1|2|4|8]  offline, in this process, no server\n"},
+      {"loadtest",
+       "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
+       "           [--photo FILE [--unique]] [--capture ID]\n"
+       "           [--routes health,list,status,map,upload,capture]\n"},
+  };
+  return usages;
+}
+
+const char* kUsageHead = "usage: flashmat [--url URL] [--api-key KEY] [--timeout S] COMMAND ...\n";
+const char* kUsageFoot =
+    "Server and key also from FLASHMAT_URL and FLASHMAT_API_KEY; --timeout is per read\n"
+    "or write (default 60 s). Connection options may also follow the command.\n"
+    "flashmat --version prints the version; flashmat COMMAND --help one command's usage.\n";
+
+bool wants_help(const std::vector<std::string>& args) {
+  for (const auto& a : args)
+    if (a == "--help" || a == "-h") return true;
+  return false;
+}
+
+}  // namespace
+
 std::string cli_usage() {
-  return "usage: flashmat [--url URL] [--api-key KEY] [--timeout S] COMMAND ...\n"
-         "  upload PHOTO... [--wait] [-o DIR] [--fov DEG | --focal-length MM] [--linear]\n"
-         "                  [--resolution N] [--symmetries 1|2|4|8]\n"
-         "                                       upload; with -o wait and download each\n"
-         "  status ID [--wait] [--json]          a capture's state\n"
-         "  download ID -o DIR [--format glb]    maps, input.png and capture.json; with\n"
-         "                                       --format also ID.glb (glTF 2.0 binary)\n"
-         "  list [--limit N] [--all]             your captures, newest first\n"
-         "  delete ID...                         delete captures\n"
-         "  batch DIR -o OUT [--concurrency N]   capture a folder; resumable (OUT/manifest.json)\n"
-         "  capture PHOTO -o DIR [--model FILE] [--allow-untrained] [--symmetries 1|2|4|8]\n"
-         "                                       offline, in this process, no server\n"
-         "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
-         "           [--photo FILE [--unique]] [--capture ID]\n"
-         "           [--routes health,list,status,map,upload,capture]\n"
-         "Server and key also from FLASHMAT_URL and FLASHMAT_API_KEY; --timeout is per read\n"
-         "or write (default 60 s). Connection options may also follow the command.\n";
+  std::string out = kUsageHead;
+  for (const auto& u : command_usages()) out += u.text;
+  return out + kUsageFoot;
+}
+
+std::string command_usage(const std::string& command) {
+  for (const auto& u : command_usages())
+    if (command == u.command) return std::string(kUsageHead) + u.text + kUsageFoot;
+  return cli_usage();
 }
 
 int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err) {
@@ -353,8 +398,19 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
       (args.empty() ? err : out) << cli_usage();
       return args.empty() ? 2 : 0;
     }
+    if (args[0] == "--version") {
+      out << "flashmat " << FLASHMAT_VERSION << "\n";
+      return 0;
+    }
     const std::string cmd = args[0];
     std::vector<std::string> rest(args.begin() + 1, args.end());
+    if (wants_help(rest)) {
+      bool known = false;
+      for (const auto& u : command_usages()) known = known || cmd == u.command;
+      if (!known) throw UsageError("unknown command '" + cmd + "'");
+      out << command_usage(cmd);
+      return 0;
+    }
     // Leading options join the command's own; capture runs offline and has no server to use.
     if (cmd != "capture") rest.insert(rest.begin(), global.begin(), global.end());
     if (cmd == "upload")
@@ -391,7 +447,14 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
     }
     throw UsageError("unknown command '" + cmd + "'");
   } catch (const UsageError& e) {
-    err << "flashmat: " << e.what() << "\n" << cli_usage();
+    // The usage of the command that was asked for, when there is one.
+    std::string cmd;
+    for (const auto& a : all_args)
+      if (!a.empty() && a[0] != '-') {
+        cmd = a;
+        break;
+      }
+    err << "flashmat: " << e.what() << "\n" << command_usage(cmd);
     return 2;
   } catch (const ClientError& e) {
     err << "flashmat: error: " << describe(e) << "\n";

@@ -71,6 +71,7 @@ struct Fields<CaptureParams> {
     f("linear", v.linear);
     f("resolution", v.resolution);
     f("symmetries", v.symmetries);
+    f("name", v.name);
   }
 };
 

@@ -73,16 +73,65 @@ double parse_number(const std::string& name, const std::string& text, double lo,
   return v;
 }
 
+// Length in bytes of the printable character at text[i]: well-formed UTF-8 (no overlongs,
+// surrogates or code points past U+10FFFF) that is not a C0/C1 control or DEL; 0 otherwise.
+// A name is shown in pages and written in JSON as given.
+size_t printable_char_at(const std::string& text, size_t i) {
+  const auto* s = reinterpret_cast<const unsigned char*>(text.data());
+  const size_t n = text.size();
+  const unsigned c = s[i];
+  if (c < 0x80) return (c < 0x20 || c == 0x7f) ? 0 : 1;
+  const size_t len = c >= 0xf0 ? 4 : c >= 0xe0 ? 3 : c >= 0xc2 ? 2 : 0;
+  if (len == 0 || c > 0xf4 || i + len > n) return 0;
+  unsigned cp = c & (0xff >> (len + 1));
+  for (size_t k = 1; k < len; ++k) {
+    if ((s[i + k] & 0xc0) != 0x80) return 0;
+    cp = (cp << 6) | (s[i + k] & 0x3f);
+  }
+  if ((len == 3 && cp < 0x800) || (len == 4 && (cp < 0x10000 || cp > 0x10ffff)) ||
+      (cp >= 0xd800 && cp <= 0xdfff) || (cp >= 0x80 && cp < 0xa0))
+    return 0;
+  return len;
+}
+
+bool is_printable_utf8(const std::string& text) {
+  for (size_t i = 0; i < text.size();) {
+    const size_t len = printable_char_at(text, i);
+    if (len == 0) return false;
+    i += len;
+  }
+  return true;
+}
+
 }  // namespace
 
 bool CaptureParams::operator==(const CaptureParams& o) const {
   return fov_degrees == o.fov_degrees && focal_length_35mm == o.focal_length_35mm &&
-         linear == o.linear && resolution == o.resolution && symmetries == o.symmetries;
+         linear == o.linear && resolution == o.resolution && symmetries == o.symmetries &&
+         name == o.name;
+}
+
+std::optional<std::string> capture_name_from(const std::string& text) {
+  std::string out;
+  for (size_t i = 0; i < text.size();) {
+    const size_t len = printable_char_at(text, i);
+    const size_t take = len ? len : 1;
+    if (out.size() + take > kMaxCaptureNameBytes) break;
+    if (len)
+      out.append(text, i, len);
+    else
+      out += '?';
+    i += take;
+  }
+  while (!out.empty() && out.back() == ' ') out.pop_back();
+  size_t start = out.find_first_not_of(' ');
+  if (start == std::string::npos) return std::nullopt;
+  return out.substr(start);
 }
 
 const std::vector<std::string>& capture_param_names() {
   static const std::vector<std::string> names = {"fov_degrees", "focal_length_35mm", "linear",
-                                                 "resolution", "symmetries"};
+                                                 "resolution", "symmetries", "name"};
   return names;
 }
 
@@ -115,6 +164,12 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
       if (n != std::floor(n) || !valid_symmetries(static_cast<int>(n)))
         bad(name, "must be 1, 2, 4 or 8, got '" + quoted(value) + "'");
       p.symmetries = static_cast<int>(n);
+    } else if (name == "name") {
+      if (value.empty() || value.size() > kMaxCaptureNameBytes)
+        bad(name, "must be 1 to " + std::to_string(kMaxCaptureNameBytes) + " bytes long");
+      if (!is_printable_utf8(value))
+        bad(name, "must be UTF-8 text without control characters");
+      p.name = value;
     } else {
       std::string known;
       for (const auto& n : capture_param_names()) known += (known.empty() ? "" : ", ") + n;
@@ -137,6 +192,7 @@ std::vector<std::pair<std::string, std::string>> capture_param_fields(const Capt
   if (p.linear) out.emplace_back("linear", "true");
   if (p.resolution != 256) out.emplace_back("resolution", std::to_string(p.resolution));
   if (p.symmetries) out.emplace_back("symmetries", std::to_string(*p.symmetries));
+  if (p.name) out.emplace_back("name", *p.name);
   return out;
 }
 
@@ -149,6 +205,7 @@ std::string canonical_params(const CaptureParams& p) {
   if (p.focal_length_35mm) j["focal_length_35mm"] = *p.focal_length_35mm;
   // Only when asked for, so captures stored before the parameter existed keep their digests.
   if (p.symmetries) j["symmetries"] = *p.symmetries;
+  // No name: a label, not an input of the capture.
   return j.dump();  // nlohmann's object keys are sorted
 }
 

@@ -69,6 +69,11 @@ void check_query(const httplib::Request& req, const std::vector<std::string>& al
     if (!ok)
       throw ApiError("invalid-parameter", "query parameter '" + printable(name) + "' is not known",
                      printable(name));
+    // The same rule as uploads (proto/src/params.cpp): a repeat is ambiguous, not "the first".
+    if (req.params.count(name) > 1)
+      throw ApiError("invalid-parameter",
+                     "query parameter '" + printable(name) + "' is given more than once",
+                     printable(name));
   }
 }
 

@@ -179,7 +179,8 @@ std::string server_usage() {
   std::string out =
       "usage: flashmat-server [options]          serve the capture API\n"
       "       flashmat-server keys create NAME [--tenant T] [--db FILE]\n"
-      "       flashmat-server keys list|revoke NAME [--db FILE]\n\n"
+      "       flashmat-server keys list|revoke NAME [--db FILE]\n"
+      "       flashmat-server --version\n\n"
       "options (each also read from the environment variable shown):\n";
   for (const auto& opt : options()) {
     std::string line = std::string("  ") + opt.flag + (opt.kind == Kind::kFlag ? "" : " V");

@@ -71,9 +71,16 @@ std::string overload_response(const ServiceConfig& c) {
   p.status = def.status;
   p.detail = "every HTTP thread is busy; retry later";
   std::string body = dump_json(nlohmann::json(p));
+  // The request is not read, so its Origin is unknown: a page can still read this refusal
+  // (and its Retry-After) when any origin, or exactly one, is allowed.
+  std::string cors;
+  if (c.cors_origins.size() == 1)
+    cors = "Access-Control-Allow-Origin: " + c.cors_origins[0] +
+           "\r\nAccess-Control-Expose-Headers: Retry-After\r\n" +
+           (c.cors_origins[0] == "*" ? "" : "Vary: Origin\r\n");
   return "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/problem+json\r\n"
-         "Retry-After: " + std::to_string(c.retry_after_s) + "\r\nConnection: close\r\n"
-         "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+         "Retry-After: " + std::to_string(c.retry_after_s) + "\r\nConnection: close\r\n" +
+         cors + "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
 }
 
 }  // namespace
@@ -162,9 +169,21 @@ void Service::Impl::configure_http() {
         if (!res.body.empty() || res.content_length_ > 0)  // ours (close_after_response: provider)
           return httplib::Server::HandlerResponse::Unhandled;
         begin_request(req, res);
+        // A real path asked with a method it does not take: 405 with Allow (RFC 9110 15.5.6).
+        std::vector<std::string> allowed;
+        if (res.status == 404) allowed = allowed_methods(req.path);
+        if (!allowed.empty()) {
+          std::string allow;
+          for (const auto& m : allowed) allow += (allow.empty() ? "" : ", ") + m;
+          res.set_header("Allow", allow);
+          res.status = 405;
+        }
         std::string slug = slug_for_status(res.status);
         std::string detail = problem_def(slug).title;
         if (res.status == 404) detail = "no route for " + req.method + " " + printable(req.path);
+        if (res.status == 405)
+          detail = printable(req.path) + " takes " + res.get_header_value("Allow") + ", not " +
+                   printable(req.method);
         if (res.status == 413)
           detail = "the upload exceeds " + std::to_string(config.max_body_bytes) + " bytes";
         int status = res.status;
@@ -277,20 +296,25 @@ void Service::Impl::run_route(const Route& r, const httplib::Request& req, httpl
   }
 }
 
-void Service::Impl::answer_options_for(const httplib::Request& req, httplib::Response& res) {
+std::vector<std::string> Service::Impl::allowed_methods(const std::string& path) const {
   std::vector<std::string> methods;
   for (const auto& r : routes) {
-    if (!std::regex_match(req.path, r.pattern)) continue;
+    if (!std::regex_match(path, r.pattern)) continue;
     if (std::find(methods.begin(), methods.end(), r.spec.method) == methods.end())
       methods.push_back(r.spec.method);
     if (r.spec.method == "GET" && std::find(methods.begin(), methods.end(), "HEAD") == methods.end())
       methods.push_back("HEAD");
   }
+  if (!methods.empty()) methods.push_back("OPTIONS");
+  return methods;
+}
+
+void Service::Impl::answer_options_for(const httplib::Request& req, httplib::Response& res) {
+  std::vector<std::string> methods = allowed_methods(req.path);
   if (methods.empty()) {
     write_problem(res, ApiError("not-found", "no route for " + printable(req.path)), req.path);
     return;
   }
-  methods.push_back("OPTIONS");
   answer_options(config.cors_origins, methods, req, res);
 }
 

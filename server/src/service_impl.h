@@ -96,6 +96,9 @@ struct Service::Impl {
   // Delays a queue-full refusal by queue_full_delay_ms unless 3/4 of the HTTP threads
   // already wait so.
   void pace_refusal();
+  // The methods the routes matching `path` take (with HEAD for GET, and OPTIONS); empty when
+  // no route matches.
+  std::vector<std::string> allowed_methods(const std::string& path) const;
   // OPTIONS: the methods the path's routes take, and the CORS preflight answer (cors.h).
   void answer_options_for(const httplib::Request& req, httplib::Response& res);
 

@@ -51,6 +51,8 @@ TEST_F(PredictorTest, LoadsAModelAndPredictsMaps) {
   EXPECT_TRUE(p->trained());
   EXPECT_NE(p->description().find("42 steps"), std::string::npos) << p->description();
   EXPECT_EQ(p->description().find("fine-tuning"), std::string::npos) << p->description();
+  // A name, not the server's path (descriptions reach API clients).
+  EXPECT_EQ(p->description().find(dir_.string()), std::string::npos) << p->description();
   EXPECT_EQ(p->input_stride(), 64);
   Prediction r = p->predict(torch::rand({1, 3, 128, 128}));
   r.maps.check();

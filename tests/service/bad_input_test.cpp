@@ -260,6 +260,34 @@ TEST_F(BadInput, UnknownAndPathLikeIds) {
   expect_still_serving();
 }
 
+TEST_F(BadInput, WrongMethodOnARealRouteIs405WithAllow) {
+  auto c = server_->client();
+  auto put = c.Put(proto::capture_path(kept_id_).c_str(), "x", "text/plain");
+  expect_problem(put, 405, "method-not-allowed");
+  EXPECT_EQ(put->get_header_value("Allow"), "GET, HEAD, DELETE, OPTIONS");
+  auto post = c.Post("/healthz", "", "text/plain");
+  expect_problem(post, 405, "method-not-allowed");
+  EXPECT_EQ(post->get_header_value("Allow"), "GET, HEAD, OPTIONS");
+  RawResponse raw = raw_request(server_->port(),
+                                "DELETE /v1/captures HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(raw.status, 405) << raw.text;
+  EXPECT_NE(raw.text.find("Allow: POST, GET, HEAD, OPTIONS"), std::string::npos) << raw.text;
+  // No route at all stays 404, without Allow.
+  auto none = c.Put("/no/such/route", "x", "text/plain");
+  expect_problem(none, 404, "not-found");
+  EXPECT_FALSE(none->has_header("Allow"));
+}
+
+TEST_F(BadInput, RepeatedQueryParametersAreRefusedOnEveryRoute) {
+  auto c = server_->client();
+  // One rule for uploads and reads: a parameter given twice is ambiguous, not "the first".
+  expect_problem(c.Get(("/v1/captures/" + kept_id_ + "/render.png?light=1,0,1&light=0,0,2").c_str()),
+                 400, "invalid-parameter");
+  expect_problem(c.Get("/v1/captures?limit=5&limit=6"), 400, "invalid-parameter");
+  expect_problem(upload(c, jpeg_photo(77), "image/jpeg", "?resolution=256&resolution=512"), 400,
+                 "invalid-parameter");
+}
+
 TEST_F(BadInput, OutputsOfAnUnfinishedCaptureAreNotReady) {
   ServerSetup slow;
   slow.engine = "fake-slow";

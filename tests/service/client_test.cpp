@@ -80,6 +80,48 @@ TEST(Cli, ReadableErrorsAndExitCodes) {
   auto down = run_process({binary("client/flashmat"), "list", "--url", "http://127.0.0.1:1"}, dir);
   EXPECT_EQ(down.code, 1);
   EXPECT_NE(down.err.find("flashmat: error:"), std::string::npos) << down.err;
+  // What was tried and what to do, not just "Connection".
+  EXPECT_NE(down.err.find("cannot connect to http://127.0.0.1:1"), std::string::npos) << down.err;
+  EXPECT_NE(down.err.find("--url"), std::string::npos) << down.err;
+}
+
+TEST(Cli, HelpPerCommandAndVersion) {
+  TempDir dir;
+  const std::string flashmat = binary("client/flashmat");
+  for (const char* command : {"upload", "status", "download", "list", "delete", "batch", "capture",
+                              "loadtest"}) {
+    auto help = run_process({flashmat, command, "--help"}, dir);
+    EXPECT_EQ(help.code, 0) << command << ": " << help.err;
+    EXPECT_NE(help.out.find(std::string("  ") + command), std::string::npos) << help.out;
+    EXPECT_TRUE(help.err.empty()) << help.err;
+  }
+  // Every flag a command takes is in its usage line.
+  auto upload = run_process({flashmat, "upload", "-h"}, dir).out;
+  for (const char* flag : {"--wait", "-o", "--wait-timeout", "--fov", "--focal-length", "--linear",
+                           "--resolution", "--symmetries"})
+    EXPECT_NE(upload.find(flag), std::string::npos) << flag;
+  auto batch = run_process({flashmat, "batch", "--help"}, dir).out;
+  for (const char* flag : {"--concurrency", "--wait-timeout", "--fov", "--resolution", "--symmetries"})
+    EXPECT_NE(batch.find(flag), std::string::npos) << flag;
+  auto version = run_process({flashmat, "--version"}, dir);
+  EXPECT_EQ(version.code, 0);
+  EXPECT_EQ(version.out.rfind("flashmat ", 0), 0u) << version.out;
+  auto server = run_process({binary("server/flashmat-server"), "--version"}, dir);
+  EXPECT_EQ(server.code, 0) << server.err;
+  EXPECT_EQ(server.out.rfind("flashmat-server ", 0), 0u) << server.out;
+  auto unknown = run_process({flashmat, "frobnicate", "--help"}, dir);
+  EXPECT_EQ(unknown.code, 2);
+}
+
+TEST(Cli, UploadsAreNamedByFileAndListShowsTheNames) {
+  InProcessServer server;
+  TempDir dir;
+  write_file(dir / "oak board.jpg", jpeg_photo(31));
+  auto up = run_process(cli(server, {"upload", dir / "oak board.jpg", "--wait"}), dir);
+  ASSERT_EQ(up.code, 0) << up.err;
+  auto list = run_process(cli(server, {"list"}), dir);
+  ASSERT_EQ(list.code, 0) << list.err;
+  EXPECT_NE(list.out.find("oak board.jpg"), std::string::npos) << list.out;
 }
 
 TEST(Cli, BatchIsResumableAndSummarisesFailures) {

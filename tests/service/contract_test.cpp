@@ -159,6 +159,35 @@ TEST(Contract, ParamsParseValidateAndRoundTrip) {
   EXPECT_EQ(proto::parse_capture_params({{"fov_degrees", "45."}}).fov_degrees, 45.0);
 }
 
+TEST(Contract, CaptureNamesAreLabelsOutsideTheDigest) {
+  auto named = proto::parse_capture_params({{"name", "Oak board, \xc3\xa9tag\xc3\xa8re \xf0\x9f\xaa\xb5.jpg"}});
+  ASSERT_TRUE(named.name.has_value());
+  EXPECT_EQ(proto::parse_capture_params(proto::capture_param_fields(named)), named);
+  EXPECT_EQ(json(named).get<proto::CaptureParams>(), named);
+  // Another name, same photo and options: the same capture (the digest ignores the label).
+  EXPECT_EQ(proto::canonical_params(named), proto::canonical_params(proto::parse_capture_params({})));
+  EXPECT_NO_THROW(proto::parse_capture_params({{"name", std::string(200, 'a')}}));
+  for (const std::string& bad : {std::string(), std::string(201, 'a'), std::string("tab\there"),
+                                 std::string("nul\0x", 5), std::string("del\x7f"),
+                                 std::string("\xc3"),              // truncated sequence
+                                 std::string("\xc0\xaf"),          // overlong '/'
+                                 std::string("\xed\xa0\x80"),      // a UTF-16 surrogate
+                                 std::string("\xf4\x90\x80\x80"),  // past U+10FFFF
+                                 std::string("\xc2\x85")}) {       // C1 control (NEL)
+    EXPECT_THROW(proto::parse_capture_params({{"name", bad}}), Error) << json(bad.size()).dump();
+    // What a client makes of such text is always a valid name (or none).
+    auto made = proto::capture_name_from(bad);
+    if (made) EXPECT_NO_THROW(proto::parse_capture_params({{"name", *made}})) << *made;
+  }
+  EXPECT_EQ(proto::capture_name_from("  tab\there.jpg "), "tab?here.jpg");
+  EXPECT_EQ(proto::capture_name_from("\xff\xfeoak.png"), "??oak.png");
+  EXPECT_FALSE(proto::capture_name_from("   ").has_value());
+  // Cut at a character boundary: 100 two-byte characters fit, the 101st does not.
+  std::string accents;
+  for (int i = 0; i < 101; ++i) accents += "\xc3\xa9";
+  EXPECT_EQ(proto::capture_name_from(accents)->size(), 200u);
+}
+
 TEST(Contract, ResourcesRoundTripThroughJson) {
   proto::CaptureResource c;
   c.id = "cap_abcdefghijklmnopqrstuvwxyz";

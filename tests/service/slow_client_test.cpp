@@ -189,8 +189,10 @@ TEST(SlowClients, PipelinedRequestsAreAllAnswered) {
 
 TEST(SlowClients, ConnectionsBeyondCapacityGetAFast503) {
   // One thread, no backlog; a body that has just started is not yet judged, so its thread
-  // cannot be taken.
-  InProcessServer server(small_server(1, 0));
+  // cannot be taken. With one allowed origin, a page there can read the refusal.
+  ServerSetup setup = small_server(1, 0);
+  setup.config.cors_origins = {"https://app.example"};
+  InProcessServer server(setup);
   RawConnection busy(server.port());
   ASSERT_TRUE(busy.connected());
   busy.send_text(
@@ -202,6 +204,8 @@ TEST(SlowClients, ConnectionsBeyondCapacityGetAFast503) {
   EXPECT_NE(r.text.find("Retry-After: "), std::string::npos);
   EXPECT_NE(r.text.find("application/problem+json"), std::string::npos);
   EXPECT_NE(r.text.find("problem:overloaded\""), std::string::npos) << r.text;
+  EXPECT_NE(r.text.find("Access-Control-Allow-Origin: https://app.example\r\n"), std::string::npos)
+      << r.text;
   EXPECT_TRUE(r.closed);
 }
 

@@ -84,7 +84,10 @@ TEST(WebApp, CaptureGalleryAndRelightInChromium) {
     ASSERT_TRUE(r && r->status == 200) << id;
     EXPECT_EQ(body_json(r)["state"], "done") << id;
   }
-  EXPECT_EQ(body_json(c.Get(("/v1/captures/" + heic_id).c_str()))["photo"]["format"], "heif");
+  json heic_capture = body_json(c.Get(("/v1/captures/" + heic_id).c_str()));
+  EXPECT_EQ(heic_capture["photo"]["format"], "heif");
+  EXPECT_EQ(heic_capture["params"]["name"], "woven.heic");  // the page names captures by file
+  EXPECT_EQ(f["gallery_names"][0], "woven.heic");
   ASSERT_GE(f["gallery_ids"].size(), 2u);
   EXPECT_EQ(f["gallery_ids"][0], heic_id);
   EXPECT_EQ(f["gallery_ids"][1], jpeg_id);

@@ -191,6 +191,7 @@ try {
   await desk.waitForSelector('.card');
   await desk.waitForFunction(() => [...document.querySelectorAll('.card img')].length >= 2);
   findings.gallery_ids = await desk.$$eval('.card', (cards) => cards.map((c) => c.dataset.id));
+  findings.gallery_names = await desk.$$eval('.card .name', (names) => names.map((n) => n.textContent));
   await shot(desk, 'web-gallery.png');
 
   // ---- Phone: a touch screen, a narrow viewport ----

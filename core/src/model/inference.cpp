@@ -149,9 +149,11 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
     config.width = options.untrained_width;
     UNet net(config);
     net->initialize(options.untrained_seed);
+    // Names, not paths: descriptions reach API clients, who have no business with the
+    // server's file system.
     std::string description = "untrained " + describe_network(config) + " (seed " +
-                              std::to_string(options.untrained_seed) + "; no model at " + path +
-                              ")";
+                              std::to_string(options.untrained_seed) + "; no model " +
+                              std::filesystem::path(path).filename().string() + ")";
     return std::make_unique<NetworkPredictor>(std::move(net), false, std::move(description), device,
                                               options.bf16, options.symmetries);
   }
@@ -162,7 +164,9 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
     steps += " (" + std::to_string(info.steps_before) + " + " +
              std::to_string(info.training_steps) + " fine-tuning)";
   }
-  std::string description = describe_network(info.config) + ", " + steps + ", " + path;
+  std::string description = std::filesystem::path(path).stem().string() + ": " +
+                            describe_network(info.config) + ", " + steps;
+  if (!info.generator_version.empty()) description += ", data " + info.generator_version;
   return std::make_unique<NetworkPredictor>(std::move(net), true, std::move(description), device,
                                             options.bf16, options.symmetries);
 }

@@ -54,5 +54,7 @@ const std::set<std::string>& capture_values();
 const std::set<std::string>& capture_flags();
 
 std::string cli_usage();
+// The usage of one command (the whole usage for an unknown one).
+std::string command_usage(const std::string& command);
 
 }  // namespace flashmat::client

@@ -32,12 +32,21 @@ struct CaptureParams {
   // Forward passes averaged over turned/mirrored photos (1, 2, 4 or 8); absent: the server's
   // setting (flashmat-server --symmetries, 2 unless set). More passes, better maps, more time.
   std::optional<int> symmetries;
+  // A label for people (the web app sends the file name): 1-200 bytes of UTF-8 without
+  // control characters. Not part of the content digest: the same photo under another name
+  // is the same capture.
+  std::optional<std::string> name;
 
   bool operator==(const CaptureParams& other) const;
 };
 
 constexpr int kResolutionStep = 256;  // the network halves the input 8 times
 constexpr int kDefaultMaxResolution = 512;
+constexpr size_t kMaxCaptureNameBytes = 200;
+
+// A capture name made from any text (a file name): invalid UTF-8 and control characters
+// become '?', cut to kMaxCaptureNameBytes at a character boundary; nullopt when empty.
+std::optional<std::string> capture_name_from(const std::string& text);
 
 // Parameter names a capture accepts; anything else is refused so a typo cannot go unnoticed.
 const std::vector<std::string>& capture_param_names();
