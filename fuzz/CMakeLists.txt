@@ -1,8 +1,10 @@
 # libFuzzer targets (issue 18): a project of its own, built with Debian's clang, with ASan and
-# UBSan, from the same sources the service compiles. Nothing here needs LibTorch.
+# UBSan, from the same sources the service compiles.
 #   photo_fuzz        photo sniffing, header walk, decoding and preparation (core/src/photo)
 #   params_fuzz       capture request parameters (proto/src/params.cpp), with a round trip
 #   safetensors_fuzz  the safetensors header and layout checks (core/src/model/safetensors.cpp)
+#   dataset_fuzz      the paper's dataset format reader (core/src/maps/map_io.cpp); the only
+#                     target that links LibTorch (uninstrumented: the checks cover our code)
 # Build and run: fuzz/run.sh (see its header).
 cmake_minimum_required(VERSION 3.18)
 project(flashmat_fuzz CXX)
@@ -37,3 +39,10 @@ target_link_libraries(params_fuzz PRIVATE nlohmann_json::nlohmann_json -fsanitiz
 
 add_executable(safetensors_fuzz safetensors_fuzz.cpp ${root}/core/src/model/safetensors.cpp)
 target_link_libraries(safetensors_fuzz PRIVATE nlohmann_json::nlohmann_json -fsanitize=fuzzer)
+
+find_package(Torch REQUIRED)
+add_executable(dataset_fuzz dataset_fuzz.cpp ${root}/core/src/maps/map_io.cpp
+               ${root}/core/src/maps/svbrdf.cpp)
+target_include_directories(dataset_fuzz SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_compile_options(dataset_fuzz PRIVATE ${TORCH_CXX_FLAGS})
+target_link_libraries(dataset_fuzz PRIVATE ${TORCH_LIBRARIES} ${OpenCV_LIBS} -fsanitize=fuzzer)

@@ -5,7 +5,7 @@
 # usage: fuzz/run.sh [--runs N | --seconds S] [TARGET...]
 #   --seconds S   run each target for S seconds (default 30; what .ci/run uses)
 #   --runs N      run each target for N inputs (the bar: fuzz/run.sh --runs 1000000)
-#   TARGET        photo, params, safetensors (default: all three)
+#   TARGET        photo, params, safetensors, dataset (default: all four)
 # environment: FUZZ_BUILD (default build-fuzz), FUZZ_OUT (keep the grown corpora and any
 #   crashing input there; default a temporary folder, removed unless something crashed)
 # Exits non-zero when a target crashes, leaks, trips a sanitizer or times out on one input;
@@ -19,17 +19,17 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --runs) limit=(-runs="$2"); shift 2 ;;
     --seconds) limit=(-max_total_time="$2"); shift 2 ;;
-    photo|params|safetensors) targets+=("$1"); shift ;;
-    *) echo "usage: fuzz/run.sh [--runs N | --seconds S] [photo|params|safetensors...]" >&2; exit 2 ;;
+    photo|params|safetensors|dataset) targets+=("$1"); shift ;;
+    *) echo "usage: fuzz/run.sh [--runs N | --seconds S] [photo|params|safetensors|dataset...]" >&2; exit 2 ;;
   esac
 done
-[ ${#targets[@]} -gt 0 ] || targets=(photo params safetensors)
+[ ${#targets[@]} -gt 0 ] || targets=(photo params safetensors dataset)
 
 CXX=${CXX:-clang++} cmake -S "$root/fuzz" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
 cmake --build "$build" -j 2 > /dev/null
 
 out=${FUZZ_OUT:-$(mktemp -d)}
-declare -A max_len=([photo]=65536 [params]=512 [safetensors]=4096)
+declare -A max_len=([photo]=65536 [params]=512 [safetensors]=4096 [dataset]=65536)
 status=0
 for t in "${targets[@]}"; do
   mkdir -p "$out/$t/corpus" "$out/$t/crashes"

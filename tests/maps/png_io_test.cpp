@@ -123,6 +123,11 @@ TEST(PngIo, BadBytesAreRefused) {
   std::vector<uint8_t> bomb = png;  // IHDR claims 65535 x 65535
   for (size_t i = 16; i < 24; ++i) bomb[i] = (i % 4 < 2) ? 0x00 : 0xFF;
   EXPECT_EQ(error_code_of([&] { decode_png(bomb); }), ErrorCode::kImageTooLarge);
+  // Sides beyond the format's 2^31 - 1, whose product overflowed int64 (found by
+  // fuzz/dataset_fuzz.cpp): corrupt, not a wrapped-around small size.
+  std::vector<uint8_t> huge = png;
+  for (size_t i = 16; i < 24; ++i) huge[i] = 0xFF;
+  EXPECT_EQ(error_code_of([&] { decode_png(huge); }), ErrorCode::kCorruptImage);
 }
 
 TEST(PngIo, FilesRoundTripAndMissingFilesAreIoErrors) {

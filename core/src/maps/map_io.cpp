@@ -78,6 +78,10 @@ void check_png_header(const std::vector<uint8_t>& bytes, int64_t max_pixels) {
   if (width == 0 || height == 0) {
     throw Error(ErrorCode::kCorruptImage, "PNG image is corrupt: zero size");
   }
+  // The format caps each side at 2^31 - 1, which also keeps the product below 2^62.
+  if (width > 0x7fffffff || height > 0x7fffffff) {
+    throw Error(ErrorCode::kCorruptImage, "PNG image is corrupt: a side over 2^31 - 1");
+  }
   if (width * height > max_pixels) {
     throw Error(ErrorCode::kImageTooLarge,
                 "PNG declares " + std::to_string(width) + "x" + std::to_string(height) +
