@@ -57,7 +57,8 @@ for lib in libblas.so.3 liblapack.so.3; do
     $SUDO update-alternatives --set "$lib-$arch" "$cand" >/dev/null 2>&1 || true
   fi
 done
-# npm packages the tests use, pinned by the package-lock.json of tools/gltf and tools/web.
+# npm packages the tests use, pinned by the package-lock.json of tools/gltf, tools/openapi
+# and tools/web.
 # Debian's nodejs comes without npm (the npm package); NodeSource's bundles it, and conflicts
 # with that package.
 if ! command -v npm > /dev/null; then
@@ -67,6 +68,10 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 if [ ! -d "$root/tools/gltf/node_modules/gltf-validator" ]; then
   echo "install-deps: npm ci in tools/gltf (the glTF validator)"
   npm ci --prefix "$root/tools/gltf" --no-audit --no-fund --loglevel=error
+fi
+if [ ! -d "$root/tools/openapi/node_modules/@redocly/cli" ]; then
+  echo "install-deps: npm ci in tools/openapi (Redocly CLI, the API description's linter)"
+  npm ci --prefix "$root/tools/openapi" --no-audit --no-fund --loglevel=error
 fi
 if [ ! -d "$root/tools/web/node_modules/puppeteer-core" ]; then
   echo "install-deps: npm ci in tools/web (puppeteer-core, driving the system chromium)"

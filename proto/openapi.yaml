@@ -2,6 +2,7 @@ openapi: 3.1.0
 info:
   title: flashmat capture API
   version: 1.0.0
+  license: {name: MIT, identifier: MIT}
   summary: One phone flash photo of a flat material in, SVBRDF maps out.
   description: |
     Upload a photo of a flat material taken with the phone's flash, fronto-parallel. The server
@@ -79,9 +80,13 @@ security:
   - bearer: []
 tags:
   - name: captures
+    description: Upload photos, follow and list captures, delete them.
   - name: outputs
+    description: The maps, the network's input, previews, re-renders and exports of a done capture.
   - name: operations
+    description: Liveness, readiness, metrics and this document; no key needed.
   - name: web
+    description: The web app's pages, served from the server binary; no key needed.
 paths:
   /v1/captures:
     post:
@@ -420,14 +425,14 @@ paths:
     get:
       tags: [web]
       operationId: webRoot
-      summary: Redirects to the web app (/app/)
+      summary: Redirects to the web app (/app)
       security: [{}]
       responses:
         '302':
-          description: To /app/.
+          description: To /app.
           headers:
             Location: {schema: {type: string}}
-  /app/:
+  /app:
     get:
       tags: [web]
       operationId: webApp
@@ -549,7 +554,7 @@ components:
         detail: {type: string}
         instance: {type: string}
         request_id: {type: string}
-        parameter: {type: string, description: The offending parameter, when there is one.}
+        parameter: {type: string, description: 'The offending parameter, when there is one.'}
     Params:
       type: object
       properties:

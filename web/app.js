@@ -1,6 +1,6 @@
 // flashmat's web app: capture (upload a flash photo), gallery (the tenant's captures) and
 // material (maps, downloads, exports and the relighting viewer) pages over the REST API
-// (proto/openapi.yaml), served by flashmat-server under /app/. Plain ES modules, no build
+// (proto/openapi.yaml), served by flashmat-server at /app. Plain ES modules, no build
 // step and nothing fetched from elsewhere.
 //
 // API keys: on a keyed server the first 401 opens a dialog; the key is kept in localStorage

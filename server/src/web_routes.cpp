@@ -1,5 +1,5 @@
-// The web app's routes: GET / redirects to /app/, and /app/... serves the files of web/ that
-// the build embedded (web_assets.h). No API key: the pages hold no data; they ask for a key
+// The web app's routes: GET / redirects to /app (the page), and /app/FILE serves the files
+// of web/ that the build embedded (web_assets.h). No API key: the pages hold no data; they ask for a key
 // and send it with their API calls. A strict Content-Security-Policy keeps every script,
 // style and connection on this origin (the app fetches nothing from elsewhere).
 #include <map>
@@ -59,10 +59,10 @@ void serve_asset(const httplib::Request& req, httplib::Response& res, const std:
 void Service::Impl::register_web_routes() {
   route("GET", "/", false, [](const httplib::Request&, httplib::Response& res, const PathParams&) {
     res.status = 302;
-    res.set_header("Location", "/app/");
+    res.set_header("Location", "/app");
     res.set_header("Cache-Control", "no-cache");
   });
-  route("GET", "/app/", false,
+  route("GET", "/app", false,
         [](const httplib::Request& req, httplib::Response& res, const PathParams&) {
           serve_asset(req, res, "index.html");
         });

@@ -67,6 +67,21 @@ TEST(Contract, DocumentedRoutesAnswer) {
   }
 }
 
+TEST(Contract, OpenApiPassesRedoclyLint) {
+  // Redocly's recommended rules (tools/openapi): errors fail; warnings (operations with no 4xx,
+  // such as /healthz) are printed but allowed.
+  const std::string redocly =
+      std::string(FLASHMAT_SOURCE_DIR) + "/tools/openapi/node_modules/.bin/redocly";
+  ASSERT_TRUE(fsys::exists(redocly)) << "tools/openapi has no node_modules: deploy/install-deps.sh runs npm ci there";
+  TempDir dir;
+  auto lint = run_process({"/usr/bin/node", redocly, "lint",
+                           std::string(FLASHMAT_SOURCE_DIR) + "/proto/openapi.yaml", "--format=stylish"},
+                          dir, {"REDOCLY_TELEMETRY=off", "REDOCLY_SUPPRESS_UPDATE_NOTICE=true"},
+                          std::chrono::seconds(120));
+  EXPECT_EQ(lint.code, 0) << lint.out << lint.err;
+  EXPECT_EQ((lint.out + lint.err).find(" error "), std::string::npos) << lint.out << lint.err;
+}
+
 TEST(Contract, EveryProblemTypeIsDocumented) {
   const std::string& yaml = proto::openapi_yaml();
   for (const auto& def : server::problem_defs()) {

@@ -228,6 +228,19 @@ TEST_F(NginxFront, ProxiesTheApiOverHttpsEndToEnd) {
   EXPECT_EQ(c.Get("/metrics")->status, 200);  // 127.0.0.1 may scrape
   EXPECT_EQ(c.Get("/readyz")->status, 200);
   expect_problem(c.Get("/admin"), 404, "not-found");  // outside the API: nginx answers
+  // The web app goes through too: / redirects to the page, the page and its files load.
+  auto root = c.Get("/");
+  ASSERT_TRUE(root);
+  EXPECT_EQ(root->status, 302);
+  EXPECT_EQ(root->get_header_value("Location"), "/app");
+  auto page = c.Get("/app");
+  ASSERT_TRUE(page);
+  EXPECT_EQ(page->status, 200);
+  EXPECT_NE(page->body.find("/app/app.js"), std::string::npos);
+  auto script = c.Get("/app/viewer.js");
+  ASSERT_TRUE(script);
+  EXPECT_EQ(script->status, 200);
+  EXPECT_EQ(script->get_header_value("Content-Type"), "text/javascript; charset=utf-8");
 }
 
 TEST_F(NginxFront, PlainHttpRedirectsToHttps) {

@@ -73,7 +73,7 @@ TEST(WebApp, CaptureGalleryAndRelightInChromium) {
   EXPECT_TRUE(f["key_dialog_shown"].get<bool>());
   EXPECT_TRUE(f["key_stored"].get<bool>());
   EXPECT_TRUE(f["key_in_url"].empty()) << f["key_in_url"].dump();
-  EXPECT_EQ(f["root_redirects_to"], "/app/");
+  EXPECT_EQ(f["root_redirects_to"], "/app");
 
   // Both photos, JPEG and HEIC, went through the page to maps; the gallery lists them newest first.
   std::string jpeg_id = f["captures"]["jpeg"], heic_id = f["captures"]["heic"];

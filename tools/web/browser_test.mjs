@@ -50,7 +50,7 @@ async function shot(page, name, fullPage = true) {
 
 // Uploads `file` through the capture page; answers the key dialog if it opens. -> capture id.
 async function capture(page, file, screenshot) {
-  await page.goto(base + '/app/#/capture', { waitUntil: 'load' });
+  await page.goto(base + '/app#/capture', { waitUntil: 'load' });
   const input = await page.waitForSelector('#photo');
   await input.uploadFile(file);
   await page.waitForFunction(() => !document.querySelector('#upload').disabled);
@@ -165,7 +165,7 @@ try {
   // Page load to first relit frame, on a fresh load of the material page.
   const timing = await newPage({ width: 1280, height: 900 });
   await timing.evaluateOnNewDocument((key) => localStorage.setItem('flashmat.api-key', key), args.key);
-  await timing.goto(base + '/app/#/captures/' + id, { waitUntil: 'load' });
+  await timing.goto(base + '/app#/captures/' + id, { waitUntil: 'load' });
   await waitForViewer(timing);
   findings.first_frame_ms = await timing.evaluate(() => window.flashmat.firstFrameMs);
   await timing.close();
@@ -175,7 +175,7 @@ try {
   await waitForViewer(desk);
 
   // Errors as the API's problem details say them.
-  await desk.goto(base + '/app/#/capture', { waitUntil: 'load' });
+  await desk.goto(base + '/app#/capture', { waitUntil: 'load' });
   await (await desk.waitForSelector('#photo')).uploadFile(args.junk);
   await desk.waitForFunction(() => !document.querySelector('#upload').disabled);
   await desk.click('#upload');
@@ -187,7 +187,7 @@ try {
   findings.console_errors = findings.console_errors.filter((e) => !/status of (401|415)/.test(e));
 
   // Gallery, newest first.
-  await desk.goto(base + '/app/#/gallery', { waitUntil: 'load' });
+  await desk.goto(base + '/app#/gallery', { waitUntil: 'load' });
   await desk.waitForSelector('.card');
   await desk.waitForFunction(() => [...document.querySelectorAll('.card img')].length >= 2);
   findings.gallery_ids = await desk.$$eval('.card', (cards) => cards.map((c) => c.dataset.id));
@@ -197,11 +197,11 @@ try {
   // ---- Phone: a touch screen, a narrow viewport ----
   const phone = await newPage({ width: 390, height: 844, deviceScaleFactor: 2, isMobile: true, hasTouch: true });
   await phone.evaluateOnNewDocument((key) => localStorage.setItem('flashmat.api-key', key), args.key);
-  await phone.goto(base + '/app/#/capture', { waitUntil: 'load' });
+  await phone.goto(base + '/app#/capture', { waitUntil: 'load' });
   findings.phone.capture_input = await phone.$eval('#photo', (i) => ({ accept: i.accept, capture: i.getAttribute('capture') }));
   findings.phone.horizontal_overflow = await phone.evaluate(() => document.documentElement.scrollWidth > window.innerWidth);
   await shot(phone, 'web-phone-capture.png', false);
-  await phone.goto(base + '/app/#/captures/' + id, { waitUntil: 'load' });
+  await phone.goto(base + '/app#/captures/' + id, { waitUntil: 'load' });
   await waitForViewer(phone);
   const pbox = await (await phone.$('#viewer')).boundingBox();
   const before = await readFrame(phone);
