@@ -209,15 +209,22 @@ paths:
       - name: map
         in: path
         required: true
-        schema: {type: string, enum: [normal, diffuse, roughness, specular]}
+        schema: {type: string, enum: [normal, diffuse, roughness, specular, height, ao]}
     get:
       tags: [outputs]
       operationId: getMap
-      summary: One SVBRDF map as PNG
+      summary: One SVBRDF map, or a map derived from the normals, as PNG
       description: |
         8-bit PNG. normal: (n + 1) / 2, tangent space, +z out of the plane, OpenGL (+y up);
         diffuse and specular: albedo, sRGB-encoded as glTF expects; roughness: GGX roughness
         (alpha = r^2), linear grey.
+
+        Derived from the normal map on request: height, the surface integrated from the
+        normals (Frankot-Chellappa), 16-bit grey from its lowest (0) to its highest (65535)
+        point, the range in plane units (the plane is 2 units wide) in the
+        `Flashmat-Height-Range` header ("min max") and the PNG's `flashmat:height-range`
+        tEXt chunk; ao, ambient occlusion from that height, linear 8-bit grey (255 = open
+        sky). Both are also in maps.zip.
       parameters:
         - $ref: '#/components/parameters/IfNoneMatch'
       responses:
@@ -600,7 +607,7 @@ components:
         error: {$ref: '#/components/schemas/Problem'}
         links:
           type: object
-          description: self; once done also input, normal, diffuse, roughness, specular, zip, render, render_flash, render_raking, render_top.
+          description: self; once done also input, normal, diffuse, roughness, specular, height, ao, zip, render, render_flash, render_raking, render_top.
           additionalProperties: {type: string}
     CaptureList:
       type: object

@@ -1,5 +1,5 @@
 // flashmat's web app: capture (upload a flash photo), gallery (the tenant's captures) and
-// material (maps, downloads, exports and the relighting viewer) pages over the REST API
+// material (maps with height and AO, downloads, exports and the relighting viewer) pages over the REST API
 // (proto/openapi.yaml), served by flashmat-server at /app. Plain ES modules, no build
 // step and nothing fetched from elsewhere.
 //
@@ -399,7 +399,8 @@ async function materialPage(main, route, id) {
     return;
   }
   if (route.stale()) return;
-  const figures = [['input', links.input]].concat(MAPS.map((m) => [m, links[m]]));
+  const figures = [['input', links.input]].concat(MAPS.map((m) => [m, links[m]]),
+    ['height', 'ao'].filter((m) => links[m]).map((m) => [m, links[m]]));
   for (const [name, path] of figures) {
     const img = h('img', { alt: name + ' map', id: 'map-' + name });
     if (blobs[name]) img.src = blobUrl(blobs[name]);

@@ -11,6 +11,7 @@
 #include "flashmat/error.h"
 #include "flashmat/inference.h"
 #include "flashmat/map_io.h"
+#include "flashmat/relief.h"
 
 namespace flashmat::client {
 namespace {
@@ -39,6 +40,12 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
 
     fsys::create_directories(dir);
     write_maps(dir, p.maps);
+    // Height and AO from the normal map as written, as the server derives them.
+    const std::vector<uint8_t> normal_png = read_file_bytes(fsys::path(dir) / "normal.png");
+    const HeightPng height = height_png(normal_png);
+    write_file_atomic((fsys::path(dir) / "height.png").string(), height.png.data(), height.png.size());
+    const std::vector<uint8_t> ao = ambient_occlusion_png(normal_png);
+    write_file_atomic((fsys::path(dir) / "ao.png").string(), ao.data(), ao.size());
     PngOptions srgb;
     srgb.srgb = true;
     write_png(fsys::path(dir) / "input.png", p.input[0].clamp(0, 1), srgb);
@@ -46,6 +53,8 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
                                   {"params", params},
                                   {"model", predictor->description()},
                                   {"model_trained", predictor->trained()},
+                                  {"height_range_plane_units",
+                                   {height.min_plane_units, height.max_plane_units}},
                                   {"timings_ms",
                                    {{"prepare", p.timings.prepare_ms},
                                     {"inference", p.timings.inference_ms},

@@ -83,6 +83,7 @@ void download_capture(ApiClient& api, const proto::CaptureResource& c, const std
     write_file_atomic((fsys::path(dir) / name).string(), bytes.data(), bytes.size());
   };
   for (const auto& m : proto::map_names()) save(proto::map_path(c.id, m), m + ".png");
+  for (const auto& m : proto::derived_map_names()) save(proto::map_path(c.id, m), m + ".png");
   save(proto::input_path(c.id), "input.png");
   std::string text = json(c).dump(2);
   // capture.json last: its presence means the folder is complete.

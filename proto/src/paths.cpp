@@ -29,6 +29,11 @@ const std::vector<std::string>& map_names() {
   return names;
 }
 
+const std::vector<std::string>& derived_map_names() {
+  static const std::vector<std::string> names = {"height", "ao"};
+  return names;
+}
+
 const std::vector<std::string>& preview_names() {
   static const std::vector<std::string> names = {"flash", "raking", "top"};
   return names;
@@ -59,6 +64,7 @@ std::map<std::string, std::string> capture_links(const std::string& id, CaptureS
   if (state == CaptureState::kDone) {
     links["input"] = input_path(id);
     for (const auto& m : map_names()) links[m] = map_path(id, m);
+    for (const auto& m : derived_map_names()) links[m] = map_path(id, m);
     for (const auto& p : preview_names()) links["render_" + p] = preview_path(id, p);
     links["zip"] = zip_path(id);
     links["render"] = render_path(id);

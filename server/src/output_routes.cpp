@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "flashmat/export.h"
+#include "flashmat/relief.h"
 #include "flashmat/server/crypto.h"
 #include "flashmat/server/zip_writer.h"
 #include "service_impl.h"
@@ -105,9 +106,39 @@ void Service::Impl::register_output_routes() {
                     out->content_type.c_str());
   };
 
+  // Height and AO from the stored normals, made on request: deterministic, so their ETag
+  // follows from the normal map's.
+  auto serve_derived_map = [this](const httplib::Request& req, httplib::Response& res,
+                                  const std::string& id, const std::string& map) {
+    check_query(req, {});
+    CaptureRecord r = find_capture(id);
+    require_done(r, config.retry_after_s);
+    if (derived_not_modified(req, res, id, map + ".png v1", {map_output("normal")})) return;
+    auto normal = store.output(id, map_output("normal"));
+    if (!normal) throw ApiError("not-found", "capture " + id + " has no normal map");
+    std::vector<uint8_t> png;
+    if (map == "height") {
+      HeightPng h = height_png(normal->bytes);
+      char range[80];
+      std::snprintf(range, sizeof range, "%.6g %.6g", h.min_plane_units, h.max_plane_units);
+      res.set_header("Flashmat-Height-Range", range);
+      png = std::move(h.png);
+    } else {
+      png = ambient_occlusion_png(normal->bytes);
+    }
+    res.status = 200;
+    res.set_content(reinterpret_cast<const char*>(png.data()), png.size(), "image/png");
+  };
+
   route("GET", "/v1/captures/{id}/maps/{map}.png", true,
-        [serve_output](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
-          require_known(proto::map_names(), p.at(1), "map");
+        [serve_output, serve_derived_map](const httplib::Request& req, httplib::Response& res,
+                                          const PathParams& p) {
+          const auto& derived = proto::derived_map_names();
+          if (std::find(derived.begin(), derived.end(), p.at(1)) != derived.end())
+            return serve_derived_map(req, res, p.at(0), p.at(1));
+          std::vector<std::string> known = proto::map_names();
+          known.insert(known.end(), derived.begin(), derived.end());
+          require_known(known, p.at(1), "map");
           serve_output(req, res, p.at(0), map_output(p.at(1)));
         });
 
@@ -131,13 +162,18 @@ void Service::Impl::register_output_routes() {
           std::vector<std::string> names;
           for (const auto& m : proto::map_names()) names.push_back(map_output(m));
           names.push_back(kInputOutput);
-          if (derived_not_modified(req, res, id, "maps.zip v1", names)) return;
+          if (derived_not_modified(req, res, id, "maps.zip v2", names)) return;
           ZipWriter zip;
+          std::vector<uint8_t> normal;
           for (const auto& n : names) {
             auto out = store.output(id, n);
             if (!out) throw ApiError("not-found", "capture " + id + " has no " + n);
             zip.add(n, out->bytes);
+            if (n == map_output("normal")) normal = out->bytes;
           }
+          HeightPng height = height_png(normal);
+          zip.add("height.png", height.png);
+          zip.add("ao.png", ambient_occlusion_png(normal));
           nlohmann::json description = {
               {"capture", resource(r)},
               {"maps",
@@ -147,13 +183,18 @@ void Service::Impl::register_output_routes() {
                 {"diffuse.png", "diffuse albedo, sRGB-encoded (as glTF expects), 8-bit RGB"},
                 {"roughness.png", "GGX roughness r (alpha = r^2), linear, 8-bit grey"},
                 {"specular.png", "specular albedo (Fresnel F0), sRGB-encoded, 8-bit RGB"},
+                {"height.png",
+                 "height integrated from the normals (Frankot-Chellappa), 16-bit grey over "
+                 "height_range_plane_units (0 = lowest); the plane is 2 units wide"},
+                {"ao.png", "ambient occlusion from that height, linear, 8-bit grey (1 = open)"},
                 {"input.png",
                  "the network's input: the photo cropped to the 50 degree field "
                  "of view and resized, sRGB-encoded for display"}}},
               {"brdf",
                "Cook-Torrance with GGX distribution, Schlick-GGX masking and Schlick "
                "Fresnel (Deschaintre et al. 2018)"},
-              {"plane", "the material plane spans [-1,1]^2; row 0 is +y"}};
+              {"plane", "the material plane spans [-1,1]^2; row 0 is +y"},
+              {"height_range_plane_units", {height.min_plane_units, height.max_plane_units}}};
           zip.add("capture.json", description.dump(2));
           auto bytes = zip.finish();
           res.status = 200;

@@ -1,5 +1,7 @@
 // End to end through a real server (fake engine) and a real HTTP client: upload, wait,
 // download, list, delete, ETags, idempotency, deduplication.
+#include <sstream>
+
 #include "../export/gltf_validator.h"
 #include "../photo/heic_encode.h"
 #include "test_support.h"
@@ -156,11 +158,44 @@ TEST(CaptureApi, ZipHoldsMapsInputAndDescription) {
   std::vector<std::string> names;
   for (const auto& e : entries) names.push_back(e.name);
   EXPECT_EQ(names, (std::vector<std::string>{"normal.png", "diffuse.png", "roughness.png",
-                                             "specular.png", "input.png", "capture.json"}));
+                                             "specular.png", "input.png", "height.png", "ao.png",
+                                             "capture.json"}));
   EXPECT_EQ(entries[1].data, c.Get(proto::map_path(id, "diffuse").c_str())->body);
+  EXPECT_EQ(entries[5].data, c.Get(proto::map_path(id, "height").c_str())->body);
   json description = json::parse(entries.back().data);
   EXPECT_EQ(description["capture"]["id"], id);
   EXPECT_TRUE(description["maps"].contains("normal.png"));
+  EXPECT_TRUE(description["maps"].contains("height.png"));
+  EXPECT_EQ(description["height_range_plane_units"].size(), 2u);
+}
+
+TEST(CaptureApi, HeightAndAoAreDerivedFromTheNormals) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string id = capture_id(upload(c, jpeg_photo(8)));
+  json done = wait_capture(c, id);
+  ASSERT_EQ(done["state"], "done");
+  EXPECT_EQ(done["links"]["height"], proto::map_path(id, "height"));
+  EXPECT_EQ(done["links"]["ao"], proto::map_path(id, "ao"));
+  auto height = c.Get(proto::map_path(id, "height").c_str());
+  ASSERT_EQ(height->status, 200) << height->body;
+  EXPECT_EQ(height->get_header_value("Content-Type"), "image/png");
+  cv::Mat h = cv::imdecode(std::vector<uint8_t>(height->body.begin(), height->body.end()),
+                           cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(h.type(), CV_16UC1);
+  EXPECT_EQ(h.cols, 256);
+  std::istringstream range(height->get_header_value("Flashmat-Height-Range"));
+  double lo = 1, hi = -1;
+  range >> lo >> hi;
+  EXPECT_LE(lo, hi) << height->get_header_value("Flashmat-Height-Range");
+  auto ao = c.Get(proto::map_path(id, "ao").c_str());
+  ASSERT_EQ(ao->status, 200);
+  cv::Mat a = decode(ao->body);
+  EXPECT_EQ(a.cols, 256);
+  // Deterministic, with an ETag that follows the normals: a revalidation is a 304.
+  httplib::Headers again = {{"If-None-Match", height->get_header_value("ETag")}};
+  EXPECT_EQ(c.Get(proto::map_path(id, "height").c_str(), again)->status, 304);
+  EXPECT_NE(height->get_header_value("ETag"), ao->get_header_value("ETag"));
 }
 
 TEST(CaptureApi, OutputsHaveStrongEtagsAndAnswer304) {

@@ -24,7 +24,8 @@ TEST(Cli, UploadWaitDownloadStatusListDelete) {
   ASSERT_EQ(up.code, 0) << up.err;
   EXPECT_NE(up.out.find("done"), std::string::npos) << up.out;
   for (const char* f :
-       {"normal.png", "diffuse.png", "roughness.png", "specular.png", "input.png", "capture.json"})
+       {"normal.png", "diffuse.png", "roughness.png", "specular.png", "height.png", "ao.png",
+        "input.png", "capture.json"})
     EXPECT_TRUE(fsys::exists(dir.path() / "out" / "tile" / f)) << f;
   std::string id = json::parse(read_file(dir / "out/tile/capture.json"))["id"];
 
@@ -352,7 +353,8 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("(untrained model)"), std::string::npos) << r.out;
   for (const char* f :
-       {"normal.png", "diffuse.png", "roughness.png", "specular.png", "input.png", "capture.json"})
+       {"normal.png", "diffuse.png", "roughness.png", "specular.png", "height.png", "ao.png",
+        "input.png", "capture.json"})
     EXPECT_TRUE(fsys::exists(dir.path() / "out" / f)) << f;
   EXPECT_EQ(decode(read_file(dir / "out/normal.png")).cols, 256);
   EXPECT_EQ(json::parse(read_file(dir / "out/capture.json"))["model_trained"], false);

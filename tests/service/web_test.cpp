@@ -92,6 +92,9 @@ TEST(WebApp, CaptureGalleryAndRelightInChromium) {
   EXPECT_EQ(f["gallery_ids"][0], heic_id);
   EXPECT_EQ(f["gallery_ids"][1], jpeg_id);
 
+  // The material page shows the photo, the four maps, height and AO.
+  EXPECT_EQ(f["maps_shown"], json({"map-input", "map-normal", "map-diffuse", "map-roughness",
+                                   "map-specular", "map-height", "map-ao"}));
   // The viewer renders what the server renders, for three lights (the bar: RMSE 0.02).
   ASSERT_EQ(f["rmse"].size(), 3u);
   for (const auto& m : f["rmse"]) {

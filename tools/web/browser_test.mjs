@@ -140,7 +140,11 @@ try {
   findings.captures.jpeg = id;
   findings.key_stored = (await desk.evaluate(() => localStorage.getItem('flashmat.api-key'))) === args.key;
   await waitForViewer(desk);
-  await desk.waitForFunction(() => [...document.querySelectorAll('.maps img')].every((i) => i.complete && i.naturalWidth > 0));
+  await desk.waitForFunction(() => {
+    const imgs = [...document.querySelectorAll('.maps img')];
+    return imgs.length === 7 && imgs.every((i) => i.complete && i.naturalWidth > 0);
+  });
+  findings.maps_shown = await desk.$$eval('.maps img', (imgs) => imgs.map((i) => i.id));
 
   // The light follows the mouse.
   const box = await (await desk.$('#viewer')).boundingBox();

@@ -135,6 +135,9 @@ struct Readiness {
 
 // The four maps, in the order the network produces them.
 const std::vector<std::string>& map_names();      // normal, diffuse, roughness, specular
+// Maps derived from the stored normals on request (core relief.h): height (16-bit grey, its
+// range in plane units in a tEXt chunk), ao (ambient occlusion, 8-bit grey).
+const std::vector<std::string>& derived_map_names();
 const std::vector<std::string>& preview_names();  // flash, raking, top
 const std::vector<std::string>& export_formats();  // glb
 

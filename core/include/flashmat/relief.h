@@ -1,0 +1,66 @@
+// Relief and tiling for a capture's maps, torch-free (OpenCV): a height map integrated from
+// the normals, ambient occlusion from that height, and seamless tiling of a whole map set.
+// Conventions are the maps' own (docs/conventions.md): normals (n+1)/2, OpenGL (+Y up the
+// image), the material plane [-1,1]^2, so one texel of a W-wide map is 2/W plane units.
+//
+// - Height: Frankot-Chellappa, the least-squares surface whose gradients best match the
+//   normals' slopes (dz/dx = -nx/nz, dz/dy = -ny/nz), solved in the Fourier domain over the
+//   map mirrored to 2W x 2H (so a map that does not tile gets no wrap-around artefacts).
+//   Heights are in plane units with mean 0; a 1 m glb plane is 2 plane units wide.
+// - Ambient occlusion: the share of the hemisphere above each texel that the height field
+//   does not hide, from horizon angles along 16 directions out to a radius in texels.
+// - Tiling: each map cross-faded with itself rolled by half its size, first along x, then
+//   along y, with weights that reach 1 at the edges: opposite edges then come from
+//   neighbouring texels, so the map wraps without a seam. The price is a softer blend band
+//   near the edges; normals are renormalised after blending.
+// Functions are pure and thread-safe. Bad input throws flashmat::Error (kInvalidArgument for
+// wrong shapes, kCorruptImage for PNGs that do not decode).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <vector>
+
+namespace flashmat {
+
+// unit_normals: CV_32FC3, channels (x, y, z) in the maps' convention, z > 0.
+// -> CV_32FC1 height in plane units, mean 0.
+cv::Mat height_from_normals(const cv::Mat& unit_normals);
+
+struct AoOptions {
+  int radius_texels = 24;  // how far a texel looks for what occludes it; 1-256
+  int directions = 16;     // azimuths sampled; 4-64
+};
+
+// height: CV_32FC1 in plane units (as from height_from_normals); texel_size: plane units per
+// texel (2 / width for a capture's maps). -> CV_32FC1 in [0, 1], 1 = nothing occludes.
+cv::Mat ambient_occlusion(const cv::Mat& height, double texel_size, const AoOptions& options = {});
+
+// Any map (CV_32F, 1-4 channels, at least 8x8) made to wrap around without a seam (above).
+// `renormalise`: the channels are encoded normals ((n+1)/2); they are renormalised after the
+// blend.
+cv::Mat make_tileable(const cv::Mat& map, bool renormalise);
+
+// The mean jump across the wrap-around edges over the mean step between neighbouring texels
+// (both horizontal and vertical, all channels): ~1 for a map that tiles, well above 1 for one
+// that does not (issue 16's criterion is <= 1.2).
+double seam_ratio(const cv::Mat& map);
+
+// ---- On stored map PNGs ------------------------------------------------------------------
+
+// normal.png as stored -> unit normals (CV_32FC3, x y z).
+cv::Mat decode_normal_png(const std::vector<uint8_t>& png);
+
+struct HeightPng {
+  std::vector<uint8_t> png;  // 16-bit grey, 0 = lowest, 65535 = highest
+  double min_plane_units = 0, max_plane_units = 0;  // what 0 and 65535 stand for
+};
+// The height of a stored normal map, as a 16-bit PNG over its own range (recorded in the PNG's
+// tEXt chunk "flashmat:height-range" as "min max" plane units, and returned).
+HeightPng height_png(const std::vector<uint8_t>& normal_png);
+// Ambient occlusion of a stored normal map (through its height) as an 8-bit grey PNG.
+std::vector<uint8_t> ambient_occlusion_png(const std::vector<uint8_t>& normal_png,
+                                           const AoOptions& options = {});
+
+}  // namespace flashmat

@@ -1,0 +1,266 @@
+// Height, ambient occlusion and seamless tiling; see relief.h for the methods.
+#include "flashmat/relief.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <string>
+
+#include "flashmat/error.h"
+
+namespace flashmat {
+namespace {
+
+constexpr double kTwoPi = 6.283185307179586;
+constexpr float kMinNormalZ = 0.1f;  // steeper than ~84 degrees is treated as 84 degrees
+
+void require(bool ok, const char* what) {
+  if (!ok) throw Error(ErrorCode::kInvalidArgument, what);
+}
+
+double smoothstep(double e0, double e1, double x) {
+  double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
+  return t * t * (3 - 2 * t);
+}
+
+// `m` rolled by (dx, dy) texels with wrap-around: out(y, x) = m((y - dy) mod H, (x - dx) mod W).
+cv::Mat roll(const cv::Mat& m, int dx, int dy) {
+  cv::Mat out(m.size(), m.type());
+  const int w = m.cols, h = m.rows;
+  dx = ((dx % w) + w) % w;
+  dy = ((dy % h) + h) % h;
+  for (int y = 0; y < h; ++y) {
+    const int sy = (y - dy + h) % h;
+    const uchar* src = m.ptr(sy);
+    uchar* dst = out.ptr(y);
+    const size_t px = m.elemSize();
+    // Two contiguous runs per row.
+    std::copy(src + (w - dx) * px, src + w * px, dst);
+    std::copy(src, src + (w - dx) * px, dst + dx * px);
+  }
+  return out;
+}
+
+// Cross-fade with the half-rolled copy along one axis, weight 1 at that axis' edges.
+cv::Mat blend_half_roll(const cv::Mat& m, bool along_x) {
+  const int n = along_x ? m.cols : m.rows;
+  cv::Mat rolled = along_x ? roll(m, n / 2, 0) : roll(m, 0, n / 2);
+  std::vector<float> weight(n);
+  for (int i = 0; i < n; ++i) {
+    const double t = std::abs(2.0 * (i + 0.5) / n - 1.0);  // 0 at the centre, 1 - 1/n at edges
+    weight[i] = float(smoothstep(0.4, 1.0 - 1.0 / n, t));
+  }
+  cv::Mat out(m.size(), m.type());
+  const int c = m.channels();
+  for (int y = 0; y < m.rows; ++y) {
+    const float* a = m.ptr<float>(y);
+    const float* b = rolled.ptr<float>(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < m.cols; ++x) {
+      const float w = weight[along_x ? x : y];
+      for (int k = 0; k < c; ++k) o[x * c + k] = a[x * c + k] * (1 - w) + b[x * c + k] * w;
+    }
+  }
+  return out;
+}
+
+uint32_t crc32(const uint8_t* data, size_t n, uint32_t crc = 0) {
+  crc = ~crc;
+  for (size_t i = 0; i < n; ++i) {
+    crc ^= data[i];
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+  }
+  return ~crc;
+}
+
+// A tEXt chunk inserted right after IHDR (PNG signature 8 bytes + IHDR chunk 25 bytes).
+std::vector<uint8_t> with_text_chunk(const std::vector<uint8_t>& png, const std::string& keyword,
+                                     const std::string& text) {
+  std::vector<uint8_t> chunk;
+  const std::string data = keyword + '\0' + text;
+  const uint32_t len = uint32_t(data.size());
+  for (int i = 3; i >= 0; --i) chunk.push_back(uint8_t(len >> (8 * i)));
+  const size_t type_at = chunk.size();
+  chunk.insert(chunk.end(), {'t', 'E', 'X', 't'});
+  chunk.insert(chunk.end(), data.begin(), data.end());
+  const uint32_t crc = crc32(chunk.data() + type_at, chunk.size() - type_at);
+  for (int i = 3; i >= 0; --i) chunk.push_back(uint8_t(crc >> (8 * i)));
+  if (png.size() < 33) throw std::runtime_error("not a PNG from imencode");
+  std::vector<uint8_t> out(png.size() + chunk.size());
+  std::memcpy(out.data(), png.data(), 33);
+  std::memcpy(out.data() + 33, chunk.data(), chunk.size());
+  std::memcpy(out.data() + 33 + chunk.size(), png.data() + 33, png.size() - 33);
+  return out;
+}
+
+std::vector<uint8_t> encode(const cv::Mat& m) {
+  std::vector<uint8_t> out;
+  if (!cv::imencode(".png", m, out)) throw std::runtime_error("PNG encoding failed");
+  return out;
+}
+
+}  // namespace
+
+cv::Mat height_from_normals(const cv::Mat& normals) {
+  require(normals.type() == CV_32FC3 && normals.rows >= 2 && normals.cols >= 2,
+          "height_from_normals: normals must be CV_32FC3, at least 2x2");
+  const int w = normals.cols, h = normals.rows, w2 = 2 * w, h2 = 2 * h;
+  // Slopes per texel: along +x (columns) and along +row (down the image, i.e. -y).
+  cv::Mat p(h, w, CV_32F), q(h, w, CV_32F);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
+      const float nz = std::max(n[2], kMinNormalZ);
+      p.at<float>(y, x) = -n[0] / nz * (2.0f / w);
+      q.at<float>(y, x) = n[1] / nz * (2.0f / h);
+    }
+  // Even mirror extension of the height: p flips sign in x-mirrored copies, q in y-mirrored.
+  cv::Mat p2(h2, w2, CV_32F), q2(h2, w2, CV_32F);
+  for (int y = 0; y < h2; ++y)
+    for (int x = 0; x < w2; ++x) {
+      const bool mx = x >= w, my = y >= h;
+      const int sx = mx ? w2 - 1 - x : x, sy = my ? h2 - 1 - y : y;
+      p2.at<float>(y, x) = (mx ? -1.f : 1.f) * p.at<float>(sy, sx);
+      q2.at<float>(y, x) = (my ? -1.f : 1.f) * q.at<float>(sy, sx);
+    }
+  cv::Mat fp, fq;
+  cv::dft(p2, fp, cv::DFT_COMPLEX_OUTPUT);
+  cv::dft(q2, fq, cv::DFT_COMPLEX_OUTPUT);
+  cv::Mat fz(h2, w2, CV_32FC2);
+  for (int ky = 0; ky < h2; ++ky) {
+    const double wy = kTwoPi * (ky < h2 / 2 ? ky : ky - h2) / h2;
+    for (int kx = 0; kx < w2; ++kx) {
+      const double wx = kTwoPi * (kx < w2 / 2 ? kx : kx - w2) / w2;
+      const double d = wx * wx + wy * wy;
+      const cv::Vec2f a = fp.at<cv::Vec2f>(ky, kx), b = fq.at<cv::Vec2f>(ky, kx);
+      // P = j wx Z, Q = j wy Z  =>  least squares Z = -j (wx P + wy Q) / (wx^2 + wy^2).
+      const double re = wx * a[0] + wy * b[0], im = wx * a[1] + wy * b[1];
+      fz.at<cv::Vec2f>(ky, kx) = d > 0 ? cv::Vec2f(float(im / d), float(-re / d)) : cv::Vec2f(0, 0);
+    }
+  }
+  cv::Mat z2;
+  cv::idft(fz, z2, cv::DFT_REAL_OUTPUT | cv::DFT_SCALE);
+  cv::Mat z = z2(cv::Rect(0, 0, w, h)).clone();
+  z -= cv::mean(z)[0];
+  return z;
+}
+
+cv::Mat ambient_occlusion(const cv::Mat& height, double texel_size, const AoOptions& o) {
+  require(height.type() == CV_32FC1 && !height.empty(), "ambient_occlusion: height must be CV_32FC1");
+  require(texel_size > 0, "ambient_occlusion: texel_size must be positive");
+  require(o.radius_texels >= 1 && o.radius_texels <= 256, "ambient_occlusion: radius_texels not in [1, 256]");
+  require(o.directions >= 4 && o.directions <= 64, "ambient_occlusion: directions not in [4, 64]");
+  const int w = height.cols, h = height.rows;
+  std::vector<int> steps;  // dense near the texel, sparser further out
+  for (int s = 1; s <= o.radius_texels; s += std::max(1, s / 4)) steps.push_back(s);
+  std::vector<cv::Point2f> dirs;
+  for (int d = 0; d < o.directions; ++d)
+    dirs.emplace_back(float(std::cos(kTwoPi * d / o.directions)), float(std::sin(kTwoPi * d / o.directions)));
+  cv::Mat ao(h, w, CV_32F);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float h0 = height.at<float>(y, x);
+      double hidden = 0;
+      for (const auto& dir : dirs) {
+        double horizon = 0;  // sine of the highest elevation seen in this direction
+        for (int s : steps) {
+          const int sx = std::clamp(int(std::lround(x + dir.x * s)), 0, w - 1);
+          const int sy = std::clamp(int(std::lround(y + dir.y * s)), 0, h - 1);
+          const double dh = height.at<float>(sy, sx) - h0;
+          if (dh <= 0) continue;
+          const double dist = s * texel_size;
+          horizon = std::max(horizon, dh / std::sqrt(dh * dh + dist * dist));
+        }
+        hidden += horizon;  // cosine-weighted: a horizon at elevation e hides sin(e)
+      }
+      ao.at<float>(y, x) = float(1.0 - hidden / dirs.size());
+    }
+  return ao;
+}
+
+cv::Mat make_tileable(const cv::Mat& map, bool renormalise) {
+  require(map.depth() == CV_32F && map.channels() >= 1 && map.channels() <= 4 && map.rows >= 8 &&
+              map.cols >= 8,
+          "make_tileable: map must be CV_32F with 1-4 channels, at least 8x8");
+  cv::Mat out = blend_half_roll(blend_half_roll(map, true), false);
+  if (renormalise) {
+    require(map.channels() == 3, "make_tileable: only 3-channel maps hold normals");
+    for (int y = 0; y < out.rows; ++y)
+      for (int x = 0; x < out.cols; ++x) {
+        cv::Vec3f& e = out.at<cv::Vec3f>(y, x);
+        cv::Vec3f n(e[0] * 2 - 1, e[1] * 2 - 1, e[2] * 2 - 1);
+        const float len = float(cv::norm(n));
+        n = len > 1e-6f ? n / len : cv::Vec3f(0, 0, 1);
+        e = cv::Vec3f((n[0] + 1) / 2, (n[1] + 1) / 2, (n[2] + 1) / 2);
+      }
+  }
+  return out;
+}
+
+double seam_ratio(const cv::Mat& map) {
+  require(map.depth() == CV_32F && map.rows >= 2 && map.cols >= 2, "seam_ratio: map must be CV_32F");
+  const int w = map.cols, h = map.rows, c = map.channels();
+  double wrap = 0, step = 0;
+  long wraps = 0, steps = 0;
+  for (int y = 0; y < h; ++y) {
+    const float* row = map.ptr<float>(y);
+    for (int k = 0; k < c; ++k) {
+      wrap += std::abs(row[k] - row[(w - 1) * c + k]);
+      ++wraps;
+      for (int x = 0; x + 1 < w; ++x, ++steps) step += std::abs(row[(x + 1) * c + k] - row[x * c + k]);
+    }
+  }
+  const float* top = map.ptr<float>(0);
+  const float* bottom = map.ptr<float>(h - 1);
+  for (int i = 0; i < w * c; ++i, ++wraps) wrap += std::abs(top[i] - bottom[i]);
+  for (int y = 0; y + 1 < h; ++y) {
+    const float* a = map.ptr<float>(y);
+    const float* b = map.ptr<float>(y + 1);
+    for (int i = 0; i < w * c; ++i, ++steps) step += std::abs(b[i] - a[i]);
+  }
+  const double mean_step = step / steps;
+  return mean_step > 0 ? (wrap / wraps) / mean_step : (wrap > 0 ? INFINITY : 1.0);
+}
+
+cv::Mat decode_normal_png(const std::vector<uint8_t>& png) {
+  cv::Mat m = png.empty() ? cv::Mat() : cv::imdecode(png, cv::IMREAD_UNCHANGED);
+  if (m.empty() || (m.channels() != 3 && m.channels() != 4))
+    throw Error(ErrorCode::kCorruptImage, "the normal map does not decode as an RGB PNG");
+  if (m.channels() == 4) cv::cvtColor(m, m, cv::COLOR_BGRA2BGR);
+  cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
+  cv::Mat f;
+  m.convertTo(f, CV_32F, m.depth() == CV_16U ? 2.0 / 65535 : 2.0 / 255, -1.0);
+  for (int y = 0; y < f.rows; ++y)
+    for (int x = 0; x < f.cols; ++x) {
+      cv::Vec3f& n = f.at<cv::Vec3f>(y, x);
+      const float len = float(cv::norm(n));
+      n = len > 0.01f ? n / len : cv::Vec3f(0, 0, 1);  // mid-grey has no direction
+    }
+  return f;
+}
+
+HeightPng height_png(const std::vector<uint8_t>& normal_png) {
+  const cv::Mat z = height_from_normals(decode_normal_png(normal_png));
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(z, &lo, &hi);
+  cv::Mat q;
+  z.convertTo(q, CV_16U, hi > lo ? 65535.0 / (hi - lo) : 0.0, hi > lo ? -lo * 65535.0 / (hi - lo) : 0.0);
+  char range[64];
+  std::snprintf(range, sizeof range, "%.9g %.9g", lo, hi);
+  return {with_text_chunk(encode(q), "flashmat:height-range", range), lo, hi};
+}
+
+std::vector<uint8_t> ambient_occlusion_png(const std::vector<uint8_t>& normal_png,
+                                           const AoOptions& options) {
+  const cv::Mat n = decode_normal_png(normal_png);
+  const cv::Mat ao = ambient_occlusion(height_from_normals(n), 2.0 / n.cols, options);
+  cv::Mat q;
+  ao.convertTo(q, CV_8U, 255.0);
+  return encode(q);
+}
+
+}  // namespace flashmat

@@ -1,0 +1,158 @@
+// Height, ambient occlusion and tiling (relief.h) on maps with known answers: surfaces whose
+// normals are computed analytically, a pit, and a map that does not tile.
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "flashmat/error.h"
+#include "flashmat/relief.h"
+
+namespace flashmat {
+namespace {
+
+// Unit normals of a height field given in plane units (the plane is [-1,1]^2, +y up).
+template <typename F>
+cv::Mat normals_of(int size, F height, cv::Mat* truth = nullptr) {
+  cv::Mat n(size, size, CV_32FC3), z(size, size, CV_32F);
+  const double t = 2.0 / size, e = 1e-4;
+  for (int r = 0; r < size; ++r)
+    for (int c = 0; c < size; ++c) {
+      const double x = -1 + (c + 0.5) * t, y = 1 - (r + 0.5) * t;
+      const double hx = (height(x + e, y) - height(x - e, y)) / (2 * e);
+      const double hy = (height(x, y + e) - height(x, y - e)) / (2 * e);
+      cv::Vec3f v(float(-hx), float(-hy), 1.f);
+      n.at<cv::Vec3f>(r, c) = v / float(cv::norm(v));
+      z.at<float>(r, c) = float(height(x, y));
+    }
+  if (truth) *truth = z - cv::mean(z)[0];
+  return n;
+}
+
+double rms(const cv::Mat& m) { return std::sqrt(cv::mean(m.mul(m))[0]); }
+
+int code_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return int(e.code());
+  }
+  return -1;
+}
+
+TEST(Relief, HeightRecoversAKnownSurface) {
+  // A bump, a ramp (not periodic: the mirrored solve must not wrap it) and ripples.
+  auto surface = [](double x, double y) {
+    return 0.08 * std::exp(-(x * x + y * y) / 0.1) + 0.03 * x - 0.02 * y +
+           0.01 * std::sin(9 * x) * std::cos(7 * y);
+  };
+  cv::Mat truth;
+  cv::Mat z = height_from_normals(normals_of(128, surface, &truth));
+  ASSERT_EQ(z.size(), truth.size());
+  EXPECT_NEAR(cv::mean(z)[0], 0.0, 1e-6);
+  const double error = rms(z - truth), amplitude = rms(truth);
+  EXPECT_LT(error, 0.05 * amplitude) << "height error " << error << " vs amplitude " << amplitude;
+  // The bump is up, in plane units: its top stands ~0.08 above its surroundings.
+  EXPECT_GT(z.at<float>(64, 64) - z.at<float>(64, 20), 0.05);
+}
+
+TEST(Relief, FlatNormalsAreFlatAndUnoccluded) {
+  cv::Mat n(32, 32, CV_32FC3, cv::Scalar(0, 0, 1));
+  cv::Mat z = height_from_normals(n);
+  double lo, hi;
+  cv::minMaxLoc(z, &lo, &hi);
+  EXPECT_LT(std::max(std::abs(lo), std::abs(hi)), 1e-6);
+  cv::Mat ao = ambient_occlusion(z, 2.0 / 32);
+  cv::minMaxLoc(ao, &lo, &hi);
+  EXPECT_FLOAT_EQ(float(lo), 1.f);
+}
+
+TEST(Relief, APitIsOccludedAndItsRimIsNot) {
+  auto pit = [](double x, double y) { return -0.2 * std::exp(-(x * x + y * y) / 0.02); };
+  cv::Mat truth;
+  normals_of(96, pit, &truth);
+  cv::Mat ao = ambient_occlusion(truth, 2.0 / 96);
+  const float centre = ao.at<float>(48, 48), far = ao.at<float>(5, 5);
+  EXPECT_LT(centre, 0.8f);
+  EXPECT_GT(far, 0.98f);
+  double lo, hi;
+  cv::minMaxLoc(ao, &lo, &hi);
+  EXPECT_GE(lo, 0.0);
+  EXPECT_LE(hi, 1.0);
+}
+
+TEST(Relief, TileableMapsWrapWithoutASeam) {
+  // A gradient with noise: nothing about it tiles.
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.f, 0.02f);
+  cv::Mat m(64, 80, CV_32FC3);
+  for (int y = 0; y < m.rows; ++y)
+    for (int x = 0; x < m.cols; ++x)
+      m.at<cv::Vec3f>(y, x) = cv::Vec3f(0.2f + 0.6f * x / m.cols + noise(rng),
+                                        0.3f + 0.5f * y / m.rows + noise(rng), 0.5f + noise(rng));
+  EXPECT_GT(seam_ratio(m), 3.0);
+  cv::Mat t = make_tileable(m, false);
+  EXPECT_LE(seam_ratio(t), 1.2) << "the issue's criterion";
+  // The centre is the original (its blend weight is 0).
+  EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 40) - m.at<cv::Vec3f>(32, 40)), 0.0);
+  // An edge texel on the centre row is the original's centre column (weight 1 at the edge),
+  // so the left and right edges meet as neighbouring columns did.
+  EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 0) - m.at<cv::Vec3f>(32, 40)), 0.0);
+  EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 79) - m.at<cv::Vec3f>(32, 39)), 0.0);
+
+  // Normals stay unit vectors after their blend.
+  auto surface = [](double x, double y) { return 0.05 * x * x + 0.1 * std::sin(5 * y); };
+  cv::Mat n = normals_of(64, surface), encoded;
+  n.convertTo(encoded, CV_32F, 0.5, 0.5);
+  cv::Mat tn = make_tileable(encoded, true);
+  EXPECT_LE(seam_ratio(tn), 1.2);
+  for (int y = 0; y < 64; y += 7)
+    for (int x = 0; x < 64; x += 5) {
+      cv::Vec3f e = tn.at<cv::Vec3f>(y, x);
+      EXPECT_NEAR(cv::norm(cv::Vec3f(e[0] * 2 - 1, e[1] * 2 - 1, e[2] * 2 - 1)), 1.0, 1e-5);
+    }
+}
+
+TEST(Relief, PngsCarryTheHeightRangeAndDecode) {
+  auto bump = [](double x, double y) { return 0.1 * std::exp(-(x * x + y * y) / 0.1); };
+  cv::Mat n = normals_of(64, bump), rgb8;
+  n.convertTo(rgb8, CV_8UC3, 127.5, 127.5);
+  cv::cvtColor(rgb8, rgb8, cv::COLOR_RGB2BGR);
+  std::vector<uint8_t> normal_png;
+  cv::imencode(".png", rgb8, normal_png);
+
+  HeightPng h = height_png(normal_png);
+  EXPECT_LT(h.min_plane_units, 0);
+  EXPECT_GT(h.max_plane_units, 0.05);
+  const std::string bytes(h.png.begin(), h.png.end());
+  EXPECT_NE(bytes.find(std::string("tEXtflashmat:height-range\0", 26)), std::string::npos);
+  cv::Mat decoded = cv::imdecode(h.png, cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(decoded.type(), CV_16UC1);
+  double lo, hi;
+  cv::minMaxLoc(decoded, &lo, &hi);
+  EXPECT_EQ(lo, 0);
+  EXPECT_EQ(hi, 65535);
+  EXPECT_GT(decoded.at<uint16_t>(32, 32), 60000);  // the top of the bump
+
+  std::vector<uint8_t> ao = ambient_occlusion_png(normal_png);
+  cv::Mat a = cv::imdecode(ao, cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(a.type(), CV_8UC1);
+  EXPECT_GT(a.at<uint8_t>(32, 32), 250);  // a hilltop sees the whole sky
+}
+
+TEST(Relief, BadInputIsATypedError) {
+  EXPECT_EQ(code_of([] { height_from_normals(cv::Mat(4, 4, CV_8UC3)); }),
+            int(ErrorCode::kInvalidArgument));
+  EXPECT_EQ(code_of([] { make_tileable(cv::Mat(4, 4, CV_32FC1), false); }),
+            int(ErrorCode::kInvalidArgument));
+  EXPECT_EQ(code_of([] { ambient_occlusion(cv::Mat(8, 8, CV_32F, 0.f), 0.0); }),
+            int(ErrorCode::kInvalidArgument));
+  EXPECT_EQ(code_of([] { height_png({1, 2, 3}); }), int(ErrorCode::kCorruptImage));
+  EXPECT_EQ(code_of([] { height_png({}); }), int(ErrorCode::kCorruptImage));
+}
+
+}  // namespace
+}  // namespace flashmat
