@@ -111,6 +111,7 @@ paths:
         - $ref: '#/components/parameters/Resolution'
         - $ref: '#/components/parameters/Symmetries'
         - $ref: '#/components/parameters/CaptureName'
+        - $ref: '#/components/parameters/Tileable'
         - name: Idempotency-Key
           in: header
           required: false
@@ -138,6 +139,7 @@ paths:
                 resolution: {type: integer}
                 symmetries: {type: integer, enum: [1, 2, 4, 8]}
                 name: {type: string, minLength: 1, maxLength: 200}
+                tileable: {type: boolean}
       responses:
         '202':
           description: Accepted and stored; processing is queued.
@@ -342,8 +344,10 @@ paths:
         required: true
         description: |
           flash: the capture's own flash; raking: a low light from the left (about 15 degrees
-          above the plane) that shows relief; top: light from the top edge at 45 degrees.
-        schema: {type: string, enum: [flash, raking, top]}
+          above the plane) that shows relief; top: light from the top edge at 45 degrees;
+          tiled: the flash over 2 x 2 copies of the maps, at twice their size (seams show,
+          unless the capture was tileable).
+        schema: {type: string, enum: [flash, raking, top, tiled]}
     get:
       tags: [outputs]
       operationId: getPreview
@@ -518,6 +522,15 @@ components:
         More passes give slightly better maps and take that many times the network time.
         Default: the server's setting (2 unless flashmat-server --symmetries says otherwise).
       schema: {type: integer, enum: [1, 2, 4, 8]}
+    Tileable:
+      name: tileable
+      in: query
+      description: >-
+        Make the maps wrap around without a seam, for a material repeated over a surface: each
+        map is cross-faded with itself rolled by half its size, so opposite edges meet as
+        neighbouring texels did (the blend softens a band along the edges). The tiled preview
+        (renders/tiled.png) shows 2 x 2 copies.
+      schema: {type: boolean, default: false}
     CaptureName:
       name: name
       in: query
@@ -571,6 +584,7 @@ components:
         resolution: {type: integer}
         symmetries: {type: integer, description: Only when the upload asked for a count.}
         name: {type: string, description: Only when the upload gave one.}
+        tileable: {type: boolean}
     Photo:
       type: object
       properties:
@@ -607,7 +621,7 @@ components:
         error: {$ref: '#/components/schemas/Problem'}
         links:
           type: object
-          description: self; once done also input, normal, diffuse, roughness, specular, height, ao, zip, render, render_flash, render_raking, render_top.
+          description: self; once done also input, normal, diffuse, roughness, specular, height, ao, zip, render, render_flash, render_raking, render_top, render_tiled.
           additionalProperties: {type: string}
     CaptureList:
       type: object

@@ -179,6 +179,7 @@ function capturePage(main, route) {
     h('option', { value: '256' }, '256'), h('option', { value: '512' }, '512'));
   const symmetries = h('select', { id: 'symmetries' }, h('option', { value: '' }, 'server default'),
     ...[1, 2, 4, 8].map((n) => h('option', { value: String(n) }, String(n))));
+  const tileable = h('input', { type: 'checkbox', id: 'tileable' });
   const submit = h('button', { type: 'submit', id: 'upload', disabled: true }, 'Capture');
   const progress = h('progress', { id: 'upload-progress', max: '1', value: '0', hidden: true });
   const status = h('div', { id: 'capture-status', class: 'status' });
@@ -211,7 +212,8 @@ function capturePage(main, route) {
     h('fieldset', {}, h('legend', {}, 'Options'),
       h('label', {}, 'Field of view (degrees) ', fov),
       h('label', {}, 'Resolution ', resolution),
-      h('label', {}, 'Symmetries ', symmetries)),
+      h('label', {}, 'Symmetries ', symmetries),
+      h('label', { class: 'check' }, tileable, ' Tileable (seamless maps)')),
     submit, progress, status);
 
   async function upload() {
@@ -220,6 +222,7 @@ function capturePage(main, route) {
     if (fov.value) query.set('fov_degrees', fov.value);
     if (resolution.value) query.set('resolution', resolution.value);
     if (symmetries.value) query.set('symmetries', symmetries.value);
+    if (tileable.checked) query.set('tileable', 'true');
     const name = labelFor(chosen.name);
     if (name) query.set('name', name);
     submit.disabled = true;

@@ -16,6 +16,18 @@
 namespace flashmat::client {
 namespace {
 
+// The maps made to wrap around (relief.h), as the server's engines do for `tileable`.
+Svbrdf tileable(const Svbrdf& maps) {
+  auto tile = [](const at::Tensor& map, bool normals) {
+    at::Tensor t = (normals ? (map + 1) * 0.5 : map).to(at::kFloat).contiguous().clone();
+    make_planes_tileable(t.data_ptr<float>(), int(t.size(3)), int(t.size(2)), 0, int(t.size(1)),
+                         normals);
+    return normals ? t * 2 - 1 : t;
+  };
+  return {tile(maps.normal, true), tile(maps.diffuse, false), tile(maps.roughness, false),
+          tile(maps.specular, false)};
+}
+
 int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err) {
   namespace fsys = std::filesystem;
   try {
@@ -37,6 +49,7 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     photo.fov_degrees = params.fov_degrees;
     photo.focal_length_35mm = params.focal_length_35mm;
     Prediction p = predictor->predict_photo(read_file(photo_path), photo);
+    if (params.tileable) p.maps = tileable(p.maps);
 
     fsys::create_directories(dir);
     write_maps(dir, p.maps);

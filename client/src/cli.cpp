@@ -76,6 +76,7 @@ proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution) {
   if (!a.value("--focal-length").empty())
     fields.emplace_back("focal_length_35mm", a.value("--focal-length"));
   if (a.flag("--linear")) fields.emplace_back("linear", "true");
+  if (a.flag("--tileable")) fields.emplace_back("tileable", "true");
   if (!a.value("--resolution").empty()) fields.emplace_back("resolution", a.value("--resolution"));
   if (!a.value("--symmetries").empty()) fields.emplace_back("symmetries", a.value("--symmetries"));
   try {
@@ -265,7 +266,7 @@ const std::set<std::string>& capture_values() {
 }
 
 const std::set<std::string>& capture_flags() {
-  static const std::set<std::string> f = {"--linear", "--allow-untrained"};
+  static const std::set<std::string> f = {"--linear", "--tileable", "--allow-untrained"};
   return f;
 }
 
@@ -318,7 +319,7 @@ const std::vector<CommandUsage>& command_usages() {
   static const std::vector<CommandUsage> usages = {
       {"upload",
        "  upload PHOTO... [--wait] [-o DIR] [--wait-timeout S] [--fov DEG | --focal-length MM]\n"
-       "                  [--linear] [--resolution N] [--symmetries 1|2|4|8]\n"
+       "                  [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
        "                                       upload (named by file); with -o wait, download\n"},
       {"status", "  status ID [--wait] [--json]          a capture's state\n"},
       {"download",
@@ -328,12 +329,12 @@ const std::vector<CommandUsage>& command_usages() {
       {"delete", "  delete ID...                         delete captures\n"},
       {"batch",
        "  batch DIR -o OUT [--concurrency N] [--wait-timeout S] [--fov DEG | --focal-length MM]\n"
-       "                   [--linear] [--resolution N] [--symmetries 1|2|4|8]\n"
+       "                   [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
        "                                       capture a folder; resumable (OUT/manifest.json)\n"},
       {"capture",
        "  capture PHOTO -o DIR [--model FILE] [--allow-untrained] [--threads N]\n"
-       "                [--fov DEG | --focal-length MM] [--linear] [--resolution N]\n"
-       "                [--symmetries 1|2|4|8]  offline, in this process, no server\n"},
+       "                [--fov DEG | --focal-length MM] [--linear] [--tileable]\n"
+       "                [--resolution N] [--symmetries 1|2|4|8]  offline, no server\n"},
       {"loadtest",
        "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
        "           [--photo FILE [--unique]] [--capture ID]\n"
@@ -416,7 +417,7 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
     if (cmd == "upload")
       return cmd_upload(
           parse_args(rest, join({kConnection, kParams, {"--output", "--wait-timeout"}}),
-                     {"--wait", "--linear"}),
+                     {"--wait", "--linear", "--tileable"}),
           out, err);
     if (cmd == "status")
       return cmd_status(parse_args(rest, kConnection, {"--wait", "--json"}), out);
@@ -430,7 +431,7 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
       return cmd_batch(
           parse_args(rest,
                      join({kConnection, kParams, {"--output", "--concurrency", "--wait-timeout"}}),
-                     {"--linear"}),
+                     {"--linear", "--tileable"}),
           out, err);
     if (cmd == "loadtest")
       return cmd_loadtest(parse_args(rest,

@@ -72,6 +72,7 @@ struct Fields<CaptureParams> {
     f("resolution", v.resolution);
     f("symmetries", v.symmetries);
     f("name", v.name);
+    f("tileable", v.tileable);
   }
 };
 

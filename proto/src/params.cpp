@@ -108,7 +108,7 @@ bool is_printable_utf8(const std::string& text) {
 bool CaptureParams::operator==(const CaptureParams& o) const {
   return fov_degrees == o.fov_degrees && focal_length_35mm == o.focal_length_35mm &&
          linear == o.linear && resolution == o.resolution && symmetries == o.symmetries &&
-         name == o.name;
+         name == o.name && tileable == o.tileable;
 }
 
 std::optional<std::string> capture_name_from(const std::string& text) {
@@ -131,7 +131,8 @@ std::optional<std::string> capture_name_from(const std::string& text) {
 
 const std::vector<std::string>& capture_param_names() {
   static const std::vector<std::string> names = {"fov_degrees", "focal_length_35mm", "linear",
-                                                 "resolution", "symmetries", "name"};
+                                                 "resolution", "symmetries", "name",
+                                                 "tileable"};
   return names;
 }
 
@@ -145,11 +146,12 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
       p.fov_degrees = parse_number(name, value, kMinFovDegrees, kMaxFovDegrees);
     } else if (name == "focal_length_35mm") {
       p.focal_length_35mm = parse_number(name, value, 1.0, 2000.0);
-    } else if (name == "linear") {
+    } else if (name == "linear" || name == "tileable") {
+      bool& flag = name == "linear" ? p.linear : p.tileable;
       if (value == "true" || value == "1")
-        p.linear = true;
+        flag = true;
       else if (value == "false" || value == "0")
-        p.linear = false;
+        flag = false;
       else
         bad(name, "must be true or false, got '" + quoted(value) + "'");
     } else if (name == "resolution") {
@@ -193,6 +195,7 @@ std::vector<std::pair<std::string, std::string>> capture_param_fields(const Capt
   if (p.resolution != 256) out.emplace_back("resolution", std::to_string(p.resolution));
   if (p.symmetries) out.emplace_back("symmetries", std::to_string(*p.symmetries));
   if (p.name) out.emplace_back("name", *p.name);
+  if (p.tileable) out.emplace_back("tileable", "true");
   return out;
 }
 
@@ -205,7 +208,8 @@ std::string canonical_params(const CaptureParams& p) {
   if (p.focal_length_35mm) j["focal_length_35mm"] = *p.focal_length_35mm;
   // Only when asked for, so captures stored before the parameter existed keep their digests.
   if (p.symmetries) j["symmetries"] = *p.symmetries;
-  // No name: a label, not an input of the capture.
+  // Only when asked for, as symmetries. No name: a label, not an input of the capture.
+  if (p.tileable) j["tileable"] = true;
   return j.dump();  // nlohmann's object keys are sorted
 }
 

@@ -35,7 +35,7 @@ const std::vector<std::string>& derived_map_names() {
 }
 
 const std::vector<std::string>& preview_names() {
-  static const std::vector<std::string> names = {"flash", "raking", "top"};
+  static const std::vector<std::string> names = {"flash", "raking", "top", "tiled"};
   return names;
 }
 

@@ -60,6 +60,7 @@ class FakeEngine : public CaptureEngine {
         maps.plane(6)[i] = 0.5f;
       }
     }
+    if (params.tileable) make_planes_tileable(maps);
     result.timings["decode"] = ms_since(t2);
 
     auto t3 = Clock::now();
@@ -73,7 +74,8 @@ class FakeEngine : public CaptureEngine {
     for (const auto& p : proto::preview_names())
       result.outputs.push_back(
           make_output(preview_output(p), "image/png",
-                      encode_linear_rgb_png(render_lambert_planes(stored, preview_render(p)))));
+                      encode_linear_rgb_png(render_lambert_planes(preview_planes(stored, p),
+                                                                  preview_render(p)))));
     result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
     result.timings["encode"] = ms_since(t3);
     return result;

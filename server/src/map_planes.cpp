@@ -8,6 +8,7 @@
 
 #include "flashmat/capture_geometry.h"
 #include "flashmat/photo.h"
+#include "flashmat/relief.h"
 
 namespace flashmat::server {
 namespace {
@@ -131,6 +132,30 @@ cv::Mat render_lambert_planes(const MapPlanes& maps, const RenderRequest& reques
     }
   }
   return out;
+}
+
+void make_planes_tileable(MapPlanes& maps) {
+  // Normal, diffuse, roughness, specular: each blended as one map.
+  const std::pair<int, int> groups[] = {{0, 3}, {3, 3}, {6, 1}, {7, 3}};
+  for (const auto& [first, count] : groups)
+    flashmat::make_planes_tileable(maps.data.data(), maps.width, maps.height, first, count,
+                                   first == 0);
+}
+
+MapPlanes tile_planes(const MapPlanes& maps, int copies) {
+  MapPlanes out(maps.width * copies, maps.height * copies);
+  for (int c = 0; c < MapPlanes::kChannels; ++c) {
+    const float* src = maps.plane(c);
+    float* dst = out.plane(c);
+    for (int y = 0; y < out.height; ++y)
+      for (int x = 0; x < out.width; ++x)
+        dst[size_t(y) * out.width + x] = src[size_t(y % maps.height) * maps.width + x % maps.width];
+  }
+  return out;
+}
+
+MapPlanes preview_planes(const MapPlanes& stored, const std::string& preview) {
+  return preview == "tiled" ? tile_planes(stored, 2) : stored;
 }
 
 }  // namespace flashmat::server

@@ -92,6 +92,11 @@ class TorchEngine : public CaptureEngine {
     // Past the forward pass the rest takes milliseconds: finish rather than cancel.
     auto t0 = Clock::now();
     Svbrdf maps = pr.maps.to(at::kFloat);
+    if (params.tileable) {
+      MapPlanes planes = planes_from_svbrdf(maps);
+      make_planes_tileable(planes);
+      maps = svbrdf_from_planes(planes);
+    }
     const std::pair<const char*, MapKind> kinds[] = {{"normal", MapKind::kNormal},
                                                      {"diffuse", MapKind::kDiffuse},
                                                      {"roughness", MapKind::kRoughness},
@@ -106,10 +111,12 @@ class TorchEngine : public CaptureEngine {
     // Previews from the stored (16-bit) maps, not the float ones: render.png re-renders the
     // stored maps, and under the flash it must reproduce renders/flash.png exactly.
     std::vector<uint8_t> blob = encode_svbrdf_blob(planes_from_svbrdf(maps));
-    Svbrdf stored = svbrdf_from_planes(decode_svbrdf_blob(blob));
+    MapPlanes stored = decode_svbrdf_blob(blob);
     for (const auto& p : proto::preview_names())
       result.outputs.push_back(make_output(
-          preview_output(p), "image/png", radiance_png(render_request(stored, preview_render(p)))));
+          preview_output(p), "image/png",
+          radiance_png(render_request(svbrdf_from_planes(preview_planes(stored, p)),
+                                      preview_render(p)))));
     result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
     result.timings["encode"] = ms_since(t0);
     return result;

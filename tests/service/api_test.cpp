@@ -2,6 +2,8 @@
 // download, list, delete, ETags, idempotency, deduplication.
 #include <sstream>
 
+#include "flashmat/relief.h"
+
 #include "../export/gltf_validator.h"
 #include "../photo/heic_encode.h"
 #include "test_support.h"
@@ -167,6 +169,36 @@ TEST(CaptureApi, ZipHoldsMapsInputAndDescription) {
   EXPECT_TRUE(description["maps"].contains("normal.png"));
   EXPECT_TRUE(description["maps"].contains("height.png"));
   EXPECT_EQ(description["height_range_plane_units"].size(), 2u);
+}
+
+// A stored map PNG as float texels in [0,1] (the encoding as stored).
+cv::Mat map_texels(const std::string& png) {
+  cv::Mat m = cv::imdecode(std::vector<uint8_t>(png.begin(), png.end()), cv::IMREAD_UNCHANGED), f;
+  m.convertTo(f, CV_32F, 1.0 / 255);
+  return f;
+}
+
+TEST(CaptureApi, TileableCapturesWrapWithoutASeamAndHaveATiledPreview) {
+  InProcessServer server;
+  auto c = server.client();
+  const std::string photo = jpeg_photo(9);  // a gradient: its maps do not tile as they are
+  std::string plain = capture_id(upload(c, photo));
+  std::string tiled = capture_id(upload(c, photo, "image/jpeg", "?tileable=true"));
+  ASSERT_NE(plain, tiled);  // a different request: other maps
+  json done = wait_capture(c, tiled);
+  ASSERT_EQ(done["state"], "done");
+  ASSERT_EQ(wait_capture(c, plain)["state"], "done");
+  EXPECT_EQ(done["params"]["tileable"], true);
+  for (const char* m : {"normal", "diffuse", "roughness", "specular"}) {
+    const double before = seam_ratio(map_texels(c.Get(proto::map_path(plain, m).c_str())->body));
+    const double after = seam_ratio(map_texels(c.Get(proto::map_path(tiled, m).c_str())->body));
+    EXPECT_LE(after, 1.2) << m << " (the issue's criterion)";
+    if (std::string(m) == "diffuse") EXPECT_GT(before, 2.0) << m;
+  }
+  auto preview = c.Get(proto::preview_path(tiled, "tiled").c_str());
+  ASSERT_EQ(preview->status, 200);
+  EXPECT_EQ(decode(preview->body).cols, 512);  // 2 x 2 copies of 256 px maps
+  EXPECT_EQ(done["links"]["render_tiled"], proto::preview_path(tiled, "tiled"));
 }
 
 TEST(CaptureApi, HeightAndAoAreDerivedFromTheNormals) {

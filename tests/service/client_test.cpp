@@ -2,6 +2,7 @@
 // delete, readable errors, a resumable batch with a failure summary, retries on 503, and
 // bounded load tests (the default mix, new-capture uploads, end-to-end captures).
 #include "flashmat/server/crypto.h"
+#include "flashmat/relief.h"
 #include "test_support.h"
 
 namespace flashmat::test {
@@ -99,7 +100,7 @@ TEST(Cli, HelpPerCommandAndVersion) {
   // Every flag a command takes is in its usage line.
   auto upload = run_process({flashmat, "upload", "-h"}, dir).out;
   for (const char* flag : {"--wait", "-o", "--wait-timeout", "--fov", "--focal-length", "--linear",
-                           "--resolution", "--symmetries"})
+                           "--tileable", "--resolution", "--symmetries"})
     EXPECT_NE(upload.find(flag), std::string::npos) << flag;
   auto batch = run_process({flashmat, "batch", "--help"}, dir).out;
   for (const char* flag : {"--concurrency", "--wait-timeout", "--fov", "--resolution", "--symmetries"})
@@ -370,6 +371,18 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
       dir, {}, std::chrono::seconds(180));
   ASSERT_EQ(sym.code, 0) << sym.err;
   EXPECT_EQ(decode(read_file(dir / "out4/roughness.png")).cols, 256);
+  // Tileable offline as on the server: every map wraps without a seam.
+  auto tiled = run_process(
+      {binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out6",
+       "--allow-untrained", "--model", dir / "missing.safetensors", "--tileable"},
+      dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(tiled.code, 0) << tiled.err;
+  for (const char* m : {"normal", "diffuse", "roughness", "specular"}) {
+    cv::Mat texels;
+    cv::imread(dir / ("out6/" + std::string(m) + ".png"), cv::IMREAD_UNCHANGED)
+        .convertTo(texels, CV_32F, 1.0 / 255);
+    EXPECT_LE(seam_ratio(texels), 1.2) << m;
+  }
   for (const char* count : {"3", "two"}) {
     auto refused = run_process(
         {binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out5",

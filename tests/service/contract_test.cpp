@@ -174,6 +174,19 @@ TEST(Contract, ParamsParseValidateAndRoundTrip) {
   EXPECT_EQ(proto::parse_capture_params({{"fov_degrees", "45."}}).fov_degrees, 45.0);
 }
 
+TEST(Contract, TileableIsAnOptInParameter) {
+  auto t = proto::parse_capture_params({{"tileable", "true"}});
+  EXPECT_TRUE(t.tileable);
+  EXPECT_FALSE(proto::parse_capture_params({}).tileable);
+  EXPECT_EQ(proto::parse_capture_params(proto::capture_param_fields(t)), t);
+  EXPECT_EQ(json(t).get<proto::CaptureParams>(), t);
+  EXPECT_NE(proto::canonical_params(t), proto::canonical_params(proto::parse_capture_params({})));
+  // Off, the canonical form (hence every stored digest) is what it was before the parameter.
+  EXPECT_EQ(proto::canonical_params(proto::parse_capture_params({{"tileable", "false"}})),
+            proto::canonical_params(proto::parse_capture_params({})));
+  EXPECT_THROW(proto::parse_capture_params({{"tileable", "yes"}}), Error);
+}
+
 TEST(Contract, CaptureNamesAreLabelsOutsideTheDigest) {
   auto named = proto::parse_capture_params({{"name", "Oak board, \xc3\xa9tag\xc3\xa8re \xf0\x9f\xaa\xb5.jpg"}});
   ASSERT_TRUE(named.name.has_value());

@@ -231,6 +231,9 @@ TEST_F(SynthTest, ClassWeightsSetHowOftenAClassIsDrawn) {
   c.gloss_probability = -0.1;
   EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
   c = small_config();
+  c.gloss_black_share = 1.5;
+  EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
+  c = small_config();
   c.camera.auto_exposure = 2;
   EXPECT_EQ(code_of(c), ErrorCode::kInvalidArgument);
 }
@@ -241,6 +244,7 @@ TEST_F(SynthTest, GlossyFinishesAreLowRoughnessDielectricsAndSkipMetalsAndFabric
     c->mix_probability = 0;
     c->classes = {"wood", "leather", "stone"};
     c->gloss_dark_share = 1;
+    c->gloss_black_share = 0;
   }
   matte.gloss_probability = 0;
   glossy.gloss_probability = 1;
@@ -260,6 +264,16 @@ TEST_F(SynthTest, GlossyFinishesAreLowRoughnessDielectricsAndSkipMetalsAndFabric
   EXPECT_LT(spec.max().item<double>(), 0.08);
   // A glossy dark sample photographs with a clipped highlight somewhere in the batch.
   EXPECT_GT((g.photo >= 0.999).sum().item<int64_t>(), 0);
+  // Near-black finishes: a diffuse mean of 0.01-0.05 under a broad lobe, still dielectric.
+  SynthConfig black = glossy;
+  black.gloss_black_share = 1;
+  at::Generator k = make_cpu_generator(4);
+  SynthesisBatch n = Synthesizer(black).next(8, k);
+  at::Tensor level = n.maps.diffuse.mean({1, 2, 3});
+  EXPECT_GT(level.min().item<double>(), 0.01 - 1e-3);
+  EXPECT_LT(level.max().item<double>(), 0.05 + 1e-3);
+  EXPECT_GT(at::median(n.maps.roughness.mean({1, 2, 3})).item<double>(), 0.12);
+  EXPECT_LT(n.maps.specular.mean({1, 2, 3}).max().item<double>(), 0.08);
   // Metals and fabrics never take a finish.
   for (const char* name : {"metal", "fabric", "ground"}) {
     SynthConfig c = small_config(), c0 = small_config();

@@ -42,6 +42,11 @@ cv::Mat ambient_occlusion(const cv::Mat& height, double texel_size, const AoOpti
 // blend.
 cv::Mat make_tileable(const cv::Mat& map, bool renormalise);
 
+// The same on maps stored as planes ([channel][row][column] floats, as svbrdf.bin and
+// [1,C,H,W] tensors hold them): channels first .. first + count - 1 of `planes` form one map.
+void make_planes_tileable(float* planes, int width, int height, int first, int count,
+                          bool renormalise);
+
 // The mean jump across the wrap-around edges over the mean step between neighbouring texels
 // (both horizontal and vertical, all channels): ~1 for a map that tiles, well above 1 for one
 // that does not (issue 16's criterion is <= 1.2).

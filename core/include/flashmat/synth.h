@@ -64,6 +64,12 @@ struct SynthConfig {
   // Share of those glossy samples whose diffuse is also darkened x U(0.1, 0.5): black leather,
   // dark varnished wood, granite, dark paint, where the flash highlight outshines the diffuse.
   double gloss_dark_share = 0.5;
+  // Share of the darkened ones that are near-black instead (version 4): diffuse rescaled to a
+  // mean log-uniform in [0.01, 0.05] under a broad finish, roughness log-uniform in
+  // [0.15, 0.5], so the specular lobe outshines the diffuse over most of the photo, as on
+  // dark varnished wood and black leather (a metal explains such a photo at the capture view
+  // as well; only the grey 0.04 specular and the training data tell them apart).
+  double gloss_black_share = 0.5;
   bool dihedral = true;  // random 90-degree rotations and mirror flips
   CameraEffects camera;
   std::string device = "cpu";  // where the batch is built: "cpu" or "cuda[:N]"

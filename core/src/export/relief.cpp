@@ -201,6 +201,22 @@ cv::Mat make_tileable(const cv::Mat& map, bool renormalise) {
   return out;
 }
 
+void make_planes_tileable(float* planes, int width, int height, int first, int count,
+                          bool renormalise) {
+  require(planes && width >= 8 && height >= 8 && first >= 0 && count >= 1 && count <= 4,
+          "make_planes_tileable: bad planes");
+  const size_t n = size_t(width) * height;
+  std::vector<cv::Mat> channels;
+  for (int c = 0; c < count; ++c)
+    channels.push_back(cv::Mat(height, width, CV_32F, planes + (first + c) * n));
+  cv::Mat merged;
+  cv::merge(channels, merged);
+  cv::Mat tiled = make_tileable(merged, renormalise);
+  std::vector<cv::Mat> out;
+  cv::split(tiled, out);
+  for (int c = 0; c < count; ++c) out[c].copyTo(channels[c]);  // writes through to `planes`
+}
+
 double seam_ratio(const cv::Mat& map) {
   require(map.depth() == CV_32F && map.rows >= 2 && map.cols >= 2, "seam_ratio: map must be CV_32F");
   const int w = map.cols, h = map.rows, c = map.channels();

@@ -84,6 +84,7 @@ void SynthConfig::validate() const {
   require(mix_probability >= 0 && mix_probability <= 1, "mix_probability must be in [0, 1]");
   require(gloss_probability >= 0 && gloss_probability <= 1, "gloss_probability not in [0, 1]");
   require(gloss_dark_share >= 0 && gloss_dark_share <= 1, "gloss_dark_share not in [0, 1]");
+  require(gloss_black_share >= 0 && gloss_black_share <= 1, "gloss_black_share not in [0, 1]");
   const CameraEffects& c = camera;
   require(c.max_flash_offset >= 0 && c.max_flash_offset <= 2, "max_flash_offset not in [0, 2]");
   require(c.exposure_stops >= 0 && c.exposure_stops <= 4, "exposure_stops not in [0, 4]");
@@ -136,15 +137,14 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
   };
 
   // Every per-sample choice is drawn up front, so the random stream is fixed by the batch size.
-  at::Tensor u = at::rand({batch, 6}, gen, at::kDouble);
-  at::Tensor gloss_roughness = at::exp(
-      at::rand({batch}, gen, at::kFloat) * (std::log(0.45) - std::log(0.05)) + std::log(0.05));
-  at::Tensor darkening = at::rand({batch}, gen, at::kFloat) * 0.4 + 0.1;
+  at::Tensor u = at::rand({batch, 9}, gen, at::kDouble);
   auto acc = u.accessor<double, 2>();
-  auto dark_acc = darkening.accessor<float, 1>();
+  auto log_uniform = [](double t, double lo, double hi) {
+    return float(std::exp(std::log(lo) + t * (std::log(hi) - std::log(lo))));
+  };
   std::vector<int> primary(batch), secondary, codes(batch);
   std::vector<int64_t> mixed, glossy;
-  std::vector<float> dark_gain;
+  std::vector<float> gloss_roughness, dark_gain, black_mean;  // per glossy sample
   for (int64_t b = 0; b < batch; ++b) {
     primary[b] = draw_class(acc[b][0]);
     if (acc[b][1] < config_.mix_probability) {
@@ -153,24 +153,34 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
     }
     codes[b] = config_.dihedral ? std::min(7, int(acc[b][3] * 8)) : 0;
     if (takes_gloss_[primary[b]] && acc[b][4] < config_.gloss_probability) {
+      const bool dark = acc[b][5] < config_.gloss_dark_share;
+      const bool black = dark && acc[b][6] < config_.gloss_black_share;
       glossy.push_back(b);
-      dark_gain.push_back(acc[b][5] < config_.gloss_dark_share ? dark_acc[b] : 1.f);
+      gloss_roughness.push_back(black ? log_uniform(acc[b][7], 0.15, 0.5)
+                                      : log_uniform(acc[b][7], 0.05, 0.45));
+      dark_gain.push_back(dark && !black ? float(0.1 + 0.4 * acc[b][8]) : 1.f);
+      black_mean.push_back(black ? log_uniform(acc[b][8], 0.01, 0.05) : 0.f);
     }
   }
 
   Svbrdf maps = generate_grouped(primary, generators_, config_.size, gen, options);
   if (!glossy.empty()) {
     // A clear finish: low roughness that keeps the square root of the material's own pattern
-    // (grooves and grout stay rougher than the faces), the diffuse optionally darkened.
+    // (grooves and grout stay rougher than the faces), the diffuse optionally darkened, or
+    // rescaled to a near-black mean (black_mean > 0) keeping its pattern and hue.
+    auto column = [&](const std::vector<float>& v) {
+      return at::tensor(v, at::kFloat).to(options.device()).view({-1, 1, 1, 1});
+    };
     at::Tensor index = long_index(glossy, options.device());
     at::Tensor r = maps.roughness.index_select(0, index);
-    at::Tensor target = gloss_roughness.index_select(0, long_index(glossy, at::kCPU))
-                            .to(options.device())
-                            .view({-1, 1, 1, 1});
     at::Tensor pattern = (r / r.mean({1, 2, 3}, true).clamp_min(1e-3)).sqrt();
-    maps.roughness = maps.roughness.index_copy(0, index, (target * pattern).clamp(0.02, 1.0));
-    at::Tensor gain = at::tensor(dark_gain, at::kFloat).to(options.device()).view({-1, 1, 1, 1});
-    maps.diffuse = maps.diffuse.index_copy(0, index, maps.diffuse.index_select(0, index) * gain);
+    maps.roughness =
+        maps.roughness.index_copy(0, index, (column(gloss_roughness) * pattern).clamp(0.02, 1.0));
+    at::Tensor d = maps.diffuse.index_select(0, index);
+    at::Tensor target = column(black_mean);
+    at::Tensor to_black = target / d.mean({1, 2, 3}, true).clamp_min(1e-4);
+    at::Tensor gain = at::where(target > 0, to_black, column(dark_gain));
+    maps.diffuse = maps.diffuse.index_copy(0, index, (d * gain).clamp(0.0, 1.0));
   }
   if (!mixed.empty()) {
     const int64_t m = int64_t(mixed.size());

@@ -36,6 +36,9 @@ struct CaptureParams {
   // control characters. Not part of the content digest: the same photo under another name
   // is the same capture.
   std::optional<std::string> name;
+  // Maps made to wrap around without a seam (core relief.h make_tileable), for materials
+  // repeated over a surface; the blend softens a band along the edges.
+  bool tileable = false;
 
   bool operator==(const CaptureParams& other) const;
 };
@@ -138,7 +141,8 @@ const std::vector<std::string>& map_names();      // normal, diffuse, roughness,
 // Maps derived from the stored normals on request (core relief.h): height (16-bit grey, its
 // range in plane units in a tEXt chunk), ao (ambient occlusion, 8-bit grey).
 const std::vector<std::string>& derived_map_names();
-const std::vector<std::string>& preview_names();  // flash, raking, top
+// flash, raking, top, and tiled (2 x 2 copies under the flash, at twice the maps' size)
+const std::vector<std::string>& preview_names();
 const std::vector<std::string>& export_formats();  // glb
 
 constexpr const char* kApiPrefix = "/v1";

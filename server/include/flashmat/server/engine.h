@@ -88,7 +88,8 @@ proto::PhotoSummary check_photo(const std::vector<uint8_t>& photo,
 // training field of view just covers the plane (core's camera_distance_for_fov).
 RenderRequest flash_render();
 // Fixed previews: "flash" (the capture's flash), "raking" (a low light from the left, about 15
-// degrees above the plane, shows relief), "top" (light from the top edge at 45 degrees).
+// degrees above the plane, shows relief), "top" (light from the top edge at 45 degrees),
+// "tiled" (the flash over 2 x 2 copies of the maps, map_planes.h preview_planes: seams show).
 RenderRequest preview_render(const std::string& preview);
 // Intensity that renders a white Lambertian texel at the plane centre near 1.0: pi d^2 / cos,
 // with the cosine floored at 0.2 so raking light stays visible.

@@ -39,6 +39,14 @@ std::vector<uint8_t> encode_map_planes_png(const MapPlanes& maps, const std::str
 // 8-bit sRGB PNG of a linear RGB image (CV_32FC3, RGB order), clipped to [0,1].
 std::vector<uint8_t> encode_linear_rgb_png(const cv::Mat& rgb_linear);
 
+// Every map made to wrap around without a seam (flashmat/relief.h): the capture parameter
+// `tileable`. Normals are renormalised.
+void make_planes_tileable(MapPlanes& maps);
+// `copies` x `copies` copies of the maps side by side: what the "tiled" preview renders.
+MapPlanes tile_planes(const MapPlanes& maps, int copies);
+// What a preview renders: the stored maps, or for "tiled" 2 x 2 copies of them.
+MapPlanes preview_planes(const MapPlanes& stored, const std::string& preview);
+
 // A stand-in renderer for the fake engines: Lambertian only (diffuse (1 - s) / pi, n.l, 1/d^2)
 // under the request's point light. The real engine renders with flashmat::render (full GGX);
 // the microfacet terms are deliberately not re-implemented here. Returns linear RGB, CV_32FC3.
