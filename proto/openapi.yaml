@@ -284,11 +284,20 @@ paths:
         texture embedded as PNG. A texel is read as metal when its specular is bright and its
         diffuse dark (core/include/flashmat/export.h states the rule); dielectrics keep F0
         through the specular extension. Validated by the Khronos glTF validator in the tests.
+
+        The PNG sets come as a zip (ID-FORMAT.zip), named after the capture's `name` (else its
+        id); colour textures carry an sRGB chunk, data textures gAMA 1.0; height is 16-bit:
+        `mtlx`: a MaterialX 1.38 standard_surface document with base_color, metalness,
+        roughness, specular_color and normal PNGs beside it; `unreal`: T_NAME_BaseColor,
+        T_NAME_Normal (DirectX), T_NAME_ORM (R occlusion, G roughness, B metalness),
+        T_NAME_Height; `unity`: NAME_Albedo, NAME_MetallicSmoothness (A = 1 - roughness),
+        NAME_Normal (OpenGL), NAME_Occlusion, NAME_Height; `blender`: base_color, metallic,
+        roughness, normal (OpenGL), specular, ao, height.
       parameters:
         - name: format
           in: query
           required: true
-          schema: {type: string, enum: [glb]}
+          schema: {type: string, enum: [glb, mtlx, unreal, unity, blender]}
         - $ref: '#/components/parameters/IfNoneMatch'
       responses:
         '200':
@@ -297,6 +306,8 @@ paths:
             ETag: {schema: {type: string}}
           content:
             model/gltf-binary:
+              schema: {type: string, format: binary}
+            application/zip:
               schema: {type: string, format: binary}
         '304': {$ref: '#/components/responses/NotModified'}
         '400': {$ref: '#/components/responses/Problem'}
@@ -621,7 +632,7 @@ components:
         error: {$ref: '#/components/schemas/Problem'}
         links:
           type: object
-          description: self; once done also input, normal, diffuse, roughness, specular, height, ao, zip, render, render_flash, render_raking, render_top, render_tiled.
+          description: self; once done also input, normal, diffuse, roughness, specular, height, ao, zip, render, render_flash, render_raking, render_top, render_tiled, export_glb, export_mtlx, export_unreal, export_unity, export_blender.
           additionalProperties: {type: string}
     CaptureList:
       type: object

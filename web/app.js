@@ -381,6 +381,10 @@ async function materialPage(main, route, id) {
   const actions = h('div', { class: 'actions' },
     h('button', { type: 'button', onclick: () => download(links.zip, id + '-maps.zip', downloads) }, 'Maps (zip)'),
     links.export_glb ? h('button', { type: 'button', onclick: () => download(links.export_glb, id + '.glb', downloads) }, 'glTF (glb)') : null,
+    ...[['mtlx', 'MaterialX'], ['unreal', 'Unreal'], ['unity', 'Unity'], ['blender', 'Blender']]
+      .filter(([f]) => links['export_' + f])
+      .map(([f, label]) => h('button', { type: 'button', 'data-export': f,
+        onclick: () => download(links['export_' + f], id + '-' + f + '.zip', downloads) }, label + ' (zip)')),
     h('button', { type: 'button', class: 'danger', onclick: () => remove(id, downloads) }, 'Delete'));
 
   main.replaceChildren(h('section', { class: 'material' },

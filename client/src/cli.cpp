@@ -156,15 +156,18 @@ int cmd_download(const ParsedArgs& a, std::ostream& out) {
   if (a.positional.size() != 1) throw UsageError("download needs one capture id");
   std::string dir = a.value("--output");
   if (dir.empty()) throw UsageError("download needs -o DIR");
-  // Exports beside the maps: --format glb (a comma list once there are more formats).
+  // Exports beside the maps: --format glb,unreal,... (a comma list).
   std::vector<std::string> formats;
   const std::string list = a.value("--format");
   for (size_t start = 0; !list.empty() && start <= list.size();) {
     const size_t end = std::min(list.find(',', start), list.size());
     formats.push_back(list.substr(start, end - start));
     const auto& known = proto::export_formats();
-    if (std::find(known.begin(), known.end(), formats.back()) == known.end())
-      throw UsageError("--format must be glb, got '" + formats.back() + "'");
+    if (std::find(known.begin(), known.end(), formats.back()) == known.end()) {
+      std::string names;
+      for (const auto& k : known) names += (names.empty() ? "" : ", ") + k;
+      throw UsageError("--format must be one or more of " + names + ", got '" + formats.back() + "'");
+    }
     start = end + 1;
   }
   ApiClient api(connection(a));
@@ -176,7 +179,7 @@ int cmd_download(const ParsedArgs& a, std::ostream& out) {
   for (const auto& f : formats) {
     std::vector<uint8_t> bytes;
     with_retries([&] { bytes = api.fetch(proto::export_path(c.id, f)); }, {});
-    const std::string path = (fsys::path(dir) / (c.id + "." + f)).string();
+    const std::string path = (fsys::path(dir) / proto::export_file_name(c.id, f)).string();
     write_file_atomic(path, bytes.data(), bytes.size());
     out << "saved " << path << "\n";
   }
@@ -323,8 +326,9 @@ const std::vector<CommandUsage>& command_usages() {
        "                                       upload (named by file); with -o wait, download\n"},
       {"status", "  status ID [--wait] [--json]          a capture's state\n"},
       {"download",
-       "  download ID -o DIR [--format glb]    maps, input.png and capture.json; with\n"
-       "                                       --format also ID.glb (glTF 2.0 binary)\n"},
+       "  download ID -o DIR [--format F,...]  maps, input.png and capture.json; with\n"
+       "                                       --format also exports: glb (ID.glb, glTF 2.0),\n"
+       "                                       mtlx, unreal, unity, blender (ID-F.zip PNG sets)\n"},
       {"list", "  list [--limit N] [--all]             your captures, newest first, with names\n"},
       {"delete", "  delete ID...                         delete captures\n"},
       {"batch",

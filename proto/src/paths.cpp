@@ -40,8 +40,12 @@ const std::vector<std::string>& preview_names() {
 }
 
 const std::vector<std::string>& export_formats() {
-  static const std::vector<std::string> formats = {"glb"};
+  static const std::vector<std::string> formats = {"glb", "mtlx", "unreal", "unity", "blender"};
   return formats;
+}
+
+std::string export_file_name(const std::string& id, const std::string& format) {
+  return format == "glb" ? id + ".glb" : id + "-" + format + ".zip";
 }
 
 std::string captures_path() { return std::string(kApiPrefix) + "/captures"; }

@@ -208,9 +208,13 @@ void Service::Impl::register_output_routes() {
           check_query(req, {"format"});
           const std::string format = req.has_param("format") ? req.get_param_value("format") : "";
           const auto& formats = proto::export_formats();
-          if (std::find(formats.begin(), formats.end(), format) == formats.end())
+          if (std::find(formats.begin(), formats.end(), format) == formats.end()) {
+            std::string known;
+            for (const auto& f : formats) known += (known.empty() ? "" : ", ") + f;
             throw ApiError("invalid-parameter",
-                           "format must be glb, got '" + printable(format) + "'", "format");
+                           "format must be one of " + known + ", got '" + printable(format) + "'",
+                           "format");
+          }
           const std::string& id = p.at(0);
           CaptureRecord r = find_capture(id);
           require_done(r, config.retry_after_s);
@@ -224,13 +228,24 @@ void Service::Impl::register_output_routes() {
           };
           MapPngs maps{map_bytes("normal"), map_bytes("diffuse"), map_bytes("roughness"),
                        map_bytes("specular")};
-          GlbOptions options;
-          options.name = "flashmat " + id;
-          std::vector<uint8_t> glb = export_glb(maps, options);
+          const std::string file = proto::export_file_name(id, format);
           res.status = 200;
-          res.set_header("Content-Disposition", "attachment; filename=\"" + id + ".glb\"");
-          res.set_content(reinterpret_cast<const char*>(glb.data()), glb.size(),
-                          "model/gltf-binary");
+          res.set_header("Content-Disposition", "attachment; filename=\"" + file + "\"");
+          if (format == "glb") {
+            GlbOptions options;
+            options.name = "flashmat " + id;
+            std::vector<uint8_t> glb = export_glb(maps, options);
+            res.set_content(reinterpret_cast<const char*>(glb.data()), glb.size(),
+                            "model/gltf-binary");
+            return;
+          }
+          // A PNG set for one tool, named after the capture (or its id), in a zip.
+          ZipWriter zip;
+          for (const auto& f : export_map_set(maps, format, r.params.name.value_or(id)))
+            zip.add(f.name, f.bytes);
+          auto bytes = zip.finish();
+          res.set_content(reinterpret_cast<const char*>(bytes.data()), bytes.size(),
+                          "application/zip");
         });
 
   route("GET", "/v1/captures/{id}/render.png", true,

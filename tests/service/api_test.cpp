@@ -201,6 +201,40 @@ TEST(CaptureApi, TileableCapturesWrapWithoutASeamAndHaveATiledPreview) {
   EXPECT_EQ(done["links"]["render_tiled"], proto::preview_path(tiled, "tiled"));
 }
 
+TEST(CaptureApi, MapSetExportsAreZipsNamedAfterTheCapture) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string id = capture_id(upload(c, jpeg_photo(12), "image/jpeg", "?name=oak%20board"));
+  json done = wait_capture(c, id);
+  ASSERT_EQ(done["state"], "done");
+  const std::map<std::string, std::vector<std::string>> expected = {
+      {"mtlx", {"oak_board.mtlx", "base_color.png", "metalness.png", "roughness.png",
+                "specular_color.png", "normal.png"}},
+      {"unreal", {"T_oak_board_BaseColor.png", "T_oak_board_Normal.png", "T_oak_board_ORM.png",
+                  "T_oak_board_Height.png"}},
+      {"unity", {"oak_board_Albedo.png", "oak_board_MetallicSmoothness.png",
+                 "oak_board_Normal.png", "oak_board_Occlusion.png", "oak_board_Height.png"}},
+      {"blender", {"base_color.png", "metallic.png", "roughness.png", "normal.png",
+                   "specular.png", "ao.png", "height.png"}}};
+  for (const auto& [format, files] : expected) {
+    EXPECT_EQ(done["links"]["export_" + format], proto::export_path(id, format));
+    auto r = c.Get(proto::export_path(id, format).c_str());
+    ASSERT_EQ(r->status, 200) << format << " " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/zip");
+    EXPECT_NE(r->get_header_value("Content-Disposition").find(id + "-" + format + ".zip"),
+              std::string::npos);
+    std::vector<std::string> names;
+    for (const auto& e : read_stored_zip(r->body)) names.push_back(e.name);
+    EXPECT_EQ(names, files) << format;
+    httplib::Headers again = {{"If-None-Match", r->get_header_value("ETag")}};
+    EXPECT_EQ(c.Get(proto::export_path(id, format).c_str(), again)->status, 304) << format;
+  }
+  auto bad = c.Get(proto::export_path(id, "fbx").c_str());
+  EXPECT_EQ(bad->status, 400);
+  EXPECT_NE(body_json(bad)["detail"].get<std::string>().find("glb, mtlx, unreal, unity, blender"),
+            std::string::npos);
+}
+
 TEST(CaptureApi, HeightAndAoAreDerivedFromTheNormals) {
   InProcessServer server;
   auto c = server.client();
@@ -362,11 +396,13 @@ TEST(CaptureApi, HealthReadinessMetricsAndOwnDocument) {
   ASSERT_EQ(wait_capture(c, id)["state"], "done");
   c.Get("/v1/captures/cap_aaaaaaaaaaaaaaaaaaaaaaaaaa");
   // A request is counted by the access logger, which runs after its response is sent: the
-  // next request (a new connection) may come first.
+  // next request (a new connection) may come first. A job is counted just after its capture
+  // is stored as done, so a client can see "done" first (a loaded machine shows it).
   std::string m;
   EXPECT_TRUE(wait_for([&] {
     m = c.Get("/metrics")->body;
-    return m.find("status=\"404\"") != std::string::npos;
+    return m.find("status=\"404\"") != std::string::npos &&
+           m.find("flashmat_jobs_total{outcome=\"done\"} 1") != std::string::npos;
   }));
   EXPECT_NE(m.find("flashmat_http_requests_total{route=\"/v1/captures\",method=\"POST\","
                    "status=\"202\"} 1"),

@@ -43,7 +43,14 @@ TEST(Cli, UploadWaitDownloadStatusListDelete) {
   EXPECT_EQ(read_file(dir / ("glb/" + id + ".glb")).substr(0, 4), "glTF");
   auto bad = run_process(cli(server, {"download", id, "-o", dir / "x", "--format", "fbx"}), dir);
   EXPECT_EQ(bad.code, 2) << bad.err;
-  EXPECT_NE(bad.err.find("--format must be glb"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("--format must be one or more of glb, mtlx, unreal, unity, blender"),
+            std::string::npos)
+      << bad.err;
+  auto sets = run_process(
+      cli(server, {"download", id, "-o", dir / "sets", "--format", "unreal,mtlx"}), dir);
+  EXPECT_EQ(sets.code, 0) << sets.err;
+  EXPECT_EQ(read_file(dir / ("sets/" + id + "-unreal.zip")).substr(0, 2), "PK");
+  EXPECT_EQ(read_file(dir / ("sets/" + id + "-mtlx.zip")).substr(0, 2), "PK");
   auto del = run_process(cli(server, {"delete", id}), dir);
   EXPECT_EQ(del.code, 0);
   auto gone = run_process(cli(server, {"status", id}), dir);

@@ -39,4 +39,28 @@ std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options =
 // The metalness rule above for one texel: linear F0 and diffuse (RGB).
 double metalness(const float specular[3], const float diffuse[3]);
 
+// ---- Map sets: PNGs for a tool, named and packed as it expects -----------------------------
+// Every PNG is 8-bit (height 16-bit) and tagged with its colour space: sRGB chunk for colour
+// (base colour, specular colour), gAMA 1.0 for data (normal, roughness, metalness, packed,
+// AO, height). Base colour and metalness follow the rule above; AO and height come from the
+// normals (relief.h). Formats:
+//   mtlx     NAME.mtlx, a MaterialX 1.38 standard_surface over base_color, metalness,
+//            roughness (specular_roughness), specular_color (F0 / 0.04, with `specular` the
+//            scale when F0 exceeds 0.04) and normal (a normalmap node, tangent space) PNGs
+//   unreal   T_NAME_BaseColor, T_NAME_Normal (DirectX: green flipped), T_NAME_ORM (R ambient
+//            occlusion, G roughness, B metalness), T_NAME_Height
+//   unity    NAME_Albedo, NAME_MetallicSmoothness (RGB metalness, A smoothness = 1 -
+//            roughness), NAME_Normal (OpenGL), NAME_Occlusion, NAME_Height
+//   blender  base_color, metallic, roughness, normal (OpenGL), specular (F0), ao, height
+struct ExportFile {
+  std::string name;
+  std::vector<uint8_t> bytes;
+};
+const std::vector<std::string>& map_set_formats();  // mtlx, unreal, unity, blender
+// `name`: letters, digits, '_' and '-' are kept, anything else becomes '_'.
+// Throws Error(kInvalidArgument) for an unknown format, kCorruptImage for maps that do not
+// decode or differ in size.
+std::vector<ExportFile> export_map_set(const MapPngs& maps, const std::string& format,
+                                       const std::string& name);
+
 }  // namespace flashmat

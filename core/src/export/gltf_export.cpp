@@ -9,44 +9,17 @@
 #include "flashmat/error.h"
 #include "flashmat/export.h"
 #include "flashmat/photo.h"  // srgb_to_linear, linear_to_srgb
+#include "metal_rough.h"
 
 namespace flashmat {
 namespace {
 
 using nlohmann::json;
+using namespace export_detail;
 
-constexpr double kDielectricF0 = 0.04;  // glTF's dielectric F0 at its default IOR of 1.5
 constexpr uint32_t kGlbMagic = 0x46546C67;  // "glTF"
 constexpr uint32_t kJsonChunk = 0x4E4F534A;  // "JSON"
 constexpr uint32_t kBinChunk = 0x004E4942;   // "BIN\0"
-
-double smoothstep(double e0, double e1, double x) {
-  double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
-  return t * t * (3 - 2 * t);
-}
-
-double luminance(const float c[3]) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
-
-// A stored map PNG as 8-bit RGB (grey maps expanded), or kCorruptImage.
-cv::Mat decode_rgb8(const std::vector<uint8_t>& png, const char* name) {
-  cv::Mat m = png.empty() ? cv::Mat() : cv::imdecode(png, cv::IMREAD_COLOR);
-  if (m.empty()) throw Error(ErrorCode::kCorruptImage, std::string(name) + " map does not decode");
-  if (m.depth() != CV_8U) m.convertTo(m, CV_8U, 1.0 / 257);
-  cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
-  return m;
-}
-
-std::vector<uint8_t> encode_png_rgb(const cv::Mat& rgb) {
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  std::vector<uint8_t> out;
-  cv::imencode(".png", bgr, out);
-  return out;
-}
-
-uint8_t to_srgb8(double linear) {
-  return uint8_t(std::lround(std::clamp(double(linear_to_srgb(float(std::clamp(linear, 0.0, 1.0)))), 0.0, 1.0) * 255));
-}
 
 // The binary buffer and its views, each 4-byte aligned.
 struct Buffer {
@@ -69,50 +42,22 @@ void put_u32(std::vector<uint8_t>& out, uint32_t v) {
 
 }  // namespace
 
-double metalness(const float specular[3], const float diffuse[3]) {
-  const double s = luminance(specular), d = luminance(diffuse);
-  return smoothstep(0.12, 0.3, s) * smoothstep(0.5, 0.8, s / std::max(s + d, 1e-6));
-}
-
 std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options) {
-  const cv::Mat normal = decode_rgb8(maps.normal, "normal");
-  const cv::Mat diffuse = decode_rgb8(maps.diffuse, "diffuse");
-  const cv::Mat roughness = decode_rgb8(maps.roughness, "roughness");
-  const cv::Mat specular = decode_rgb8(maps.specular, "specular");
-  for (const cv::Mat* m : {&diffuse, &roughness, &specular})
-    if (m->size() != normal.size())
-      throw Error(ErrorCode::kCorruptImage, "the maps differ in size");
-  const int h = normal.rows, w = normal.cols;
-
-  // Per texel: metalness, base colour, metallic-roughness and the dielectric specular colour.
-  cv::Mat base(h, w, CV_8UC3), orm(h, w, CV_8UC3), f0(h, w, CV_32FC3);
-  double max_dielectric = 0;
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
-      float d[3], s[3];
-      for (int c = 0; c < 3; ++c) {
-        d[c] = srgb_to_linear(diffuse.at<cv::Vec3b>(y, x)[c] / 255.f);
-        s[c] = srgb_to_linear(specular.at<cv::Vec3b>(y, x)[c] / 255.f);
-      }
-      const double m = metalness(s, d);
-      cv::Vec3b& b = base.at<cv::Vec3b>(y, x);
-      for (int c = 0; c < 3; ++c) b[c] = to_srgb8((1 - m) * d[c] + m * s[c]);
-      orm.at<cv::Vec3b>(y, x) = {255, roughness.at<cv::Vec3b>(y, x)[0], uint8_t(std::lround(m * 255))};
-      cv::Vec3f& f = f0.at<cv::Vec3f>(y, x);
-      for (int c = 0; c < 3; ++c) {
-        f[c] = s[c];
-        if (m < 0.5) max_dielectric = std::max(max_dielectric, double(s[c]));
-      }
-    }
-  }
+  const MetalRough mr = metal_rough(maps);
+  const int h = mr.base_srgb8.rows, w = mr.base_srgb8.cols;
+  // glTF packs metalness in B and roughness in G of one texture (R unused: no occlusion).
+  cv::Mat orm(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      orm.at<cv::Vec3b>(y, x) = {255, mr.roughness8.at<uint8_t>(y, x), mr.metalness8.at<uint8_t>(y, x)};
   // specularColor = F0 / 0.04 may exceed 1: the texture holds it divided by `scale`.
-  const double scale = std::max(1.0, max_dielectric / kDielectricF0);
+  const double scale = std::max(1.0, mr.max_dielectric_f0 / kDielectricF0);
   cv::Mat spec_color(h, w, CV_8UC3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
       for (int c = 0; c < 3; ++c)
         spec_color.at<cv::Vec3b>(y, x)[c] =
-            to_srgb8(f0.at<cv::Vec3f>(y, x)[c] / kDielectricF0 / scale);
+            to_srgb8(mr.f0.at<cv::Vec3f>(y, x)[c] / kDielectricF0 / scale);
 
   // The plane: 4 vertices, 2 triangles; UV row 0 (v = 0) at +Y.
   const float half = float(options.plane_size_m / 2);
@@ -136,10 +81,10 @@ std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options) 
     textures.push_back({{"sampler", 0}, {"source", int(images.size()) - 1}});
     return int(textures.size()) - 1;
   };
-  const int base_tex = add_image(encode_png_rgb(base), "baseColor");
-  const int orm_tex = add_image(encode_png_rgb(orm), "metallicRoughness");
+  const int base_tex = add_image(encode_png(mr.base_srgb8), "baseColor");
+  const int orm_tex = add_image(encode_png(orm), "metallicRoughness");
   const int normal_tex = add_image(maps.normal, "normal");
-  const int spec_tex = add_image(encode_png_rgb(spec_color), "specularColor");
+  const int spec_tex = add_image(encode_png(spec_color), "specularColor");
 
   auto accessor = [](int view, const char* type, int count, int component) {
     return json{{"bufferView", view}, {"componentType", component}, {"count", count},

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "flashmat/error.h"
+#include "metal_rough.h"
 
 namespace flashmat {
 namespace {
@@ -65,35 +66,6 @@ cv::Mat blend_half_roll(const cv::Mat& m, bool along_x) {
       for (int k = 0; k < c; ++k) o[x * c + k] = a[x * c + k] * (1 - w) + b[x * c + k] * w;
     }
   }
-  return out;
-}
-
-uint32_t crc32(const uint8_t* data, size_t n, uint32_t crc = 0) {
-  crc = ~crc;
-  for (size_t i = 0; i < n; ++i) {
-    crc ^= data[i];
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
-  }
-  return ~crc;
-}
-
-// A tEXt chunk inserted right after IHDR (PNG signature 8 bytes + IHDR chunk 25 bytes).
-std::vector<uint8_t> with_text_chunk(const std::vector<uint8_t>& png, const std::string& keyword,
-                                     const std::string& text) {
-  std::vector<uint8_t> chunk;
-  const std::string data = keyword + '\0' + text;
-  const uint32_t len = uint32_t(data.size());
-  for (int i = 3; i >= 0; --i) chunk.push_back(uint8_t(len >> (8 * i)));
-  const size_t type_at = chunk.size();
-  chunk.insert(chunk.end(), {'t', 'E', 'X', 't'});
-  chunk.insert(chunk.end(), data.begin(), data.end());
-  const uint32_t crc = crc32(chunk.data() + type_at, chunk.size() - type_at);
-  for (int i = 3; i >= 0; --i) chunk.push_back(uint8_t(crc >> (8 * i)));
-  if (png.size() < 33) throw std::runtime_error("not a PNG from imencode");
-  std::vector<uint8_t> out(png.size() + chunk.size());
-  std::memcpy(out.data(), png.data(), 33);
-  std::memcpy(out.data() + 33, chunk.data(), chunk.size());
-  std::memcpy(out.data() + 33 + chunk.size(), png.data() + 33, png.size() - 33);
   return out;
 }
 
@@ -267,7 +239,7 @@ HeightPng height_png(const std::vector<uint8_t>& normal_png) {
   z.convertTo(q, CV_16U, hi > lo ? 65535.0 / (hi - lo) : 0.0, hi > lo ? -lo * 65535.0 / (hi - lo) : 0.0);
   char range[64];
   std::snprintf(range, sizeof range, "%.9g %.9g", lo, hi);
-  return {with_text_chunk(encode(q), "flashmat:height-range", range), lo, hi};
+  return {export_detail::with_chunk(encode(q), "tEXt", std::string("flashmat:height-range") + '\0' + range), lo, hi};
 }
 
 std::vector<uint8_t> ambient_occlusion_png(const std::vector<uint8_t>& normal_png,

@@ -143,7 +143,10 @@ const std::vector<std::string>& map_names();      // normal, diffuse, roughness,
 const std::vector<std::string>& derived_map_names();
 // flash, raking, top, and tiled (2 x 2 copies under the flash, at twice the maps' size)
 const std::vector<std::string>& preview_names();
-const std::vector<std::string>& export_formats();  // glb
+// glb (one glTF binary), mtlx, unreal, unity, blender (zips of PNG sets; core export.h)
+const std::vector<std::string>& export_formats();
+// The file name an export is saved under: ID.glb, or ID-FORMAT.zip for the PNG sets.
+std::string export_file_name(const std::string& id, const std::string& format);
 
 constexpr const char* kApiPrefix = "/v1";
 std::string captures_path();                                                  // /v1/captures
