@@ -25,6 +25,7 @@ PACKAGES=(
   clang libclang-rt-14-dev  # libFuzzer targets with ASan/UBSan (fuzz/run.sh)
   nodejs                  # the Khronos glTF validator (tools/gltf) for the export tests
   chromium fonts-dejavu-core  # the web app's tests in a real browser (tools/web, headless)
+  libxml2-utils           # xmllint: the MaterialX export is well-formed XML (tests/export)
 )
 
 SUDO=""
