@@ -9,6 +9,7 @@
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/cli.h"
 #include "flashmat/error.h"
+#include "flashmat/export.h"
 #include "flashmat/inference.h"
 #include "flashmat/map_io.h"
 #include "flashmat/relief.h"
@@ -59,6 +60,25 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     write_file_atomic((fsys::path(dir) / "height.png").string(), height.png.data(), height.png.size());
     const std::vector<uint8_t> ao = ambient_occlusion_png(normal_png);
     write_file_atomic((fsys::path(dir) / "ao.png").string(), ao.data(), ao.size());
+    // Exports from the maps as written, as the server makes them from its stored maps:
+    // DIR/STEM.glb, and each PNG set in its own folder DIR/FORMAT/.
+    const std::string stem = fsys::path(photo_path).stem().string();
+    const MapPngs pngs{normal_png, read_file_bytes(fsys::path(dir) / "diffuse.png"),
+                       read_file_bytes(fsys::path(dir) / "roughness.png"),
+                       read_file_bytes(fsys::path(dir) / "specular.png")};
+    for (const auto& f : export_formats_arg(args)) {
+      if (f == "glb") {
+        GlbOptions go;
+        go.name = "flashmat " + stem;
+        const std::vector<uint8_t> glb = export_glb(pngs, go);
+        write_file_atomic((fsys::path(dir) / (stem + ".glb")).string(), glb.data(), glb.size());
+        continue;
+      }
+      const fsys::path set_dir = fsys::path(dir) / f;
+      fsys::create_directories(set_dir);
+      for (const auto& file : export_map_set(pngs, f, stem))
+        write_file_atomic((set_dir / file.name).string(), file.bytes.data(), file.bytes.size());
+    }
     PngOptions srgb;
     srgb.srgb = true;
     write_png(fsys::path(dir) / "input.png", p.input[0].clamp(0, 1), srgb);

@@ -70,6 +70,24 @@ double to_double(const ParsedArgs& a, const std::string& name, double fallback) 
 
 }  // namespace
 
+std::vector<std::string> export_formats_arg(const ParsedArgs& a) {
+  std::vector<std::string> formats;
+  const std::string list = a.value("--format");
+  for (size_t start = 0; !list.empty() && start <= list.size();) {
+    const size_t end = std::min(list.find(',', start), list.size());
+    formats.push_back(list.substr(start, end - start));
+    const auto& known = proto::export_formats();
+    if (std::find(known.begin(), known.end(), formats.back()) == known.end()) {
+      std::string names;
+      for (const auto& k : known) names += (names.empty() ? "" : ", ") + k;
+      throw UsageError("--format must be one or more of " + names + ", got '" + formats.back() +
+                       "'");
+    }
+    start = end + 1;
+  }
+  return formats;
+}
+
 proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution) {
   std::vector<std::pair<std::string, std::string>> fields;
   if (!a.value("--fov").empty()) fields.emplace_back("fov_degrees", a.value("--fov"));
@@ -102,6 +120,8 @@ int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   if (a.positional.empty()) throw UsageError("upload needs at least one photo");
   std::string out_dir = a.value("--output");
   bool wait = a.flag("--wait") || !out_dir.empty();
+  const std::vector<std::string> formats = export_formats_arg(a);
+  if (!formats.empty() && out_dir.empty()) throw UsageError("upload --format needs -o DIR");
   auto params = capture_params(a, 1 << 14);  // the server knows its own limit
   ApiClient api(connection(a));
   int failures = 0;
@@ -126,7 +146,7 @@ int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
       }
       if (!out_dir.empty()) {
         std::string dir = (fsys::path(out_dir) / fsys::path(path).stem()).string();
-        download_capture(api, c, dir);
+        download_capture(api, c, dir, {}, formats);
         out << "  saved to " << dir << "\n";
       }
     } catch (const ClientError& e) {
@@ -156,33 +176,15 @@ int cmd_download(const ParsedArgs& a, std::ostream& out) {
   if (a.positional.size() != 1) throw UsageError("download needs one capture id");
   std::string dir = a.value("--output");
   if (dir.empty()) throw UsageError("download needs -o DIR");
-  // Exports beside the maps: --format glb,unreal,... (a comma list).
-  std::vector<std::string> formats;
-  const std::string list = a.value("--format");
-  for (size_t start = 0; !list.empty() && start <= list.size();) {
-    const size_t end = std::min(list.find(',', start), list.size());
-    formats.push_back(list.substr(start, end - start));
-    const auto& known = proto::export_formats();
-    if (std::find(known.begin(), known.end(), formats.back()) == known.end()) {
-      std::string names;
-      for (const auto& k : known) names += (names.empty() ? "" : ", ") + k;
-      throw UsageError("--format must be one or more of " + names + ", got '" + formats.back() + "'");
-    }
-    start = end + 1;
-  }
+  const std::vector<std::string> formats = export_formats_arg(a);
   ApiClient api(connection(a));
   auto c = api.get(a.positional[0]);
   if (c.state != proto::CaptureState::kDone)
     throw ClientError(409, std::nullopt,
                       "capture " + c.id + " is " + proto::state_name(c.state) + ", not done");
-  download_capture(api, c, dir);
-  for (const auto& f : formats) {
-    std::vector<uint8_t> bytes;
-    with_retries([&] { bytes = api.fetch(proto::export_path(c.id, f)); }, {});
-    const std::string path = (fsys::path(dir) / proto::export_file_name(c.id, f)).string();
-    write_file_atomic(path, bytes.data(), bytes.size());
-    out << "saved " << path << "\n";
-  }
+  download_capture(api, c, dir, {}, formats);
+  for (const auto& f : formats)
+    out << "saved " << (fsys::path(dir) / proto::export_file_name(c.id, f)).string() << "\n";
   out << "saved " << c.id << " to " << dir << "\n";
   return 0;
 }
@@ -217,6 +219,7 @@ int cmd_batch(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   if (o.output_dir.empty()) throw UsageError("batch needs -o OUT");
   o.concurrency = to_int(a, "--concurrency", 4, 1, 256);
   o.params = capture_params(a, 1 << 14);  // the server knows its own limit
+  o.export_formats = export_formats_arg(a);
   o.wait_timeout = std::chrono::seconds(to_int(a, "--wait-timeout", 900, 1, 86400));
   BatchReport r = run_batch(connection(a), o, err);
   out << r.total << " photos: " << r.done << " captured, " << r.skipped << " already done, "
@@ -264,7 +267,8 @@ int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, i
 }
 
 const std::set<std::string>& capture_values() {
-  static const std::set<std::string> v = join({kParams, {"--output", "--model", "--threads"}});
+  static const std::set<std::string> v =
+      join({kParams, {"--output", "--model", "--threads", "--format"}});
   return v;
 }
 
@@ -321,7 +325,8 @@ struct CommandUsage {
 const std::vector<CommandUsage>& command_usages() {
   static const std::vector<CommandUsage> usages = {
       {"upload",
-       "  upload PHOTO... [--wait] [-o DIR] [--wait-timeout S] [--fov DEG | --focal-length MM]\n"
+       "  upload PHOTO... [--wait] [-o DIR [--format F,...]] [--wait-timeout S]\n"
+       "                  [--fov DEG | --focal-length MM]\n"
        "                  [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
        "                                       upload (named by file); with -o wait, download\n"},
       {"status", "  status ID [--wait] [--json]          a capture's state\n"},
@@ -332,11 +337,12 @@ const std::vector<CommandUsage>& command_usages() {
       {"list", "  list [--limit N] [--all]             your captures, newest first, with names\n"},
       {"delete", "  delete ID...                         delete captures\n"},
       {"batch",
-       "  batch DIR -o OUT [--concurrency N] [--wait-timeout S] [--fov DEG | --focal-length MM]\n"
+       "  batch DIR -o OUT [--format F,...] [--concurrency N] [--wait-timeout S]\n"
+       "                   [--fov DEG | --focal-length MM]\n"
        "                   [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
        "                                       capture a folder; resumable (OUT/manifest.json)\n"},
       {"capture",
-       "  capture PHOTO -o DIR [--model FILE] [--allow-untrained] [--threads N]\n"
+       "  capture PHOTO -o DIR [--format F,...] [--model FILE] [--allow-untrained] [--threads N]\n"
        "                [--fov DEG | --focal-length MM] [--linear] [--tileable]\n"
        "                [--resolution N] [--symmetries 1|2|4|8]  offline, no server\n"},
       {"loadtest",
@@ -420,7 +426,7 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
     if (cmd != "capture") rest.insert(rest.begin(), global.begin(), global.end());
     if (cmd == "upload")
       return cmd_upload(
-          parse_args(rest, join({kConnection, kParams, {"--output", "--wait-timeout"}}),
+          parse_args(rest, join({kConnection, kParams, {"--output", "--wait-timeout", "--format"}}),
                      {"--wait", "--linear", "--tileable"}),
           out, err);
     if (cmd == "status")
@@ -434,7 +440,8 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
     if (cmd == "batch")
       return cmd_batch(
           parse_args(rest,
-                     join({kConnection, kParams, {"--output", "--concurrency", "--wait-timeout"}}),
+                     join({kConnection, kParams,
+                           {"--output", "--concurrency", "--wait-timeout", "--format"}}),
                      {"--linear", "--tileable"}),
           out, err);
     if (cmd == "loadtest")

@@ -46,6 +46,14 @@ TEST(Cli, UploadWaitDownloadStatusListDelete) {
   EXPECT_NE(bad.err.find("--format must be one or more of glb, mtlx, unreal, unity, blender"),
             std::string::npos)
       << bad.err;
+  // upload and batch take --format too.
+  write_file(dir / "second.jpg", jpeg_photo(5));
+  auto with_exports = run_process(
+      cli(server, {"upload", dir / "second.jpg", "-o", dir / "up", "--format", "blender"}), dir);
+  ASSERT_EQ(with_exports.code, 0) << with_exports.err;
+  std::string second = json::parse(read_file(dir / "up/second/capture.json"))["id"];
+  EXPECT_EQ(read_file(dir / ("up/second/" + second + "-blender.zip")).substr(0, 2), "PK");
+  EXPECT_EQ(run_process(cli(server, {"upload", dir / "second.jpg", "--format", "glb"}), dir).code, 2);
   auto sets = run_process(
       cli(server, {"download", id, "-o", dir / "sets", "--format", "unreal,mtlx"}), dir);
   EXPECT_EQ(sets.code, 0) << sets.err;
@@ -142,8 +150,9 @@ TEST(Cli, BatchIsResumableAndSummarisesFailures) {
   write_file(dir / "in/broken.jpg", jpeg_photo(20).substr(0, 300));
   write_file(dir / "in/readme.txt", "ignored");
 
-  auto first =
-      run_process(cli(server, {"batch", dir / "in", "-o", dir / "out", "--concurrency", "3"}), dir);
+  auto first = run_process(
+      cli(server, {"batch", dir / "in", "-o", dir / "out", "--concurrency", "3", "--format", "glb"}),
+      dir);
   EXPECT_EQ(first.code, 1);  // one photo failed
   EXPECT_NE(first.out.find("5 photos: 4 captured, 0 already done, 1 failed"), std::string::npos)
       << first.out << first.err;
@@ -153,6 +162,8 @@ TEST(Cli, BatchIsResumableAndSummarisesFailures) {
   EXPECT_EQ(manifest["items"]["p0.jpg"]["state"], "done");
   for (int i = 0; i < 4; ++i)
     EXPECT_TRUE(fsys::exists(dir.path() / "out" / ("p" + std::to_string(i)) / "normal.png"));
+  const std::string p0 = manifest["items"]["p0.jpg"]["capture"];
+  EXPECT_EQ(read_file(dir / ("out/p0/" + p0 + ".glb")).substr(0, 4), "glTF");  // --format
 
   // Resume: done photos are skipped, an interrupted one (deleted outputs) is fetched again
   // without a new upload.
@@ -378,12 +389,15 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
       dir, {}, std::chrono::seconds(180));
   ASSERT_EQ(sym.code, 0) << sym.err;
   EXPECT_EQ(decode(read_file(dir / "out4/roughness.png")).cols, 256);
-  // Tileable offline as on the server: every map wraps without a seam.
+  // Tileable offline as on the server: every map wraps without a seam. Exports beside.
   auto tiled = run_process(
       {binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out6",
-       "--allow-untrained", "--model", dir / "missing.safetensors", "--tileable"},
+       "--allow-untrained", "--model", dir / "missing.safetensors", "--tileable", "--format",
+       "glb,unity"},
       dir, {}, std::chrono::seconds(180));
   ASSERT_EQ(tiled.code, 0) << tiled.err;
+  EXPECT_EQ(read_file(dir / "out6/tile.glb").substr(0, 4), "glTF");
+  EXPECT_TRUE(fsys::exists(dir.path() / "out6/unity/tile_MetallicSmoothness.png"));
   for (const char* m : {"normal", "diffuse", "roughness", "specular"}) {
     cv::Mat texels;
     cv::imread(dir / ("out6/" + std::string(m) + ".png"), cv::IMREAD_UNCHANGED)

@@ -19,6 +19,7 @@ struct BatchOptions {
   std::string output_dir;
   int concurrency = 4;
   proto::CaptureParams params;
+  std::vector<std::string> export_formats;  // saved beside each capture's maps (--format)
   std::chrono::seconds wait_timeout{900};  // per capture, from upload to done
   // Patient: a full queue (503 + Retry-After) is normal while a large batch runs.
   RetryPolicy retry{20, std::chrono::milliseconds(250), std::chrono::milliseconds(20000)};
@@ -46,8 +47,9 @@ std::vector<std::string> list_photos(const std::string& dir);
 BatchReport run_batch(const ClientConfig& config, const BatchOptions& options,
                       std::ostream& progress);
 
-// Writes the four maps, input.png and capture.json of a done capture into `dir`.
+// Writes the four maps, height, AO, input.png, the exports in `exports` (ID.glb, ID-F.zip)
+// and last capture.json (its presence means the folder is complete) into `dir`.
 void download_capture(ApiClient& api, const proto::CaptureResource& capture, const std::string& dir,
-                      const RetryPolicy& retry = {});
+                      const RetryPolicy& retry = {}, const std::vector<std::string>& exports = {});
 
 }  // namespace flashmat::client

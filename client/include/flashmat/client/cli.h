@@ -53,6 +53,8 @@ proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution);
 const std::set<std::string>& capture_values();
 const std::set<std::string>& capture_flags();
 
+// --format F,...: export formats (proto::export_formats()); UsageError for unknown ones.
+std::vector<std::string> export_formats_arg(const ParsedArgs& a);
 std::string cli_usage();
 // The usage of one command (the whole usage for an unknown one).
 std::string command_usage(const std::string& command);
