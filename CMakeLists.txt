@@ -12,6 +12,16 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(FLASHMAT_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(FLASHMAT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(FLASHMAT_BUILD_SERVICE "Build the HTTP server and the CLI client" ON)
+# Sanitizer builds of the whole tree (deploy/sanitize.sh): "address,undefined" or "thread".
+# Set on every target, the torch PCH included, so one PCH still fits every translation unit.
+set(FLASHMAT_SANITIZE "" CACHE STRING "Sanitizers for every target: address,undefined | thread")
+if(FLASHMAT_SANITIZE)
+  add_compile_options(-fsanitize=${FLASHMAT_SANITIZE} -fno-omit-frame-pointer -g)
+  if(FLASHMAT_SANITIZE MATCHES "undefined")
+    add_compile_options(-fno-sanitize-recover=undefined)
+  endif()
+  add_link_options(-fsanitize=${FLASHMAT_SANITIZE})
+endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 
