@@ -315,12 +315,15 @@ async function follow(id, status, route) {
 
 async function galleryPage(main, route) {
   const cursor = route.query.get('cursor');
+  const limit = Math.min(100, Math.max(1, Number(route.query.get('limit')) || PAGE_SIZE));
+  const page = (c) => '#/gallery?' + new URLSearchParams(Object.assign(
+    limit !== PAGE_SIZE ? { limit: String(limit) } : {}, c ? { cursor: c } : {}));
   const grid = h('div', { class: 'grid', id: 'gallery' });
   const pager = h('div', { class: 'pager' });
   main.replaceChildren(h('section', {}, h('h1', {}, 'Captures'), grid, pager));
   let list;
   try {
-    list = await apiJson('/v1/captures?limit=' + PAGE_SIZE + (cursor ? '&cursor=' + encodeURIComponent(cursor) : ''));
+    list = await apiJson('/v1/captures?limit=' + limit + (cursor ? '&cursor=' + encodeURIComponent(cursor) : ''));
   } catch (e) {
     grid.replaceChildren(problemBox(e));
     return;
@@ -341,9 +344,9 @@ async function galleryPage(main, route) {
       }).catch(() => {});
     }
   }
-  if (cursor) pager.append(h('a', { href: '#/gallery', class: 'button' }, 'Newest'));
+  if (cursor) pager.append(h('a', { href: page(null), class: 'button', id: 'newest' }, 'Newest'));
   if (list.next_cursor)
-    pager.append(h('a', { href: '#/gallery?cursor=' + encodeURIComponent(list.next_cursor), class: 'button', id: 'older' }, 'Older'));
+    pager.append(h('a', { href: page(list.next_cursor), class: 'button', id: 'older' }, 'Older'));
 }
 
 // ---- Material page -------------------------------------------------------------------------------

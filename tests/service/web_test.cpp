@@ -88,6 +88,8 @@ TEST(WebApp, CaptureGalleryAndRelightInChromium) {
   EXPECT_EQ(heic_capture["photo"]["format"], "heif");
   EXPECT_EQ(heic_capture["params"]["name"], "woven.heic");  // the page names captures by file
   EXPECT_EQ(f["gallery_names"][0], "woven.heic");
+  // Paging a capture at a time walks the same order.
+  EXPECT_EQ(f["gallery_pages"], json({{heic_id}, {jpeg_id}}));
   ASSERT_GE(f["gallery_ids"].size(), 2u);
   EXPECT_EQ(f["gallery_ids"][0], heic_id);
   EXPECT_EQ(f["gallery_ids"][1], jpeg_id);

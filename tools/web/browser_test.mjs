@@ -197,6 +197,17 @@ try {
   findings.gallery_ids = await desk.$$eval('.card', (cards) => cards.map((c) => c.dataset.id));
   findings.gallery_names = await desk.$$eval('.card .name', (names) => names.map((n) => n.textContent));
   await shot(desk, 'web-gallery.png');
+  // Paging, one capture a page: Older, then Newest again.
+  await desk.goto(base + '/app#/gallery?limit=1', { waitUntil: 'load' });
+  await desk.waitForSelector('.card');
+  const firstPage = await desk.$$eval('.card', (cards) => cards.map((c) => c.dataset.id));
+  await desk.click('#older');
+  await desk.waitForFunction((first) => {
+    const cards = [...document.querySelectorAll('.card')];
+    return cards.length === 1 && cards[0].dataset.id !== first && document.querySelector('#newest');
+  }, {}, firstPage[0]);
+  const secondPage = await desk.$$eval('.card', (cards) => cards.map((c) => c.dataset.id));
+  findings.gallery_pages = [firstPage, secondPage];
 
   // ---- Phone: a touch screen, a narrow viewport ----
   const phone = await newPage({ width: 390, height: 844, deviceScaleFactor: 2, isMobile: true, hasTouch: true });
