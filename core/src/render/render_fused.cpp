@@ -47,10 +47,16 @@ struct Scene {
 // file in core/CMakeLists.txt. The float entry points are compiled for AVX-512, AVX2 and
 // baseline x86-64 and chosen at load time (target_clones): the project builds for baseline
 // x86-64, and in scalar form these kernels took ~45 % of a training step.
+// ThreadSanitizer builds take the baseline kernels only: target_clones' ifunc resolvers run
+// during relocation, before TSan's runtime starts, and instrumented they crash at load.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #define FLASHMAT_INLINE inline __attribute__((always_inline))
 #define FLASHMAT_LAMBDA_INLINE __attribute__((always_inline))
+#ifdef __SANITIZE_THREAD__
+#define FLASHMAT_CLONES
+#else
 #define FLASHMAT_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
 #else
 #define FLASHMAT_INLINE inline
 #define FLASHMAT_LAMBDA_INLINE
