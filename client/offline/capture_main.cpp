@@ -56,10 +56,10 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     write_maps(dir, p.maps);
     // Height and AO from the normal map as written, as the server derives them.
     const std::vector<uint8_t> normal_png = read_file_bytes(fsys::path(dir) / "normal.png");
-    const HeightPng height = height_png(normal_png);
+    const ReliefPngs relief = relief_pngs(normal_png);
+    const HeightPng& height = relief.height;
     write_file_atomic((fsys::path(dir) / "height.png").string(), height.png.data(), height.png.size());
-    const std::vector<uint8_t> ao = ambient_occlusion_png(normal_png);
-    write_file_atomic((fsys::path(dir) / "ao.png").string(), ao.data(), ao.size());
+    write_file_atomic((fsys::path(dir) / "ao.png").string(), relief.ao.data(), relief.ao.size());
     // Exports from the maps as written, as the server makes them from its stored maps:
     // DIR/STEM.glb, and each PNG set in its own folder DIR/FORMAT/.
     const std::string stem = fsys::path(photo_path).stem().string();

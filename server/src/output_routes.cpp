@@ -171,9 +171,10 @@ void Service::Impl::register_output_routes() {
             zip.add(n, out->bytes);
             if (n == map_output("normal")) normal = out->bytes;
           }
-          HeightPng height = height_png(normal);
+          const ReliefPngs relief = relief_pngs(normal);
+          const HeightPng& height = relief.height;
           zip.add("height.png", height.png);
-          zip.add("ao.png", ambient_occlusion_png(normal));
+          zip.add("ao.png", relief.ao);
           nlohmann::json description = {
               {"capture", resource(r)},
               {"maps",

@@ -193,7 +193,9 @@ TEST(CaptureApi, TileableCapturesWrapWithoutASeamAndHaveATiledPreview) {
     const double before = seam_ratio(map_texels(c.Get(proto::map_path(plain, m).c_str())->body));
     const double after = seam_ratio(map_texels(c.Get(proto::map_path(tiled, m).c_str())->body));
     EXPECT_LE(after, 1.2) << m << " (the issue's criterion)";
-    if (std::string(m) == "diffuse") EXPECT_GT(before, 2.0) << m;
+    if (std::string(m) == "diffuse") {
+      EXPECT_GT(before, 2.0) << m;
+    }
   }
   auto preview = c.Get(proto::preview_path(tiled, "tiled").c_str());
   ASSERT_EQ(preview->status, 200);

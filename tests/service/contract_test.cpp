@@ -205,7 +205,9 @@ TEST(Contract, CaptureNamesAreLabelsOutsideTheDigest) {
     EXPECT_THROW(proto::parse_capture_params({{"name", bad}}), Error) << json(bad.size()).dump();
     // What a client makes of such text is always a valid name (or none).
     auto made = proto::capture_name_from(bad);
-    if (made) EXPECT_NO_THROW(proto::parse_capture_params({{"name", *made}})) << *made;
+    if (made) {
+      EXPECT_NO_THROW(proto::parse_capture_params({{"name", *made}})) << *made;
+    }
   }
   EXPECT_EQ(proto::capture_name_from("  tab\there.jpg "), "tab?here.jpg");
   EXPECT_EQ(proto::capture_name_from("\xff\xfeoak.png"), "??oak.png");

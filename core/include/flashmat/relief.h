@@ -67,5 +67,11 @@ HeightPng height_png(const std::vector<uint8_t>& normal_png);
 // Ambient occlusion of a stored normal map (through its height) as an 8-bit grey PNG.
 std::vector<uint8_t> ambient_occlusion_png(const std::vector<uint8_t>& normal_png,
                                            const AoOptions& options = {});
+// Both from one decode and one integration, for callers that want the pair.
+struct ReliefPngs {
+  HeightPng height;
+  std::vector<uint8_t> ao;
+};
+ReliefPngs relief_pngs(const std::vector<uint8_t>& normal_png, const AoOptions& options = {});
 
 }  // namespace flashmat

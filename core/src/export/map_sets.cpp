@@ -99,9 +99,9 @@ std::vector<ExportFile> export_map_set(const MapPngs& maps, const std::string& f
   const MetalRough mr = metal_rough(maps);
   const std::string n = safe_name(name);
   const int h = mr.base_srgb8.rows, w = mr.base_srgb8.cols;
-  const std::vector<uint8_t> height = tag_linear(height_png(maps.normal).png);
-  const std::vector<uint8_t> ao_png = ambient_occlusion_png(maps.normal);
-  const cv::Mat ao = decode_grey(ao_png);
+  const ReliefPngs relief = relief_pngs(maps.normal);
+  const std::vector<uint8_t> height = tag_linear(relief.height.png);
+  const cv::Mat ao = decode_grey(relief.ao);
   auto srgb = [](const cv::Mat& m) { return tag_srgb(encode_png(m)); };
   auto linear = [](const cv::Mat& m) { return tag_linear(encode_png(m)); };
 

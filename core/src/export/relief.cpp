@@ -231,8 +231,9 @@ cv::Mat decode_normal_png(const std::vector<uint8_t>& png) {
   return f;
 }
 
-HeightPng height_png(const std::vector<uint8_t>& normal_png) {
-  const cv::Mat z = height_from_normals(decode_normal_png(normal_png));
+namespace {
+
+HeightPng encode_height(const cv::Mat& z) {
   double lo = 0, hi = 0;
   cv::minMaxLoc(z, &lo, &hi);
   cv::Mat q;
@@ -242,13 +243,26 @@ HeightPng height_png(const std::vector<uint8_t>& normal_png) {
   return {export_detail::with_chunk(encode(q), "tEXt", std::string("flashmat:height-range") + '\0' + range), lo, hi};
 }
 
+std::vector<uint8_t> encode_ao(const cv::Mat& z, const AoOptions& options) {
+  cv::Mat q;
+  ambient_occlusion(z, 2.0 / z.cols, options).convertTo(q, CV_8U, 255.0);
+  return encode(q);
+}
+
+}  // namespace
+
+HeightPng height_png(const std::vector<uint8_t>& normal_png) {
+  return encode_height(height_from_normals(decode_normal_png(normal_png)));
+}
+
 std::vector<uint8_t> ambient_occlusion_png(const std::vector<uint8_t>& normal_png,
                                            const AoOptions& options) {
-  const cv::Mat n = decode_normal_png(normal_png);
-  const cv::Mat ao = ambient_occlusion(height_from_normals(n), 2.0 / n.cols, options);
-  cv::Mat q;
-  ao.convertTo(q, CV_8U, 255.0);
-  return encode(q);
+  return encode_ao(height_from_normals(decode_normal_png(normal_png)), options);
+}
+
+ReliefPngs relief_pngs(const std::vector<uint8_t>& normal_png, const AoOptions& options) {
+  const cv::Mat z = height_from_normals(decode_normal_png(normal_png));
+  return {encode_height(z), encode_ao(z, options)};
 }
 
 }  // namespace flashmat
