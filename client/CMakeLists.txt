@@ -11,7 +11,7 @@ target_include_directories(flashmat_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/in
 target_link_libraries(flashmat_client
   PUBLIC flashmat_proto PkgConfig::HTTPLIB Threads::Threads
   PRIVATE flashmat_warnings)
-target_compile_definitions(flashmat_client PRIVATE FLASHMAT_VERSION="${PROJECT_VERSION}")
+flashmat_stamp_version(flashmat_client)
 
 add_executable(flashmat ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat PRIVATE flashmat_client flashmat_warnings)
@@ -21,4 +21,5 @@ if(FLASHMAT_TORCH_ENGINE_TARGET)  # set by server/ once a Predictor implementati
   target_link_libraries(flashmat-capture PRIVATE flashmat_client flashmat::model flashmat::export
                         flashmat_warnings)
   flashmat_use_torch_pch(flashmat-capture)
+  flashmat_stamp_version(flashmat-capture)
 endif()

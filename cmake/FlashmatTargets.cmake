@@ -50,6 +50,12 @@ function(flashmat_use_torch_pch target)
   target_precompile_headers(${target} REUSE_FROM flashmat_torch_pch)
 endfunction()
 
+# flashmat_stamp_version(TARGET): FLASHMAT_VERSION, the project() version, for a binary's
+# --version; set per binary so that a version bump recompiles only the mains.
+function(flashmat_stamp_version target)
+  target_compile_definitions(${target} PRIVATE FLASHMAT_VERSION="${PROJECT_VERSION}")
+endfunction()
+
 # flashmat_add_test(NAME DIR [TORCH] DEPS...): one GoogleTest executable per test folder.
 function(flashmat_add_test name dir)
   cmake_parse_arguments(T "TORCH" "" "" ${ARGN})

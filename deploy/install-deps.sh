@@ -26,6 +26,8 @@ PACKAGES=(
   nodejs                  # the Khronos glTF validator (tools/gltf) for the export tests
   chromium fonts-dejavu-core  # the web app's tests in a real browser (tools/web, headless)
   libxml2-utils           # xmllint: the MaterialX export is well-formed XML (tests/export)
+  blender python3-numpy   # Blender imports and renders the glb export (tests/service,
+                          # tools/blender); its glTF importer needs NumPy
 )
 
 SUDO=""
@@ -70,8 +72,9 @@ if [ ! -d "$root/tools/gltf/node_modules/gltf-validator" ]; then
   echo "install-deps: npm ci in tools/gltf (the glTF validator)"
   npm ci --prefix "$root/tools/gltf" --no-audit --no-fund --loglevel=error
 fi
-if [ ! -d "$root/tools/openapi/node_modules/@redocly/cli" ]; then
-  echo "install-deps: npm ci in tools/openapi (Redocly CLI, the API description's linter)"
+if [ ! -d "$root/tools/openapi/node_modules/@redocly/cli" ] ||
+   [ ! -d "$root/tools/openapi/node_modules/@apidevtools/swagger-cli" ]; then
+  echo "install-deps: npm ci in tools/openapi (Redocly CLI and swagger-cli, the API description's checkers)"
   npm ci --prefix "$root/tools/openapi" --no-audit --no-fund --loglevel=error
 fi
 if [ ! -d "$root/tools/web/node_modules/puppeteer-core" ]; then

@@ -44,7 +44,7 @@ endif()
 
 add_executable(flashmat-server ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat-server PRIVATE flashmat_service ${engine_lib} flashmat_warnings)
-target_compile_definitions(flashmat-server PRIVATE FLASHMAT_VERSION="${PROJECT_VERSION}")
+flashmat_stamp_version(flashmat-server)
 
 # The service tests spawn flashmat-server and flashmat; make `--target test_service` build them.
 # test_service is created later (tests/), hence the deferred call.

@@ -118,18 +118,24 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
 
 int main(int argc, char** argv) {
   using namespace flashmat::client;
+  const std::vector<std::string> all(argv + 1, argv + argc);
+  if (all.size() == 1 && all[0] == "--version") {
+    std::cout << "flashmat-capture " << FLASHMAT_VERSION << "\n";
+    return 0;
+  }
+  for (const auto& a : all)
+    if (a == "--help" || a == "-h") {
+      std::cout << command_usage("capture");
+      return 0;
+    }
   try {
-    ParsedArgs args = parse_args(std::vector<std::string>(argv + 1, argv + argc), capture_values(),
-                                 capture_flags());
+    ParsedArgs args = parse_args(all, capture_values(), capture_flags());
     if (args.positional.size() != 1 || args.value("--output").empty())
       throw UsageError("needs PHOTO and -o DIR");
     return offline_capture(args, std::cout, std::cerr);
   } catch (const UsageError& e) {
-    std::cerr << "flashmat capture: " << e.what() << "\n"
-              << "usage: flashmat capture PHOTO -o DIR [--model FILE] [--allow-untrained]\n"
-                 "       [--fov DEG | --focal-length MM] [--linear] [--resolution N] "
-                 "[--threads N]\n"
-                 "       [--symmetries 1|2|4|8]\n";
+    // The same usage text as `flashmat capture --help`: one list of the flags that work.
+    std::cerr << "flashmat capture: " << e.what() << "\n" << command_usage("capture");
     return 2;
   }
 }

@@ -43,6 +43,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       model and the naive baseline, DIR's photos prepared as the service does
   --fov DEG           with --photos: the camera's field of view (default: EXIF, else a phone's)
   --linear            with --photos: the photos are linear already (no sRGB decode)
+  --help, --version
 )";
 
 const cli::Tool kTool{"flashmat-eval", kUsage};
@@ -105,9 +106,8 @@ Args parse(int argc, char** argv) {
       a.fov = kTool.number(flag, value(), kMinFovDegrees, kMaxFovDegrees);
     else if (flag == "--linear")
       a.linear = true;
-    else if (flag == "--help" || flag == "-h") {
-      std::cout << kUsage;
-      std::exit(0);
+    else if (cli::Tool::is_informational(flag)) {
+      kTool.inform(flag);
     } else {
       kTool.fail("unknown argument '" + flag + "'");
     }

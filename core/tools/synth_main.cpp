@@ -39,6 +39,7 @@ const char* kUsage = R"(usage:
   flashmat-synth --contact-sheet DIR [--seed S] [--classes a,b,...] [--rows 4] [--tile 128]
   flashmat-synth --list-parameters
   flashmat-synth --stats [--seed S] [--classes a,b,...] [--rows 24] [--size 256]
+  flashmat-synth --help | --version
 
 Writes N synthetic samples (flash photo and SVBRDF maps, 5 tiles side by side) into DIR,
 with --photos also each flash photo alone as NNNNNN-class.jpg (sRGB, quality 92, as a phone
@@ -110,9 +111,8 @@ Args parse(int argc, char** argv) {
         a.classes.push_back(name);
       }
       if (a.classes.empty()) kTool.fail("--classes needs at least one class name");
-    } else if (flag == "--help" || flag == "-h") {
-      std::cout << kUsage;
-      std::exit(0);
+    } else if (cli::Tool::is_informational(flag)) {
+      kTool.inform(flag);
     } else {
       kTool.fail("unknown argument '" + flag + "'");
     }

@@ -46,6 +46,7 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --eval-samples N       fixed validation set size (default 32)
   --export-dtype F16|BF16|F32   storage of the final weights (default F16)
   --no-resume            start over even if a checkpoint exists
+  --help, --version
 )";
 
 const cli::Tool kTool{"flashmat-train", kUsage};
@@ -127,9 +128,8 @@ TrainOptions parse(int argc, char** argv) {
       for (std::string name; std::getline(ss, name, ',');) {
         if (!name.empty()) o.synth.classes.push_back(name);
       }
-    } else if (flag == "--help" || flag == "-h") {
-      std::cout << kUsage;
-      std::exit(0);
+    } else if (cli::Tool::is_informational(flag)) {
+      kTool.inform(flag);
     } else {
       kTool.fail("unknown argument '" + flag + "'");
     }

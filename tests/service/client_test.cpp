@@ -123,9 +123,21 @@ TEST(Cli, HelpPerCommandAndVersion) {
   auto version = run_process({flashmat, "--version"}, dir);
   EXPECT_EQ(version.code, 0);
   EXPECT_EQ(version.out.rfind("flashmat ", 0), 0u) << version.out;
-  auto server = run_process({binary("server/flashmat-server"), "--version"}, dir);
-  EXPECT_EQ(server.code, 0) << server.err;
-  EXPECT_EQ(server.out.rfind("flashmat-server ", 0), 0u) << server.out;
+  // Every binary answers --version with its own name, and --help with a usage that says so.
+  for (const char* tool : {"server/flashmat-server", "client/flashmat-capture", "core/flashmat-synth",
+                           "core/flashmat-train", "core/flashmat-eval"}) {
+    const std::string name = fsys::path(tool).filename().string();
+    auto v = run_process({binary(tool), "--version"}, dir);
+    EXPECT_EQ(v.code, 0) << tool << v.err;
+    EXPECT_EQ(v.out, name + " " + version.out.substr(std::string("flashmat ").size())) << tool;
+    auto h = run_process({binary(tool), "--help"}, dir);
+    EXPECT_EQ(h.code, 0) << tool << h.err;
+    EXPECT_NE(h.out.find("--version"), std::string::npos) << tool << h.out;
+  }
+  auto capture_help = run_process({binary("client/flashmat-capture"), "-h"}, dir).out;
+  for (const char* flag : {"--format", "--model", "--allow-untrained", "--threads", "--fov",
+                           "--focal-length", "--linear", "--tileable", "--resolution", "--symmetries"})
+    EXPECT_NE(capture_help.find(flag), std::string::npos) << flag;
   auto unknown = run_process({flashmat, "frobnicate", "--help"}, dir);
   EXPECT_EQ(unknown.code, 2);
 }

@@ -1,6 +1,7 @@
 // The contract: every route the server registers is in proto/openapi.yaml and every documented
 // route exists; every problem type the server can emit is documented; proto's parameters and
 // JSON forms behave.
+#include <fstream>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -80,6 +81,30 @@ TEST(Contract, OpenApiPassesRedoclyLint) {
                           std::chrono::seconds(120));
   EXPECT_EQ(lint.code, 0) << lint.out << lint.err;
   EXPECT_EQ((lint.out + lint.err).find(" error "), std::string::npos) << lint.out << lint.err;
+}
+
+TEST(Contract, OpenApiPassesSwaggerCliValidate) {
+  // A second, independent parser: swagger-cli resolves every $ref and checks the document
+  // against the OpenAPI 3.1 schema.
+  const std::string swagger =
+      std::string(FLASHMAT_SOURCE_DIR) + "/tools/openapi/node_modules/.bin/swagger-cli";
+  ASSERT_TRUE(fsys::exists(swagger)) << "tools/openapi has no swagger-cli: deploy/install-deps.sh runs npm ci there";
+  TempDir dir;
+  auto check = run_process({"/usr/bin/node", swagger, "validate",
+                            std::string(FLASHMAT_SOURCE_DIR) + "/proto/openapi.yaml"},
+                           dir, {}, std::chrono::seconds(120));
+  EXPECT_EQ(check.code, 0) << check.out << check.err;
+  EXPECT_NE(check.out.find("is valid"), std::string::npos) << check.out << check.err;
+  // ...and it does refuse a description with a dangling reference.
+  const std::string broken = dir / "broken.yaml";
+  {
+    std::ofstream out(broken);
+    out << "openapi: 3.1.0\ninfo: {title: t, version: '1'}\npaths:\n  /x:\n    get:\n"
+           "      responses:\n        '200': {$ref: '#/components/responses/Missing'}\n";
+  }
+  auto refused = run_process({"/usr/bin/node", swagger, "validate", broken}, dir, {},
+                             std::chrono::seconds(120));
+  EXPECT_NE(refused.code, 0) << refused.out << refused.err;
 }
 
 TEST(Contract, EveryProblemTypeIsDocumented) {
