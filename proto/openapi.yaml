@@ -537,10 +537,11 @@ components:
       name: tileable
       in: query
       description: >-
-        Make the maps wrap around without a seam, for a material repeated over a surface: each
-        map is cross-faded with itself rolled by half its size, so opposite edges meet as
-        neighbouring texels did (the blend softens a band along the edges). The tiled preview
-        (renders/tiled.png) shows 2 x 2 copies.
+        Make the maps wrap around without a seam, for a material repeated over a surface: every
+        map is cross-faded with itself rolled so that opposite edges meet as neighbouring texels
+        did, all maps cut at the same column and row, chosen in the middle half of the map
+        where the material changes least (the blend softens a band along the edges). The tiled
+        preview (renders/tiled.png) shows 2 x 2 copies.
       schema: {type: boolean, default: false}
     CaptureName:
       name: name

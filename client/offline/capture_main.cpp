@@ -17,16 +17,15 @@
 namespace flashmat::client {
 namespace {
 
-// The maps made to wrap around (relief.h), as the server's engines do for `tileable`.
+// The maps made to wrap around (relief.h), as the server's engines do for `tileable`: one
+// [1,10,H,W] stack of planes (normals encoded as (n+1)/2), cut in one place.
 Svbrdf tileable(const Svbrdf& maps) {
-  auto tile = [](const at::Tensor& map, bool normals) {
-    at::Tensor t = (normals ? (map + 1) * 0.5 : map).to(at::kFloat).contiguous().clone();
-    make_planes_tileable(t.data_ptr<float>(), int(t.size(3)), int(t.size(2)), 0, int(t.size(1)),
-                         normals);
-    return normals ? t * 2 - 1 : t;
-  };
-  return {tile(maps.normal, true), tile(maps.diffuse, false), tile(maps.roughness, false),
-          tile(maps.specular, false)};
+  at::Tensor t = at::cat({(maps.normal + 1) * 0.5, maps.diffuse, maps.roughness, maps.specular}, 1)
+                     .to(at::kFloat)
+                     .contiguous();
+  make_planes_tileable(t.data_ptr<float>(), int(t.size(3)), int(t.size(2)),
+                       {{0, 3, true}, {3, 3, false}, {6, 1, false}, {7, 3, false}});
+  return {t.narrow(1, 0, 3) * 2 - 1, t.narrow(1, 3, 3), t.narrow(1, 6, 1), t.narrow(1, 7, 3)};
 }
 
 int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err) {

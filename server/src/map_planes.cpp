@@ -135,11 +135,9 @@ cv::Mat render_lambert_planes(const MapPlanes& maps, const RenderRequest& reques
 }
 
 void make_planes_tileable(MapPlanes& maps) {
-  // Normal, diffuse, roughness, specular: each blended as one map.
-  const std::pair<int, int> groups[] = {{0, 3}, {3, 3}, {6, 1}, {7, 3}};
-  for (const auto& [first, count] : groups)
-    flashmat::make_planes_tileable(maps.data.data(), maps.width, maps.height, first, count,
-                                   first == 0);
+  // Normal, diffuse, roughness, specular: one map each, one cut for all.
+  flashmat::make_planes_tileable(maps.data.data(), maps.width, maps.height,
+                                 {{0, 3, true}, {3, 3, false}, {6, 1, false}, {7, 3, false}});
 }
 
 MapPlanes tile_planes(const MapPlanes& maps, int copies) {

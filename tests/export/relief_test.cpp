@@ -98,10 +98,15 @@ TEST(Relief, TileableMapsWrapWithoutASeam) {
   EXPECT_LE(seam_ratio(t), 1.2) << "the issue's criterion";
   // The centre is the original (its blend weight is 0).
   EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 40) - m.at<cv::Vec3f>(32, 40)), 0.0);
-  // An edge texel on the centre row is the original's centre column (weight 1 at the edge),
-  // so the left and right edges meet as neighbouring columns did.
-  EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 0) - m.at<cv::Vec3f>(32, 40)), 0.0);
-  EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 79) - m.at<cv::Vec3f>(32, 39)), 0.0);
+  // An edge texel on the centre row is the original at the cut (weight 1 at the edge), so the
+  // left and right edges meet as neighbouring columns did.
+  const TileCut cut = choose_tile_cut({m});
+  EXPECT_GE(cut.x, 20);
+  EXPECT_LE(cut.x, 60);
+  EXPECT_GE(cut.y, 16);
+  EXPECT_LE(cut.y, 48);
+  EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 0) - m.at<cv::Vec3f>(32, cut.x)), 0.0);
+  EXPECT_EQ(cv::norm(t.at<cv::Vec3f>(32, 79) - m.at<cv::Vec3f>(32, cut.x - 1)), 0.0);
 
   // Normals stay unit vectors after their blend.
   auto surface = [](double x, double y) { return 0.05 * x * x + 0.1 * std::sin(5 * y); };
@@ -114,6 +119,44 @@ TEST(Relief, TileableMapsWrapWithoutASeam) {
       cv::Vec3f e = tn.at<cv::Vec3f>(y, x);
       EXPECT_NEAR(cv::norm(cv::Vec3f(e[0] * 2 - 1, e[1] * 2 - 1, e[2] * 2 - 1)), 1.0, 1e-5);
     }
+}
+
+TEST(Relief, TheCutAvoidsHarshStepsAndIsSharedByTheMaps) {
+  // Noise with hard stripes through the middle, as a capture's flash highlight leaves them: a
+  // cut through the centre would make the wrap-around edge a stripe edge.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> noise(0.4f, 0.6f);
+  cv::Mat m(64, 64, CV_32FC1);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) {
+      const bool stripe = (x >= 24 && x < 40 && x % 2 == 0) || (y >= 24 && y < 40 && y % 2 == 0);
+      m.at<float>(y, x) = stripe ? 1.0f : noise(rng);
+    }
+  const TileCut centre{32, 32};
+  EXPECT_GT(seam_ratio(make_tileable(m, false, centre)), 1.5) << "the fixed half-size cut";
+  const TileCut cut = choose_tile_cut({m});
+  EXPECT_TRUE(cut.x < 24 || cut.x > 40) << cut.x;
+  EXPECT_TRUE(cut.y < 24 || cut.y > 40) << cut.y;
+  EXPECT_LE(seam_ratio(make_tileable(m, false)), 1.2);
+
+  // Planes: every group is cut where the set as a whole changes least. A second, featureless
+  // map does not move the cut; both come out cut there.
+  const int n = 64 * 64;
+  std::vector<float> planes(2 * n);
+  std::copy(m.ptr<float>(), m.ptr<float>() + n, planes.begin());
+  for (int i = 0; i < n; ++i) planes[n + i] = 0.2f + 0.001f * float(i % 64);  // a gentle ramp
+  make_planes_tileable(planes.data(), 64, 64, {{0, 1, false}, {1, 1, false}});
+  cv::Mat first(64, 64, CV_32FC1, planes.data()), second(64, 64, CV_32FC1, planes.data() + n);
+  cv::Mat ramp(64, 64, CV_32FC1);
+  for (int i = 0; i < n; ++i) ramp.ptr<float>()[i] = 0.2f + 0.001f * float(i % 64);
+  const TileCut joint = choose_tile_cut({m, ramp});
+  EXPECT_EQ(cv::norm(first, make_tileable(m, false, joint), cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(second, make_tileable(ramp, false, joint), cv::NORM_INF), 0.0);
+  EXPECT_TRUE(joint.x < 24 || joint.x > 40) << joint.x;
+  // A cut outside the map and maps of different sizes are refused.
+  EXPECT_EQ(code_of([&] { make_tileable(m, false, TileCut{0, 10}); }), int(ErrorCode::kInvalidArgument));
+  EXPECT_EQ(code_of([&] { choose_tile_cut({m, cv::Mat(32, 32, CV_32FC1, 0.f)}); }),
+            int(ErrorCode::kInvalidArgument));
 }
 
 TEST(Relief, PngsCarryTheHeightRangeAndDecode) {

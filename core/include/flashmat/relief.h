@@ -9,10 +9,14 @@
 //   Heights are in plane units with mean 0; a 1 m glb plane is 2 plane units wide.
 // - Ambient occlusion: the share of the hemisphere above each texel that the height field
 //   does not hide, from horizon angles along 16 directions out to a radius in texels.
-// - Tiling: each map cross-faded with itself rolled by half its size, first along x, then
-//   along y, with weights that reach 1 at the edges: opposite edges then come from
-//   neighbouring texels, so the map wraps without a seam. The price is a softer blend band
-//   near the edges; normals are renormalised after blending.
+// - Tiling: each map cross-faded with itself rolled, first along x, then along y, with
+//   weights that reach 1 at the edges: opposite edges then come from neighbouring texels, so
+//   the map wraps without a seam. Where the roll cuts (TileCut) is chosen in the middle half
+//   of each axis where the material changes least between neighbouring columns (rows), over
+//   every map of the set together, so the new edge is no harsher than an ordinary step and
+//   all maps of one material are cut at the same place (a fixed half-size roll would put the
+//   edge through the photo's centre, where the flash highlight leaves the strongest
+//   gradients). The price is a softer blend band near the edges; normals are renormalised.
 // Functions are pure and thread-safe. Bad input throws flashmat::Error (kInvalidArgument for
 // wrong shapes, kCorruptImage for PNGs that do not decode).
 #pragma once
@@ -37,15 +41,31 @@ struct AoOptions {
 // texel (2 / width for a capture's maps). -> CV_32FC1 in [0, 1], 1 = nothing occludes.
 cv::Mat ambient_occlusion(const cv::Mat& height, double texel_size, const AoOptions& options = {});
 
-// Any map (CV_32F, 1-4 channels, at least 8x8) made to wrap around without a seam (above).
-// `renormalise`: the channels are encoded normals ((n+1)/2); they are renormalised after the
-// blend.
+// Where the tiled maps' wrap-around edges come from: the new left | right edges are the
+// original's columns x | x - 1, the new top | bottom edges its rows y | y - 1.
+struct TileCut {
+  int x = 0, y = 0;
+};
+// The cut for a set of maps of one material (same size, CV_32F, 1-4 channels, at least 8x8):
+// in [size/4, 3 size/4] on each axis, the column (row) pair whose mean absolute step, each
+// map's relative to its own mean step and summed over the maps, is smallest.
+TileCut choose_tile_cut(const std::vector<cv::Mat>& maps);
+
+// A map made to wrap around without a seam (above), cut at `cut` (or at choose_tile_cut of
+// this map alone). `renormalise`: the channels are encoded normals ((n+1)/2); they are
+// renormalised after the blend.
+cv::Mat make_tileable(const cv::Mat& map, bool renormalise, const TileCut& cut);
 cv::Mat make_tileable(const cv::Mat& map, bool renormalise);
 
-// The same on maps stored as planes ([channel][row][column] floats, as svbrdf.bin and
-// [1,C,H,W] tensors hold them): channels first .. first + count - 1 of `planes` form one map.
-void make_planes_tileable(float* planes, int width, int height, int first, int count,
-                          bool renormalise);
+// The same on a material's maps stored as planes ([channel][row][column] floats, as
+// svbrdf.bin and [1,C,H,W] tensors hold them): each group (channels first .. first + count -
+// 1) is one map; all groups are cut at one choose_tile_cut of them all.
+struct PlaneGroup {
+  int first = 0, count = 1;
+  bool normals = false;  // encoded normals, renormalised
+};
+void make_planes_tileable(float* planes, int width, int height,
+                          const std::vector<PlaneGroup>& groups);
 
 // The mean jump across the wrap-around edges over the mean step between neighbouring texels
 // (both horizontal and vertical, all channels): ~1 for a map that tiles, well above 1 for one

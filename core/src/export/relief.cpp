@@ -46,10 +46,12 @@ cv::Mat roll(const cv::Mat& m, int dx, int dy) {
   return out;
 }
 
-// Cross-fade with the half-rolled copy along one axis, weight 1 at that axis' edges.
-cv::Mat blend_half_roll(const cv::Mat& m, bool along_x) {
+// Cross-fade with the copy rolled so that texels `cut` and `cut - 1` meet at the edges, along
+// one axis, weight 1 at that axis' edges.
+cv::Mat blend_rolled(const cv::Mat& m, bool along_x, int cut) {
   const int n = along_x ? m.cols : m.rows;
-  cv::Mat rolled = along_x ? roll(m, n / 2, 0) : roll(m, 0, n / 2);
+  // roll(m, d) puts m(n - d) at index 0: d = n - cut.
+  cv::Mat rolled = along_x ? roll(m, n - cut, 0) : roll(m, 0, n - cut);
   std::vector<float> weight(n);
   for (int i = 0; i < n; ++i) {
     const double t = std::abs(2.0 * (i + 0.5) / n - 1.0);  // 0 at the centre, 1 - 1/n at edges
@@ -67,6 +69,28 @@ cv::Mat blend_half_roll(const cv::Mat& m, bool along_x) {
     }
   }
   return out;
+}
+
+// Mean absolute step between column (or row) i - 1 and i, for i in [0, n): index 0 unused.
+std::vector<double> steps_along(const cv::Mat& m, bool along_x) {
+  const int n = along_x ? m.cols : m.rows, c = m.channels();
+  std::vector<double> step(n, 0.0);
+  for (int y = 0; y < m.rows; ++y) {
+    const float* row = m.ptr<float>(y);
+    const float* above = y > 0 ? m.ptr<float>(y - 1) : nullptr;
+    for (int x = 0; x < m.cols; ++x)
+      for (int k = 0; k < c; ++k) {
+        if (along_x && x > 0) step[x] += std::abs(row[x * c + k] - row[(x - 1) * c + k]);
+        if (!along_x && above) step[y] += std::abs(row[x * c + k] - above[x * c + k]);
+      }
+  }
+  return step;
+}
+
+void require_tileable(const cv::Mat& map) {
+  require(map.depth() == CV_32F && map.channels() >= 1 && map.channels() <= 4 && map.rows >= 8 &&
+              map.cols >= 8,
+          "make_tileable: map must be CV_32F with 1-4 channels, at least 8x8");
 }
 
 std::vector<uint8_t> encode(const cv::Mat& m) {
@@ -154,11 +178,36 @@ cv::Mat ambient_occlusion(const cv::Mat& height, double texel_size, const AoOpti
   return ao;
 }
 
-cv::Mat make_tileable(const cv::Mat& map, bool renormalise) {
-  require(map.depth() == CV_32F && map.channels() >= 1 && map.channels() <= 4 && map.rows >= 8 &&
-              map.cols >= 8,
-          "make_tileable: map must be CV_32F with 1-4 channels, at least 8x8");
-  cv::Mat out = blend_half_roll(blend_half_roll(map, true), false);
+TileCut choose_tile_cut(const std::vector<cv::Mat>& maps) {
+  require(!maps.empty(), "choose_tile_cut: no maps");
+  for (const auto& m : maps) {
+    require_tileable(m);
+    require(m.size() == maps[0].size(), "choose_tile_cut: the maps differ in size");
+  }
+  auto best = [&](bool along_x) {
+    const int n = along_x ? maps[0].cols : maps[0].rows;
+    std::vector<double> cost(n, 0.0);
+    for (const auto& m : maps) {
+      std::vector<double> step = steps_along(m, along_x);
+      double mean = 0;
+      for (int i = 1; i < n; ++i) mean += step[i];
+      mean /= n - 1;
+      if (mean <= 0) continue;  // a constant map has no preference
+      for (int i = 1; i < n; ++i) cost[i] += step[i] / mean;
+    }
+    int at = n / 2;
+    for (int i = n / 4; i <= 3 * n / 4; ++i)
+      if (cost[i] < cost[at]) at = i;
+    return at;
+  };
+  return {best(true), best(false)};
+}
+
+cv::Mat make_tileable(const cv::Mat& map, bool renormalise, const TileCut& cut) {
+  require_tileable(map);
+  require(cut.x > 0 && cut.x < map.cols && cut.y > 0 && cut.y < map.rows,
+          "make_tileable: the cut is outside the map");
+  cv::Mat out = blend_rolled(blend_rolled(map, true, cut.x), false, cut.y);
   if (renormalise) {
     require(map.channels() == 3, "make_tileable: only 3-channel maps hold normals");
     for (int y = 0; y < out.rows; ++y)
@@ -173,20 +222,33 @@ cv::Mat make_tileable(const cv::Mat& map, bool renormalise) {
   return out;
 }
 
-void make_planes_tileable(float* planes, int width, int height, int first, int count,
-                          bool renormalise) {
-  require(planes && width >= 8 && height >= 8 && first >= 0 && count >= 1 && count <= 4,
+cv::Mat make_tileable(const cv::Mat& map, bool renormalise) {
+  require_tileable(map);
+  return make_tileable(map, renormalise, choose_tile_cut({map}));
+}
+
+void make_planes_tileable(float* planes, int width, int height,
+                          const std::vector<PlaneGroup>& groups) {
+  require(planes && width >= 8 && height >= 8 && !groups.empty(),
           "make_planes_tileable: bad planes");
   const size_t n = size_t(width) * height;
-  std::vector<cv::Mat> channels;
-  for (int c = 0; c < count; ++c)
-    channels.push_back(cv::Mat(height, width, CV_32F, planes + (first + c) * n));
-  cv::Mat merged;
-  cv::merge(channels, merged);
-  cv::Mat tiled = make_tileable(merged, renormalise);
-  std::vector<cv::Mat> out;
-  cv::split(tiled, out);
-  for (int c = 0; c < count; ++c) out[c].copyTo(channels[c]);  // writes through to `planes`
+  std::vector<std::vector<cv::Mat>> channels(groups.size());
+  std::vector<cv::Mat> maps;
+  for (size_t g = 0; g < groups.size(); ++g) {
+    require(groups[g].first >= 0 && groups[g].count >= 1 && groups[g].count <= 4,
+            "make_planes_tileable: bad group");
+    for (int c = 0; c < groups[g].count; ++c)
+      channels[g].push_back(cv::Mat(height, width, CV_32F, planes + (groups[g].first + c) * n));
+    cv::Mat merged;
+    cv::merge(channels[g], merged);
+    maps.push_back(merged);
+  }
+  const TileCut cut = choose_tile_cut(maps);
+  for (size_t g = 0; g < groups.size(); ++g) {
+    std::vector<cv::Mat> out;
+    cv::split(make_tileable(maps[g], groups[g].normals, cut), out);
+    for (size_t c = 0; c < out.size(); ++c) out[c].copyTo(channels[g][c]);  // writes to `planes`
+  }
 }
 
 double seam_ratio(const cv::Mat& map) {
