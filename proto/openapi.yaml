@@ -298,6 +298,13 @@ paths:
           in: query
           required: true
           schema: {type: string, enum: [glb, mtlx, unreal, unity, blender]}
+        - name: bits
+          in: query
+          description: >-
+            PNG depth of a PNG set: 8, or 16 (ID-FORMAT-16bit.zip), made from the capture's
+            stored 16-bit planes rather than its 8-bit map PNGs, so normals and roughness keep
+            what 8 bits round away. glb embeds 8-bit PNGs only (16 is a 400).
+          schema: {type: integer, enum: [8, 16], default: 8}
         - $ref: '#/components/parameters/IfNoneMatch'
       responses:
         '200':

@@ -28,12 +28,23 @@ Svbrdf tileable(const Svbrdf& maps) {
   return {t.narrow(1, 0, 3) * 2 - 1, t.narrow(1, 3, 3), t.narrow(1, 6, 1), t.narrow(1, 7, 3)};
 }
 
+// The maps as export.h's full-precision planes, what the server keeps in svbrdf.bin.
+MapFloats full_precision(const Svbrdf& maps) {
+  at::Tensor t = at::cat({(maps.normal + 1) * 0.5, maps.diffuse, maps.roughness, maps.specular}, 1)
+                     .to(at::kFloat)
+                     .clamp(0, 1)
+                     .contiguous();
+  const float* data = t.data_ptr<float>();
+  return {int(t.size(3)), int(t.size(2)), std::vector<float>(data, data + t.numel())};
+}
+
 int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err) {
   namespace fsys = std::filesystem;
   try {
     const std::string photo_path = args.positional.at(0);
     const std::string dir = args.value("--output");
     const proto::CaptureParams params = capture_params(args, 4096);
+    const Exports exports = exports_arg(args);
 
     PredictorOptions po;
     po.model_path = args.value("--model");
@@ -65,7 +76,7 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     const MapPngs pngs{normal_png, read_file_bytes(fsys::path(dir) / "diffuse.png"),
                        read_file_bytes(fsys::path(dir) / "roughness.png"),
                        read_file_bytes(fsys::path(dir) / "specular.png")};
-    for (const auto& f : export_formats_arg(args)) {
+    for (const auto& f : exports.formats) {
       if (f == "glb") {
         GlbOptions go;
         go.name = "flashmat " + stem;
@@ -75,7 +86,10 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
       }
       const fsys::path set_dir = fsys::path(dir) / f;
       fsys::create_directories(set_dir);
-      for (const auto& file : export_map_set(pngs, f, stem))
+      const std::vector<ExportFile> files =
+          exports.bits == 16 ? export_map_set(full_precision(p.maps), f, stem, 16)
+                             : export_map_set(pngs, f, stem);
+      for (const auto& file : files)
         write_file_atomic((set_dir / file.name).string(), file.bytes.data(), file.bytes.size());
     }
     PngOptions srgb;

@@ -75,7 +75,7 @@ std::vector<std::string> list_photos(const std::string& dir) {
 }
 
 void download_capture(ApiClient& api, const proto::CaptureResource& c, const std::string& dir,
-                      const RetryPolicy& retry, const std::vector<std::string>& exports) {
+                      const RetryPolicy& retry, const Exports& exports) {
   fsys::create_directories(dir);
   auto save = [&](const std::string& path, const std::string& name) {
     std::vector<uint8_t> bytes;
@@ -85,7 +85,9 @@ void download_capture(ApiClient& api, const proto::CaptureResource& c, const std
   for (const auto& m : proto::map_names()) save(proto::map_path(c.id, m), m + ".png");
   for (const auto& m : proto::derived_map_names()) save(proto::map_path(c.id, m), m + ".png");
   save(proto::input_path(c.id), "input.png");
-  for (const auto& f : exports) save(proto::export_path(c.id, f), proto::export_file_name(c.id, f));
+  for (const auto& f : exports.formats)
+    save(proto::export_path(c.id, f, exports.bits_for(f)),
+         proto::export_file_name(c.id, f, exports.bits_for(f)));
   std::string text = json(c).dump(2);
   // capture.json last: its presence means the folder is complete.
   write_file_atomic((fsys::path(dir) / "capture.json").string(), text.data(), text.size());
@@ -164,7 +166,7 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
           (c.error ? c.error->detail + " (" + proto::problem_slug(c.error->type) + ")"
                    : std::string("unknown error")));
     }
-    download_capture(api, c, out_dir, o.retry, o.export_formats);
+    download_capture(api, c, out_dir, o.retry, o.exports);
     entry["state"] = "done";
     entry["output"] = out_names[i];
     entry.erase("error");

@@ -70,8 +70,9 @@ double to_double(const ParsedArgs& a, const std::string& name, double fallback) 
 
 }  // namespace
 
-std::vector<std::string> export_formats_arg(const ParsedArgs& a) {
-  std::vector<std::string> formats;
+Exports exports_arg(const ParsedArgs& a) {
+  Exports exports;
+  std::vector<std::string>& formats = exports.formats;
   const std::string list = a.value("--format");
   for (size_t start = 0; !list.empty() && start <= list.size();) {
     const size_t end = std::min(list.find(',', start), list.size());
@@ -85,7 +86,15 @@ std::vector<std::string> export_formats_arg(const ParsedArgs& a) {
     }
     start = end + 1;
   }
-  return formats;
+  if (a.values.count("--bits")) {
+    if (formats.empty()) throw UsageError("--bits needs --format");
+    try {
+      exports.bits = proto::parse_export_bits(a.value("--bits"), "");
+    } catch (const Error&) {
+      throw UsageError("--bits must be 8 or 16, got '" + a.value("--bits") + "'");
+    }
+  }
+  return exports;
 }
 
 proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution) {
@@ -120,8 +129,8 @@ int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   if (a.positional.empty()) throw UsageError("upload needs at least one photo");
   std::string out_dir = a.value("--output");
   bool wait = a.flag("--wait") || !out_dir.empty();
-  const std::vector<std::string> formats = export_formats_arg(a);
-  if (!formats.empty() && out_dir.empty()) throw UsageError("upload --format needs -o DIR");
+  const Exports exports = exports_arg(a);
+  if (!exports.formats.empty() && out_dir.empty()) throw UsageError("upload --format needs -o DIR");
   auto params = capture_params(a, 1 << 14);  // the server knows its own limit
   ApiClient api(connection(a));
   int failures = 0;
@@ -146,7 +155,7 @@ int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
       }
       if (!out_dir.empty()) {
         std::string dir = (fsys::path(out_dir) / fsys::path(path).stem()).string();
-        download_capture(api, c, dir, {}, formats);
+        download_capture(api, c, dir, {}, exports);
         out << "  saved to " << dir << "\n";
       }
     } catch (const ClientError& e) {
@@ -176,15 +185,17 @@ int cmd_download(const ParsedArgs& a, std::ostream& out) {
   if (a.positional.size() != 1) throw UsageError("download needs one capture id");
   std::string dir = a.value("--output");
   if (dir.empty()) throw UsageError("download needs -o DIR");
-  const std::vector<std::string> formats = export_formats_arg(a);
+  const Exports exports = exports_arg(a);
   ApiClient api(connection(a));
   auto c = api.get(a.positional[0]);
   if (c.state != proto::CaptureState::kDone)
     throw ClientError(409, std::nullopt,
                       "capture " + c.id + " is " + proto::state_name(c.state) + ", not done");
-  download_capture(api, c, dir, {}, formats);
-  for (const auto& f : formats)
-    out << "saved " << (fsys::path(dir) / proto::export_file_name(c.id, f)).string() << "\n";
+  download_capture(api, c, dir, {}, exports);
+  for (const auto& f : exports.formats)
+    out << "saved "
+        << (fsys::path(dir) / proto::export_file_name(c.id, f, exports.bits_for(f))).string()
+        << "\n";
   out << "saved " << c.id << " to " << dir << "\n";
   return 0;
 }
@@ -219,7 +230,7 @@ int cmd_batch(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   if (o.output_dir.empty()) throw UsageError("batch needs -o OUT");
   o.concurrency = to_int(a, "--concurrency", 4, 1, 256);
   o.params = capture_params(a, 1 << 14);  // the server knows its own limit
-  o.export_formats = export_formats_arg(a);
+  o.exports = exports_arg(a);
   o.wait_timeout = std::chrono::seconds(to_int(a, "--wait-timeout", 900, 1, 86400));
   BatchReport r = run_batch(connection(a), o, err);
   out << r.total << " photos: " << r.done << " captured, " << r.skipped << " already done, "
@@ -268,7 +279,7 @@ int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, i
 
 const std::set<std::string>& capture_values() {
   static const std::set<std::string> v =
-      join({kParams, {"--output", "--model", "--threads", "--format"}});
+      join({kParams, {"--output", "--model", "--threads", "--format", "--bits"}});
   return v;
 }
 
@@ -325,24 +336,27 @@ struct CommandUsage {
 const std::vector<CommandUsage>& command_usages() {
   static const std::vector<CommandUsage> usages = {
       {"upload",
-       "  upload PHOTO... [--wait] [-o DIR [--format F,...]] [--wait-timeout S]\n"
+       "  upload PHOTO... [--wait] [-o DIR [--format F,... [--bits 16]]] [--wait-timeout S]\n"
        "                  [--fov DEG | --focal-length MM]\n"
        "                  [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
        "                                       upload (named by file); with -o wait, download\n"},
       {"status", "  status ID [--wait] [--json]          a capture's state\n"},
       {"download",
-       "  download ID -o DIR [--format F,...]  maps, input.png and capture.json; with\n"
+       "  download ID -o DIR [--format F,... [--bits 16]]\n"
+       "                                       maps, input.png and capture.json; with\n"
        "                                       --format also exports: glb (ID.glb, glTF 2.0),\n"
-       "                                       mtlx, unreal, unity, blender (ID-F.zip PNG sets)\n"},
+       "                                       mtlx, unreal, unity, blender (ID-F.zip PNG sets;\n"
+       "                                       --bits 16: 16-bit PNGs, ID-F-16bit.zip)\n"},
       {"list", "  list [--limit N] [--all]             your captures, newest first, with names\n"},
       {"delete", "  delete ID...                         delete captures\n"},
       {"batch",
-       "  batch DIR -o OUT [--format F,...] [--concurrency N] [--wait-timeout S]\n"
+       "  batch DIR -o OUT [--format F,... [--bits 16]] [--concurrency N] [--wait-timeout S]\n"
        "                   [--fov DEG | --focal-length MM]\n"
        "                   [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
        "                                       capture a folder; resumable (OUT/manifest.json)\n"},
       {"capture",
-       "  capture PHOTO -o DIR [--format F,...] [--model FILE] [--allow-untrained] [--threads N]\n"
+       "  capture PHOTO -o DIR [--format F,... [--bits 16]] [--model FILE] [--allow-untrained]\n"
+       "                [--threads N]\n"
        "                [--fov DEG | --focal-length MM] [--linear] [--tileable]\n"
        "                [--resolution N] [--symmetries 1|2|4|8]  offline, no server\n"},
       {"loadtest",
@@ -426,14 +440,15 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
     if (cmd != "capture") rest.insert(rest.begin(), global.begin(), global.end());
     if (cmd == "upload")
       return cmd_upload(
-          parse_args(rest, join({kConnection, kParams, {"--output", "--wait-timeout", "--format"}}),
+          parse_args(rest,
+                     join({kConnection, kParams, {"--output", "--wait-timeout", "--format", "--bits"}}),
                      {"--wait", "--linear", "--tileable"}),
           out, err);
     if (cmd == "status")
       return cmd_status(parse_args(rest, kConnection, {"--wait", "--json"}), out);
     if (cmd == "download")
-      return cmd_download(parse_args(rest, join({kConnection, {"--output", "--format"}}), {}),
-                          out);
+      return cmd_download(
+          parse_args(rest, join({kConnection, {"--output", "--format", "--bits"}}), {}), out);
     if (cmd == "list")
       return cmd_list(parse_args(rest, join({kConnection, {"--limit"}}), {"--all"}), out);
     if (cmd == "delete") return cmd_delete(parse_args(rest, kConnection, {}), out);
@@ -441,7 +456,7 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
       return cmd_batch(
           parse_args(rest,
                      join({kConnection, kParams,
-                           {"--output", "--concurrency", "--wait-timeout", "--format"}}),
+                           {"--output", "--concurrency", "--wait-timeout", "--format", "--bits"}}),
                      {"--linear", "--tileable"}),
           out, err);
     if (cmd == "loadtest")

@@ -1,6 +1,8 @@
 // Resource paths, capture ids and problem types: names both sides must spell the same way.
 #include "flashmat/proto/api.h"
 
+#include "flashmat/error.h"
+
 namespace flashmat::proto {
 
 const char* state_name(CaptureState state) {
@@ -44,8 +46,18 @@ const std::vector<std::string>& export_formats() {
   return formats;
 }
 
-std::string export_file_name(const std::string& id, const std::string& format) {
-  return format == "glb" ? id + ".glb" : id + "-" + format + ".zip";
+int parse_export_bits(const std::string& text, const std::string& format) {
+  if (text != "8" && text != "16")
+    throw Error(ErrorCode::kInvalidArgument, "bits must be 8 or 16");
+  if (text == "16" && format == "glb")
+    throw Error(ErrorCode::kInvalidArgument,
+                "bits=16 is for the PNG sets (mtlx, unreal, unity, blender); glb embeds 8-bit PNGs");
+  return text == "16" ? 16 : 8;
+}
+
+std::string export_file_name(const std::string& id, const std::string& format, int bits) {
+  if (format == "glb") return id + ".glb";
+  return id + "-" + format + (bits == 16 ? "-16bit" : "") + ".zip";
 }
 
 std::string captures_path() { return std::string(kApiPrefix) + "/captures"; }
@@ -56,8 +68,8 @@ std::string map_path(const std::string& id, const std::string& map) {
 std::string input_path(const std::string& id) { return capture_path(id) + "/input.png"; }
 std::string zip_path(const std::string& id) { return capture_path(id) + "/maps.zip"; }
 std::string render_path(const std::string& id) { return capture_path(id) + "/render.png"; }
-std::string export_path(const std::string& id, const std::string& format) {
-  return capture_path(id) + "/export?format=" + format;
+std::string export_path(const std::string& id, const std::string& format, int bits) {
+  return capture_path(id) + "/export?format=" + format + (bits == 16 ? "&bits=16" : "");
 }
 std::string preview_path(const std::string& id, const std::string& preview) {
   return capture_path(id) + "/renders/" + preview + ".png";

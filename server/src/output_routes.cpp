@@ -9,6 +9,7 @@
 #include "flashmat/export.h"
 #include "flashmat/relief.h"
 #include "flashmat/server/crypto.h"
+#include "flashmat/server/map_planes.h"  // svbrdf.bin, for 16-bit exports
 #include "flashmat/server/zip_writer.h"
 #include "service_impl.h"
 
@@ -206,7 +207,7 @@ void Service::Impl::register_output_routes() {
 
   route("GET", "/v1/captures/{id}/export", true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
-          check_query(req, {"format"});
+          check_query(req, {"format", "bits"});
           const std::string format = req.has_param("format") ? req.get_param_value("format") : "";
           const auto& formats = proto::export_formats();
           if (std::find(formats.begin(), formats.end(), format) == formats.end()) {
@@ -216,34 +217,61 @@ void Service::Impl::register_output_routes() {
                            "format must be one of " + known + ", got '" + printable(format) + "'",
                            "format");
           }
+          int bits = proto::kDefaultExportBits;
+          if (req.has_param("bits")) {
+            try {
+              bits = proto::parse_export_bits(req.get_param_value("bits"), format);
+            } catch (const Error& e) {
+              throw ApiError("invalid-parameter",
+                             std::string(e.what()) + ", got '" +
+                                 printable(req.get_param_value("bits")) + "'",
+                             "bits");
+            }
+          }
           const std::string& id = p.at(0);
           CaptureRecord r = find_capture(id);
           require_done(r, config.retry_after_s);
           std::vector<std::string> names;
           for (const auto& m : proto::map_names()) names.push_back(map_output(m));
-          if (derived_not_modified(req, res, id, "export " + format + " v1", names)) return;
+          if (bits == 16) names = {kSvbrdfOutput};  // the 16-bit planes the maps were made from
+          if (derived_not_modified(req, res, id,
+                                   "export " + format + (bits == 16 ? " 16-bit" : "") + " v1", names))
+            return;
           auto map_bytes = [&](const std::string& name) {
             auto out = store.output(id, map_output(name));
             if (!out) throw ApiError("not-found", "capture " + id + " has no " + name + " map");
             return out->bytes;
           };
-          MapPngs maps{map_bytes("normal"), map_bytes("diffuse"), map_bytes("roughness"),
-                       map_bytes("specular")};
-          const std::string file = proto::export_file_name(id, format);
+          auto maps = [&] {
+            return MapPngs{map_bytes("normal"), map_bytes("diffuse"), map_bytes("roughness"),
+                           map_bytes("specular")};
+          };
+          const std::string file = proto::export_file_name(id, format, bits);
           res.status = 200;
           res.set_header("Content-Disposition", "attachment; filename=\"" + file + "\"");
           if (format == "glb") {
             GlbOptions options;
             options.name = "flashmat " + id;
-            std::vector<uint8_t> glb = export_glb(maps, options);
+            std::vector<uint8_t> glb = export_glb(maps(), options);
             res.set_content(reinterpret_cast<const char*>(glb.data()), glb.size(),
                             "model/gltf-binary");
             return;
           }
-          // A PNG set for one tool, named after the capture (or its id), in a zip.
+          // A PNG set for one tool, named after the capture (or its id), in a zip; 16-bit
+          // sets from the stored full-precision planes rather than the 8-bit map PNGs.
           ZipWriter zip;
-          for (const auto& f : export_map_set(maps, format, r.params.name.value_or(id)))
-            zip.add(f.name, f.bytes);
+          const std::string set_name = r.params.name.value_or(id);
+          std::vector<ExportFile> files;
+          if (bits == 16) {
+            auto blob = store.output(id, kSvbrdfOutput);
+            if (!blob) throw ApiError("not-found", "capture " + id + " has no stored maps");
+            MapPlanes planes = decode_svbrdf_blob(blob->bytes);
+            files = export_map_set(MapFloats{planes.width, planes.height, std::move(planes.data)},
+                                   format, set_name, 16);
+          } else {
+            files = export_map_set(maps(), format, set_name);
+          }
+          for (const auto& f : files) zip.add(f.name, f.bytes);
           auto bytes = zip.finish();
           res.set_content(reinterpret_cast<const char*>(bytes.data()), bytes.size(),
                           "application/zip");

@@ -5,7 +5,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <cmath>
 #include <cstdio>
+#include <functional>
+#include <set>
 #include <fstream>
 #include <map>
 #include <regex>
@@ -156,6 +159,78 @@ TEST(MapSets, UnknownFormatsAndBadMapsAreTypedErrors) {
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), ErrorCode::kCorruptImage);
   }
+}
+
+// Full-precision maps: a smooth ramp of roughness and a gentle tilt, finer than 8 bits.
+MapFloats ramp_maps(int w = 64, int h = 32) {
+  MapFloats m;
+  m.width = w;
+  m.height = h;
+  m.planes.assign(size_t(10) * w * h, 0.f);
+  const size_t n = size_t(w) * h;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const size_t i = size_t(y) * w + x;
+      const float tilt = 0.02f * std::sin(0.3f * x);
+      m.planes[0 * n + i] = 0.5f + 0.5f * tilt;
+      const float tilt_y = 0.002f * (y + 1);  // never exactly 0.5 encoded: no rounding tie
+      m.planes[1 * n + i] = 0.5f + 0.5f * tilt_y;
+      m.planes[2 * n + i] = 0.5f + 0.5f * std::sqrt(1 - tilt * tilt - tilt_y * tilt_y);
+      for (int c = 0; c < 3; ++c) m.planes[(3 + c) * n + i] = 0.2f + 0.001f * x;
+      m.planes[6 * n + i] = 0.3f + 0.2f * x / w;  // 0.3 .. 0.5: ~51 levels at 8 bits
+      for (int c = 0; c < 3; ++c) m.planes[(7 + c) * n + i] = 0.04f;
+    }
+  return m;
+}
+
+TEST(MapSets, SixteenBitSetsKeepWhatEightBitsRoundAway) {
+  const MapFloats maps = ramp_maps();
+  for (const auto& format : map_set_formats()) {
+    for (const auto& f : export_map_set(maps, format, "ramp", 16)) {
+      if (f.name.size() < 4 || f.name.substr(f.name.size() - 4) != ".png") continue;
+      cv::Mat m = decode(f.bytes);
+      EXPECT_EQ(m.depth(), CV_16U) << format << " " << f.name;
+      const bool colour = f.name.find("ase") != std::string::npos ||  // base colour
+                          f.name.find("Albedo") != std::string::npos ||
+                          f.name.find("specular") != std::string::npos;
+      EXPECT_EQ(has_chunk(f.bytes, "sRGB", std::string(1, '\0')), colour) << f.name;
+      EXPECT_TRUE(has_chunk(f.bytes, "gAMA", colour ? kGammaSrgb : kGammaLinear)) << f.name;
+    }
+  }
+  auto sixteen = by_name(export_map_set(maps, "blender", "ramp", 16));
+  auto eight = by_name(export_map_set(maps, "blender", "ramp", 8));
+  cv::Mat r16 = decode(sixteen["roughness.png"]), r8 = decode(eight["roughness.png"]);
+  ASSERT_EQ(r16.type(), CV_16UC1);
+  ASSERT_EQ(r8.type(), CV_8UC1);
+  std::set<int> levels16, levels8;
+  for (int x = 0; x < 64; ++x) {
+    const double want = 0.3 + 0.2 * x / 64;
+    EXPECT_NEAR(r16.at<uint16_t>(0, x) / 65535.0, want, 0.6 / 65535) << x;
+    EXPECT_NEAR(r8.at<uint8_t>(0, x) / 255.0, want, 0.6 / 255) << x;
+    levels16.insert(r16.at<uint16_t>(0, x));
+    levels8.insert(r8.at<uint8_t>(0, x));
+  }
+  EXPECT_EQ(levels16.size(), 64u);  // every texel its own value
+  EXPECT_LT(levels8.size(), 60u);
+  // The normals' DirectX flip holds at 16 bits too: green is 65535 - OpenGL's.
+  auto unreal = by_name(export_map_set(maps, "unreal", "ramp", 16));
+  cv::Mat dx = decode(unreal["T_ramp_Normal.png"]), gl = decode(sixteen["normal.png"]);
+  using Texel16 = cv::Vec<uint16_t, 3>;
+  EXPECT_EQ(dx.at<Texel16>(3, 7)[1], 65535 - gl.at<Texel16>(3, 7)[1]);
+  // Bad depths and malformed planes are typed errors.
+  auto code = [](const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return e.code();
+    }
+    return ErrorCode::kUnsupported;  // no error at all
+  };
+  EXPECT_EQ(code([&] { export_map_set(maps, "blender", "x", 12); }), ErrorCode::kInvalidArgument);
+  MapFloats short_planes = maps;
+  short_planes.planes.resize(9 * 64 * 32);
+  EXPECT_EQ(code([&] { export_map_set(short_planes, "unity", "x", 16); }),
+            ErrorCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -237,6 +237,49 @@ TEST(CaptureApi, MapSetExportsAreZipsNamedAfterTheCapture) {
             std::string::npos);
 }
 
+TEST(CaptureApi, SixteenBitMapSetsComeFromTheStoredPlanes) {
+  InProcessServer server;
+  auto c = server.client();
+  std::string id = capture_id(upload(c, jpeg_photo(13), "image/jpeg", "?name=slate"));
+  ASSERT_EQ(wait_capture(c, id)["state"], "done");
+  auto r = c.Get(proto::export_path(id, "unity", 16).c_str());
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(proto::export_path(id, "unity", 16), proto::capture_path(id) + "/export?format=unity&bits=16");
+  EXPECT_NE(r->get_header_value("Content-Disposition").find(id + "-unity-16bit.zip"),
+            std::string::npos);
+  auto eight = c.Get(proto::export_path(id, "unity").c_str());
+  ASSERT_EQ(eight->status, 200);
+  EXPECT_NE(r->get_header_value("ETag"), eight->get_header_value("ETag"));
+  std::map<std::string, cv::Mat> sixteen, eight_bit;
+  for (const auto& e : read_stored_zip(r->body)) sixteen[e.name] = decode(e.data);
+  for (const auto& e : read_stored_zip(eight->body)) eight_bit[e.name] = decode(e.data);
+  ASSERT_EQ(sixteen.size(), 5u);
+  for (const auto& [name, m] : sixteen) {
+    EXPECT_EQ(m.depth(), CV_16U) << name;
+    ASSERT_EQ(m.size(), eight_bit[name].size()) << name;
+  }
+  // The same maps: each 16-bit texel rounds to the 8-bit one (to one level: the 8-bit set is
+  // made from 8-bit maps, each already rounded once).
+  cv::Mat albedo16 = sixteen["slate_Albedo.png"], albedo8 = eight_bit["slate_Albedo.png"];
+  double worst = 0;
+  for (int y = 0; y < albedo16.rows; y += 7)
+    for (int x = 0; x < albedo16.cols; x += 5)
+      for (int k = 0; k < 3; ++k)
+        worst = std::max(worst, std::abs(albedo16.at<cv::Vec<uint16_t, 3>>(y, x)[k] / 257.0 -
+                                         albedo8.at<cv::Vec3b>(y, x)[k]));
+  EXPECT_LE(worst, 1.5);
+  httplib::Headers again = {{"If-None-Match", r->get_header_value("ETag")}};
+  EXPECT_EQ(c.Get(proto::export_path(id, "unity", 16).c_str(), again)->status, 304);
+  // Other depths, 16 bits for glb and a repeated bits are refused, naming the parameter.
+  for (const std::string query : {"format=unity&bits=12", "format=glb&bits=16",
+                                  "format=unity&bits=016", "format=unity&bits=8&bits=16"}) {
+    auto bad = c.Get((proto::capture_path(id) + "/export?" + query).c_str());
+    EXPECT_EQ(bad->status, 400) << query;
+    EXPECT_EQ(body_json(bad)["parameter"], "bits") << query << bad->body;
+  }
+  EXPECT_EQ(c.Get((proto::capture_path(id) + "/export?format=unity&bits=8").c_str())->status, 200);
+}
+
 TEST(CaptureApi, HeightAndAoAreDerivedFromTheNormals) {
   InProcessServer server;
   auto c = server.client();

@@ -59,6 +59,21 @@ TEST(Cli, UploadWaitDownloadStatusListDelete) {
   EXPECT_EQ(sets.code, 0) << sets.err;
   EXPECT_EQ(read_file(dir / ("sets/" + id + "-unreal.zip")).substr(0, 2), "PK");
   EXPECT_EQ(read_file(dir / ("sets/" + id + "-mtlx.zip")).substr(0, 2), "PK");
+  // --bits 16: the PNG sets 16-bit (their own file name), glb as always.
+  auto deep = run_process(
+      cli(server, {"download", id, "-o", dir / "deep", "--format", "blender,glb", "--bits", "16"}),
+      dir);
+  EXPECT_EQ(deep.code, 0) << deep.err;
+  EXPECT_NE(deep.out.find(id + "-blender-16bit.zip"), std::string::npos) << deep.out;
+  EXPECT_EQ(read_file(dir / ("deep/" + id + "-blender-16bit.zip")).substr(0, 2), "PK");
+  EXPECT_EQ(read_file(dir / ("deep/" + id + ".glb")).substr(0, 4), "glTF");
+  auto no_format = run_process(cli(server, {"download", id, "-o", dir / "nf", "--bits", "16"}), dir);
+  EXPECT_EQ(no_format.code, 2);
+  EXPECT_NE(no_format.err.find("--bits needs --format"), std::string::npos) << no_format.err;
+  auto odd = run_process(
+      cli(server, {"download", id, "-o", dir / "odd", "--format", "unity", "--bits", "12"}), dir);
+  EXPECT_EQ(odd.code, 2);
+  EXPECT_NE(odd.err.find("--bits must be 8 or 16"), std::string::npos) << odd.err;
   auto del = run_process(cli(server, {"delete", id}), dir);
   EXPECT_EQ(del.code, 0);
   auto gone = run_process(cli(server, {"status", id}), dir);
@@ -405,11 +420,13 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
   auto tiled = run_process(
       {binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out6",
        "--allow-untrained", "--model", dir / "missing.safetensors", "--tileable", "--format",
-       "glb,unity"},
+       "glb,unity", "--bits", "16"},
       dir, {}, std::chrono::seconds(180));
   ASSERT_EQ(tiled.code, 0) << tiled.err;
   EXPECT_EQ(read_file(dir / "out6/tile.glb").substr(0, 4), "glTF");
-  EXPECT_TRUE(fsys::exists(dir.path() / "out6/unity/tile_MetallicSmoothness.png"));
+  EXPECT_EQ(cv::imread(dir / "out6/unity/tile_MetallicSmoothness.png", cv::IMREAD_UNCHANGED).type(),
+            CV_16UC4);
+  EXPECT_EQ(cv::imread(dir / "out6/unity/tile_Albedo.png", cv::IMREAD_UNCHANGED).depth(), CV_16U);
   for (const char* m : {"normal", "diffuse", "roughness", "specular"}) {
     cv::Mat texels;
     cv::imread(dir / ("out6/" + std::string(m) + ".png"), cv::IMREAD_UNCHANGED)

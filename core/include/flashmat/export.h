@@ -29,6 +29,14 @@ struct MapPngs {
   std::vector<uint8_t> normal, diffuse, roughness, specular;  // as the service stores them
 };
 
+// The maps at full precision, as svbrdf.bin keeps them (16 bits a value): planes
+// [channel][row][column] of normal (n + 1) / 2 (3), diffuse (3, linear), roughness (1) and
+// specular (3, linear), every value in [0, 1].
+struct MapFloats {
+  int width = 0, height = 0;
+  std::vector<float> planes;  // 10 * width * height
+};
+
 struct GlbOptions {
   double plane_size_m = 1.0;  // side of the square plane, metres
   std::string name = "flashmat capture";
@@ -40,7 +48,8 @@ std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options =
 double metalness(const float specular[3], const float diffuse[3]);
 
 // ---- Map sets: PNGs for a tool, named and packed as it expects -----------------------------
-// Every PNG is 8-bit (height 16-bit) and tagged with its colour space: sRGB chunk for colour
+// Every PNG is 8-bit, or 16-bit on request (height is always 16-bit), and tagged with its
+// colour space: sRGB chunk for colour
 // (base colour, specular colour), gAMA 1.0 for data (normal, roughness, metalness, packed,
 // AO, height). Base colour and metalness follow the rule above; AO and height come from the
 // normals (relief.h). Formats:
@@ -62,5 +71,10 @@ const std::vector<std::string>& map_set_formats();  // mtlx, unreal, unity, blen
 // decode or differ in size.
 std::vector<ExportFile> export_map_set(const MapPngs& maps, const std::string& format,
                                        const std::string& name);
+// The same from full-precision maps, every PNG `bits` (8 or 16) deep: 16 keeps what 8-bit
+// PNGs round away (normals in steps of ~0.45 degrees, roughness in 1/255). kInvalidArgument
+// also for other depths and malformed planes.
+std::vector<ExportFile> export_map_set(const MapFloats& maps, const std::string& format,
+                                       const std::string& name, int bits);
 
 }  // namespace flashmat

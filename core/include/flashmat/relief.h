@@ -81,6 +81,8 @@ struct HeightPng {
   std::vector<uint8_t> png;  // 16-bit grey, 0 = lowest, 65535 = highest
   double min_plane_units = 0, max_plane_units = 0;  // what 0 and 65535 stand for
 };
+// A height map (CV_32FC1 plane units, as from height_from_normals) as that 16-bit PNG.
+HeightPng encode_height_png(const cv::Mat& height);
 // The height of a stored normal map, as a 16-bit PNG over its own range (recorded in the PNG's
 // tEXt chunk "flashmat:height-range" as "min max" plane units, and returned).
 HeightPng height_png(const std::vector<uint8_t>& normal_png);

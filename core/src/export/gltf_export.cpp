@@ -43,21 +43,16 @@ void put_u32(std::vector<uint8_t>& out, uint32_t v) {
 }  // namespace
 
 std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options) {
-  const MetalRough mr = metal_rough(maps);
-  const int h = mr.base_srgb8.rows, w = mr.base_srgb8.cols;
+  const MetalRough mr = metal_rough(decode_maps(maps));
+  const int h = mr.base.rows, w = mr.base.cols;
   // glTF packs metalness in B and roughness in G of one texture (R unused: no occlusion).
-  cv::Mat orm(h, w, CV_8UC3);
+  cv::Mat orm(h, w, CV_32FC3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
-      orm.at<cv::Vec3b>(y, x) = {255, mr.roughness8.at<uint8_t>(y, x), mr.metalness8.at<uint8_t>(y, x)};
+      orm.at<cv::Vec3f>(y, x) = {1.f, mr.roughness.at<float>(y, x), mr.metalness.at<float>(y, x)};
   // specularColor = F0 / 0.04 may exceed 1: the texture holds it divided by `scale`.
   const double scale = std::max(1.0, mr.max_dielectric_f0 / kDielectricF0);
-  cv::Mat spec_color(h, w, CV_8UC3);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      for (int c = 0; c < 3; ++c)
-        spec_color.at<cv::Vec3b>(y, x)[c] =
-            to_srgb8(mr.f0.at<cv::Vec3f>(y, x)[c] / kDielectricF0 / scale);
+  const cv::Mat spec_color = mr.f0 * (1.0 / (kDielectricF0 * scale));
 
   // The plane: 4 vertices, 2 triangles; UV row 0 (v = 0) at +Y.
   const float half = float(options.plane_size_m / 2);
@@ -81,10 +76,10 @@ std::vector<uint8_t> export_glb(const MapPngs& maps, const GlbOptions& options) 
     textures.push_back({{"sampler", 0}, {"source", int(images.size()) - 1}});
     return int(textures.size()) - 1;
   };
-  const int base_tex = add_image(encode_png(mr.base_srgb8), "baseColor");
-  const int orm_tex = add_image(encode_png(orm), "metallicRoughness");
+  const int base_tex = add_image(encode_png(quantize(mr.base, 8, true)), "baseColor");
+  const int orm_tex = add_image(encode_png(quantize(orm, 8, false)), "metallicRoughness");
   const int normal_tex = add_image(maps.normal, "normal");
-  const int spec_tex = add_image(encode_png(spec_color), "specularColor");
+  const int spec_tex = add_image(encode_png(quantize(spec_color, 8, true)), "specularColor");
 
   auto accessor = [](int view, const char* type, int count, int component) {
     return json{{"bufferView", view}, {"componentType", component}, {"count", count},

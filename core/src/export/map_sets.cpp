@@ -23,20 +23,24 @@ std::string safe_name(const std::string& name) {
   return out.empty() ? "flashmat" : out;
 }
 
-cv::Mat flip_green(const cv::Mat& normal_rgb8) {
-  cv::Mat out = normal_rgb8.clone();
-  for (int y = 0; y < out.rows; ++y)
-    for (int x = 0; x < out.cols; ++x) {
-      uint8_t& g = out.at<cv::Vec3b>(y, x)[1];
-      g = uint8_t(255 - g);
-    }
+// DirectX normals: green (the tangent-space y) flipped, on encoded (n + 1) / 2 floats.
+cv::Mat flip_green(const cv::Mat& normal) {
+  cv::Mat out = normal.clone();
+  for (auto it = out.begin<cv::Vec3f>(); it != out.end<cv::Vec3f>(); ++it) (*it)[1] = 1.f - (*it)[1];
   return out;
 }
 
-cv::Mat decode_grey(const std::vector<uint8_t>& png) {
-  cv::Mat m = cv::imdecode(png, cv::IMREAD_GRAYSCALE);
-  if (m.empty()) throw Error(ErrorCode::kCorruptImage, "a derived map does not decode");
-  return m;
+// Unit normals (x, y, z) of an encoded normal map, for the height integration.
+cv::Mat unit_normals(const cv::Mat& encoded) {
+  cv::Mat n(encoded.size(), CV_32FC3);
+  for (int y = 0; y < n.rows; ++y)
+    for (int x = 0; x < n.cols; ++x) {
+      const cv::Vec3f e = encoded.at<cv::Vec3f>(y, x);
+      cv::Vec3f v(e[0] * 2 - 1, e[1] * 2 - 1, e[2] * 2 - 1);
+      const float len = float(cv::norm(v));
+      n.at<cv::Vec3f>(y, x) = len > 0.01f ? v / len : cv::Vec3f(0, 0, 1);  // as decode_normal_png
+    }
+  return n;
 }
 
 std::string mtlx_document(const std::string& n, double specular_weight) {
@@ -91,71 +95,72 @@ const std::vector<std::string>& map_set_formats() {
   return formats;
 }
 
-std::vector<ExportFile> export_map_set(const MapPngs& maps, const std::string& format,
-                                       const std::string& name) {
+namespace {
+
+std::vector<ExportFile> map_set(const MapImages& maps, const std::string& format,
+                                const std::string& name, int bits) {
   bool known = false;
   for (const auto& f : map_set_formats()) known = known || f == format;
   if (!known) throw Error(ErrorCode::kInvalidArgument, "unknown map set format '" + format + "'");
+  if (bits != 8 && bits != 16)
+    throw Error(ErrorCode::kInvalidArgument, "map sets are 8- or 16-bit PNGs");
   const MetalRough mr = metal_rough(maps);
   const std::string n = safe_name(name);
-  const int h = mr.base_srgb8.rows, w = mr.base_srgb8.cols;
-  const ReliefPngs relief = relief_pngs(maps.normal);
-  const std::vector<uint8_t> height = tag_linear(relief.height.png);
-  const cv::Mat ao = decode_grey(relief.ao);
-  auto srgb = [](const cv::Mat& m) { return tag_srgb(encode_png(m)); };
-  auto linear = [](const cv::Mat& m) { return tag_linear(encode_png(m)); };
+  const int w = mr.base.cols;
+  const cv::Mat z = height_from_normals(unit_normals(mr.normal));
+  const std::vector<uint8_t> height = tag_linear(encode_height_png(z).png);
+  const cv::Mat ao = ambient_occlusion(z, 2.0 / w);
+  auto srgb = [bits](const cv::Mat& m) { return tag_srgb(encode_png(quantize(m, bits, true))); };
+  auto linear = [bits](const cv::Mat& m) { return tag_linear(encode_png(quantize(m, bits, false))); };
 
   std::vector<ExportFile> files;
   if (format == "mtlx") {
     const double scale = std::max(1.0, mr.max_dielectric_f0 / kDielectricF0);
-    cv::Mat spec(h, w, CV_8UC3);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x)
-        for (int c = 0; c < 3; ++c)
-          spec.at<cv::Vec3b>(y, x)[c] = to_srgb8(mr.f0.at<cv::Vec3f>(y, x)[c] / kDielectricF0 / scale);
+    const cv::Mat spec = mr.f0 * (1.0 / (kDielectricF0 * scale));
     const std::string doc = mtlx_document(n, scale);
     files = {{n + ".mtlx", std::vector<uint8_t>(doc.begin(), doc.end())},
-             {"base_color.png", srgb(mr.base_srgb8)},
-             {"metalness.png", linear(mr.metalness8)},
-             {"roughness.png", linear(mr.roughness8)},
+             {"base_color.png", srgb(mr.base)},
+             {"metalness.png", linear(mr.metalness)},
+             {"roughness.png", linear(mr.roughness)},
              {"specular_color.png", srgb(spec)},
-             {"normal.png", linear(mr.normal8)}};
+             {"normal.png", linear(mr.normal)}};
   } else if (format == "unreal") {
-    cv::Mat orm(h, w, CV_8UC3);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x)
-        orm.at<cv::Vec3b>(y, x) = {ao.at<uint8_t>(y, x), mr.roughness8.at<uint8_t>(y, x),
-                                   mr.metalness8.at<uint8_t>(y, x)};
-    files = {{"T_" + n + "_BaseColor.png", srgb(mr.base_srgb8)},
-             {"T_" + n + "_Normal.png", linear(flip_green(mr.normal8))},
+    cv::Mat orm;
+    cv::merge(std::vector<cv::Mat>{ao, mr.roughness, mr.metalness}, orm);
+    files = {{"T_" + n + "_BaseColor.png", srgb(mr.base)},
+             {"T_" + n + "_Normal.png", linear(flip_green(mr.normal))},
              {"T_" + n + "_ORM.png", linear(orm)},
              {"T_" + n + "_Height.png", height}};
   } else if (format == "unity") {
-    cv::Mat ms(h, w, CV_8UC4);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const uint8_t m = mr.metalness8.at<uint8_t>(y, x);
-        ms.at<cv::Vec4b>(y, x) = {m, m, m, uint8_t(255 - mr.roughness8.at<uint8_t>(y, x))};
-      }
-    files = {{n + "_Albedo.png", srgb(mr.base_srgb8)},
+    cv::Mat ms;
+    cv::merge(std::vector<cv::Mat>{mr.metalness, mr.metalness, mr.metalness, 1.0 - mr.roughness}, ms);
+    files = {{n + "_Albedo.png", srgb(mr.base)},
              {n + "_MetallicSmoothness.png", linear(ms)},
-             {n + "_Normal.png", linear(mr.normal8)},
+             {n + "_Normal.png", linear(mr.normal)},
              {n + "_Occlusion.png", linear(ao)},
              {n + "_Height.png", height}};
   } else {  // blender
-    cv::Mat f0(h, w, CV_8UC3);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x)
-        for (int c = 0; c < 3; ++c) f0.at<cv::Vec3b>(y, x)[c] = to_srgb8(mr.f0.at<cv::Vec3f>(y, x)[c]);
-    files = {{"base_color.png", srgb(mr.base_srgb8)},
-             {"metallic.png", linear(mr.metalness8)},
-             {"roughness.png", linear(mr.roughness8)},
-             {"normal.png", linear(mr.normal8)},
-             {"specular.png", srgb(f0)},
+    files = {{"base_color.png", srgb(mr.base)},
+             {"metallic.png", linear(mr.metalness)},
+             {"roughness.png", linear(mr.roughness)},
+             {"normal.png", linear(mr.normal)},
+             {"specular.png", srgb(mr.f0)},
              {"ao.png", linear(ao)},
              {"height.png", height}};
   }
   return files;
+}
+
+}  // namespace
+
+std::vector<ExportFile> export_map_set(const MapPngs& maps, const std::string& format,
+                                       const std::string& name) {
+  return map_set(decode_maps(maps), format, name, 8);
+}
+
+std::vector<ExportFile> export_map_set(const MapFloats& maps, const std::string& format,
+                                       const std::string& name, int bits) {
+  return map_set(maps_from_floats(maps), format, name, bits);
 }
 
 }  // namespace flashmat

@@ -20,13 +20,21 @@ double smoothstep(double e0, double e1, double x) {
 
 double luminance(const float c[3]) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
 
-// A stored map PNG as 8-bit RGB (grey maps expanded), or kCorruptImage.
-cv::Mat decode_rgb8(const std::vector<uint8_t>& png, const char* name) {
-  cv::Mat m = png.empty() ? cv::Mat() : cv::imdecode(png, cv::IMREAD_COLOR);
+// A stored map PNG as float RGB in [0, 1] (grey maps expanded), or kCorruptImage.
+cv::Mat decode_rgb(const std::vector<uint8_t>& png, const char* name) {
+  cv::Mat m = png.empty() ? cv::Mat() : cv::imdecode(png, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
   if (m.empty()) throw Error(ErrorCode::kCorruptImage, std::string(name) + " map does not decode");
-  if (m.depth() != CV_8U) m.convertTo(m, CV_8U, 1.0 / 257);
   cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
-  return m;
+  cv::Mat f;
+  m.convertTo(f, CV_32F, m.depth() == CV_16U ? 1.0 / 65535 : 1.0 / 255);
+  return f;
+}
+
+cv::Mat srgb_decoded(const cv::Mat& encoded) {
+  cv::Mat out = encoded.clone();
+  for (auto it = out.begin<cv::Vec3f>(); it != out.end<cv::Vec3f>(); ++it)
+    for (int c = 0; c < 3; ++c) (*it)[c] = srgb_to_linear((*it)[c]);
+  return out;
 }
 
 }  // namespace
@@ -86,9 +94,22 @@ std::vector<uint8_t> tag_linear(const std::vector<uint8_t>& png) {
   return with_chunk(png, "gAMA", be32(100000));
 }
 
-uint8_t to_srgb8(double linear) {
-  const float encoded = linear_to_srgb(float(std::clamp(linear, 0.0, 1.0)));
-  return uint8_t(std::lround(std::clamp(double(encoded), 0.0, 1.0) * 255));
+cv::Mat quantize(const cv::Mat& image, int bits, bool srgb) {
+  if (bits != 8 && bits != 16) throw Error(ErrorCode::kInvalidArgument, "PNG maps are 8 or 16 bits");
+  const double top = bits == 8 ? 255 : 65535;
+  cv::Mat out(image.size(), CV_MAKETYPE(bits == 8 ? CV_8U : CV_16U, image.channels()));
+  const int n = image.rows * image.cols * image.channels();
+  const float* src = image.ptr<float>();
+  for (int i = 0; i < n; ++i) {
+    double v = std::clamp(double(src[i]), 0.0, 1.0);
+    if (srgb) v = std::clamp(double(linear_to_srgb(float(v))), 0.0, 1.0);
+    const long q = std::lround(v * top);
+    if (bits == 8)
+      out.ptr<uint8_t>()[i] = uint8_t(q);
+    else
+      out.ptr<uint16_t>()[i] = uint16_t(q);
+  }
+  return out;
 }
 
 std::vector<uint8_t> encode_png(const cv::Mat& image) {
@@ -100,37 +121,52 @@ std::vector<uint8_t> encode_png(const cv::Mat& image) {
   return bytes;
 }
 
-MetalRough metal_rough(const MapPngs& maps) {
+MapImages decode_maps(const MapPngs& maps) {
+  MapImages m;
+  m.normal = decode_rgb(maps.normal, "normal");
+  m.diffuse = srgb_decoded(decode_rgb(maps.diffuse, "diffuse"));
+  cv::Mat rough_rgb = decode_rgb(maps.roughness, "roughness");
+  cv::extractChannel(rough_rgb, m.roughness, 0);
+  m.specular = srgb_decoded(decode_rgb(maps.specular, "specular"));
+  for (const cv::Mat* x : {&m.diffuse, &m.roughness, &m.specular})
+    if (x->size() != m.normal.size()) throw Error(ErrorCode::kCorruptImage, "the maps differ in size");
+  return m;
+}
+
+MapImages maps_from_floats(const MapFloats& maps) {
+  const size_t n = size_t(maps.width) * size_t(maps.height);
+  if (maps.width < 1 || maps.height < 1 || maps.planes.size() != 10 * n)
+    throw Error(ErrorCode::kInvalidArgument, "full-precision maps need 10 planes of width x height");
+  auto image = [&](int first, int count) {
+    std::vector<cv::Mat> planes;
+    for (int c = 0; c < count; ++c)
+      planes.push_back(cv::Mat(maps.height, maps.width, CV_32F,
+                               const_cast<float*>(maps.planes.data()) + (first + c) * n));
+    cv::Mat merged;
+    cv::merge(planes, merged);  // a copy: the result does not borrow `maps`
+    return merged;
+  };
+  return {image(0, 3), image(3, 3), image(6, 1), image(7, 3)};
+}
+
+MetalRough metal_rough(const MapImages& maps) {
   MetalRough r;
-  r.normal8 = decode_rgb8(maps.normal, "normal");
-  const cv::Mat diffuse = decode_rgb8(maps.diffuse, "diffuse");
-  const cv::Mat roughness = decode_rgb8(maps.roughness, "roughness");
-  const cv::Mat specular = decode_rgb8(maps.specular, "specular");
-  for (const cv::Mat* m : {&diffuse, &roughness, &specular})
-    if (m->size() != r.normal8.size())
-      throw Error(ErrorCode::kCorruptImage, "the maps differ in size");
-  const int h = r.normal8.rows, w = r.normal8.cols;
-  r.base_srgb8.create(h, w, CV_8UC3);
-  r.metalness8.create(h, w, CV_8UC1);
-  r.roughness8.create(h, w, CV_8UC1);
-  r.f0.create(h, w, CV_32FC3);
+  const int h = maps.normal.rows, w = maps.normal.cols;
+  r.normal = maps.normal;
+  r.roughness = maps.roughness;
+  r.f0 = maps.specular;
+  r.base.create(h, w, CV_32FC3);
+  r.metalness.create(h, w, CV_32FC1);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
-      float d[3], s[3];
+      const cv::Vec3f d = maps.diffuse.at<cv::Vec3f>(y, x), s = maps.specular.at<cv::Vec3f>(y, x);
+      const double m = metalness(&s[0], &d[0]);
+      cv::Vec3f& b = r.base.at<cv::Vec3f>(y, x);
       for (int c = 0; c < 3; ++c) {
-        d[c] = srgb_to_linear(diffuse.at<cv::Vec3b>(y, x)[c] / 255.f);
-        s[c] = srgb_to_linear(specular.at<cv::Vec3b>(y, x)[c] / 255.f);
-      }
-      const double m = metalness(s, d);
-      cv::Vec3b& b = r.base_srgb8.at<cv::Vec3b>(y, x);
-      for (int c = 0; c < 3; ++c) b[c] = to_srgb8((1 - m) * d[c] + m * s[c]);
-      r.metalness8.at<uint8_t>(y, x) = uint8_t(std::lround(m * 255));
-      r.roughness8.at<uint8_t>(y, x) = roughness.at<cv::Vec3b>(y, x)[0];
-      cv::Vec3f& f = r.f0.at<cv::Vec3f>(y, x);
-      for (int c = 0; c < 3; ++c) {
-        f[c] = s[c];
+        b[c] = float((1 - m) * d[c] + m * s[c]);
         if (m < 0.5) r.max_dielectric_f0 = std::max(r.max_dielectric_f0, double(s[c]));
       }
+      r.metalness.at<float>(y, x) = float(m);
     }
   return r;
 }

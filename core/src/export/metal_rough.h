@@ -15,17 +15,28 @@ namespace flashmat::export_detail {
 
 constexpr double kDielectricF0 = 0.04;  // glTF's and MaterialX's dielectric F0 at IOR 1.5
 
+// The four maps as floats in [0, 1]: normal (n + 1) / 2 and roughness as stored, diffuse and
+// specular linear; CV_32FC3 RGB (roughness CV_32FC1), all one size.
+struct MapImages {
+  cv::Mat normal, diffuse, roughness, specular;
+};
+// From the stored PNGs (8- or 16-bit; kCorruptImage when one does not decode or the sizes
+// differ) or from full-precision planes (kInvalidArgument for a wrong plane count).
+MapImages decode_maps(const MapPngs& maps);
+MapImages maps_from_floats(const MapFloats& maps);
+
 struct MetalRough {
-  cv::Mat base_srgb8;       // CV_8UC3 RGB: mix(diffuse, F0, metalness), sRGB-encoded
-  cv::Mat metalness8;       // CV_8UC1 linear
-  cv::Mat roughness8;       // CV_8UC1 linear, as stored (alpha = r^2)
-  cv::Mat normal8;          // CV_8UC3 RGB (n + 1) / 2, OpenGL, as stored
-  cv::Mat f0;               // CV_32FC3 linear specular F0 as stored
+  cv::Mat base;       // CV_32FC3 linear: mix(diffuse, F0, metalness)
+  cv::Mat metalness;  // CV_32FC1
+  cv::Mat roughness;  // CV_32FC1, as stored (alpha = r^2)
+  cv::Mat normal;     // CV_32FC3 (n + 1) / 2, OpenGL, as stored
+  cv::Mat f0;         // CV_32FC3 linear specular F0, as stored
   double max_dielectric_f0 = 0;  // largest F0 channel over texels with metalness < 0.5
 };
+MetalRough metal_rough(const MapImages& maps);
 
-// Decodes the four stored PNGs (kCorruptImage when one does not decode or the sizes differ).
-MetalRough metal_rough(const MapPngs& maps);
+// A float image in [0, 1] (clipped) as 8- or 16-bit integers, sRGB-encoded or linear.
+cv::Mat quantize(const cv::Mat& image, int bits, bool srgb);
 
 // A PNG with one more chunk (`type`: 4 letters) right after IHDR.
 std::vector<uint8_t> with_chunk(const std::vector<uint8_t>& png, const char type[4],
@@ -35,8 +46,7 @@ std::vector<uint8_t> with_chunk(const std::vector<uint8_t>& png, const char type
 std::vector<uint8_t> tag_srgb(const std::vector<uint8_t>& png);
 std::vector<uint8_t> tag_linear(const std::vector<uint8_t>& png);
 
-// 8-bit RGB or grey (CV_8UC3 RGB / CV_8UC1 / CV_8UC4 RGBA) as PNG.
+// 8- or 16-bit RGB or grey (RGB / grey / RGBA channel order) as PNG.
 std::vector<uint8_t> encode_png(const cv::Mat& image);
-uint8_t to_srgb8(double linear);
 
 }  // namespace flashmat::export_detail

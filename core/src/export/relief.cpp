@@ -295,7 +295,16 @@ cv::Mat decode_normal_png(const std::vector<uint8_t>& png) {
 
 namespace {
 
-HeightPng encode_height(const cv::Mat& z) {
+std::vector<uint8_t> encode_ao(const cv::Mat& z, const AoOptions& options) {
+  cv::Mat q;
+  ambient_occlusion(z, 2.0 / z.cols, options).convertTo(q, CV_8U, 255.0);
+  return encode(q);
+}
+
+}  // namespace
+
+HeightPng encode_height_png(const cv::Mat& z) {
+  require(z.type() == CV_32FC1 && !z.empty(), "encode_height_png: height must be CV_32FC1");
   double lo = 0, hi = 0;
   cv::minMaxLoc(z, &lo, &hi);
   cv::Mat q;
@@ -305,16 +314,8 @@ HeightPng encode_height(const cv::Mat& z) {
   return {export_detail::with_chunk(encode(q), "tEXt", std::string("flashmat:height-range") + '\0' + range), lo, hi};
 }
 
-std::vector<uint8_t> encode_ao(const cv::Mat& z, const AoOptions& options) {
-  cv::Mat q;
-  ambient_occlusion(z, 2.0 / z.cols, options).convertTo(q, CV_8U, 255.0);
-  return encode(q);
-}
-
-}  // namespace
-
 HeightPng height_png(const std::vector<uint8_t>& normal_png) {
-  return encode_height(height_from_normals(decode_normal_png(normal_png)));
+  return encode_height_png(height_from_normals(decode_normal_png(normal_png)));
 }
 
 std::vector<uint8_t> ambient_occlusion_png(const std::vector<uint8_t>& normal_png,
@@ -324,7 +325,7 @@ std::vector<uint8_t> ambient_occlusion_png(const std::vector<uint8_t>& normal_pn
 
 ReliefPngs relief_pngs(const std::vector<uint8_t>& normal_png, const AoOptions& options) {
   const cv::Mat z = height_from_normals(decode_normal_png(normal_png));
-  return {encode_height(z), encode_ao(z, options)};
+  return {encode_height_png(z), encode_ao(z, options)};
 }
 
 }  // namespace flashmat

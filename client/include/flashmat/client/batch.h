@@ -14,12 +14,20 @@
 
 namespace flashmat::client {
 
+// Exports saved beside a capture's maps (--format F,... [--bits 16]): glb is always 8-bit, the
+// PNG sets `bits` deep.
+struct Exports {
+  std::vector<std::string> formats;
+  int bits = proto::kDefaultExportBits;
+  int bits_for(const std::string& format) const { return format == "glb" ? 8 : bits; }
+};
+
 struct BatchOptions {
   std::string input_dir;
   std::string output_dir;
   int concurrency = 4;
   proto::CaptureParams params;
-  std::vector<std::string> export_formats;  // saved beside each capture's maps (--format)
+  Exports exports;  // saved beside each capture's maps
   std::chrono::seconds wait_timeout{900};  // per capture, from upload to done
   // Patient: a full queue (503 + Retry-After) is normal while a large batch runs.
   RetryPolicy retry{20, std::chrono::milliseconds(250), std::chrono::milliseconds(20000)};
@@ -47,9 +55,9 @@ std::vector<std::string> list_photos(const std::string& dir);
 BatchReport run_batch(const ClientConfig& config, const BatchOptions& options,
                       std::ostream& progress);
 
-// Writes the four maps, height, AO, input.png, the exports in `exports` (ID.glb, ID-F.zip)
-// and last capture.json (its presence means the folder is complete) into `dir`.
+// Writes the four maps, height, AO, input.png, the exports in `exports` (ID.glb, ID-F.zip,
+// ID-F-16bit.zip) and last capture.json (its presence means the folder is complete) into `dir`.
 void download_capture(ApiClient& api, const proto::CaptureResource& capture, const std::string& dir,
-                      const RetryPolicy& retry = {}, const std::vector<std::string>& exports = {});
+                      const RetryPolicy& retry = {}, const Exports& exports = {});
 
 }  // namespace flashmat::client

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "flashmat/client/batch.h"  // Exports
 #include "flashmat/proto/api.h"
 
 namespace flashmat::client {
@@ -53,8 +54,9 @@ proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution);
 const std::set<std::string>& capture_values();
 const std::set<std::string>& capture_flags();
 
-// --format F,...: export formats (proto::export_formats()); UsageError for unknown ones.
-std::vector<std::string> export_formats_arg(const ParsedArgs& a);
+// --format F,... (proto::export_formats()) and --bits 8|16 (for the PNG sets; it needs
+// --format); UsageError for unknown formats and other depths.
+Exports exports_arg(const ParsedArgs& a);
 std::string cli_usage();
 // The usage of one command (the whole usage for an unknown one).
 std::string command_usage(const std::string& command);

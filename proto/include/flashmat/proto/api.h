@@ -145,8 +145,15 @@ const std::vector<std::string>& derived_map_names();
 const std::vector<std::string>& preview_names();
 // glb (one glTF binary), mtlx, unreal, unity, blender (zips of PNG sets; core export.h)
 const std::vector<std::string>& export_formats();
-// The file name an export is saved under: ID.glb, or ID-FORMAT.zip for the PNG sets.
-std::string export_file_name(const std::string& id, const std::string& format);
+// PNG depth of an export (`bits`): 8 (the default) or 16 for the PNG sets; glb is 8-bit.
+// "8" or "16" -> 8 or 16; anything else (or 16 with glb) throws flashmat::Error
+// (kInvalidArgument) naming `bits`.
+constexpr int kDefaultExportBits = 8;
+int parse_export_bits(const std::string& text, const std::string& format);
+// The file name an export is saved under: ID.glb, or ID-FORMAT.zip for the PNG sets
+// (ID-FORMAT-16bit.zip at 16 bits).
+std::string export_file_name(const std::string& id, const std::string& format,
+                             int bits = kDefaultExportBits);
 
 constexpr const char* kApiPrefix = "/v1";
 std::string captures_path();                                                  // /v1/captures
@@ -155,7 +162,8 @@ std::string map_path(const std::string& id, const std::string& map);          //
 std::string input_path(const std::string& id);                                // .../input.png
 std::string zip_path(const std::string& id);                                  // .../maps.zip
 std::string render_path(const std::string& id);                               // .../render.png
-std::string export_path(const std::string& id, const std::string& format);    // .../export?format=
+std::string export_path(const std::string& id, const std::string& format,     // .../export?format=
+                        int bits = kDefaultExportBits);                       //    [&bits=16]
 std::string preview_path(const std::string& id, const std::string& preview);  // .../renders/x.png
 std::map<std::string, std::string> capture_links(const std::string& id, CaptureState state);
 
