@@ -18,7 +18,8 @@ target_link_libraries(flashmat PRIVATE flashmat_client flashmat_warnings)
 
 if(FLASHMAT_TORCH_ENGINE_TARGET)  # set by server/ once a Predictor implementation exists
   add_executable(flashmat-capture ${CMAKE_CURRENT_SOURCE_DIR}/offline/capture_main.cpp)
-  target_link_libraries(flashmat-capture PRIVATE flashmat_client flashmat::model flashmat::export
+  target_link_libraries(flashmat-capture PRIVATE flashmat_client flashmat::capture flashmat::model
+                        flashmat::export
                         flashmat_warnings)
   flashmat_use_torch_pch(flashmat-capture)
   flashmat_stamp_version(flashmat-capture)

@@ -23,7 +23,7 @@ target_include_directories(flashmat_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/
 add_library(flashmat::service ALIAS flashmat_service)
 target_include_directories(flashmat_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flashmat_service
-  PUBLIC flashmat_proto flashmat_photo flashmat_export PkgConfig::HTTPLIB SQLite::SQLite3 Threads::Threads
+  PUBLIC flashmat_proto flashmat_capture flashmat_photo flashmat_export PkgConfig::HTTPLIB SQLite::SQLite3 Threads::Threads
   PRIVATE OpenSSL::Crypto ZLIB::ZLIB flashmat_warnings)
 
 # The torch engine needs torch; OFF gives a server with only the fake engines (fast builds).

@@ -1,11 +1,14 @@
 // flashmat-capture (what `flashmat capture PHOTO -o DIR` runs): the whole capture in this
 // process, no server: prepare the photo, run flashmat::Predictor, write the maps
 // (flashmat/map_io), input.png and capture.json. The only client program that links torch.
+#include <array>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <thread>
 
+#include "flashmat/capture/capture.h"
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/cli.h"
 #include "flashmat/error.h"
@@ -38,8 +41,15 @@ MapFloats full_precision(const Svbrdf& maps) {
   return {int(t.size(3)), int(t.size(2)), std::vector<float>(data, data + t.numel())};
 }
 
+int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
 int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err) {
   namespace fsys = std::filesystem;
+  const int64_t started_ms = now_ms();
   try {
     const std::string photo_path = args.positional.at(0);
     const std::string dir = args.value("--output");
@@ -54,12 +64,9 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     if (po.threads > 0) at::set_num_threads(po.threads);
     auto predictor = Predictor::load(po);
 
-    PhotoOptions photo;
-    photo.output_size = params.resolution;
-    photo.input_is_linear = params.linear;
-    photo.fov_degrees = params.fov_degrees;
-    photo.focal_length_35mm = params.focal_length_35mm;
-    Prediction p = predictor->predict_photo(read_file(photo_path), photo);
+    const PhotoOptions photo = capture::photo_options(params);
+    const std::vector<uint8_t> photo_bytes = read_file(photo_path);
+    Prediction p = predictor->predict_photo(photo_bytes, photo);
     if (params.tileable) p.maps = tileable(p.maps);
 
     fsys::create_directories(dir);
@@ -95,25 +102,32 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     PngOptions srgb;
     srgb.srgb = true;
     write_png(fsys::path(dir) / "input.png", p.input[0].clamp(0, 1), srgb);
-    nlohmann::json description = {{"photo", photo_path},
-                                  {"params", params},
-                                  {"model", predictor->description()},
-                                  {"model_trained", predictor->trained()},
-                                  {"height_range_plane_units",
-                                   {height.min_plane_units, height.max_plane_units}},
-                                  {"timings_ms",
-                                   {{"prepare", p.timings.prepare_ms},
-                                    {"inference", p.timings.inference_ms},
-                                    {"decode", p.timings.decode_ms},
-                                    {"total", p.timings.total_ms}}},
-                                  {"photo_info",
-                                   {{"format", p.photo.format},
-                                    {"width", p.photo.width},
-                                    {"height", p.photo.height},
-                                    {"fov_degrees", p.photo.fov_degrees},
-                                    {"fov_source", p.photo.fov_source},
-                                    {"crop_side", p.photo.crop_side}}}};
-    std::ofstream(fsys::path(dir) / "capture.json") << description.dump(2) << "\n";
+    // capture.json as the server and `flashmat download` write it (proto::capture_json): the
+    // capture resource a server would return, without an id (no server made it).
+    proto::CaptureResource resource;
+    resource.state = proto::CaptureState::kDone;
+    resource.created_at = resource.updated_at = proto::format_time(started_ms);
+    resource.started_at = resource.created_at;
+    resource.finished_at = proto::format_time(now_ms());
+    resource.params = params;
+    resource.params.name = proto::capture_name_from(fsys::path(photo_path).filename().string());
+    resource.photo = capture::summarize(p.photo);
+    resource.photo.bytes = static_cast<int64_t>(photo_bytes.size());
+    resource.photo.content_type = sniff_content_type(photo_bytes);
+    resource.timings = {{"prepare", p.timings.prepare_ms},
+                        {"inference", p.timings.inference_ms},
+                        {"decode", p.timings.decode_ms},
+                        {"total", p.timings.total_ms}};
+    resource.attempts = 1;
+    resource.content_sha256 = proto::content_sha256(photo_bytes, params);
+    resource.model = predictor->description();
+    resource.model_trained = predictor->trained();
+    const std::string text =
+        proto::capture_json(resource, std::array<double, 2>{height.min_plane_units,
+                                                            height.max_plane_units})
+            .dump(2) +
+        "\n";
+    write_file_atomic((fsys::path(dir) / "capture.json").string(), text.data(), text.size());
     out << photo_path << "  done  " << static_cast<int>(p.timings.total_ms) << " ms"
         << (predictor->trained() ? "" : "  (untrained model)") << "  saved to " << dir << "\n";
     return 0;

@@ -81,14 +81,19 @@ void download_capture(ApiClient& api, const proto::CaptureResource& c, const std
     std::vector<uint8_t> bytes;
     with_retries([&] { bytes = api.fetch(path); }, retry);
     write_file_atomic((fsys::path(dir) / name).string(), bytes.data(), bytes.size());
+    return std::string(bytes.begin(), bytes.end());
   };
   for (const auto& m : proto::map_names()) save(proto::map_path(c.id, m), m + ".png");
-  for (const auto& m : proto::derived_map_names()) save(proto::map_path(c.id, m), m + ".png");
+  std::optional<std::array<double, 2>> height_range;
+  for (const auto& m : proto::derived_map_names()) {
+    const std::string png = save(proto::map_path(c.id, m), m + ".png");
+    if (m == "height") height_range = proto::height_range_of_png(png);
+  }
   save(proto::input_path(c.id), "input.png");
   for (const auto& f : exports.formats)
     save(proto::export_path(c.id, f, exports.bits_for(f)),
          proto::export_file_name(c.id, f, exports.bits_for(f)));
-  std::string text = json(c).dump(2);
+  std::string text = proto::capture_json(c, height_range).dump(2);
   // capture.json last: its presence means the folder is complete.
   write_file_atomic((fsys::path(dir) / "capture.json").string(), text.data(), text.size());
 }

@@ -21,35 +21,13 @@ Output make_output(const std::string& name, const std::string& content_type,
   return o;
 }
 
-PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixels) {
-  PhotoOptions o;
-  o.output_size = params.resolution;
-  o.input_is_linear = params.linear;
-  o.fov_degrees = params.fov_degrees;
-  o.focal_length_35mm = params.focal_length_35mm;
-  o.max_pixels = max_pixels;
-  return o;
-}
-
 proto::PhotoSummary check_photo(const std::vector<uint8_t>& photo,
                                 const proto::CaptureParams& params, int64_t max_pixels) {
-  PhotoOptions o = photo_options(params, max_pixels);
+  PhotoOptions o = capture::photo_options(params, max_pixels);
   o.fast_decode = true;
-  return summarize(prepare_photo(photo, o).info);
+  return capture::summarize(prepare_photo(photo, o).info);
 }
 
-proto::PhotoSummary summarize(const PhotoInfo& info) {
-  proto::PhotoSummary s;
-  s.format = info.format;
-  s.width = info.width;
-  s.height = info.height;
-  s.exif_orientation = info.exif_orientation;
-  s.fov_degrees = info.fov_degrees;
-  s.fov_source = info.fov_source;
-  s.crop_side = info.crop_side;
-  s.crop_clamped = info.crop_clamped;
-  return s;
-}
 
 RenderRequest flash_render() {
   const double d = camera_distance_for_fov(kTrainingFovDegrees);

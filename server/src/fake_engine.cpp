@@ -28,7 +28,7 @@ class FakeEngine : public CaptureEngine {
                    const std::atomic<bool>& cancel) const override {
     EngineResult result;
     auto t0 = Clock::now();
-    PreparedPhoto prepared = prepare_photo(photo, photo_options(params, o_.max_pixels));
+    PreparedPhoto prepared = prepare_photo(photo, capture::photo_options(params, o_.max_pixels));
     result.timings["prepare"] = ms_since(t0);
 
     // The "network": wait, in small steps so a drain does not have to wait for it.

@@ -176,27 +176,8 @@ void Service::Impl::register_output_routes() {
           const HeightPng& height = relief.height;
           zip.add("height.png", height.png);
           zip.add("ao.png", relief.ao);
-          nlohmann::json description = {
-              {"capture", resource(r)},
-              {"maps",
-               {{"normal.png",
-                 "tangent-space unit normal as (n + 1) / 2, +z out of the plane, "
-                 "+y up (OpenGL), 8-bit RGB"},
-                {"diffuse.png", "diffuse albedo, sRGB-encoded (as glTF expects), 8-bit RGB"},
-                {"roughness.png", "GGX roughness r (alpha = r^2), linear, 8-bit grey"},
-                {"specular.png", "specular albedo (Fresnel F0), sRGB-encoded, 8-bit RGB"},
-                {"height.png",
-                 "height integrated from the normals (Frankot-Chellappa), 16-bit grey over "
-                 "height_range_plane_units (0 = lowest); the plane is 2 units wide"},
-                {"ao.png", "ambient occlusion from that height, linear, 8-bit grey (1 = open)"},
-                {"input.png",
-                 "the network's input: the photo cropped to the 50 degree field "
-                 "of view and resized, sRGB-encoded for display"}}},
-              {"brdf",
-               "Cook-Torrance with GGX distribution, Schlick-GGX masking and Schlick "
-               "Fresnel (Deschaintre et al. 2018)"},
-              {"plane", "the material plane spans [-1,1]^2; row 0 is +y"},
-              {"height_range_plane_units", {height.min_plane_units, height.max_plane_units}}};
+          const nlohmann::json description = proto::capture_json(
+              resource(r), std::array<double, 2>{height.min_plane_units, height.max_plane_units});
           zip.add("capture.json", description.dump(2));
           auto bytes = zip.finish();
           res.status = 200;

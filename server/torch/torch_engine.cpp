@@ -82,7 +82,7 @@ class TorchEngine : public CaptureEngine {
                    const std::atomic<bool>& cancel) const override {
     if (cancel.load()) throw Cancelled();
     at::NoGradGuard no_grad;
-    Prediction pr = predictor_->predict_photo(photo, photo_options(params, o_.max_pixels),
+    Prediction pr = predictor_->predict_photo(photo, capture::photo_options(params, o_.max_pixels),
                                               params.symmetries.value_or(0));
     EngineResult result;
     result.timings["prepare"] = pr.timings.prepare_ms;

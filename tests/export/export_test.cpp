@@ -133,7 +133,7 @@ TEST(GlbExport, TheKhronosValidatorFindsNoError) {
   std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(glb.data()), glb.size());
   const test::ValidatorReport report = test::validate_gltf(path);
   EXPECT_EQ(report.exit_code, 0) << report.text;
-  EXPECT_NE(report.text.find(": 0 errors"), std::string::npos) << report.text;
+  EXPECT_NE(report.text.find(": 0 errors, 0 warnings"), std::string::npos) << report.text;
 }
 
 }  // namespace

@@ -138,7 +138,7 @@ TEST(CaptureApi, ExportsAValidGlb) {
   write_file(path, r->body);
   const ValidatorReport report = validate_gltf(path);
   EXPECT_EQ(report.exit_code, 0) << report.text;
-  EXPECT_NE(report.text.find(": 0 errors"), std::string::npos) << report.text;
+  EXPECT_NE(report.text.find(": 0 errors, 0 warnings"), std::string::npos) << report.text;
   // Conditional GET, an unknown format, a capture that is not done.
   httplib::Headers if_none{{"If-None-Match", r->get_header_value("ETag")}};
   EXPECT_EQ(c.Get(proto::export_path(id, "glb").c_str(), if_none)->status, 304);
@@ -165,7 +165,8 @@ TEST(CaptureApi, ZipHoldsMapsInputAndDescription) {
   EXPECT_EQ(entries[1].data, c.Get(proto::map_path(id, "diffuse").c_str())->body);
   EXPECT_EQ(entries[5].data, c.Get(proto::map_path(id, "height").c_str())->body);
   json description = json::parse(entries.back().data);
-  EXPECT_EQ(description["capture"]["id"], id);
+  EXPECT_EQ(description["id"], id);  // the capture resource, flat (proto::capture_json)
+  EXPECT_EQ(description["state"], "done");
   EXPECT_TRUE(description["maps"].contains("normal.png"));
   EXPECT_TRUE(description["maps"].contains("height.png"));
   EXPECT_EQ(description["height_range_plane_units"].size(), 2u);

@@ -1,6 +1,9 @@
 // The real flashmat CLI binary against a real server: upload and download, status, list,
 // delete, readable errors, a resumable batch with a failure summary, retries on 503, and
 // bounded load tests (the default mix, new-capture uploads, end-to-end captures).
+#include <memory>
+#include <set>
+
 #include "flashmat/server/crypto.h"
 #include "flashmat/relief.h"
 #include "test_support.h"
@@ -385,6 +388,50 @@ TEST(Cli, LoadtestRefusesRoutesItCannotRun) {
     auto r = run_process(cli(server, argv), dir);
     EXPECT_EQ(r.code, 2) << args[1] << ": " << r.err;
   }
+}
+
+// One pipeline (issue 13): the same photo captured by a server with the torch engine and by
+// `flashmat capture` with the same model gives the same maps, byte for byte, and a
+// capture.json from the same writer that agrees on everything but the server's bookkeeping.
+TEST(Cli, OfflineAndServerCapturesAgree) {
+  TempDir dir;
+  const std::string model = std::string(FLASHMAT_SOURCE_DIR) + "/models/default.safetensors";
+  std::unique_ptr<ServerProcess> server;
+  try {
+    server = std::make_unique<ServerProcess>(
+        dir, dir / "captures.db",
+        std::vector<std::string>{"--engine", "torch", "--model", model, "--workers", "1",
+                                 "--threads", "2"});
+  } catch (const std::runtime_error& e) {
+    if (std::string(e.what()).find("no torch engine") != std::string::npos)
+      GTEST_SKIP() << "this build has no torch engine";
+    throw;
+  }
+  write_file(dir / "board.jpg", jpeg_photo(61));
+  auto up = run_process({binary("client/flashmat"), "--url", server->url(), "upload",
+                         dir / "board.jpg", "-o", dir / "server", "--symmetries", "2"},
+                        dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(up.code, 0) << up.err;
+  auto off = run_process({binary("client/flashmat"), "capture", dir / "board.jpg", "-o",
+                          dir / "offline", "--model", model, "--threads", "2", "--symmetries", "2"},
+                         dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(off.code, 0) << off.err;
+  for (const char* m : {"normal", "diffuse", "roughness", "specular", "height", "ao"})
+    EXPECT_EQ(read_file(dir / ("server/board/" + std::string(m) + ".png")),
+              read_file(dir / ("offline/" + std::string(m) + ".png")))
+        << m;
+  json s = json::parse(read_file(dir / "server/board/capture.json"));
+  json o = json::parse(read_file(dir / "offline/capture.json"));
+  for (const char* key : {"params", "photo", "model", "model_trained", "content_sha256", "maps",
+                          "brdf", "plane", "height_range_plane_units", "state"})
+    EXPECT_EQ(s[key], o[key]) << key;
+  std::set<std::string> server_keys, offline_keys;
+  for (const auto& [k, v] : s.items()) server_keys.insert(k);
+  for (const auto& [k, v] : o.items()) offline_keys.insert(k);
+  EXPECT_EQ(server_keys, offline_keys);
+  EXPECT_EQ(s["params"]["name"], "board.jpg");
+  EXPECT_FALSE(s["id"].get<std::string>().empty());
+  EXPECT_EQ(o["id"], "");  // no server made it
 }
 
 TEST(Cli, OfflineCaptureWritesTheSameFiles) {

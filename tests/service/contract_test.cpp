@@ -107,6 +107,33 @@ TEST(Contract, OpenApiPassesSwaggerCliValidate) {
   EXPECT_NE(refused.code, 0) << refused.out << refused.err;
 }
 
+TEST(Contract, CaptureJsonIsOneDocument) {
+  proto::CaptureResource c;
+  c.id = "cap_x";
+  c.state = proto::CaptureState::kDone;
+  json j = proto::capture_json(c, std::array<double, 2>{-0.0034530565608, 0.00162775546778});
+  EXPECT_EQ(j["id"], "cap_x");
+  EXPECT_EQ(j["state"], "done");
+  EXPECT_NE(j["maps"]["input.png"].get<std::string>().find("50 degree"), std::string::npos);
+  EXPECT_EQ(j["height_range_plane_units"][0].get<double>(), -0.00345305656);  // 9 digits
+  EXPECT_FALSE(proto::capture_json(c, std::nullopt).contains("height_range_plane_units"));
+  // The range as height.png records it, and nothing from a PNG without one or a broken one.
+  const std::string key = std::string("tEXtflashmat:height-range") + '\0';
+  auto png_with = [&](const std::string& text) {
+    const uint32_t n = uint32_t(key.size() - 4 + text.size());
+    std::string chunk = {char(n >> 24), char(n >> 16), char(n >> 8), char(n)};
+    return std::string("\x89PNG\r\n\x1a\n") + chunk + key + text + "CRC!";
+  };
+  auto range = proto::height_range_of_png(png_with("-0.5 0.25"));
+  ASSERT_TRUE(range);
+  EXPECT_EQ((*range)[0], -0.5);
+  EXPECT_EQ((*range)[1], 0.25);
+  EXPECT_FALSE(proto::height_range_of_png(png_with("-0.5")));
+  EXPECT_FALSE(proto::height_range_of_png(png_with("-0.5 0.25 junk")));
+  EXPECT_FALSE(proto::height_range_of_png("\x89PNG\r\n\x1a\n no chunk"));
+  EXPECT_FALSE(proto::height_range_of_png(png_with("1 2").substr(0, 30)));  // cut short
+}
+
 TEST(Contract, EveryProblemTypeIsDocumented) {
   const std::string& yaml = proto::openapi_yaml();
   for (const auto& def : server::problem_defs()) {

@@ -9,6 +9,10 @@ namespace flashmat {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// The field of view the network was trained on: every photo is cropped to it (photo.h), and
+// the capture scene's camera sees the plane through it.
+constexpr double kTrainingFovDegrees = 50.0;
+
 // The fields of view a capture accepts, in degrees, bounds included: the API's parameter, the
 // photo preparation (and its EXIF fallback) and the tools' --fov flags all check this range.
 constexpr double kMinFovDegrees = 1.0;

@@ -16,6 +16,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "flashmat/capture_geometry.h"  // kTrainingFovDegrees
+
 namespace flashmat {
 
 // Horizontal-equivalent field of view assumed for a phone's main camera when EXIF says
@@ -24,7 +26,6 @@ namespace flashmat {
 constexpr double kDefaultPhoneFovDegrees = 69.4;
 // Declared width x height above this is refused before decoding (every default below uses it).
 constexpr int64_t kDefaultMaxPixels = 50'000'000;
-constexpr double kTrainingFovDegrees = 50.0;
 
 struct PhotoOptions {
   int output_size = 256;                      // side of the prepared square

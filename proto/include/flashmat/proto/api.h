@@ -6,6 +6,7 @@
 // Thread safety: plain values and pure functions; safe to use from any thread.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -93,6 +94,10 @@ struct Problem {
   std::optional<std::string> parameter;  // offending parameter, when there is one
 };
 
+// Unix milliseconds as the API writes times: RFC 3339 UTC with milliseconds,
+// "2026-12-17T12:00:00.000Z".
+std::string format_time(int64_t unix_ms);
+
 struct CaptureResource {
   std::string id;
   CaptureState state = CaptureState::kQueued;
@@ -154,6 +159,18 @@ int parse_export_bits(const std::string& text, const std::string& format);
 // (ID-FORMAT-16bit.zip at 16 bits).
 std::string export_file_name(const std::string& id, const std::string& format,
                              int bits = kDefaultExportBits);
+
+// ---- capture.json ------------------------------------------------------------------------
+// The description saved beside a capture's files, by the server in maps.zip, by `flashmat
+// download/upload/batch -o` and by the offline `flashmat capture`, all through this one
+// writer: the capture resource's fields (as the API returns them), what each file holds
+// ("maps"), the BRDF ("brdf"), the plane convention ("plane") and, when known, the range of
+// height.png in plane units ("height_range_plane_units": [min, max]).
+nlohmann::json capture_json(const CaptureResource& capture,
+                            const std::optional<std::array<double, 2>>& height_range);
+// The range a height.png records in its tEXt chunk "flashmat:height-range" ("min max"), or
+// nullopt when it has none.
+std::optional<std::array<double, 2>> height_range_of_png(const std::string& png);
 
 constexpr const char* kApiPrefix = "/v1";
 std::string captures_path();                                                  // /v1/captures

@@ -21,7 +21,7 @@
 namespace flashmat::server {
 
 int64_t now_ms();                     // wall clock, milliseconds since the Unix epoch
-std::string format_time(int64_t ms);  // RFC 3339 UTC with milliseconds
+using proto::format_time;  // RFC 3339 UTC with milliseconds (proto/api.h)
 
 struct CaptureRecord {
   int64_t seq = 0;  // insertion order: the list's sort key and cursor

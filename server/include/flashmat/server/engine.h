@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "flashmat/capture/capture.h"  // photo_options, summarize
 #include "flashmat/photo.h"
 #include "flashmat/proto/api.h"
 #include "flashmat/server/output.h"
@@ -73,9 +74,6 @@ class CaptureEngine {
   virtual EngineStatus status() const = 0;
 };
 
-// Photo options for a capture: the parameters plus the server's pixel limit.
-PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixels);
-proto::PhotoSummary summarize(const PhotoInfo& info);
 // What an engine's validate() does before a 202: the full prepare_photo checks (header,
 // pixel limit, a decode that reads every byte, so truncation and corruption are caught),
 // with libjpeg's reduced decode since the pixels are thrown away (~4x faster on 12 MP).

@@ -1,0 +1,28 @@
+#include "flashmat/capture/capture.h"
+
+namespace flashmat::capture {
+
+PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixels) {
+  PhotoOptions o;
+  o.output_size = params.resolution;
+  o.input_is_linear = params.linear;
+  o.fov_degrees = params.fov_degrees;
+  o.focal_length_35mm = params.focal_length_35mm;
+  o.max_pixels = max_pixels;
+  return o;
+}
+
+proto::PhotoSummary summarize(const PhotoInfo& info) {
+  proto::PhotoSummary s;
+  s.format = info.format;
+  s.width = info.width;
+  s.height = info.height;
+  s.exif_orientation = info.exif_orientation;
+  s.fov_degrees = info.fov_degrees;
+  s.fov_source = info.fov_source;
+  s.crop_side = info.crop_side;
+  s.crop_clamped = info.crop_clamped;
+  return s;
+}
+
+}  // namespace flashmat::capture
