@@ -257,6 +257,11 @@ paths:
       tags: [outputs]
       operationId: getMapsZip
       summary: All maps, the input and capture.json (the capture and the map conventions)
+      description: |
+        capture.json holds the capture resource's fields, as GET /v1/captures/{id} returns
+        them, plus `maps` (what each file holds), `brdf`, `plane` and
+        `height_range_plane_units`: the same document `flashmat download -o` and the offline
+        `flashmat capture` write beside the maps.
       parameters:
         - $ref: '#/components/parameters/IfNoneMatch'
       responses:
