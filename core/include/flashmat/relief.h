@@ -76,6 +76,8 @@ double seam_ratio(const cv::Mat& map);
 
 // normal.png as stored -> unit normals (CV_32FC3, x y z).
 cv::Mat decode_normal_png(const std::vector<uint8_t>& png);
+// Encoded normals ((n + 1) / 2, CV_32FC3) -> unit normals; mid-grey (no direction) is +z.
+cv::Mat unit_normals(const cv::Mat& encoded);
 
 struct HeightPng {
   std::vector<uint8_t> png;  // 16-bit grey, 0 = lowest, 65535 = highest

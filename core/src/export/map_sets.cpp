@@ -30,19 +30,6 @@ cv::Mat flip_green(const cv::Mat& normal) {
   return out;
 }
 
-// Unit normals (x, y, z) of an encoded normal map, for the height integration.
-cv::Mat unit_normals(const cv::Mat& encoded) {
-  cv::Mat n(encoded.size(), CV_32FC3);
-  for (int y = 0; y < n.rows; ++y)
-    for (int x = 0; x < n.cols; ++x) {
-      const cv::Vec3f e = encoded.at<cv::Vec3f>(y, x);
-      cv::Vec3f v(e[0] * 2 - 1, e[1] * 2 - 1, e[2] * 2 - 1);
-      const float len = float(cv::norm(v));
-      n.at<cv::Vec3f>(y, x) = len > 0.01f ? v / len : cv::Vec3f(0, 0, 1);  // as decode_normal_png
-    }
-  return n;
-}
-
 std::string mtlx_document(const std::string& n, double specular_weight) {
   auto image = [](const std::string& node, const char* type, const std::string& file,
                   const char* colorspace) {

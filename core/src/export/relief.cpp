@@ -283,14 +283,21 @@ cv::Mat decode_normal_png(const std::vector<uint8_t>& png) {
   if (m.channels() == 4) cv::cvtColor(m, m, cv::COLOR_BGRA2BGR);
   cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
   cv::Mat f;
-  m.convertTo(f, CV_32F, m.depth() == CV_16U ? 2.0 / 65535 : 2.0 / 255, -1.0);
-  for (int y = 0; y < f.rows; ++y)
-    for (int x = 0; x < f.cols; ++x) {
-      cv::Vec3f& n = f.at<cv::Vec3f>(y, x);
-      const float len = float(cv::norm(n));
-      n = len > 0.01f ? n / len : cv::Vec3f(0, 0, 1);  // mid-grey has no direction
+  m.convertTo(f, CV_32F, m.depth() == CV_16U ? 1.0 / 65535 : 1.0 / 255);
+  return unit_normals(f);
+}
+
+cv::Mat unit_normals(const cv::Mat& encoded) {
+  require(encoded.type() == CV_32FC3, "unit_normals: encoded normals must be CV_32FC3");
+  cv::Mat n(encoded.size(), CV_32FC3);
+  for (int y = 0; y < n.rows; ++y)
+    for (int x = 0; x < n.cols; ++x) {
+      const cv::Vec3f e = encoded.at<cv::Vec3f>(y, x);
+      const cv::Vec3f v(e[0] * 2 - 1, e[1] * 2 - 1, e[2] * 2 - 1);
+      const float len = float(cv::norm(v));
+      n.at<cv::Vec3f>(y, x) = len > 0.01f ? v / len : cv::Vec3f(0, 0, 1);  // mid-grey: no direction
     }
-  return f;
+  return n;
 }
 
 namespace {
