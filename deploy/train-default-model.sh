@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in three parts (a rerun trains every part on generator version 3,
+# seeds in models/README.md, in four parts (a rerun trains every part on generator version 4,
 # the only one this tree has):
 #
 # 1. Schedule D (sessions 5-6), from scratch: one run with the mixed loss (rendering + 0.1 map
@@ -19,6 +19,9 @@
 # 3. Schedule F (session 8), on generator version 3 (version 2 plus phone white balance,
 #    sharpening and JPEG): from E2, same loss, data seed 5, cosine 5e-5 -> 1e-6 planned over
 #    6,000 steps, F_STEPS steps (the shipped F stopped at its 130-minute limit at 4,794).
+# 4. Schedule G (sessions 9-10), on generator version 4 (near-black glossy finishes): from F,
+#    same loss, data seed 6, cosine 5e-5 -> 1e-6 planned over 4,000 steps, G_STEPS steps (the
+#    shipped G was stopped and exported at 3,186).
 #
 # Step counts bound the stages, so a rerun repeats the shipped run's batches; the minute
 # limits only guard a slower machine.
@@ -28,8 +31,8 @@
 # environment: THREADS (default 2), FLASHMAT_BUILD_DIR (default build), STAGE1_STEPS,
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
-#              E1_STEPS, E2_STEPS, F_STEPS
-# Result: RUN_DIR/f/model.safetensors (log.csv, loss.png beside it); copy it to models/
+#              E1_STEPS, E2_STEPS, F_STEPS, G_STEPS
+# Result: RUN_DIR/g/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -48,6 +51,7 @@ FINETUNE_MINUTES=${FINETUNE_MINUTES:-35}
 E1_STEPS=${E1_STEPS:-827}
 E2_STEPS=${E2_STEPS:-3800}
 F_STEPS=${F_STEPS:-4794}
+G_STEPS=${G_STEPS:-3186}
 
 cmake --build "$build" --target flashmat-train > /dev/null
 init=${INIT:-}
@@ -77,5 +81,8 @@ e_common=(--width 0.25 --depth 7 --loss mixed --normal-weight 1.0 --bf16 --log-e
 "$build/core/flashmat-train" "${e_common[@]}" --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 6000 \
   --threads "$threads" --seed 5 --eval-every 1000 --init "$run/e2/model.safetensors" \
   --steps "$F_STEPS" --max-minutes 160 --out "$run/f"
-echo "== trained: $run/f/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/f/model.safetensors)"
+"$build/core/flashmat-train" "${e_common[@]}" --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 4000 \
+  --threads "$threads" --seed 6 --eval-every 1000 --init "$run/f/model.safetensors" \
+  --steps "$G_STEPS" --max-minutes 240 --out "$run/g"
+echo "== trained: $run/g/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/g/model.safetensors)"
