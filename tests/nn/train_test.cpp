@@ -106,11 +106,17 @@ TEST_F(TrainTest, TimeBudgetEndsTheRunAndStillExports) {
   ModelInfo info;
   load_model(r.model_path, &info);
   EXPECT_EQ(info.training_steps, 1);
-  // Resuming a spent budget runs no further step.
+  // Resuming a spent budget runs no further step, and exports the losses the log holds.
   const TrainResult again = train(o, log_);
   EXPECT_EQ(again.start_step, 1);
   EXPECT_EQ(again.steps, 1);
   EXPECT_TRUE(again.out_of_time);
+  EXPECT_NEAR(again.validation_loss, r.validation_loss, 1e-5 * r.validation_loss);  // as logged
+  EXPECT_GT(again.last_train_loss, 0.0);
+  ModelInfo exported;
+  load_model(again.model_path, &exported);
+  EXPECT_NE(exported.evaluation.find("\"validation_rendering_loss\":"), std::string::npos);
+  EXPECT_EQ(exported.evaluation.find("-1"), std::string::npos) << exported.evaluation;
   o.max_minutes = -1;
   EXPECT_THROW(train(o, log_), Error);
 }

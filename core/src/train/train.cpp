@@ -211,6 +211,12 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
     log << "resuming " << checkpoint_path.string() << " at step " << cp.step << "\n";
   }
   std::vector<CsvRow> rows = read_log(log_path, result.start_step);
+  // A resumed run reports what its log already holds until it logs anew: one resumed only to
+  // export (a spent --max-minutes) would otherwise record no validation in the weights.
+  for (const auto& r : rows) {
+    if (r.train >= 0) result.last_train_loss = r.train;
+    if (r.val >= 0) result.validation_loss = r.val;
+  }
 
   const ValidationSet validation =
       make_validation_set(synth, options.eval_samples, kValidationSeed);
