@@ -16,27 +16,22 @@
 #include "flashmat/inference.h"
 #include "flashmat/map_io.h"
 #include "flashmat/relief.h"
+#include "flashmat/svbrdf.h"  // to_unit_interval
 
 namespace flashmat::client {
 namespace {
 
-// The maps made to wrap around (relief.h), as the server's engines do for `tileable`: one
-// [1,10,H,W] stack of planes (normals encoded as (n+1)/2), cut in one place.
+// The maps made to wrap around (relief.h) on their [1,10,H,W] unit-interval planes, as the
+// server's torch engine does for `tileable`.
 Svbrdf tileable(const Svbrdf& maps) {
-  at::Tensor t = at::cat({(maps.normal + 1) * 0.5, maps.diffuse, maps.roughness, maps.specular}, 1)
-                     .to(at::kFloat)
-                     .contiguous();
-  make_planes_tileable(t.data_ptr<float>(), int(t.size(3)), int(t.size(2)),
-                       {{0, 3, true}, {3, 3, false}, {6, 1, false}, {7, 3, false}});
-  return {t.narrow(1, 0, 3) * 2 - 1, t.narrow(1, 3, 3), t.narrow(1, 6, 1), t.narrow(1, 7, 3)};
+  at::Tensor t = to_unit_interval(maps.to(at::kFloat)).contiguous();
+  make_svbrdf_planes_tileable(t.data_ptr<float>(), int(t.size(3)), int(t.size(2)));
+  return from_unit_interval(t);
 }
 
 // The maps as export.h's full-precision planes, what the server keeps in svbrdf.bin.
 MapFloats full_precision(const Svbrdf& maps) {
-  at::Tensor t = at::cat({(maps.normal + 1) * 0.5, maps.diffuse, maps.roughness, maps.specular}, 1)
-                     .to(at::kFloat)
-                     .clamp(0, 1)
-                     .contiguous();
+  at::Tensor t = to_unit_interval(maps.to(at::kFloat)).clamp(0, 1).contiguous();
   const float* data = t.data_ptr<float>();
   return {int(t.size(3)), int(t.size(2)), std::vector<float>(data, data + t.numel())};
 }
@@ -83,6 +78,7 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     const MapPngs pngs{normal_png, read_file_bytes(fsys::path(dir) / "diffuse.png"),
                        read_file_bytes(fsys::path(dir) / "roughness.png"),
                        read_file_bytes(fsys::path(dir) / "specular.png")};
+    const MapFloats planes = exports.bits == 16 ? full_precision(p.maps) : MapFloats{};
     for (const auto& f : exports.formats) {
       if (f == "glb") {
         GlbOptions go;
@@ -94,7 +90,7 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
       const fsys::path set_dir = fsys::path(dir) / f;
       fsys::create_directories(set_dir);
       const std::vector<ExportFile> files =
-          exports.bits == 16 ? export_map_set(full_precision(p.maps), f, stem, 16)
+          exports.bits == 16 ? export_map_set(planes, f, stem, 16)
                              : export_map_set(pngs, f, stem);
       for (const auto& file : files)
         write_file_atomic((set_dir / file.name).string(), file.bytes.data(), file.bytes.size());

@@ -135,9 +135,7 @@ cv::Mat render_lambert_planes(const MapPlanes& maps, const RenderRequest& reques
 }
 
 void make_planes_tileable(MapPlanes& maps) {
-  // Normal, diffuse, roughness, specular: one map each, one cut for all.
-  flashmat::make_planes_tileable(maps.data.data(), maps.width, maps.height,
-                                 {{0, 3, true}, {3, 3, false}, {6, 1, false}, {7, 3, false}});
+  flashmat::make_svbrdf_planes_tileable(maps.data.data(), maps.width, maps.height);
 }
 
 MapPlanes tile_planes(const MapPlanes& maps, int copies) {

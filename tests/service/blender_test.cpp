@@ -6,16 +6,13 @@
 #include <iostream>
 #include <memory>
 
+#include "flashmat/photo.h"  // srgb_to_linear
 #include "test_support.h"
 
 namespace flashmat::test {
 namespace {
 
 const char* kBlender = "/usr/bin/blender";
-
-double srgb_to_linear(double v) {
-  return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4);
-}
 
 // Linear luminance per pixel of an 8-bit sRGB PNG (BGR as OpenCV decodes it).
 std::vector<double> linear_luminance(const std::string& png_bytes, int* side) {

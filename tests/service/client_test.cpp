@@ -432,6 +432,21 @@ TEST(Cli, OfflineAndServerCapturesAgree) {
   EXPECT_EQ(s["params"]["name"], "board.jpg");
   EXPECT_FALSE(s["id"].get<std::string>().empty());
   EXPECT_EQ(o["id"], "");  // no server made it
+  // Tileable too: both cut and blend the same planes the same way.
+  auto up_tiled = run_process({binary("client/flashmat"), "--url", server->url(), "upload",
+                               dir / "board.jpg", "-o", dir / "server-tiled", "--symmetries", "2",
+                               "--tileable"},
+                              dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(up_tiled.code, 0) << up_tiled.err;
+  auto off_tiled = run_process({binary("client/flashmat"), "capture", dir / "board.jpg", "-o",
+                                dir / "offline-tiled", "--model", model, "--threads", "2",
+                                "--symmetries", "2", "--tileable"},
+                               dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(off_tiled.code, 0) << off_tiled.err;
+  for (const char* m : {"normal", "diffuse", "roughness", "specular"})
+    EXPECT_EQ(read_file(dir / ("server-tiled/board/" + std::string(m) + ".png")),
+              read_file(dir / ("offline-tiled/" + std::string(m) + ".png")))
+        << m;
 }
 
 TEST(Cli, OfflineCaptureWritesTheSameFiles) {

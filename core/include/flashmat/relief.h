@@ -66,6 +66,9 @@ struct PlaneGroup {
 };
 void make_planes_tileable(float* planes, int width, int height,
                           const std::vector<PlaneGroup>& groups);
+// The same on a whole SVBRDF's 10 planes, laid out as svbrdf.bin and export.h's MapFloats
+// hold them: normal (n + 1) / 2 (3), diffuse (3), roughness (1), specular (3).
+void make_svbrdf_planes_tileable(float* planes, int width, int height);
 
 // The mean jump across the wrap-around edges over the mean step between neighbouring texels
 // (both horizontal and vertical, all channels): ~1 for a map that tiles, well above 1 for one

@@ -251,6 +251,11 @@ void make_planes_tileable(float* planes, int width, int height,
   }
 }
 
+void make_svbrdf_planes_tileable(float* planes, int width, int height) {
+  make_planes_tileable(planes, width, height,
+                       {{0, 3, true}, {3, 3, false}, {6, 1, false}, {7, 3, false}});
+}
+
 double seam_ratio(const cv::Mat& map) {
   require(map.depth() == CV_32F && map.rows >= 2 && map.cols >= 2, "seam_ratio: map must be CV_32F");
   const int w = map.cols, h = map.rows, c = map.channels();
