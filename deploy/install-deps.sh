@@ -11,7 +11,9 @@ PACKAGES=(
                             # brotli); OpenSSL also gives the service SHA-256 and tokens
   nlohmann-json3-dev      # JSON for the API contract and weights metadata
   libopencv-dev           # image decode/encode, resizing
-  libsqlite3-dev          # capture store
+  libsqlite3-dev          # capture store (the embedded default)
+  libpq-dev               # the PostgreSQL store (several servers, one database)
+  postgresql              # the PostgreSQL store's tests start a throwaway cluster of their own
   libgtest-dev libgmock-dev  # tests
   libbenchmark-dev        # benchmarks
   libexif-dev             # EXIF orientation and focal length

@@ -66,6 +66,8 @@ info:
     - overloaded 503: every HTTP thread is busy with active clients and the connection
       backlog is full (answered at once, before the request is read), or an upload waited
       too long for memory to decode its photo (--decode-budget-mb); with Retry-After
+    - store-unavailable 503: the database cannot be reached (a PostgreSQL restart, say);
+      with Retry-After. Nothing accepted is lost: retry the request
     - not-ready 503: /readyz only
     Answered by the reverse proxy (deploy/nginx/flashmat.conf) in the same format:
     - rate-limited 429: the client's request rate is over the proxy's limit (with Retry-After)

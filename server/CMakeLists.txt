@@ -7,6 +7,7 @@
 #   flashmat-server        main: flags, `keys` subcommands, signals.
 find_package(OpenSSL REQUIRED)  # SHA-256 and random tokens (cpp-httplib links it anyway)
 find_package(ZLIB REQUIRED)     # CRC-32 for maps.zip
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)  # the PostgreSQL store (libpq-dev)
 
 file(GLOB service_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 # The web app (web/) compiled into the server: regenerated whenever one of its files changes.
@@ -24,7 +25,7 @@ add_library(flashmat::service ALIAS flashmat_service)
 target_include_directories(flashmat_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flashmat_service
   PUBLIC flashmat_proto flashmat_capture flashmat_photo flashmat_export PkgConfig::HTTPLIB SQLite::SQLite3 Threads::Threads
-  PRIVATE OpenSSL::Crypto ZLIB::ZLIB flashmat_warnings)
+  PRIVATE OpenSSL::Crypto ZLIB::ZLIB PkgConfig::LIBPQ flashmat_warnings)
 
 # The torch engine needs torch; OFF gives a server with only the fake engines (fast builds).
 option(FLASHMAT_TORCH_ENGINE "Build the server's torch engine" ON)

@@ -17,6 +17,7 @@
 #include "flashmat/server/fake_engine.h"
 #include "flashmat/server/options.h"
 #include "flashmat/server/service.h"
+#include "flashmat/server/store.h"
 #include "flashmat/server/torch_engine.h"
 
 namespace fs = flashmat::server;
@@ -38,7 +39,8 @@ int keys_command(const std::vector<std::string>& args) {
       rest.push_back(args[i]);
     }
   }
-  fs::CaptureStore store(db);
+  auto owned = fs::open_store({db});
+  fs::Store& store = *owned;
   if (rest.size() == 2 && rest[0] == "create") {
     std::string token = fs::new_api_token();
     store.create_key(rest[1], tenant.empty() ? rest[1] : tenant, fs::sha256_hex(token));

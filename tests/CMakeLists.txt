@@ -6,6 +6,10 @@ flashmat_add_test(synth ${CMAKE_CURRENT_SOURCE_DIR}/synth TORCH flashmat::synth)
 flashmat_add_test(nn ${CMAKE_CURRENT_SOURCE_DIR}/nn TORCH flashmat::core)
 if(FLASHMAT_BUILD_SERVICE AND TARGET flashmat_service)
   flashmat_add_test(service ${CMAKE_CURRENT_SOURCE_DIR}/service flashmat_service flashmat_proto)
+  # Test support that is not a *_test.cpp: a throwaway PostgreSQL cluster, and fresh stores of
+  # each kind for the shared store suite.
+  target_sources(test_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/service/pg_cluster.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/service/store_backends.cpp)
   # slow_client_test.cpp checks the server's private eviction policy (connection_guard.h).
   target_include_directories(test_service PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 endif()

@@ -238,7 +238,7 @@ void Service::Impl::register_capture_routes() {
         if (!accepting.load())
           throw ApiError("shutting-down", "the server is shutting down; retry shortly")
               .header("Retry-After", std::to_string(config.retry_after_s));
-        if (!queue.try_reserve()) {
+        if (!queue.try_reserve(store.count_queued())) {
           pace_refusal();
           throw ApiError("queue-full", "the capture queue is full (" +
                                            std::to_string(queue.capacity()) +
@@ -276,7 +276,7 @@ void Service::Impl::register_capture_routes() {
           throw;
         }
         if (inserted.outcome == InsertOutcome::kCreated) {
-          queue.push_reserved(inserted.capture->id);  // durable first, then queued
+          queue.commit_reservation();  // durable first, then a worker is woken
         } else {
           queue.cancel_reservation();
         }

@@ -10,10 +10,19 @@ proto::Readiness Service::Impl::readiness() {
   r.model_loaded = status.loaded;
   r.model_trained = status.trained;
   r.model = status.description;
+  // The queue is in the store (shared with other processes on PostgreSQL): its depth is the
+  // store's count, and a store that cannot answer is not writable.
+  bool reachable = true;
+  try {
+    r.queue_depth = store.count_queued();
+  } catch (const DbError&) {
+    reachable = false;
+    r.queue_depth = -1;
+  }
   // A full disk still grants the write lock: a recent refused write is what tells.
-  r.db_writable = store.writable() && now_ms() - storage_full_ms.load() > kStorageFullHoldMs;
+  r.db_writable = reachable && store.writable() &&
+                  now_ms() - storage_full_ms.load() > kStorageFullHoldMs;
   r.accepting = accepting.load();
-  r.queue_depth = static_cast<int64_t>(queue.depth());
   r.queue_capacity = static_cast<int64_t>(queue.capacity());
   r.running = workers.running();
   r.workers = config.workers;
@@ -53,9 +62,10 @@ void Service::Impl::register_health_routes() {
   route("GET", "/metrics", false,
         [this](const httplib::Request&, httplib::Response& res, const PathParams&) {
           std::vector<Gauge> gauges;
+          auto by_state_counts = store.count_by_state();
           gauges.push_back({"flashmat_queue_depth",
-                            "Captures queued, not yet started.",
-                            {{"", double(queue.depth())}}});
+                            "Captures queued, not yet started (in the whole store).",
+                            {{"", double(by_state_counts[proto::CaptureState::kQueued])}}});
           gauges.push_back({"flashmat_queue_capacity",
                             "Queued captures before uploads get 503.",
                             {{"", double(queue.capacity())}}});
@@ -65,7 +75,7 @@ void Service::Impl::register_health_routes() {
           gauges.push_back(
               {"flashmat_workers", "Inference workers.", {{"", double(config.workers)}}});
           Gauge by_state{"flashmat_captures", "Stored captures by state.", {}};
-          for (const auto& [state, n] : store.count_by_state())
+          for (const auto& [state, n] : by_state_counts)
             by_state.samples.push_back(
                 {std::string("state=\"") + proto::state_name(state) + "\"", double(n)});
           gauges.push_back(by_state);

@@ -2,9 +2,10 @@
 
 namespace flashmat::server {
 
-bool JobQueue::try_reserve() {
+bool JobQueue::try_reserve(int64_t queued) {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (closed_ || ids_.size() + reserved_ >= capacity_) return false;
+  if (closed_ || static_cast<size_t>(queued < 0 ? 0 : queued) + reserved_ >= capacity_)
+    return false;
   ++reserved_;
   return true;
 }
@@ -14,30 +15,29 @@ void JobQueue::cancel_reservation() {
   if (reserved_ > 0) --reserved_;
 }
 
-void JobQueue::push_reserved(std::string id) {
+void JobQueue::commit_reservation() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (reserved_ > 0) --reserved_;
-    ids_.push_back(std::move(id));
+    ++wakeups_;
   }
   ready_.notify_one();
 }
 
-void JobQueue::push_recovered(std::string id) {
+void JobQueue::notify() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    ids_.push_back(std::move(id));
+    ++wakeups_;
   }
   ready_.notify_one();
 }
 
-std::optional<std::string> JobQueue::pop() {
+bool JobQueue::wait(std::chrono::milliseconds timeout) {
   std::unique_lock<std::mutex> lock(mutex_);
-  ready_.wait(lock, [&] { return closed_ || !ids_.empty(); });
-  if (closed_) return std::nullopt;
-  std::string id = std::move(ids_.front());
-  ids_.pop_front();
-  return id;
+  ready_.wait_for(lock, timeout, [&] { return closed_ || wakeups_ > 0; });
+  if (closed_) return false;
+  if (wakeups_ > 0) --wakeups_;
+  return true;
 }
 
 void JobQueue::close() {
@@ -48,9 +48,9 @@ void JobQueue::close() {
   ready_.notify_all();
 }
 
-size_t JobQueue::depth() const {
+bool JobQueue::closed() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return ids_.size();
+  return closed_;
 }
 
 }  // namespace flashmat::server

@@ -44,8 +44,28 @@ const std::vector<Option>& options() {
        [](O& o, S v) { o.service.host = v; }},
       {"--port", "FLASHMAT_PORT", Kind::kInt, "port, 0 for any free one (8080)",
        [](O& o, S v) { o.service.port = int(to_int("--port", v, 0, 65535)); }},
-      {"--db", "FLASHMAT_DB", Kind::kString, "SQLite database file (flashmat.db)",
-       [](O& o, S v) { o.service.db_path = v; }},
+      {"--db", "FLASHMAT_DB", Kind::kString,
+       "SQLite database file, or a postgresql:// URL shared by several servers (flashmat.db)",
+       [](O& o, S v) {
+         if (v.empty()) throw std::invalid_argument("--db must name a file or a postgresql:// URL");
+         o.service.db_path = v;
+       }},
+      {"--role", "FLASHMAT_ROLE", Kind::kString,
+       "all, api (uploads and downloads, no workers) or worker (works the queue; health "
+       "endpoints only) (all)",
+       [](O& o, S v) {
+         if (v == "all") o.service.role = Role::kAll;
+         else if (v == "api") o.service.role = Role::kApi;
+         else if (v == "worker") o.service.role = Role::kWorker;
+         else throw std::invalid_argument("--role must be all, api or worker, got '" + v + "'");
+       }},
+      {"--lease-ms", "FLASHMAT_LEASE_MS", Kind::kInt,
+       "a worker's hold on a capture, renewed while it works; a dead worker's capture runs "
+       "again after this (30000)",
+       [](O& o, S v) { o.service.lease_ms = to_int("--lease-ms", v, 500, 3600000); }},
+      {"--poll-ms", "FLASHMAT_POLL_MS", Kind::kInt,
+       "how often idle workers look for captures uploaded through other servers (500)",
+       [](O& o, S v) { o.service.poll_ms = int(to_int("--poll-ms", v, 10, 60000)); }},
       {"--workers", "FLASHMAT_WORKERS", Kind::kInt, "inference workers, 0 = one per core (0)",
        [](O& o, S v) { o.service.workers = int(to_int("--workers", v, 0, 256)); }},
       {"--queue", "FLASHMAT_QUEUE", Kind::kInt, "queued captures before 503 (64)",

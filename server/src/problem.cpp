@@ -33,6 +33,7 @@ const std::vector<ProblemDef>& problem_defs() {
       {"queue-full", 503, "Capture queue full"},
       {"shutting-down", 503, "Server shutting down"},
       {"overloaded", 503, "Server overloaded"},
+      {"store-unavailable", 503, "Database unavailable"},
       {"not-ready", 503, "Not ready"},
   };
   return defs;

@@ -105,16 +105,21 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
     : config(std::move(c)),
       engine(std::move(e)),
       log(std::move(l)),
-      store(config.db_path, store_connections(config), config.db_max_bytes),
+      owned_store(open_store({config.db_path, store_connections(config), config.db_max_bytes})),
+      store(*owned_store),
       queue(config.queue_capacity),
-      workers(store, queue, *engine, metrics, log),
+      workers(store, queue, *engine, metrics, log,
+              {config.lease_ms, config.poll_ms, config.max_attempts}),
       connections(connection_limits(config)),
       http(connections, overload_response(config)) {
-  if (config.workers <= 0) config.workers = std::max(1u, std::thread::hardware_concurrency());
+  if (config.role == Role::kApi)
+    config.workers = 0;
+  else if (config.workers <= 0)
+    config.workers = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   RecoveryReport report = store.recover(config.max_attempts);
-  for (auto& id : report.queued) queue.push_recovered(std::move(id));
   log({{"event", "recovered"},
-       {"queued", queue.depth()},
+       {"store", store.describe()},
+       {"queued", report.queued},
        {"requeued_running", report.requeued_running},
        {"failed_crashing", report.failed_crashing}});
   configure_http();
@@ -208,10 +213,13 @@ void Service::Impl::configure_http() {
   http.set_logger(
       [this](const httplib::Request& req, const httplib::Response& res) { log_request(req, res); });
 
-  register_capture_routes();
-  register_output_routes();
+  // A worker process answers only the health endpoints: uploads and downloads go to api ones.
+  if (config.role != Role::kWorker) {
+    register_capture_routes();
+    register_output_routes();
+    register_web_routes();
+  }
   register_health_routes();
-  register_web_routes();
 }
 
 void Service::Impl::route(const std::string& method, const std::string& path, bool authenticated,
@@ -283,6 +291,13 @@ void Service::Impl::run_route(const Route& r, const httplib::Request& req, httpl
     write_problem(res,
                   ApiError("insufficient-storage",
                            "the server's storage is full; deleting captures frees space")
+                      .header("Retry-After", std::to_string(config.retry_after_s)),
+                  req.path);
+  } catch (const DbUnavailableError& e) {
+    log({{"event", "store_unavailable"}, {"request_id", ctx.request_id}, {"error", e.what()}});
+    write_problem(res,
+                  ApiError("store-unavailable",
+                           "the server cannot reach its database right now; retry shortly")
                       .header("Retry-After", std::to_string(config.retry_after_s)),
                   req.path);
   } catch (const Error& e) {

@@ -17,12 +17,12 @@
 #include "connection_guard.h"
 #include "cors.h"
 #include "decode_budget.h"
-#include "flashmat/server/capture_store.h"
 #include "flashmat/server/engine.h"
 #include "flashmat/server/job_queue.h"
 #include "flashmat/server/metrics.h"
 #include "flashmat/server/problem.h"
 #include "flashmat/server/service.h"
+#include "flashmat/server/store.h"
 #include "flashmat/server/worker_pool.h"
 
 namespace flashmat::server {
@@ -110,7 +110,8 @@ struct Service::Impl {
   ServiceConfig config;
   std::unique_ptr<CaptureEngine> engine;
   LogSink log;
-  CaptureStore store;
+  std::unique_ptr<Store> owned_store;
+  Store& store;
   JobQueue queue;
   Metrics metrics;
   WorkerPool workers;

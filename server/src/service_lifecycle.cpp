@@ -72,11 +72,11 @@ void Service::drain() {
   s.workers.drain(std::chrono::milliseconds(s.config.drain_timeout_ms));
   // What the next start will find: the store's queued captures, including those the drain
   // cancelled back to queued (the in-memory queue no longer holds them).
-  int64_t queued = static_cast<int64_t>(s.queue.depth());
+  int64_t queued = -1;
   try {
-    queued = s.store.count_by_state()[proto::CaptureState::kQueued];
+    queued = s.store.count_queued();
   } catch (const std::exception&) {
-    // The store is unreachable: report what the memory queue knows.
+    // The store is unreachable: -1 says unknown.
   }
   s.log({{"event", "drained"}, {"were_running", running}, {"queued", queued}});
 }
@@ -95,7 +95,7 @@ std::vector<RouteSpec> Service::routes() const {
   return out;
 }
 
-CaptureStore& Service::store() { return impl_->store; }
+Store& Service::store() { return impl_->store; }
 const ServiceConfig& Service::config() const { return impl_->config; }
 
 }  // namespace flashmat::server

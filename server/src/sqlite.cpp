@@ -1,4 +1,4 @@
-#include "flashmat/server/sqlite.h"
+#include "sqlite.h"
 
 #include <sqlite3.h>
 
@@ -169,50 +169,11 @@ void Transaction::commit() {
 
 Pool::Pool(std::string path, size_t max_open, size_t max_idle, std::chrono::milliseconds wait,
            int64_t max_pages)
-    : path_(std::move(path)),
-      max_open_(std::max<size_t>(1, max_open)),
-      max_idle_(max_idle),
-      wait_(wait),
-      max_pages_(max_pages) {}
-
-Pool::Lease::~Lease() {
-  if (c_) pool_->release(std::move(c_));
-}
-
-Pool::Lease Pool::acquire() {
-  {
-    std::unique_lock<std::mutex> lock(mutex_);
-    if (!returned_.wait_for(lock, wait_, [&] { return !idle_.empty() || open_ < max_open_; }))
-      throw DbError("no free database connection after " + std::to_string(wait_.count()) + " ms (" +
-                    std::to_string(max_open_) + " in use)");
-    if (!idle_.empty()) {
-      auto c = std::move(idle_.back());
-      idle_.pop_back();
-      return Lease(*this, std::move(c));
-    }
-    ++open_;  // reserved: opened below, outside the lock
-  }
-  try {
-    return Lease(*this, std::make_unique<Connection>(path_, max_pages_));
-  } catch (...) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    --open_;
-    returned_.notify_one();
-    throw;
-  }
-}
-
-void Pool::release(std::unique_ptr<Connection> c) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (idle_.size() < max_idle_) idle_.push_back(std::move(c));
-  }
-  if (c) {
-    c.reset();  // not kept: closed outside the lock, then its slot is free
-    std::lock_guard<std::mutex> lock(mutex_);
-    --open_;
-  }
-  returned_.notify_one();
-}
+    : ConnectionPool<Connection>(
+          max_open, max_idle, wait,
+          {[path, max_pages] { return std::make_unique<Connection>(path, max_pages); },
+           [](Connection&) { return true; }, [](Connection&) { return true; },
+           [](const std::string& why) -> void { throw DbError(why); }}),
+      path_(std::move(path)) {}
 
 }  // namespace flashmat::server

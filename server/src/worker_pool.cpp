@@ -7,6 +7,7 @@
 #include <algorithm>
 
 #include "flashmat/error.h"
+#include "flashmat/server/crypto.h"
 
 namespace flashmat::server {
 namespace {
@@ -26,16 +27,38 @@ std::string slug_for(ErrorCode code) {
 
 }  // namespace
 
-WorkerPool::WorkerPool(CaptureStore& store, JobQueue& queue, const CaptureEngine& engine,
-                       Metrics& metrics, LogSink log)
-    : store_(store), queue_(queue), engine_(engine), metrics_(metrics), log_(std::move(log)) {}
+std::string worker_identity() {
+  char host[256] = {};
+  if (gethostname(host, sizeof host - 1) != 0) host[0] = '\0';
+  std::string suffix;
+  for (uint8_t b : random_bytes(3)) {
+    static const char* hex = "0123456789abcdef";
+    suffix += hex[b >> 4];
+    suffix += hex[b & 15];
+  }
+  return std::string(host[0] ? host : "host") + ":" + std::to_string(getpid()) + ":" + suffix;
+}
+
+WorkerPool::WorkerPool(Store& store, JobQueue& queue, const CaptureEngine& engine,
+                       Metrics& metrics, LogSink log, WorkerOptions options)
+    : store_(store),
+      queue_(queue),
+      engine_(engine),
+      metrics_(metrics),
+      log_(std::move(log)),
+      options_(options),
+      identity_(worker_identity()) {}
 
 WorkerPool::~WorkerPool() {
   if (!threads_.empty()) drain(std::chrono::milliseconds(0));
 }
 
 void WorkerPool::start(int workers) {
-  for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { loop(); });
+  for (int i = 0; i < workers; ++i) {
+    std::string worker = identity_ + "/" + std::to_string(i);
+    threads_.emplace_back([this, worker] { loop(worker); });
+  }
+  if (workers > 0) renewer_ = std::thread([this] { renew_leases(); });
 }
 
 void WorkerPool::drain(std::chrono::milliseconds grace) {
@@ -46,23 +69,7 @@ void WorkerPool::drain(std::chrono::milliseconds grace) {
   cancel_.store(true);
   for (auto& t : threads_) t.join();
   threads_.clear();
-}
-
-void WorkerPool::loop() {
-  // Inference threads yield the CPU to the HTTP threads (Linux nice is per thread): accepting
-  // an upload or serving a GET must not wait behind a forward pass on a busy machine.
-  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
-  while (auto id = queue_.pop()) {
-    running_.fetch_add(1);
-    try {
-      process(*id);
-    } catch (const std::exception& e) {
-      // Only a drain ends store retries early: the capture stays queued or running in the
-      // database, and the next start's recovery runs it.
-      log_({{"event", "worker_error"}, {"capture", *id}, {"error", e.what()}});
-    }
-    running_.fetch_sub(1);
-  }
+  if (renewer_.joinable()) renewer_.join();
 }
 
 template <typename F>
@@ -89,12 +96,88 @@ auto WorkerPool::with_store_retries(const std::string& id, const char* what, F&&
   }
 }
 
-void WorkerPool::process(const std::string& id) {
-  bool claimed = with_store_retries(id, "mark_running", [&] { return store_.mark_running(id); });
-  if (!claimed) return;  // deleted (or already handled) meanwhile
-  auto record = with_store_retries(id, "read", [&] { return store_.find_any_tenant(id); });
+void WorkerPool::loop(const std::string& worker) {
+  // Inference threads yield the CPU to the HTTP threads (Linux nice is per thread): accepting
+  // an upload or serving a GET must not wait behind a forward pass on a busy machine.
+  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+  auto backoff = std::chrono::milliseconds(50);
+  while (!queue_.closed()) {
+    std::optional<CaptureRecord> job;
+    try {
+      job = store_.claim(worker, options_.lease_ms, options_.max_attempts);
+      backoff = std::chrono::milliseconds(50);
+    } catch (const DbError& e) {
+      // Logged as a retry: the store being away must not end the worker.
+      log_({{"event", "store_retry"},
+            {"capture", ""},
+            {"operation", "claim"},
+            {"retry_in_ms", backoff.count()},
+            {"error", e.what()}});
+      queue_.wait(backoff);
+      backoff = std::min(backoff * 2, std::chrono::milliseconds(kMaxStoreBackoffMs));
+      continue;
+    }
+    if (!job) {
+      queue_.wait(std::chrono::milliseconds(options_.poll_ms));
+      continue;
+    }
+    running_.fetch_add(1);
+    {
+      std::lock_guard<std::mutex> lock(held_mutex_);
+      held_[job->id] = worker;
+    }
+    try {
+      if (queue_.closed()) throw Cancelled();  // claimed as the drain began: hand it back
+      process(*job, worker);
+    } catch (const Cancelled&) {
+      try {
+        with_store_retries(job->id, "requeue", [&] { return store_.requeue(job->id, worker); });
+      } catch (const std::exception&) {
+        // Its lease lapses and another start takes it.
+      }
+    } catch (const std::exception& e) {
+      // Only a drain ends store retries early: the capture stays running in the store, and
+      // its lease lapses so that the next claim (here or in another process) runs it.
+      log_({{"event", "worker_error"}, {"capture", job->id}, {"error", e.what()}});
+    }
+    {
+      std::lock_guard<std::mutex> lock(held_mutex_);
+      held_.erase(job->id);
+    }
+    running_.fetch_sub(1);
+  }
+}
+
+void WorkerPool::renew_leases() {
+  // A third of the lease between renewals: two renewals can fail (a busy or restarting
+  // database) before another worker may take the capture.
+  const auto period = std::chrono::milliseconds(std::max<int64_t>(10, options_.lease_ms / 3));
+  while (!cancel_.load() || running_.load() > 0) {
+    for (auto until = Clock::now() + period; Clock::now() < until;) {
+      if (cancel_.load() && running_.load() == 0) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    std::map<std::string, std::string> held;
+    {
+      std::lock_guard<std::mutex> lock(held_mutex_);
+      held = held_;
+    }
+    for (const auto& [id, worker] : held) {
+      try {
+        if (!store_.renew(id, worker, options_.lease_ms))
+          log_({{"event", "lease_lost"}, {"capture", id}, {"worker", worker}});
+      } catch (const DbError& e) {
+        log_({{"event", "lease_renewal_failed"}, {"capture", id}, {"error", e.what()}});
+      }
+    }
+  }
+}
+
+void WorkerPool::process(const CaptureRecord& claimed, const std::string& worker) {
+  const std::string& id = claimed.id;
+  const CaptureRecord* record = &claimed;
   auto photo = with_store_retries(id, "read", [&] { return store_.photo(id); });
-  if (!record || !photo) return;  // deleted between the two statements
+  if (!photo) return;  // deleted since the claim
 
   auto started = Clock::now();
   proto::StageTimings timings;
@@ -111,7 +194,7 @@ void WorkerPool::process(const std::string& id) {
     auto t = finish_timings(result.timings);
     auto store_start = Clock::now();
     bool stored = with_store_retries(id, "complete", [&] {
-      return store_.complete(id, result.outputs, t, status.description, status.trained);
+      return store_.complete(id, worker, result.outputs, t, status.description, status.trained);
     });
     // The write cannot record its own duration; metrics and the log get it.
     double store_ms = std::chrono::duration<double, std::milli>(Clock::now() - store_start).count();
@@ -120,9 +203,12 @@ void WorkerPool::process(const std::string& id) {
       for (const auto& [stage, ms] : t) metrics_.observe_stage(stage, ms / 1000.0);
       metrics_.observe_stage("store", store_ms / 1000.0);
       log_({{"event", "capture_done"}, {"capture", id}, {"timings_ms", t}, {"store_ms", store_ms}});
+    } else {
+      // Deleted meanwhile, or the lease lapsed and another worker has the capture now.
+      log_({{"event", "capture_result_dropped"}, {"capture", id}, {"worker", worker}});
     }
   } catch (const Cancelled&) {
-    with_store_retries(id, "requeue", [&] { return store_.requeue(id); });
+    with_store_retries(id, "requeue", [&] { return store_.requeue(id, worker); });
     metrics_.count_job("requeued");
     log_({{"event", "capture_requeued"}, {"capture", id}, {"reason", "drain"}});
   } catch (const Error& e) {
@@ -131,7 +217,7 @@ void WorkerPool::process(const std::string& id) {
     std::string detail = slug == "processing-failed" ? "processing the capture failed on the server"
                                                      : std::string(e.what());
     with_store_retries(id, "fail",
-                       [&] { return store_.fail(id, slug, detail, finish_timings({})); });
+                       [&] { return store_.fail(id, worker, slug, detail, finish_timings({})); });
     metrics_.count_job("failed");
     log_({{"event", "capture_failed"},
           {"capture", id},
@@ -142,7 +228,7 @@ void WorkerPool::process(const std::string& id) {
   } catch (const std::exception& e) {
     // Internal: the log gets the text, the client a generic detail.
     with_store_retries(id, "fail", [&] {
-      return store_.fail(id, "processing-failed", "processing the capture failed on the server",
+      return store_.fail(id, worker, "processing-failed", "processing the capture failed on the server",
                          finish_timings({}));
     });
     metrics_.count_job("failed");

@@ -7,7 +7,8 @@ namespace flashmat::test {
 namespace {
 
 std::string add_key(const std::string& db, const std::string& name, const std::string& tenant) {
-  server::CaptureStore store(db);
+  auto store_owner = server::open_store({db});
+  server::Store& store = *store_owner;
   std::string token = server::new_api_token();
   store.create_key(name, tenant, server::sha256_hex(token));
   return token;
@@ -60,7 +61,7 @@ TEST(Auth, KeysAreRequiredOnceOneExistsAndTenantsAreIsolated) {
   EXPECT_EQ(a.Get(proto::map_path(id, "normal").c_str())->status, 200);
 
   // A revoked key stops working at once.
-  server::CaptureStore(db).revoke_key("bob");
+  server::open_store({db})->revoke_key("bob");
   EXPECT_EQ(b.Get("/v1/captures")->status, 401);
 }
 
@@ -73,7 +74,7 @@ TEST(Auth, LoopbackAutoStaysKeyedWhenTheLastKeyIsRevoked) {
   InProcessServer server({}, db);
   auto keyed = server.client(token);
   EXPECT_EQ(keyed.Get("/v1/captures")->status, 200);
-  server::CaptureStore(db).revoke_key("only");
+  server::open_store({db})->revoke_key("only");
   auto anonymous = server.client();
   auto up = upload(anonymous, jpeg_photo(5));
   ASSERT_TRUE(up);
@@ -154,7 +155,7 @@ TEST(Auth, PublicBindStaysKeyedWhenEveryKeyIsRevoked) {
     c.set_read_timeout(30, 0);
     c.set_bearer_token_auth(token);
     EXPECT_EQ(c.Get("/v1/captures")->status, 200);
-    server::CaptureStore(config.db_path).revoke_key("ops");
+    server::open_store({config.db_path})->revoke_key("ops");
     httplib::Client anonymous("127.0.0.1", port);
     auto r = anonymous.Get("/v1/captures");
     EXPECT_TRUE(r && r->status == 401) << (r ? r->body : "no response");  // not anonymous

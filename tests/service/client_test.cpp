@@ -228,7 +228,7 @@ TEST(Cli, ApiKeyFromEnvironment) {
   TempDir dir;
   std::string db = dir / "k.db";
   std::string token = server::new_api_token();
-  server::CaptureStore(db).create_key("cli", "cli", server::sha256_hex(token));
+  server::open_store({db})->create_key("cli", "cli", server::sha256_hex(token));
   InProcessServer server({}, db);
   auto without = run_process(cli(server, {"list"}), dir);
   EXPECT_EQ(without.code, 1);
@@ -241,7 +241,7 @@ TEST(Cli, ConnectionOptionsBeforeTheCommand) {
   TempDir dir;
   std::string db = dir / "g.db";
   std::string token = server::new_api_token();
-  server::CaptureStore(db).create_key("cli", "cli", server::sha256_hex(token));
+  server::open_store({db})->create_key("cli", "cli", server::sha256_hex(token));
   InProcessServer server({}, db);
   write_file(dir / "tile.jpg", jpeg_photo(60));
   std::string flashmat = binary("client/flashmat");

@@ -1,13 +1,14 @@
 // The real flashmat-server binary as a child process: kill -9 mid-capture and restart, SIGTERM
 // drains, and the real (untrained) network end to end when this build has it.
-#include "flashmat/server/capture_store.h"
+#include "flashmat/server/store.h"
 #include "test_support.h"
 
 namespace flashmat::test {
 namespace {
 
 std::string state_in_db(const std::string& db, const std::string& id) {
-  server::CaptureStore store(db);
+  auto store_owner = server::open_store({db});
+  server::Store& store = *store_owner;
   auto r = store.find_any_tenant(id);
   return r ? proto::state_name(r->state) : "missing";
 }

@@ -100,10 +100,11 @@ void exec_sql(const std::string& db, const std::string& sql) {
   ASSERT_EQ(rc, SQLITE_OK) << msg;
 }
 
+// A claim's retry names no capture: the worker does not know which one it will get.
 bool logged_retry(const InProcessServer& server, const std::string& id, const std::string& op) {
   for (const auto& e : server.log())
-    if (e.value("event", "") == "store_retry" && e.value("capture", "") == id &&
-        e.value("operation", "") == op)
+    if (e.value("event", "") == "store_retry" &&
+        e.value("capture", "") == (op == "claim" ? "" : id) && e.value("operation", "") == op)
       return true;
   return false;
 }
@@ -118,7 +119,7 @@ TEST(Queue, StoreFailuresInTheWorkerAreRetriedUntilTheyPass) {
   };
   int seed = 300;
   for (const Case& k :
-       {Case{"running", "mark_running", "queued"}, Case{"done", "complete", "running"}}) {
+       {Case{"running", "claim", "queued"}, Case{"done", "complete", "running"}}) {
     exec_sql(server.db_path(), "CREATE TRIGGER fail_" + k.state +
                                    " BEFORE UPDATE OF state ON captures WHEN NEW.state = '" +
                                    k.state + "' BEGIN SELECT RAISE(ABORT, 'injected'); END;");

@@ -1,123 +1,60 @@
-// The capture store on a real SQLite file: schema versioning, the state machine, recovery
-// after a crash, idempotency and deduplication; plus the small codecs the service stores.
+// What only the SQLite store has (its migration from version 1, its connection pool), plus the
+// small codecs the service stores. The store contract itself: store_suite_test.cpp.
 #include <sqlite3.h>
 
-#include "flashmat/server/capture_store.h"
 #include "flashmat/server/crypto.h"
 #include "flashmat/server/map_planes.h"
 #include "flashmat/server/metrics.h"
 #include "flashmat/server/zip_writer.h"
+#include "sqlite_store.h"
 #include "test_support.h"
 
 namespace flashmat::test {
 namespace {
 
-using server::CaptureStore;
-using server::InsertOutcome;
-
-server::NewCapture new_capture(const std::vector<uint8_t>& photo, const std::string& tenant,
-                               const std::string& sha,
-                               std::optional<std::string> key = std::nullopt) {
-  server::NewCapture n;
-  n.id = server::new_capture_id();
-  n.tenant = tenant;
-  n.content_sha256 = sha;
-  n.photo_bytes = &photo;
-  n.idempotency_key = std::move(key);
-  return n;
-}
-
-void set_user_version(const std::string& path, int version) {
-  sqlite3* db = nullptr;
-  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
-  ASSERT_EQ(sqlite3_exec(db, ("PRAGMA user_version = " + std::to_string(version)).c_str(), nullptr,
-                         nullptr, nullptr),
-            SQLITE_OK);
-  sqlite3_close(db);
-}
-
-TEST(CaptureStore, MigratesOnceAndRefusesNewerSchemas) {
+// A file written by schema version 1 (before the job queue's leases) opens, migrates, and its
+// running capture is recovered and claimed under a lease.
+TEST(SqliteStore, MigratesAVersionOneFileForward) {
   TempDir dir;
-  std::string path = dir / "s.db";
-  { CaptureStore store(path); }
-  { CaptureStore again(path); }  // re-opening an up-to-date file changes nothing
-  set_user_version(path, CaptureStore::kSchemaVersion + 1);
-  EXPECT_THROW(CaptureStore{path}, server::DbError);
-}
-
-TEST(CaptureStore, StateMachineAndDeletion) {
-  TempDir dir;
-  CaptureStore store(dir / "s.db");
-  std::vector<uint8_t> photo = {1, 2, 3};
-  auto r = store.insert(new_capture(photo, "t", "sha-a"));
-  ASSERT_EQ(r.outcome, InsertOutcome::kCreated);
-  std::string id = r.capture->id;
-  EXPECT_EQ(store.photo(id), photo);
-  EXPECT_FALSE(store.complete(id, {}, {}, "m", false));  // not running yet
-  EXPECT_TRUE(store.mark_running(id));
-  EXPECT_FALSE(store.mark_running(id));  // already running
-  EXPECT_TRUE(store.complete(id, {server::make_output("normal.png", "image/png", {9, 9})},
-                             {{"total", 1.0}}, "model", true));
-  auto done = store.find("t", id);
-  ASSERT_TRUE(done);
-  EXPECT_EQ(done->state, proto::CaptureState::kDone);
-  EXPECT_EQ(done->attempts, 1);
-  EXPECT_EQ(done->model_trained, true);
-  EXPECT_EQ(store.output(id, "normal.png")->bytes, (std::vector<uint8_t>{9, 9}));
-  EXPECT_FALSE(store.find("other-tenant", id));
-  EXPECT_FALSE(store.remove("other-tenant", id));
-  EXPECT_TRUE(store.remove("t", id));
-  EXPECT_FALSE(store.photo(id));
-  EXPECT_FALSE(store.output(id, "normal.png"));  // cascaded
-}
-
-TEST(CaptureStore, RecoveryRequeuesRunningAndGivesUpOnRepeatCrashers) {
-  TempDir dir;
-  std::string path = dir / "s.db";
-  std::vector<uint8_t> photo = {1};
-  std::string a, b, c;
+  std::string path = dir / "v1.db";
   {
-    CaptureStore store(path);
-    a = store.insert(new_capture(photo, "t", "a")).capture->id;
-    b = store.insert(new_capture(photo, "t", "b")).capture->id;
-    c = store.insert(new_capture(photo, "t", "c")).capture->id;
-    store.mark_running(a);  // a crash leaves it running
-    // b crashed the server three times already.
-    for (int i = 0; i < 3; ++i) {
-      store.mark_running(b);
-      if (i < 2) store.requeue(b);
-    }
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    // The released version 1 schema, abridged to what the migration touches and reads.
+    std::string v1 = R"sql(
+      CREATE TABLE captures (seq INTEGER PRIMARY KEY AUTOINCREMENT, id TEXT NOT NULL UNIQUE,
+        tenant TEXT NOT NULL, state TEXT NOT NULL, params TEXT NOT NULL,
+        photo_info TEXT NOT NULL, content_sha256 TEXT NOT NULL,
+        timings TEXT NOT NULL DEFAULT '{}', error_slug TEXT, error_detail TEXT, model TEXT,
+        model_trained INTEGER, attempts INTEGER NOT NULL DEFAULT 0,
+        created_ms INTEGER NOT NULL, updated_ms INTEGER NOT NULL, started_ms INTEGER,
+        finished_ms INTEGER);
+      CREATE TABLE photos (capture_seq INTEGER PRIMARY KEY, bytes BLOB NOT NULL);
+      CREATE TABLE outputs (capture_seq INTEGER NOT NULL, name TEXT NOT NULL,
+        content_type TEXT NOT NULL, etag TEXT NOT NULL, bytes BLOB NOT NULL,
+        PRIMARY KEY (capture_seq, name));
+      CREATE TABLE idempotency_keys (tenant TEXT NOT NULL, key TEXT NOT NULL,
+        content_sha256 TEXT NOT NULL, capture_seq INTEGER NOT NULL,
+        created_ms INTEGER NOT NULL, PRIMARY KEY (tenant, key));
+      CREATE TABLE api_keys (name TEXT PRIMARY KEY, tenant TEXT NOT NULL,
+        token_sha256 TEXT NOT NULL UNIQUE, created_ms INTEGER NOT NULL, revoked_ms INTEGER);
+      PRAGMA user_version = 1;
+    )sql";
+    v1 += "INSERT INTO captures (id, tenant, state, params, photo_info, content_sha256, "
+          "attempts, created_ms, updated_ms) VALUES ('cap_old', 't', 'running', '" +
+          json(proto::CaptureParams{}).dump() + "', '" + json(proto::PhotoSummary{}).dump() +
+          "', 'x', 1, 1, 1);";
+    ASSERT_EQ(sqlite3_exec(db, v1.c_str(), nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(db);
   }
-  CaptureStore store(path);
+  server::SqliteStore store(path);
   auto report = store.recover(3);
   EXPECT_EQ(report.requeued_running, 1);
-  EXPECT_EQ(report.failed_crashing, 1);
-  EXPECT_EQ(report.queued, (std::vector<std::string>{a, c}));  // oldest first
-  auto failed = store.find("t", b);
-  EXPECT_EQ(failed->state, proto::CaptureState::kFailed);
-  EXPECT_EQ(failed->error_slug, "processing-crashed");
-}
-
-TEST(CaptureStore, IdempotencyKeysAndDeduplication) {
-  TempDir dir;
-  CaptureStore store(dir / "s.db");
-  std::vector<uint8_t> photo = {1};
-  auto first = store.insert(new_capture(photo, "t", "same", "k1"));
-  ASSERT_EQ(first.outcome, InsertOutcome::kCreated);
-  auto replay = store.insert(new_capture(photo, "t", "same", "k1"));
-  EXPECT_EQ(replay.outcome, InsertOutcome::kReplayed);
-  EXPECT_EQ(replay.capture->id, first.capture->id);
-  EXPECT_EQ(store.insert(new_capture(photo, "t", "different", "k1")).outcome,
-            InsertOutcome::kKeyConflict);
-  auto dup = store.insert(new_capture(photo, "t", "same"));
-  EXPECT_EQ(dup.outcome, InsertOutcome::kDuplicate);
-  EXPECT_EQ(dup.capture->id, first.capture->id);
-  // Keys and hashes are per tenant.
-  EXPECT_EQ(store.insert(new_capture(photo, "u", "same", "k1")).outcome, InsertOutcome::kCreated);
-  // A failed capture does not absorb a retry.
-  store.mark_running(first.capture->id);
-  store.fail(first.capture->id, "processing-failed", "x", {});
-  EXPECT_EQ(store.insert(new_capture(photo, "t", "same")).outcome, InsertOutcome::kCreated);
+  auto claimed = store.claim("w", 60000, 3);
+  ASSERT_TRUE(claimed);
+  EXPECT_EQ(claimed->id, "cap_old");
+  EXPECT_EQ(claimed->attempts, 2);
+  EXPECT_TRUE(store.renew("cap_old", "w", 60000));
 }
 
 TEST(Pool, CapsOpenConnectionsAndWaitsForOneToComeBack) {

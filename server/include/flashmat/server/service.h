@@ -23,6 +23,10 @@
 
 namespace flashmat::server {
 
+// What a process does: accept uploads and serve captures (api), work the store's queue
+// (worker; it serves only the health endpoints), or both (all).
+enum class Role { kAll, kApi, kWorker };
+
 enum class AuthMode {
   kAuto,  // API keys required as soon as the database holds one
   kKeys,  // always required
@@ -32,8 +36,11 @@ enum class AuthMode {
 struct ServiceConfig {
   std::string host = "127.0.0.1";
   int port = 8080;  // 0: any free port (bind() returns it)
-  std::string db_path = "flashmat.db";
-  int workers = 0;                    // inference workers; 0: one per core
+  std::string db_path = "flashmat.db";  // a SQLite file, or a postgresql:// URL (store.h)
+  Role role = Role::kAll;
+  int workers = 0;                    // inference workers; 0: one per core (none for api)
+  int64_t lease_ms = 30000;           // a dead worker's capture runs again after this
+  int poll_ms = 500;                  // idle workers look for work from other processes
   size_t queue_capacity = 64;         // queued captures before uploads get 503
   size_t max_body_bytes = 25u << 20;  // larger uploads get 413
   int64_t db_max_bytes = 0;           // cap on the database file (0: the disk's size); 507 beyond
@@ -100,7 +107,7 @@ class Service {
   bool wait_until_serving(int timeout_ms);  // for tests and supervisors
 
   std::vector<RouteSpec> routes() const;
-  CaptureStore& store();
+  Store& store();
   const ServiceConfig& config() const;
 
  private:

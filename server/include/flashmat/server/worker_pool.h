@@ -1,7 +1,11 @@
-// Inference workers, apart from the HTTP threads: each takes a capture id from the JobQueue,
-// marks it running, runs the engine and stores the outputs (or the failure) in one transaction.
-// A capture deleted meanwhile is skipped; one whose engine is cancelled by a drain goes back to
-// queued, so a restart finishes it. Store failures are retried with backoff, never dropped.
+// Inference workers, apart from the HTTP threads: each claims the oldest queued capture from
+// the store under a lease (store.h), runs the engine and stores the outputs (or the failure)
+// in one transaction. A renewer thread extends the leases of running captures, so a capture
+// only goes to another worker (in this process or another) when its worker died. A worker
+// waits for a wake-up from the JobQueue (an upload in this process) or polls the store every
+// poll_ms (uploads through other processes, lapsed leases). A capture deleted meanwhile is
+// skipped; one whose engine is cancelled by a drain goes back to queued. Store failures are
+// retried with backoff, never dropped.
 //
 // Thread safety: start/drain from one controlling thread; running() from anywhere.
 #pragma once
@@ -9,24 +13,35 @@
 #include <atomic>
 #include <chrono>
 #include <functional>
+#include <map>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include "flashmat/server/capture_store.h"
 #include "flashmat/server/engine.h"
 #include "flashmat/server/job_queue.h"
 #include "flashmat/server/metrics.h"
+#include "flashmat/server/store.h"
 
 namespace flashmat::server {
 
 // One JSON object per line; the service's structured log.
 using LogSink = std::function<void(const nlohmann::json& event)>;
 
+struct WorkerOptions {
+  int64_t lease_ms = 30000;  // a dead worker's capture is taken again this long after
+  int poll_ms = 500;         // how often an idle worker looks at the store without a wake-up
+  int max_attempts = 3;      // starts before a capture that keeps killing workers fails
+};
+
+// Names this process's workers uniquely across machines: host, pid and a random suffix.
+std::string worker_identity();
+
 class WorkerPool {
  public:
-  WorkerPool(CaptureStore& store, JobQueue& queue, const CaptureEngine& engine, Metrics& metrics,
-             LogSink log);
+  WorkerPool(Store& store, JobQueue& queue, const CaptureEngine& engine, Metrics& metrics,
+             LogSink log, WorkerOptions options = {});
   ~WorkerPool();  // drains without waiting if still running
 
   void start(int workers);
@@ -40,18 +55,24 @@ class WorkerPool {
  private:
   static constexpr int kMaxStoreBackoffMs = 2000;
 
-  void loop();
-  void process(const std::string& id);
+  void loop(const std::string& worker);
+  void renew_leases();
+  void process(const CaptureRecord& record, const std::string& worker);
   // Runs a store call, retrying DbError (busy, disk full) with backoff until a drain.
   template <typename F>
   auto with_store_retries(const std::string& id, const char* what, F&& call);
 
-  CaptureStore& store_;
+  Store& store_;
   JobQueue& queue_;
   const CaptureEngine& engine_;
   Metrics& metrics_;
   LogSink log_;
+  WorkerOptions options_;
+  std::string identity_;
   std::vector<std::thread> threads_;
+  std::thread renewer_;
+  std::mutex held_mutex_;  // guards held_
+  std::map<std::string, std::string> held_;  // capture id -> worker, while it runs
   std::atomic<int> running_{0};
   std::atomic<bool> cancel_{false};
 };

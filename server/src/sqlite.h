@@ -1,4 +1,4 @@
-// Thin RAII layer over SQLite: a connection with cached prepared statements, a statement
+// Private to the SQLite store. Thin RAII layer over SQLite: a connection with cached prepared statements, a statement
 // binder/reader, an IMMEDIATE transaction guard and a small connection pool.
 //
 // Thread safety: a Connection is used by one thread at a time (the pool hands each lease to one
@@ -18,22 +18,13 @@
 #include <unordered_map>
 #include <vector>
 
+#include "connection_pool.h"
+#include "flashmat/server/store.h"  // DbError, DbFullError (SQLITE_FULL)
+
 struct sqlite3;
 struct sqlite3_stmt;
 
 namespace flashmat::server {
-
-// Any SQLite failure. Internal: the HTTP layer logs it and answers 500 without the text.
-class DbError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-// The database or its disk is full (SQLITE_FULL): retrying helps once space is freed.
-class DbFullError : public DbError {
- public:
-  using DbError::DbError;
-};
 
 class Statement {
  public:
@@ -105,41 +96,17 @@ class Transaction {
 // At most `max_open` connections exist at once (each holds file descriptors and a page cache);
 // acquire() waits up to `wait` for one to come back, then throws DbError, as a busy database
 // would.
-class Pool {
+class Pool : public ConnectionPool<Connection> {
  public:
   static constexpr size_t kDefaultMaxOpen = 32;
   static constexpr std::chrono::milliseconds kDefaultWait{10000};  // the busy timeout
 
   explicit Pool(std::string path, size_t max_open = kDefaultMaxOpen, size_t max_idle = 8,
                 std::chrono::milliseconds wait = kDefaultWait, int64_t max_pages = 0);
-
-  class Lease {
-   public:
-    Lease(Pool& pool, std::unique_ptr<Connection> c) : pool_(&pool), c_(std::move(c)) {}
-    Lease(Lease&&) = default;
-    ~Lease();
-    Connection& operator*() { return *c_; }
-    Connection* operator->() { return c_.get(); }
-
-   private:
-    Pool* pool_;
-    std::unique_ptr<Connection> c_;
-  };
-
-  Lease acquire();
   const std::string& path() const { return path_; }
 
  private:
-  void release(std::unique_ptr<Connection> c);
-
   std::string path_;
-  size_t max_open_, max_idle_;
-  std::chrono::milliseconds wait_;
-  int64_t max_pages_;
-  std::mutex mutex_;  // guards idle_ and open_
-  std::condition_variable returned_;
-  std::vector<std::unique_ptr<Connection>> idle_;
-  size_t open_ = 0;  // leased + idle + being opened
 };
 
 }  // namespace flashmat::server

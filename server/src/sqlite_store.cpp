@@ -1,7 +1,5 @@
-#include "flashmat/server/capture_store.h"
+#include "sqlite_store.h"
 
-#include <chrono>
-#include <ctime>
 #include <utility>
 
 #include "flashmat/server/crypto.h"
@@ -118,19 +116,29 @@ void remember_key(Connection& c, const std::string& tenant, const std::string& k
   st.run();
 }
 
-}  // namespace
-
-int64_t now_ms() {
-  using namespace std::chrono;
-  return duration_cast<milliseconds>(system_clock::now().time_since_epoch()).count();
+// Running captures whose lease ended before `now` and that have started max_attempts times
+// are marked failed: their worker died on them each time. Returns how many.
+int fail_lapsed(Connection& c, int64_t now, int max_attempts) {
+  auto st = c.prepare(
+      "UPDATE captures SET state = 'failed', error_slug = 'processing-crashed', "
+      "error_detail = ?, finished_ms = ?, updated_ms = ?, lease_owner = NULL, "
+      "lease_expires_ms = NULL WHERE state = 'running' AND lease_expires_ms < ? AND attempts >= ?");
+  st.bind(1, "processing this capture stopped its worker " + std::to_string(max_attempts) +
+                 " times; it will not be retried");
+  int64_t t = now_ms();
+  st.bind(2, t).bind(3, t).bind(4, now).bind(5, max_attempts);
+  st.run();
+  return static_cast<int>(c.changes());
 }
 
-CaptureStore::CaptureStore(const std::string& path, size_t max_connections, int64_t max_bytes)
+}  // namespace
+
+SqliteStore::SqliteStore(const std::string& path, size_t max_connections, int64_t max_bytes)
     : pool_(path, max_connections, 8, Pool::kDefaultWait, max_bytes > 0 ? max_bytes / 4096 : 0) {
   migrate();
 }
 
-InsertResult CaptureStore::find_existing(const std::string& tenant,
+InsertResult SqliteStore::find_existing(const std::string& tenant,
                                          const std::optional<std::string>& key,
                                          const std::string& sha) {
   auto c = pool_.acquire();
@@ -144,7 +152,7 @@ InsertResult CaptureStore::find_existing(const std::string& tenant,
   return found;
 }
 
-InsertResult CaptureStore::insert(const NewCapture& n) {
+InsertResult SqliteStore::insert(const NewCapture& n) {
   auto c = pool_.acquire();
   Transaction tx(*c);
   InsertResult existing = lookup(*c, n.tenant, n.idempotency_key, n.content_sha256);
@@ -182,17 +190,17 @@ InsertResult CaptureStore::insert(const NewCapture& n) {
   return {InsertOutcome::kCreated, created};
 }
 
-std::optional<CaptureRecord> CaptureStore::find(const std::string& tenant, const std::string& id) {
+std::optional<CaptureRecord> SqliteStore::find(const std::string& tenant, const std::string& id) {
   auto c = pool_.acquire();
   return find_by(*c, "id = ? AND tenant = ?", id, &tenant);
 }
 
-std::optional<CaptureRecord> CaptureStore::find_any_tenant(const std::string& id) {
+std::optional<CaptureRecord> SqliteStore::find_any_tenant(const std::string& id) {
   auto c = pool_.acquire();
   return find_by(*c, "id = ?", id);
 }
 
-std::vector<CaptureRecord> CaptureStore::list(const std::string& tenant, int limit,
+std::vector<CaptureRecord> SqliteStore::list(const std::string& tenant, int limit,
                                               int64_t before_seq) {
   auto c = pool_.acquire();
   auto st = c->prepare(std::string("SELECT ") + kCaptureColumns +
@@ -203,12 +211,12 @@ std::vector<CaptureRecord> CaptureStore::list(const std::string& tenant, int lim
   return out;
 }
 
-bool CaptureStore::remove(const std::string& tenant, const std::string& id) {
+bool SqliteStore::remove(const std::string& tenant, const std::string& id) {
   return change_one(pool_, "DELETE FROM captures WHERE id = ? AND tenant = ?",
                     [&](Statement& st) { st.bind(1, id).bind(2, tenant); });
 }
 
-std::optional<std::vector<uint8_t>> CaptureStore::photo(const std::string& id) {
+std::optional<std::vector<uint8_t>> SqliteStore::photo(const std::string& id) {
   auto c = pool_.acquire();
   auto st = c->prepare(
       "SELECT p.bytes FROM photos p JOIN captures c ON c.seq = p.capture_seq WHERE c.id = ?");
@@ -217,38 +225,75 @@ std::optional<std::vector<uint8_t>> CaptureStore::photo(const std::string& id) {
   return st.blob(0);
 }
 
-std::optional<Output> CaptureStore::output(const std::string& id, const std::string& name) {
+std::optional<Output> SqliteStore::output(const std::string& id, const std::string& name) {
   auto c = pool_.acquire();
   return find_output(*c, "o.content_type, o.etag, o.bytes", id, name, [&](const Statement& st) {
     return Output{name, st.text(0), st.text(1), st.blob(2)};
   });
 }
 
-std::optional<std::string> CaptureStore::output_etag(const std::string& id,
+std::optional<std::string> SqliteStore::output_etag(const std::string& id,
                                                      const std::string& name) {
   auto c = pool_.acquire();
   return find_output(*c, "o.etag", id, name, [](const Statement& st) { return st.text(0); });
 }
 
-bool CaptureStore::mark_running(const std::string& id) {
-  return change_one(pool_,
-                    "UPDATE captures SET state = 'running', attempts = attempts + 1, "
-                    "started_ms = ?, updated_ms = ? WHERE id = ? AND state = 'queued'",
-                    [&](Statement& st) {
-                      int64_t now = now_ms();
-                      st.bind(1, now).bind(2, now).bind(3, id);
-                    });
+std::optional<CaptureRecord> SqliteStore::claim(const std::string& worker, int64_t lease_ms,
+                                               int max_attempts) {
+  auto c = pool_.acquire();
+  int64_t now = now_ms();
+  {
+    // Idle workers poll: a read-only look first, so that they do not queue for the write lock
+    // behind uploads when there is nothing to take.
+    auto st = c->prepare(
+        "SELECT EXISTS (SELECT 1 FROM captures WHERE state = 'queued' OR (state = 'running' "
+        "AND lease_expires_ms < ?))");
+    st.bind(1, now);
+    if (st.step() && st.int64(0) == 0) return std::nullopt;
+  }
+  Transaction tx(*c);
+  fail_lapsed(*c, now, max_attempts);
+  std::optional<int64_t> seq;
+  {
+    auto st = c->prepare(
+        "SELECT seq FROM captures WHERE state = 'queued' OR (state = 'running' AND "
+        "lease_expires_ms < ?) ORDER BY seq LIMIT 1");
+    st.bind(1, now);
+    if (st.step()) seq = st.int64(0);
+  }
+  if (!seq) {
+    tx.commit();  // the lapsed failures, if any
+    return std::nullopt;
+  }
+  {
+    auto st = c->prepare(
+        "UPDATE captures SET state = 'running', attempts = attempts + 1, lease_owner = ?, "
+        "lease_expires_ms = ?, started_ms = ?, updated_ms = ? WHERE seq = ?");
+    st.bind(1, worker).bind(2, now + lease_ms).bind(3, now).bind(4, now).bind(5, *seq);
+    st.run();
+  }
+  auto claimed = find_seq(*c, *seq);
+  tx.commit();
+  return claimed;
 }
 
-bool CaptureStore::complete(const std::string& id, const std::vector<Output>& outputs,
-                            const proto::StageTimings& timings, const std::string& model,
-                            bool trained) {
+bool SqliteStore::renew(const std::string& id, const std::string& worker, int64_t lease_ms) {
+  return change_one(pool_,
+                    "UPDATE captures SET lease_expires_ms = ? WHERE id = ? AND state = 'running' "
+                    "AND lease_owner = ?",
+                    [&](Statement& st) { st.bind(1, now_ms() + lease_ms).bind(2, id).bind(3, worker); });
+}
+
+bool SqliteStore::complete(const std::string& id, const std::string& worker,
+                           const std::vector<Output>& outputs, const proto::StageTimings& timings,
+                           const std::string& model, bool trained) {
   auto c = pool_.acquire();
   Transaction tx(*c);
   std::optional<int64_t> seq;
   {
-    auto st = c->prepare("SELECT seq FROM captures WHERE id = ? AND state = 'running'");
-    st.bind(1, id);
+    auto st = c->prepare(
+        "SELECT seq FROM captures WHERE id = ? AND state = 'running' AND lease_owner = ?");
+    st.bind(1, id).bind(2, worker);
     if (st.step()) seq = st.int64(0);
   }
   if (!seq) return false;
@@ -263,7 +308,8 @@ bool CaptureStore::complete(const std::string& id, const std::vector<Output>& ou
   {
     auto st = c->prepare(
         "UPDATE captures SET state = 'done', timings = ?, model = ?, model_trained = ?, "
-        "finished_ms = ?, updated_ms = ? WHERE seq = ?");
+        "finished_ms = ?, updated_ms = ?, lease_owner = NULL, lease_expires_ms = NULL "
+        "WHERE seq = ?");
     int64_t now = now_ms();
     st.bind(1, json(timings).dump()).bind(2, model).bind(3, trained ? 1 : 0).bind(4, now);
     st.bind(5, now).bind(6, *seq);
@@ -273,58 +319,55 @@ bool CaptureStore::complete(const std::string& id, const std::vector<Output>& ou
   return true;
 }
 
-bool CaptureStore::fail(const std::string& id, const std::string& slug, const std::string& detail,
-                        const proto::StageTimings& timings) {
+bool SqliteStore::fail(const std::string& id, const std::string& worker, const std::string& slug,
+                       const std::string& detail, const proto::StageTimings& timings) {
   return change_one(
       pool_,
       "UPDATE captures SET state = 'failed', error_slug = ?, error_detail = ?, timings = ?, "
-      "finished_ms = ?, updated_ms = ? WHERE id = ? AND state IN ('queued', 'running')",
+      "finished_ms = ?, updated_ms = ?, lease_owner = NULL, lease_expires_ms = NULL "
+      "WHERE id = ? AND state = 'running' AND lease_owner = ?",
       [&](Statement& st) {
         int64_t now = now_ms();
         st.bind(1, slug).bind(2, detail).bind(3, json(timings).dump()).bind(4, now).bind(5, now);
-        st.bind(6, id);
+        st.bind(6, id).bind(7, worker);
       });
 }
 
-bool CaptureStore::requeue(const std::string& id) {
-  return change_one(
-      pool_,
-      "UPDATE captures SET state = 'queued', updated_ms = ? WHERE id = ? AND state = 'running'",
-      [&](Statement& st) { st.bind(1, now_ms()).bind(2, id); });
+bool SqliteStore::requeue(const std::string& id, const std::string& worker) {
+  return change_one(pool_,
+                    "UPDATE captures SET state = 'queued', updated_ms = ?, lease_owner = NULL, "
+                    "lease_expires_ms = NULL WHERE id = ? AND state = 'running' AND lease_owner = ?",
+                    [&](Statement& st) { st.bind(1, now_ms()).bind(2, id).bind(3, worker); });
 }
 
-RecoveryReport CaptureStore::recover(int max_attempts) {
+RecoveryReport SqliteStore::recover(int max_attempts) {
   auto c = pool_.acquire();
   Transaction tx(*c);
   RecoveryReport report;
   int64_t now = now_ms();
+  // One process per file: whatever is running lost its worker with the previous process, so
+  // every lease counts as lapsed.
+  report.failed_crashing = fail_lapsed(*c, INT64_MAX, max_attempts);
   {
     auto st = c->prepare(
-        "UPDATE captures SET state = 'failed', error_slug = 'processing-crashed', "
-        "error_detail = ?, finished_ms = ?, updated_ms = ? "
-        "WHERE state = 'running' AND attempts >= ?");
-    st.bind(1, "processing this capture stopped the server " + std::to_string(max_attempts) +
-                   " times; it will not be retried");
-    st.bind(2, now).bind(3, now).bind(4, max_attempts);
-    st.run();
-    report.failed_crashing = static_cast<int>(c->changes());
-  }
-  {
-    auto st =
-        c->prepare("UPDATE captures SET state = 'queued', updated_ms = ? WHERE state = 'running'");
+        "UPDATE captures SET state = 'queued', updated_ms = ?, lease_owner = NULL, "
+        "lease_expires_ms = NULL WHERE state = 'running'");
     st.bind(1, now);
     st.run();
     report.requeued_running = static_cast<int>(c->changes());
   }
-  {
-    auto st = c->prepare("SELECT id FROM captures WHERE state = 'queued' ORDER BY seq");
-    while (st.step()) report.queued.push_back(st.text(0));
-  }
   tx.commit();
+  report.queued = count_queued();
   return report;
 }
 
-std::map<proto::CaptureState, int64_t> CaptureStore::count_by_state() {
+int64_t SqliteStore::count_queued() {
+  auto c = pool_.acquire();
+  auto st = c->prepare("SELECT COUNT(*) FROM captures WHERE state = 'queued'");
+  return st.step() ? st.int64(0) : 0;
+}
+
+std::map<proto::CaptureState, int64_t> SqliteStore::count_by_state() {
   auto c = pool_.acquire();
   std::map<proto::CaptureState, int64_t> out = {{proto::CaptureState::kQueued, 0},
                                                 {proto::CaptureState::kRunning, 0},
@@ -336,7 +379,7 @@ std::map<proto::CaptureState, int64_t> CaptureStore::count_by_state() {
   return out;
 }
 
-bool CaptureStore::writable() {
+bool SqliteStore::writable() {
   try {
     // Taking the write lock is the check; rolling back writes nothing.
     auto c = pool_.acquire();

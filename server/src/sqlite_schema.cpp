@@ -1,7 +1,7 @@
-// The capture store's schema and its migrations (PRAGMA user_version = migrations applied).
+// The SQLite store's schema and its migrations (PRAGMA user_version = migrations applied).
 #include <stdexcept>
 
-#include "flashmat/server/capture_store.h"
+#include "sqlite_store.h"
 
 namespace flashmat::server {
 namespace {
@@ -64,13 +64,18 @@ const std::vector<std::string>& migrations() {
         revoked_ms INTEGER
       );
       )sql",
+      // 2: the job queue's leases (store.h); a lapsed lease's capture is claimed again.
+      R"sql(
+      ALTER TABLE captures ADD COLUMN lease_owner TEXT;
+      ALTER TABLE captures ADD COLUMN lease_expires_ms INTEGER;
+      )sql",
   };
   return m;
 }
 
 }  // namespace
 
-void CaptureStore::migrate() {
+void SqliteStore::migrate() {
   auto c = pool_.acquire();
   Transaction tx(*c);
   int64_t version = c->user_version();
@@ -78,7 +83,7 @@ void CaptureStore::migrate() {
   if (steps.size() != static_cast<size_t>(kSchemaVersion))
     throw std::logic_error("kSchemaVersion does not match the migrations");
   if (version > static_cast<int64_t>(steps.size()))
-    throw DbError("database " + path() + " has schema version " + std::to_string(version) +
+    throw DbError("database " + describe() + " has schema version " + std::to_string(version) +
                   ", newer than this build understands (" + std::to_string(steps.size()) + ")");
   for (auto v = version; v < static_cast<int64_t>(steps.size()); ++v) {
     c->exec(steps[v]);

@@ -1,9 +1,9 @@
-// API keys in the capture store: only the SHA-256 of each token is kept.
-#include "flashmat/server/capture_store.h"
+// API keys in the SQLite store: only the SHA-256 of each token is kept.
+#include "sqlite_store.h"
 
 namespace flashmat::server {
 
-void CaptureStore::create_key(const std::string& name, const std::string& tenant,
+void SqliteStore::create_key(const std::string& name, const std::string& tenant,
                               const std::string& token_sha256) {
   auto c = pool_.acquire();
   Transaction tx(*c);
@@ -19,7 +19,7 @@ void CaptureStore::create_key(const std::string& name, const std::string& tenant
   tx.commit();
 }
 
-bool CaptureStore::revoke_key(const std::string& name) {
+bool SqliteStore::revoke_key(const std::string& name) {
   auto c = pool_.acquire();
   Transaction tx(*c);
   auto st = c->prepare("UPDATE api_keys SET revoked_ms = ? WHERE name = ? AND revoked_ms IS NULL");
@@ -30,7 +30,7 @@ bool CaptureStore::revoke_key(const std::string& name) {
   return ok;
 }
 
-std::vector<ApiKey> CaptureStore::list_keys() {
+std::vector<ApiKey> SqliteStore::list_keys() {
   auto c = pool_.acquire();
   auto st = c->prepare("SELECT name, tenant, created_ms, revoked_ms FROM api_keys ORDER BY name");
   std::vector<ApiKey> out;
@@ -38,13 +38,13 @@ std::vector<ApiKey> CaptureStore::list_keys() {
   return out;
 }
 
-bool CaptureStore::any_key_created() {
+bool SqliteStore::any_key_created() {
   auto c = pool_.acquire();
   auto st = c->prepare("SELECT EXISTS (SELECT 1 FROM api_keys)");
   return st.step() && st.int64(0) != 0;
 }
 
-std::optional<std::string> CaptureStore::tenant_for_token(const std::string& token_sha256) {
+std::optional<std::string> SqliteStore::tenant_for_token(const std::string& token_sha256) {
   auto c = pool_.acquire();
   auto st = c->prepare("SELECT tenant FROM api_keys WHERE token_sha256 = ? AND revoked_ms IS NULL");
   st.bind(1, token_sha256);
