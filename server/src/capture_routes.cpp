@@ -323,6 +323,7 @@ void Service::Impl::register_capture_routes() {
           find_capture(p.at(0));
           if (!store.remove(request_context().tenant, p.at(0)))
             throw ApiError("not-found", "no capture " + p.at(0));
+          outputs.forget_capture(p.at(0));
           res.status = 204;
         });
 }

@@ -50,6 +50,15 @@ const std::vector<Option>& options() {
          if (v.empty()) throw std::invalid_argument("--db must name a file or a postgresql:// URL");
          o.service.db_path = v;
        }},
+      {"--output-cache-mb", "FLASHMAT_OUTPUT_CACHE_MB", Kind::kInt,
+       "memory for recently served maps and previews, MB (64)",
+       [](O& o, S v) {
+         o.service.output_cache_bytes = size_t(to_int("--output-cache-mb", v, 0, 1 << 16)) << 20;
+       }},
+      {"--db-connections", "FLASHMAT_DB_CONNECTIONS", Kind::kInt,
+       "database connections this server may hold; more requests wait for one (0: 16 on "
+       "PostgreSQL, one per thread on SQLite)",
+       [](O& o, S v) { o.service.db_connections = int(to_int("--db-connections", v, 0, 1000)); }},
       {"--role", "FLASHMAT_ROLE", Kind::kString,
        "all, api (uploads and downloads, no workers) or worker (works the queue; health "
        "endpoints only) (all)",
@@ -121,6 +130,9 @@ const std::vector<Option>& options() {
        [](O& o, S v) { o.service.queue_full_delay_ms = int(to_int("--queue-full-delay", v, 0, 10000)); }},
       {"--retry-after", "FLASHMAT_RETRY_AFTER", Kind::kInt, "Retry-After on 503, s (5)",
        [](O& o, S v) { o.service.retry_after_s = int(to_int("--retry-after", v, 1, 3600)); }},
+      {"--max-attempts", "FLASHMAT_MAX_ATTEMPTS", Kind::kInt,
+       "starts after which a capture that keeps stopping its worker fails (3)",
+       [](O& o, S v) { o.service.max_attempts = int(to_int("--max-attempts", v, 1, 100)); }},
       {"--drain-timeout", "FLASHMAT_DRAIN_TIMEOUT", Kind::kInt,
        "on SIGTERM, wait this long for running captures, ms (30000)",
        [](O& o, S v) {

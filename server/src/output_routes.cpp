@@ -73,10 +73,10 @@ std::string point_text(const std::array<double, 3>& p) {
 // it is (`kind`, versioned), set on `res`; true (and 304) when the client has it already.
 bool Service::Impl::derived_not_modified(const httplib::Request& req, httplib::Response& res,
                                          const std::string& id, const std::string& kind,
-                                         const std::vector<std::string>& outputs) {
+                                         const std::vector<std::string>& names) {
   Sha256 tag;
   tag.update(kind + "\n");
-  for (const auto& n : outputs) tag.update(store.output_etag(id, n).value_or("-"));
+  for (const auto& n : names) tag.update(outputs.etag(id, n).value_or("-"));
   const std::string etag = "\"" + tag.hex().substr(0, 32) + "\"";
   res.set_header("ETag", etag);
   res.set_header("Cache-Control", kImmutable);
@@ -92,7 +92,7 @@ void Service::Impl::register_output_routes() {
     check_query(req, {});
     CaptureRecord r = find_capture(id);
     require_done(r, config.retry_after_s);
-    auto etag = store.output_etag(id, name);
+    auto etag = outputs.etag(id, name);
     if (!etag) throw ApiError("not-found", "capture " + id + " has no " + name);
     res.set_header("ETag", *etag);
     res.set_header("Cache-Control", kImmutable);
@@ -100,7 +100,7 @@ void Service::Impl::register_output_routes() {
       res.status = 304;
       return;
     }
-    auto out = store.output(id, name);
+    auto out = outputs.get(id, name);
     if (!out) throw ApiError("not-found", "capture " + id + " has no " + name);
     res.status = 200;
     res.set_content(reinterpret_cast<const char*>(out->bytes.data()), out->bytes.size(),
@@ -115,7 +115,7 @@ void Service::Impl::register_output_routes() {
     CaptureRecord r = find_capture(id);
     require_done(r, config.retry_after_s);
     if (derived_not_modified(req, res, id, map + ".png v1", {map_output("normal")})) return;
-    auto normal = store.output(id, map_output("normal"));
+    auto normal = outputs.get(id, map_output("normal"));
     if (!normal) throw ApiError("not-found", "capture " + id + " has no normal map");
     std::vector<uint8_t> png;
     if (map == "height") {
@@ -167,7 +167,7 @@ void Service::Impl::register_output_routes() {
           ZipWriter zip;
           std::vector<uint8_t> normal;
           for (const auto& n : names) {
-            auto out = store.output(id, n);
+            auto out = outputs.get(id, n);
             if (!out) throw ApiError("not-found", "capture " + id + " has no " + n);
             zip.add(n, out->bytes);
             if (n == map_output("normal")) normal = out->bytes;
@@ -219,7 +219,7 @@ void Service::Impl::register_output_routes() {
                                    "export " + format + (bits == 16 ? " 16-bit" : "") + " v1", names))
             return;
           auto map_bytes = [&](const std::string& name) {
-            auto out = store.output(id, map_output(name));
+            auto out = outputs.get(id, map_output(name));
             if (!out) throw ApiError("not-found", "capture " + id + " has no " + name + " map");
             return out->bytes;
           };
@@ -244,7 +244,7 @@ void Service::Impl::register_output_routes() {
           const std::string set_name = r.params.name.value_or(id);
           std::vector<ExportFile> files;
           if (bits == 16) {
-            auto blob = store.output(id, kSvbrdfOutput);
+            auto blob = outputs.get(id, kSvbrdfOutput);
             if (!blob) throw ApiError("not-found", "capture " + id + " has no stored maps");
             MapPlanes planes = decode_svbrdf_blob(blob->bytes);
             files = export_map_set(MapFloats{planes.width, planes.height, std::move(planes.data)},
@@ -278,7 +278,7 @@ void Service::Impl::register_output_routes() {
                   "intensity");
             rr.intensity = v;
           }
-          auto blob_etag = store.output_etag(id, kSvbrdfOutput);
+          auto blob_etag = outputs.etag(id, kSvbrdfOutput);
           if (!blob_etag) throw ApiError("not-found", "capture " + id + " has no stored maps");
           // Rendering is deterministic: the ETag follows from the maps and the request.
           std::string etag = "\"" +
@@ -292,7 +292,7 @@ void Service::Impl::register_output_routes() {
             res.status = 304;
             return;
           }
-          auto blob = store.output(id, kSvbrdfOutput);
+          auto blob = outputs.get(id, kSvbrdfOutput);
           if (!blob) throw ApiError("not-found", "capture " + id + " has no stored maps");
           auto png = engine->render(blob->bytes, rr);
           res.status = 200;

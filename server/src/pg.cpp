@@ -240,8 +240,16 @@ Connection::~Connection() {
 }
 
 Result Connection::exec(const std::string& sql, const Params& params, Format results) {
-  PGresult* r = PQexecParams(conn_, sql.c_str(), params.size(), nullptr, params.values(),
-                             params.lengths(), params.formats(), static_cast<int>(results));
+  auto found = prepared_.find(sql);
+  if (found == prepared_.end()) {
+    std::string name = "flashmat_" + std::to_string(prepared_.size());
+    PGresult* p = PQprepare(conn_, name.c_str(), sql.c_str(), params.size(), nullptr);
+    if (!p || PQresultStatus(p) != PGRES_COMMAND_OK) fail(p, sql);
+    PQclear(p);
+    found = prepared_.emplace(sql, std::move(name)).first;
+  }
+  PGresult* r = PQexecPrepared(conn_, found->second.c_str(), params.size(), params.values(),
+                               params.lengths(), params.formats(), static_cast<int>(results));
   ExecStatusType status = r ? PQresultStatus(r) : PGRES_FATAL_ERROR;
   if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK) fail(r, sql);
   return Result(r);

@@ -19,6 +19,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "connection_pool.h"
@@ -98,7 +99,9 @@ class Connection {
   Connection(const Connection&) = delete;
   Connection& operator=(const Connection&) = delete;
 
-  // One statement with $n parameters.
+  // One statement with $n parameters, prepared on this connection the first time it runs
+  // (the store runs a handful of statements over and over: parsing and planning once each
+  // saves the server that work on every request).
   Result exec(const std::string& sql, const Params& params = {}, Format results = Format::kText);
   // Several statements, no parameters (migrations).
   void exec_script(const std::string& sql);
@@ -116,6 +119,7 @@ class Connection {
 
   pg_conn* conn_ = nullptr;
   std::string password_;  // only to scrub it from messages
+  std::unordered_map<std::string, std::string> prepared_;  // SQL -> statement name
 };
 
 // BEGIN on construction; ROLLBACK in the destructor unless commit() ran. READ COMMITTED (the

@@ -47,7 +47,15 @@ std::string template_pattern(const std::string& path, bool capture) {
 
 // The store's connection cap: each HTTP thread and worker holds at most one at a time, plus a
 // few for startup and the drain.
+// SQLite: one connection per thread that may use it, so none waits for another (SQLite
+// queues the writers itself). PostgreSQL: a small bound, because every server's pool counts
+// against the database's max_connections (100 by default) and a few connections keep up with
+// many threads there; callers beyond it wait for one.
+constexpr size_t kPostgresConnections = 16;
+
 size_t store_connections(const ServiceConfig& c) {
+  if (c.db_connections > 0) return static_cast<size_t>(c.db_connections);
+  if (is_postgres_url(c.db_path)) return kPostgresConnections;
   int workers = c.workers > 0 ? c.workers : static_cast<int>(std::thread::hardware_concurrency());
   return static_cast<size_t>(std::max(1, c.http_threads) + std::max(1, workers) + 4);
 }

@@ -24,6 +24,7 @@
 #include "flashmat/server/service.h"
 #include "flashmat/server/store.h"
 #include "flashmat/server/worker_pool.h"
+#include "output_cache.h"
 
 namespace flashmat::server {
 
@@ -92,7 +93,7 @@ struct Service::Impl {
   bool dispatch_bodyless(const httplib::Request& req, httplib::Response& res);
   bool derived_not_modified(const httplib::Request& req, httplib::Response& res,
                             const std::string& id, const std::string& kind,
-                            const std::vector<std::string>& outputs);
+                            const std::vector<std::string>& names);
   // Delays a queue-full refusal by queue_full_delay_ms unless 3/4 of the HTTP threads
   // already wait so.
   void pace_refusal();
@@ -113,6 +114,7 @@ struct Service::Impl {
   std::unique_ptr<Store> owned_store;
   Store& store;
   JobQueue queue;
+  OutputCache outputs{store, config.output_cache_bytes};  // read them through this (its header)
   Metrics metrics;
   WorkerPool workers;
   DecodeBudget decode_budget{config.decode_budget_bytes};

@@ -175,3 +175,33 @@ TEST(PostgresServers, TheApiOnPostgres) {
 
 }  // namespace
 }  // namespace flashmat::test
+
+namespace flashmat::test {
+namespace {
+
+// Two servers, one database: what one stores the other serves; a delete through one is seen
+// by the other at once, even for maps the other holds in its output cache.
+TEST(PostgresServers, ADeleteThroughOneServerIsSeenByTheOther) {
+  FLASHMAT_SKIP_WITHOUT_POSTGRES();
+  auto backend = make_backend(StoreKind::kPostgres);
+  InProcessServer a({}, backend->db());
+  InProcessServer b({}, backend->db());
+  auto ca = a.client();
+  auto cb = b.client();
+  auto r = upload(ca, jpeg_photo(1100));
+  ASSERT_EQ(r->status, 202) << r->body;
+  std::string id = body_json(r)["id"];
+  ASSERT_EQ(wait_capture(cb, id)["state"], "done");
+  auto from_a = ca.Get(proto::map_path(id, "normal").c_str());
+  auto from_b = cb.Get(proto::map_path(id, "normal").c_str());
+  ASSERT_EQ(from_a->status, 200);
+  ASSERT_EQ(from_b->status, 200);
+  EXPECT_EQ(from_a->body, from_b->body);
+  EXPECT_EQ(from_a->get_header_value("ETag"), from_b->get_header_value("ETag"));
+  EXPECT_EQ(cb.Delete(proto::capture_path(id).c_str())->status, 204);
+  EXPECT_EQ(ca.Get(proto::map_path(id, "normal").c_str())->status, 404);  // cached, yet gone
+  EXPECT_EQ(ca.Get(proto::capture_path(id).c_str())->status, 404);
+}
+
+}  // namespace
+}  // namespace flashmat::test

@@ -43,6 +43,8 @@ struct ServiceConfig {
   int poll_ms = 500;                  // idle workers look for work from other processes
   size_t queue_capacity = 64;         // queued captures before uploads get 503
   size_t max_body_bytes = 25u << 20;  // larger uploads get 413
+  size_t output_cache_bytes = 64u << 20;  // recently served outputs kept in memory
+  int db_connections = 0;             // the store's pool bound; 0: automatic (service.cpp)
   int64_t db_max_bytes = 0;           // cap on the database file (0: the disk's size); 507 beyond
   int64_t max_pixels = kDefaultMaxPixels;  // photos declaring more get 422
   // Memory that upload decodes may hold at once (decode_budget.h), and how long an upload
