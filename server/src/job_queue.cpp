@@ -19,7 +19,7 @@ void JobQueue::commit_reservation() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (reserved_ > 0) --reserved_;
-    ++wakeups_;
+    if (wakeups_ < kMaxWakeups) ++wakeups_;
   }
   ready_.notify_one();
 }
@@ -27,7 +27,9 @@ void JobQueue::commit_reservation() {
 void JobQueue::notify() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    ++wakeups_;
+    // Busy workers claim again before they wait: a backlog of wake-ups only costs empty
+    // claims, so a few are enough.
+    if (wakeups_ < kMaxWakeups) ++wakeups_;
   }
   ready_.notify_one();
 }

@@ -264,6 +264,18 @@ void Connection::exec_script(const std::string& sql) {
 
 bool Connection::broken() const { return PQstatus(conn_) != CONNECTION_OK; }
 
+int Connection::socket() const { return PQsocket(conn_); }
+
+int Connection::take_notifications() {
+  PQconsumeInput(conn_);
+  int count = 0;
+  while (PGnotify* n = PQnotifies(conn_)) {
+    PQfreemem(n);
+    ++count;
+  }
+  return count;
+}
+
 bool Connection::alive() {
   // libpq's socket is non-blocking: this reads only what has arrived. A server that shut down
   // sent an error (handed to the notice processor while idle) and closed the socket; the

@@ -112,6 +112,9 @@ class Connection {
   // silently is only noticed by the next statement or the TCP keepalives.
   bool alive();
   bool reusable() const;  // connected and not left inside a transaction: fit for the pool
+  int socket() const;     // to wait for input (LISTEN)
+  // Reads what has arrived (without blocking) and returns how many notifications it held.
+  int take_notifications();
 
  private:
   [[noreturn]] void fail(pg_result* result, const std::string& sql);

@@ -1,6 +1,11 @@
 #include "postgres_store.h"
 
+#include <poll.h>
+
+#include <atomic>
+#include <chrono>
 #include <stdexcept>
+#include <thread>
 #include <utility>
 
 namespace flashmat::server {
@@ -192,8 +197,67 @@ bool change_one(pg::Pool& pool, const std::string& sql, const Params& params) {
 }  // namespace
 
 PostgresStore::PostgresStore(const StoreOptions& options)
-    : pool_(options.db, options.max_connections) {
+    : conninfo_(options.db), pool_(options.db, options.max_connections) {
   migrate();
+}
+
+namespace {
+
+// Workers everywhere LISTEN here; whatever makes a capture claimable NOTIFYs (delivered when
+// its transaction commits, never for one that rolls back).
+constexpr const char* kQueueChannel = "flashmat_queue";
+
+void notify_queue(pg::Connection& c) {
+  c.exec("SELECT pg_notify($1, '')", Params().text(kQueueChannel));
+}
+
+// One connection of its own, outside the pool (a LISTEN belongs to its session), on a thread
+// that waits for notifications and reconnects with backoff when the database goes away.
+class PgQueueWatch final : public QueueWatch {
+ public:
+  PgQueueWatch(std::string conninfo, std::function<void()> wake)
+      : conninfo_(std::move(conninfo)), wake_(std::move(wake)), thread_([this] { run(); }) {}
+  ~PgQueueWatch() override {
+    stop_.store(true);
+    thread_.join();
+  }
+
+ private:
+  void run() {
+    std::unique_ptr<pg::Connection> c;
+    auto backoff = std::chrono::milliseconds(100);
+    while (!stop_.load()) {
+      try {
+        if (!c) {
+          c = std::make_unique<pg::Connection>(conninfo_);
+          c->exec_script(std::string("LISTEN ") + kQueueChannel);
+          backoff = std::chrono::milliseconds(100);
+          wake_();  // whatever was queued while nobody listened
+        }
+        pollfd fd{c->socket(), POLLIN, 0};
+        poll(&fd, 1, 200);  // short: the destructor waits at most this long
+        if (c->take_notifications() > 0) wake_();
+        if (c->broken()) c.reset();
+      } catch (const DbError&) {
+        c.reset();
+        for (auto until = std::chrono::steady_clock::now() + backoff;
+             std::chrono::steady_clock::now() < until && !stop_.load();)
+          std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        backoff = std::min(backoff * 2, std::chrono::milliseconds(2000));
+      }
+    }
+  }
+
+  const std::string conninfo_;
+  const std::function<void()> wake_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;  // last: starts once the rest exists
+};
+
+}  // namespace
+
+std::unique_ptr<QueueWatch> PostgresStore::watch_queue(std::function<void()> wake) {
+  return std::make_unique<PgQueueWatch>(conninfo_, std::move(wake));
 }
 
 void PostgresStore::migrate() {
@@ -274,6 +338,7 @@ InsertResult PostgresStore::insert(const NewCapture& n) {
           .text(n.content_sha256)
           .int64(now)));
   if (!created) throw DbError("INSERT INTO captures returned no row");
+  notify_queue(*c);
   c->exec("INSERT INTO photos (capture_seq, bytes) VALUES ($1, $2)",
           Params().int64(created->seq).bytes(n.photo_bytes->data(), n.photo_bytes->size()));
   if (n.idempotency_key) {
@@ -427,11 +492,16 @@ bool PostgresStore::fail(const std::string& id, const std::string& worker, const
 }
 
 bool PostgresStore::requeue(const std::string& id, const std::string& worker) {
-  return change_one(pool_,
-                    "UPDATE captures SET state = 'queued', updated_ms = " FLASHMAT_PG_NOW
-                    ", lease_owner = NULL, lease_expires_ms = NULL "
-                    "WHERE id = $1 AND state = 'running' AND lease_owner = $2",
-                    Params().text(id).text(worker));
+  bool changed = change_one(pool_,
+                            "UPDATE captures SET state = 'queued', updated_ms = " FLASHMAT_PG_NOW
+                            ", lease_owner = NULL, lease_expires_ms = NULL "
+                            "WHERE id = $1 AND state = 'running' AND lease_owner = $2",
+                            Params().text(id).text(worker));
+  if (changed) {
+    auto c = pool_.acquire();
+    notify_queue(*c);
+  }
+  return changed;
 }
 
 RecoveryReport PostgresStore::recover(int max_attempts) {

@@ -57,6 +57,7 @@ class PostgresStore final : public Store {
   bool requeue(const std::string& id, const std::string& worker) override;
 
   RecoveryReport recover(int max_attempts) override;
+  std::unique_ptr<QueueWatch> watch_queue(std::function<void()> wake) override;
 
   std::map<proto::CaptureState, int64_t> count_by_state() override;
   int64_t count_queued() override;
@@ -73,6 +74,7 @@ class PostgresStore final : public Store {
 
  private:
   void migrate();
+  std::string conninfo_;  // for the queue watch's own connection
   pg::Pool pool_;
 };
 

@@ -125,6 +125,7 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
   else if (config.workers <= 0)
     config.workers = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   RecoveryReport report = store.recover(config.max_attempts);
+  if (config.workers > 0) queue_watch = store.watch_queue([this] { queue.notify(); });
   log({{"event", "recovered"},
        {"store", store.describe()},
        {"queued", report.queued},

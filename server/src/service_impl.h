@@ -117,6 +117,7 @@ struct Service::Impl {
   OutputCache outputs{store, config.output_cache_bytes};  // read them through this (its header)
   Metrics metrics;
   WorkerPool workers;
+  std::unique_ptr<QueueWatch> queue_watch;  // work queued by other servers wakes ours
   DecodeBudget decode_budget{config.decode_budget_bytes};
   ConnectionTable connections;  // the HTTP threads' clients (connection_guard.h)
   GuardedHttpServer http;

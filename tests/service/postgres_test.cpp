@@ -205,3 +205,28 @@ TEST(PostgresServers, ADeleteThroughOneServerIsSeenByTheOther) {
 
 }  // namespace
 }  // namespace flashmat::test
+
+namespace flashmat::test {
+namespace {
+
+// A worker process learns of uploads through another server from the database (NOTIFY), not
+// by polling: with polling set to a minute, it still starts them at once.
+TEST(PostgresServers, WorkersHearOfUploadsThroughOtherServersAtOnce) {
+  FLASHMAT_SKIP_WITHOUT_POSTGRES();
+  auto backend = make_backend(StoreKind::kPostgres);
+  TempDir dir;
+  ServerProcess worker(dir, backend->db(),
+                       {"--role", "worker", "--engine", "fake", "--workers", "1", "--poll-ms",
+                        "60000"},
+                       "worker");
+  ServerProcess api(dir, backend->db(), {"--role", "api", "--engine", "fake"}, "api");
+  auto c = api.client();
+  for (int round = 0; round < 3; ++round) {
+    auto ids = upload_many(c, 1200 + 10 * round, 2);
+    ASSERT_EQ(ids.size(), 2u);
+    EXPECT_TRUE(wait_for([&] { return all_done(c, ids); }, std::chrono::seconds(20))) << round;
+  }
+}
+
+}  // namespace
+}  // namespace flashmat::test

@@ -35,6 +35,7 @@ class JobQueue {
   size_t capacity() const { return capacity_; }
 
  private:
+  static constexpr size_t kMaxWakeups = 64;
   const size_t capacity_;
   mutable std::mutex mutex_;
   std::condition_variable ready_;

@@ -21,6 +21,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -106,6 +107,12 @@ struct ApiKey {
   std::optional<int64_t> revoked_ms;
 };
 
+// While it exists, a watch calls its `wake` whenever another process may have queued work.
+class QueueWatch {
+ public:
+  virtual ~QueueWatch() = default;  // stops watching; `wake` is not called after it returns
+};
+
 struct StoreOptions {
   std::string db = "flashmat.db";  // a file path, or a postgresql:// URL
   size_t max_connections = 32;     // per process; more callers wait for one
@@ -158,6 +165,13 @@ class Store {
   // running captures may belong to live workers elsewhere; only lapsed leases are handled,
   // here and by every claim.
   virtual RecoveryReport recover(int max_attempts) = 0;
+  // Wakes idle workers when work is queued through another process (PostgreSQL: LISTEN /
+  // NOTIFY; `wake` runs on the watch's own thread). nullptr when the store has no other
+  // processes to hear from (SQLite: the process's own uploads wake its workers directly).
+  virtual std::unique_ptr<QueueWatch> watch_queue(std::function<void()> wake) {
+    (void)wake;
+    return nullptr;
+  }
 
   virtual std::map<proto::CaptureState, int64_t> count_by_state() = 0;
   virtual int64_t count_queued() = 0;
