@@ -40,45 +40,12 @@ for b in "$server_bin" "$client_bin" "$synth_bin" "$pg_bin/pg_ctl" /usr/sbin/ngi
   [ -x "$b" ] || { echo "scaleout_bench: $b is missing (build, or deploy/install-deps.sh)" >&2; exit 2; }
 done
 
-work=$(mktemp -d "${TMPDIR:-/tmp}/flashmat-scaleout-XXXXXX")
-chmod 755 "$work"
-pids=()
-as_pg=()
-if [ "$(id -u)" -eq 0 ]; then as_pg=(runuser -u postgres --); fi
-cleanup() {
-  local status=$?
-  trap - EXIT INT TERM
-  for pid in "${pids[@]}"; do kill -TERM "$pid" 2> /dev/null || true; done
-  sleep 1
-  for pid in "${pids[@]}"; do kill -KILL "$pid" 2> /dev/null || true; done
-  if [ -d "$work/pg" ]; then
-    (cd "$work" && "${as_pg[@]}" "$pg_bin/pg_ctl" -D "$work/pg" -m immediate stop > /dev/null 2>&1) || true
-  fi
-  rm -rf "$work"
-  exit "$status"
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM
-fail() { echo "scaleout_bench: $*" >&2; exit 1; }
-free_port() { python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
-
-# PostgreSQL: a throwaway cluster, trust authentication on loopback only. Durable commits
-# (fsync on), as a real deployment would run.
-pg_port=$(free_port)
-mkdir "$work/pg"
-if [ ${#as_pg[@]} -gt 0 ]; then chown postgres "$work/pg"; fi
-(cd "$work" && timeout 120 "${as_pg[@]}" "$pg_bin/initdb" -D "$work/pg" -U flashmat --auth=trust \
-  -E UTF8 > "$work/initdb.log" 2>&1) || fail "initdb failed: $(cat "$work/initdb.log")"
-cat >> "$work/pg/postgresql.conf" << EOF
-listen_addresses = '127.0.0.1'
-port = $pg_port
-unix_socket_directories = '$work/pg'
-max_connections = 200
-EOF
-(cd "$work" && timeout 60 "${as_pg[@]}" "$pg_bin/pg_ctl" -D "$work/pg" -l "$work/pg/log" -w start \
-  > /dev/null) || fail "PostgreSQL did not start: $(cat "$work/pg/log")"
-pg_url() { echo "postgresql://flashmat@127.0.0.1:$pg_port/$1"; }
-psql -X -q "$(pg_url postgres)" -c "CREATE DATABASE e2e" -c "CREATE DATABASE e2e2" -c "CREATE DATABASE reads"
+tool_name=scaleout_bench
+server_args=()  # set below, once the model is known
+# shellcheck source=../deploy/cluster-lib.sh
+source "$root/deploy/cluster-lib.sh"
+pg_start
+for db in e2e e2e2 reads; do pg_create "$db"; done
 
 bounded() { local limit=$1; shift; timeout "$limit" "$@"; }
 bounded 120 "$synth_bin" --count 1 --seed 7 --photos --quiet --size "$PHOTO_SIZE" \
@@ -87,31 +54,7 @@ photos=("$work"/photo/*.jpg)
 photo=${photos[0]}
 model_args=(--allow-untrained)
 [ -f "$root/models/default.safetensors" ] && model_args=(--model "$root/models/default.safetensors")
-
-# start_server NAME DB WORKERS [ARGS...]: sets $port once it answers. (Not in a $(...): the
-# server would hold the substitution's pipe open, and its pid would be lost with the subshell.)
-start_server() {
-  local name=$1 db=$2 workers=$3
-  shift 3
-  "$server_bin" --host 127.0.0.1 --port 0 --port-file "$work/$name.port" --db "$db" \
-    --engine torch "${model_args[@]}" --workers "$workers" --threads 1 --queue 100000 \
-    --drain-timeout 2000 "$@" > /dev/null 2> "$work/$name.log" &
-  pids+=($!)
-  for _ in $(seq 1 600); do
-    if [ -s "$work/$name.port" ] && curl -fs --max-time 5 \
-      "http://127.0.0.1:$(cat "$work/$name.port")/healthz" > /dev/null; then
-      port=$(cat "$work/$name.port")
-      return 0
-    fi
-    sleep 0.1
-  done
-  fail "server $name did not start: $(tail -n 5 "$work/$name.log")"
-}
-stop_servers() {
-  for pid in "${pids[@]}"; do kill -TERM "$pid" 2> /dev/null || true; done
-  for pid in "${pids[@]}"; do wait "$pid" 2> /dev/null || true; done
-  pids=()
-}
+server_args=(--engine torch "${model_args[@]}" --threads 1 --queue 100000 --drain-timeout 2000)
 
 # loadtest NAME PORT ARGS...: one bounded phase, report in $work/NAME.txt.
 loadtest() {
@@ -159,46 +102,6 @@ done_b=$(grep -c '"capture_done"' "$work/pg2b.log" || true)
 stop_servers
 
 # ---- GETs through nginx ----------------------------------------------------------------------
-# start_nginx NAME PORTS...: the shipped config, rate limits and TLS off, upstream PORTS;
-# sets $port.
-start_nginx() {
-  local name=$1
-  shift
-  local upstream="" conf="$work/$name-site.conf"
-  port=$(free_port)
-  for p in "$@"; do upstream+="    server 127.0.0.1:$p;\n"; done
-  sed -e '/limit_req/d' -e '/ssl_/d' -e "s|listen 80;|listen 127.0.0.1:$(free_port);|" \
-    -e "s|listen 443 ssl http2;|listen 127.0.0.1:$port;|" \
-    -e "s|    server 127.0.0.1:8080;|$upstream|" \
-    "$root/deploy/nginx/flashmat.conf" > "$conf"
-  mkdir -p "$work/$name-tmp"
-  cat > "$work/$name-nginx.conf" << EOF
-$( [ "$(id -u)" -eq 0 ] && echo "user root;" )
-worker_processes 1;
-daemon off;
-pid $work/$name-nginx.pid;
-events { worker_connections 1024; }
-http {
-  access_log off;
-  client_body_temp_path $work/$name-tmp/body;
-  proxy_temp_path $work/$name-tmp/proxy;
-  fastcgi_temp_path $work/$name-tmp/fastcgi;
-  uwsgi_temp_path $work/$name-tmp/uwsgi;
-  scgi_temp_path $work/$name-tmp/scgi;
-  include $conf;
-}
-EOF
-  /usr/sbin/nginx -t -e "$work/$name-nginx.err" -c "$work/$name-nginx.conf" > /dev/null 2>&1 ||
-    fail "nginx -t: $(/usr/sbin/nginx -t -e "$work/$name-nginx.err" -c "$work/$name-nginx.conf" 2>&1)"
-  /usr/sbin/nginx -e "$work/$name-nginx.err" -c "$work/$name-nginx.conf" > /dev/null 2>&1 &
-  pids+=($!)
-  for _ in $(seq 1 100); do
-    curl -fs --max-time 2 "http://127.0.0.1:$port/healthz" > /dev/null && return 0
-    sleep 0.1
-  done
-  fail "nginx did not start: $(cat "$work/$name-nginx.err")"
-}
-
 start_server get-sqlite "$work/reads.db" 1; p=$port
 id=$(warm_up "$p")
 start_nginx sqlite "$p"; n=$port
