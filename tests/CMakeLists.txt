@@ -10,6 +10,14 @@ if(FLASHMAT_BUILD_SERVICE AND TARGET flashmat_service)
   # each kind for the shared store suite.
   target_sources(test_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/service/pg_cluster.cpp
                  ${CMAKE_CURRENT_SOURCE_DIR}/service/store_backends.cpp)
+  # The API's tests again with every in-process server on PostgreSQL (a throwaway cluster the
+  # tests start; test_support.h). Left out: what is about SQLite itself (its quota, its fault
+  # triggers), the stores' own suites (they run on both already) and the browser and Blender
+  # tests, which do not touch the store beyond the API's paths tested here.
+  add_test(NAME service_postgres COMMAND test_service --gtest_brief=1
+           --gtest_filter=CaptureApi.*:FailedCapture.*:Queue.*:Auth.*:Cors.*:BadInput.*:Contract.*:Cli.*:DecodeBudget.*:NginxFront.*)
+  set_tests_properties(service_postgres PROPERTIES ENVIRONMENT FLASHMAT_TEST_STORE=postgresql
+                       TIMEOUT 900)
   # slow_client_test.cpp checks the server's private eviction policy (connection_guard.h).
   target_include_directories(test_service PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 endif()

@@ -113,6 +113,8 @@ bool logged_retry(const InProcessServer& server, const std::string& id, const st
 // capture is retried, not lost until a restart.
 TEST(Queue, StoreFailuresInTheWorkerAreRetriedUntilTheyPass) {
   InProcessServer server;
+  // The fault is injected with a SQLite trigger; PostgreSQL outages: postgres_test.cpp.
+  if (server::is_postgres_url(server.db_path())) GTEST_SKIP() << "SQLite fault injection";
   auto c = server.client();
   struct Case {
     std::string state, operation, stuck_in;

@@ -32,6 +32,7 @@
 #include "flashmat/proto/api.h"
 #include "flashmat/server/fake_engine.h"
 #include "flashmat/server/service.h"
+#include "store_backends.h"
 
 extern char** environ;
 
@@ -164,14 +165,27 @@ inline ServerSetup slow_single_worker(int delay_ms, size_t queue_capacity) {
   return setup;
 }
 
+// FLASHMAT_TEST_STORE=postgresql gives every in-process server that names no database a fresh
+// PostgreSQL one (the `service_postgres` CTest entry: the API's tests on the second store).
+inline std::unique_ptr<StoreBackend> test_store_backend() {
+  const char* kind = std::getenv("FLASHMAT_TEST_STORE");
+  if (!kind || std::string(kind) != "postgresql") return nullptr;
+  auto backend = make_backend(StoreKind::kPostgres);
+  if (!backend) throw std::runtime_error(skip_reason(StoreKind::kPostgres));
+  return backend;
+}
+
 // A real Service on 127.0.0.1:<ephemeral> with a fake engine and a database in its own temp
-// folder (or `db_path`). The destructor stops, joins and drains it.
+// folder (or `db_path`, or see test_store_backend). The destructor stops, joins and drains it.
 class InProcessServer {
  public:
   explicit InProcessServer(ServerSetup setup = {}, std::string db_path = "") {
     setup.config.host = "127.0.0.1";
     setup.config.port = 0;
-    setup.config.db_path = db_path.empty() ? dir_ / "captures.db" : db_path;
+    if (db_path.empty()) backend_ = test_store_backend();
+    setup.config.db_path = !db_path.empty() ? db_path
+                           : backend_       ? backend_->db()
+                                            : dir_ / "captures.db";
     if (setup.config.workers == 0) setup.config.workers = 2;
     setup.config.drain_timeout_ms = 5000;
     db_path_ = setup.config.db_path;
@@ -216,6 +230,7 @@ class InProcessServer {
  private:
   // Declared before the service: its log sink writes here until it is destroyed.
   TempDir dir_;
+  std::unique_ptr<StoreBackend> backend_;  // the PostgreSQL database, when there is one
   mutable std::mutex log_mutex_;
   std::vector<json> log_;
   std::string db_path_;
