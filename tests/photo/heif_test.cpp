@@ -2,7 +2,10 @@
 // decoded with their own rotation, their EXIF focal length read, their size bounded before
 // any pixel is decoded, and damaged or foreign ISO-media files refused.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
+#include <fstream>
+#include <iterator>
 #include <opencv2/imgproc.hpp>
 
 #include "flashmat/error.h"
@@ -83,6 +86,25 @@ TEST(Heic, ItsOwnRotationIsAppliedAndExifOrientationIgnored) {
 TEST(Heic, SizeIsBoundedBeforeDecoding) {
   const std::vector<uint8_t> heic = test::encode_heic(pattern_bgr(64, 48));
   EXPECT_EQ(error_code_of([&] { decode_image(heic, 64 * 48 - 1); }), ErrorCode::kImageTooLarge);
+}
+
+// Found by the photo fuzzer: a 500-byte file whose grid image declares 24x32 pixels (ispe)
+// while its grid descriptor asks for gigapixels; libheif allocated ~2.4 GB for it before the
+// decode was bounded by the declared size.
+TEST(Heic, AGridLargerThanItsDeclaredSizeIsRefusedWithoutAllocatingIt) {
+  const std::string path = std::string(FLASHMAT_SOURCE_DIR) + "/fuzz/seeds/photo/grid-bomb.heic";
+  std::ifstream in(path, std::ios::binary);
+  ASSERT_TRUE(in) << path;
+  const std::vector<uint8_t> bomb((std::istreambuf_iterator<char>(in)),
+                                  std::istreambuf_iterator<char>());
+  ASSERT_LT(bomb.size(), 1024u);
+  const ImageHeader header = read_image_header(bomb);
+  EXPECT_LE(int64_t(header.width) * header.height, 64 * 64);
+  rusage before{}, after{};
+  getrusage(RUSAGE_SELF, &before);
+  EXPECT_EQ(error_code_of([&] { decode_image(bomb); }), ErrorCode::kCorruptImage);
+  getrusage(RUSAGE_SELF, &after);
+  EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 256 * 1024) << "peak RSS grew (KiB)";
 }
 
 TEST(Heic, DamagedOrForeignFilesAreRefused) {

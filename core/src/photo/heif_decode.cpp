@@ -5,6 +5,7 @@
 // the orientation is left at 1 by the caller.
 #include <libheif/heif.h>
 
+#include <algorithm>
 #include <cstring>
 #include <memory>
 #include <opencv2/imgproc.hpp>
@@ -81,6 +82,12 @@ Container parse_heif(const std::vector<uint8_t>& bytes) {
 
 cv::Mat decode_heif_pixels(const std::vector<uint8_t>& bytes) {
   Context c = open(bytes);
+  // The caller bounded the size the container declares (ispe), but a grid image's pixels are
+  // allocated from its own grid descriptor, which may claim far more: a few hundred bytes
+  // could make libheif allocate gigabytes. Nothing decoded may exceed the declared size.
+  const int side = std::max(heif_image_handle_get_width(c.handle.get()),
+                            heif_image_handle_get_height(c.handle.get()));
+  heif_context_set_maximum_image_size_limit(c.ctx.get(), side + 1);
   const bool deep = heif_image_handle_get_luma_bits_per_pixel(c.handle.get()) > 8;
   heif_image* raw = nullptr;
   check(heif_decode_image(c.handle.get(), &raw, heif_colorspace_RGB,
