@@ -25,6 +25,10 @@ namespace flashmat::server {
 template <typename Conn>
 class ConnectionPool {
  public:
+  // How long acquire() waits for a connection to come back (for SQLite also its busy
+  // timeout): longer than any statement the stores run holds one.
+  static constexpr std::chrono::milliseconds kDefaultWait{10000};
+
   struct Hooks {
     std::function<std::unique_ptr<Conn>()> open;  // throws when it cannot connect
     std::function<bool(Conn&)> keep = [](Conn&) { return true; };

@@ -16,12 +16,8 @@ void JobQueue::cancel_reservation() {
 }
 
 void JobQueue::commit_reservation() {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (reserved_ > 0) --reserved_;
-    if (wakeups_ < kMaxWakeups) ++wakeups_;
-  }
-  ready_.notify_one();
+  cancel_reservation();
+  notify();
 }
 
 void JobQueue::notify() {

@@ -147,8 +147,6 @@ class Transaction {
 // so after a PostgreSQL restart the pool reconnects without failing a caller.
 class Pool : public ConnectionPool<Connection> {
  public:
-  static constexpr std::chrono::milliseconds kDefaultWait{10000};
-
   explicit Pool(std::string conninfo, size_t max_open,
                 std::chrono::milliseconds wait = kDefaultWait);
   const std::string& description() const { return description_; }  // conninfo, redacted

@@ -8,6 +8,8 @@
 #include <thread>
 #include <utility>
 
+#include "store_common.h"
+
 namespace flashmat::server {
 namespace {
 
@@ -88,14 +90,6 @@ constexpr const char* kMigrationLock = "7380973926434759028";
 // the same way wherever they are checked.
 #define FLASHMAT_PG_NOW "(extract(epoch from clock_timestamp()) * 1000)::bigint"
 
-constexpr const char* kCaptureColumns =
-    "seq, id, tenant, state, params, photo_info, content_sha256, timings, error_slug, "
-    "error_detail, model, model_trained, attempts, created_ms, updated_ms, started_ms, "
-    "finished_ms";
-
-// Idempotency keys are kept a day: long enough for any client retry loop.
-constexpr int64_t kIdempotencyTtlMs = 24LL * 3600 * 1000;
-
 using Params = pg::Params;
 
 CaptureRecord read_capture(const pg::Result& r, int row) {
@@ -132,11 +126,6 @@ std::optional<CaptureRecord> find_by(pg::Connection& c, const std::string& where
 }
 
 int64_t db_now(pg::Connection& c) { return c.exec("SELECT " FLASHMAT_PG_NOW).int64(0, 0); }
-
-std::string crash_detail(int max_attempts) {
-  return "processing this capture stopped its worker " + std::to_string(max_attempts) +
-         " times; it will not be retried";
-}
 
 // Running captures whose lease ran out after max_attempts starts: failed, not retried. SKIP
 // LOCKED: a row another claimer is handling is left to it, and no two claimers wait on each

@@ -105,7 +105,7 @@ Connection::Connection(const std::string& path, int64_t max_pages) {
     db_ = nullptr;
     throw DbError("cannot open database " + path + ": " + msg);
   }
-  sqlite3_busy_timeout(db_, 10000);
+  sqlite3_busy_timeout(db_, static_cast<int>(Pool::kDefaultWait.count()));
   try {
     exec("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; PRAGMA foreign_keys=ON;");
     if (max_pages > 0) exec("PRAGMA max_page_count=" + std::to_string(max_pages) + ";");

@@ -99,7 +99,6 @@ class Transaction {
 class Pool : public ConnectionPool<Connection> {
  public:
   static constexpr size_t kDefaultMaxOpen = 32;
-  static constexpr std::chrono::milliseconds kDefaultWait{10000};  // the busy timeout
 
   explicit Pool(std::string path, size_t max_open = kDefaultMaxOpen, size_t max_idle = 8,
                 std::chrono::milliseconds wait = kDefaultWait, int64_t max_pages = 0);

@@ -3,16 +3,12 @@
 #include <utility>
 
 #include "flashmat/server/crypto.h"
+#include "store_common.h"
 
 namespace flashmat::server {
 namespace {
 
 using nlohmann::json;
-
-constexpr const char* kCaptureColumns =
-    "seq, id, tenant, state, params, photo_info, content_sha256, timings, error_slug, "
-    "error_detail, model, model_trained, attempts, created_ms, updated_ms, started_ms, "
-    "finished_ms";
 
 CaptureRecord read_capture(const Statement& st) {
   CaptureRecord r;
@@ -79,9 +75,6 @@ bool change_one(Pool& pool, const char* sql, Bind bind) {
   return changed;
 }
 
-// Idempotency keys are kept a day: long enough for any client retry loop.
-constexpr int64_t kIdempotencyTtlMs = 24LL * 3600 * 1000;
-
 InsertResult lookup(Connection& c, const std::string& tenant, const std::optional<std::string>& key,
                     const std::string& sha) {
   if (key) {
@@ -123,8 +116,7 @@ int fail_lapsed(Connection& c, int64_t now, int max_attempts) {
       "UPDATE captures SET state = 'failed', error_slug = 'processing-crashed', "
       "error_detail = ?, finished_ms = ?, updated_ms = ?, lease_owner = NULL, "
       "lease_expires_ms = NULL WHERE state = 'running' AND lease_expires_ms < ? AND attempts >= ?");
-  st.bind(1, "processing this capture stopped its worker " + std::to_string(max_attempts) +
-                 " times; it will not be retried");
+  st.bind(1, crash_detail(max_attempts));
   int64_t t = now_ms();
   st.bind(2, t).bind(3, t).bind(4, now).bind(5, max_attempts);
   st.run();

@@ -127,14 +127,10 @@ void WorkerPool::loop(const std::string& worker) {
       held_[job->id] = worker;
     }
     try {
-      if (queue_.closed()) throw Cancelled();  // claimed as the drain began: hand it back
-      process(*job, worker);
-    } catch (const Cancelled&) {
-      try {
+      if (queue_.closed())  // claimed as the drain began: hand it back
         with_store_retries(job->id, "requeue", [&] { return store_.requeue(job->id, worker); });
-      } catch (const std::exception&) {
-        // Its lease lapses and another start takes it.
-      }
+      else
+        process(*job, worker);
     } catch (const std::exception& e) {
       // Only a drain ends store retries early: the capture stays running in the store, and
       // its lease lapses so that the next claim (here or in another process) runs it.
@@ -173,15 +169,14 @@ void WorkerPool::renew_leases() {
   }
 }
 
-void WorkerPool::process(const CaptureRecord& claimed, const std::string& worker) {
-  const std::string& id = claimed.id;
-  const CaptureRecord* record = &claimed;
+void WorkerPool::process(const CaptureRecord& record, const std::string& worker) {
+  const std::string& id = record.id;
   auto photo = with_store_retries(id, "read", [&] { return store_.photo(id); });
   if (!photo) return;  // deleted since the claim
 
   auto started = Clock::now();
   proto::StageTimings timings;
-  if (record->started_ms) timings["queued"] = double(*record->started_ms - record->created_ms);
+  if (record.started_ms) timings["queued"] = double(*record.started_ms - record.created_ms);
   auto finish_timings = [&](proto::StageTimings t) {
     for (const auto& [k, v] : timings) t[k] = v;
     t["total"] = std::chrono::duration<double, std::milli>(Clock::now() - started).count();
@@ -189,7 +184,7 @@ void WorkerPool::process(const CaptureRecord& claimed, const std::string& worker
   };
 
   try {
-    EngineResult result = engine_.run(*photo, record->params, cancel_);
+    EngineResult result = engine_.run(*photo, record.params, cancel_);
     EngineStatus status = engine_.status();
     auto t = finish_timings(result.timings);
     auto store_start = Clock::now();

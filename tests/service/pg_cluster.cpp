@@ -139,8 +139,8 @@ PgCluster::~PgCluster() {
   }
 }
 
-std::string PgCluster::url() const {
-  return "postgresql://flashmat@127.0.0.1:" + std::to_string(port_) + "/flashmat";
+std::string PgCluster::url(const std::string& database) const {
+  return "postgresql://flashmat@127.0.0.1:" + std::to_string(port_) + "/" + database;
 }
 
 void PgCluster::write_config(int port) {
@@ -185,8 +185,9 @@ void PgCluster::stop(Shutdown mode) {
   running_ = false;
 }
 
-std::string PgCluster::psql(const std::string& sql) const {
-  auto r = tool("psql", {"-X", "-q", "-A", "-t", "-v", "ON_ERROR_STOP=1", "-d", url(), "-c", sql},
+std::string PgCluster::psql(const std::string& sql, const std::string& database) const {
+  auto r = tool("psql",
+                {"-X", "-q", "-A", "-t", "-v", "ON_ERROR_STOP=1", "-d", url(database), "-c", sql},
                 false);
   if (r.code != 0) throw std::runtime_error("psql failed on " + sql + ":\n" + r.output());
   return trim(r.out);

@@ -30,7 +30,8 @@ class PgCluster {
   PgCluster(const PgCluster&) = delete;
   PgCluster& operator=(const PgCluster&) = delete;
 
-  std::string url() const;  // postgresql://flashmat@127.0.0.1:PORT/flashmat
+  // postgresql://flashmat@127.0.0.1:PORT/DATABASE (by default the empty `flashmat`).
+  std::string url(const std::string& database = "flashmat") const;
   int port() const { return port_; }
   bool running() const { return running_; }
 
@@ -42,9 +43,9 @@ class PgCluster {
   // Starts the server again on the same data and port (for outage tests). No-op when running.
   void start();
 
-  // Runs SQL through psql as the superuser, in database `flashmat`; the rows, unaligned and
-  // without headers (notices go elsewhere). Throws on any error (ON_ERROR_STOP).
-  std::string psql(const std::string& sql) const;
+  // Runs SQL through psql as the superuser, in `database`; the rows, unaligned and without
+  // headers (notices go elsewhere). Throws on any error (ON_ERROR_STOP).
+  std::string psql(const std::string& sql, const std::string& database = "flashmat") const;
   std::string log() const;  // the server's log so far
 
  private:

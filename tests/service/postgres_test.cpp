@@ -173,11 +173,6 @@ TEST(PostgresServers, TheApiOnPostgres) {
   EXPECT_EQ(c.Get(proto::capture_path(id).c_str())->status, 404);
 }
 
-}  // namespace
-}  // namespace flashmat::test
-
-namespace flashmat::test {
-namespace {
 
 // Two servers, one database: what one stores the other serves; a delete through one is seen
 // by the other at once, even for maps the other holds in its output cache.
@@ -203,11 +198,6 @@ TEST(PostgresServers, ADeleteThroughOneServerIsSeenByTheOther) {
   EXPECT_EQ(ca.Get(proto::capture_path(id).c_str())->status, 404);
 }
 
-}  // namespace
-}  // namespace flashmat::test
-
-namespace flashmat::test {
-namespace {
 
 // A worker process learns of uploads through another server from the database (NOTIFY), not
 // by polling: with polling set to a minute, it still starts them at once.

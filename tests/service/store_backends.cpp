@@ -69,28 +69,16 @@ class PostgresBackend final : public StoreBackend {
       // The cluster goes at exit anyway.
     }
   }
-  std::string db() const override {
-    return "postgresql://flashmat@127.0.0.1:" + std::to_string(shared_cluster().port()) + "/" +
-           name_;
-  }
+  std::string db() const override { return shared_cluster().url(name_); }
   int schema_version() const override {
-    return std::stoi(query("SELECT version FROM flashmat_schema"));
+    return std::stoi(shared_cluster().psql("SELECT version FROM flashmat_schema", name_));
   }
   void set_schema_version(int version) const override {
     exec_sql("UPDATE flashmat_schema SET version = " + std::to_string(version));
   }
-  void exec_sql(const std::string& sql) const override { query(sql); }
+  void exec_sql(const std::string& sql) const override { shared_cluster().psql(sql, name_); }
 
  private:
-  std::string query(const std::string& sql) const {
-    TempDir scratch;
-    auto r = run_process({"/usr/bin/psql", db(), "-X", "-q", "-t", "-A", "-v", "ON_ERROR_STOP=1",
-                          "-c", sql},
-                         scratch, {}, std::chrono::seconds(30));
-    if (r.code != 0) throw std::runtime_error("psql: " + r.err);
-    while (!r.out.empty() && (r.out.back() == '\n' || r.out.back() == ' ')) r.out.pop_back();
-    return r.out;
-  }
   std::string name_;
 };
 
