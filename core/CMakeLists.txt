@@ -4,7 +4,8 @@
 #   photo   decoding and preparing phone flash photos (OpenCV, libjpeg, libpng, libheif, libexif; no torch)
 #   synth   procedural materials, mixing and synthetic flash photos
 #   model   network, weights files, inference: what serving links (no generator, no trainer)
-#   train   rendering loss, training, evaluation (uses synth and model)
+#   refine  capture-time refinement of predicted maps against their photo (render)
+#   train   rendering loss, training, evaluation (uses synth, model and refine)
 #   export  glb and other formats from the stored map PNGs (OpenCV, JSON; no torch)
 flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
   DEPS ${OpenCV_LIBS} PkgConfig::EXIF PkgConfig::HEIF JPEG::JPEG PNG::PNG SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
@@ -18,17 +19,19 @@ flashmat_add_module(render ${CMAKE_CURRENT_SOURCE_DIR}/src/render TORCH DEPS fla
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/render/render_fused.cpp PROPERTIES
   COMPILE_OPTIONS "-fopenmp-simd;-fno-math-errno;-fno-trapping-math" SKIP_PRECOMPILE_HEADERS ON)
 flashmat_add_module(synth ${CMAKE_CURRENT_SOURCE_DIR}/src/synth TORCH DEPS flashmat_render)
+flashmat_add_module(refine ${CMAKE_CURRENT_SOURCE_DIR}/src/refine TORCH DEPS flashmat_render)
 flashmat_add_module(model ${CMAKE_CURRENT_SOURCE_DIR}/src/model TORCH
   DEPS flashmat_maps flashmat_photo Threads::Threads
   DEFINES FLASHMAT_DEFAULT_MODEL="${FLASHMAT_DEFAULT_MODEL}")
 target_link_libraries(flashmat_model PRIVATE nlohmann_json::nlohmann_json)  # weights file header
 flashmat_add_module(train ${CMAKE_CURRENT_SOURCE_DIR}/src/train TORCH
-  DEPS flashmat_model flashmat_synth flashmat_photo Threads::Threads)
+  DEPS flashmat_model flashmat_synth flashmat_refine flashmat_photo Threads::Threads)
 target_link_libraries(flashmat_train PRIVATE nlohmann_json::nlohmann_json)  # metrics.json
 
 # Everything: the tools, tests and benchmarks. Serving links flashmat::model instead.
 add_library(flashmat_core INTERFACE)
 target_link_libraries(flashmat_core INTERFACE flashmat_train flashmat_model flashmat_synth
+  flashmat_refine
   flashmat_render flashmat_maps flashmat_photo flashmat_export)
 add_library(flashmat::core ALIAS flashmat_core)
 

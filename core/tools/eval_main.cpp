@@ -36,6 +36,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --bf16              CPU bf16 autocast for the network
   --symmetries K      average the network over K turns/mirrors of each photo: 1, 2, 4, 8
                       (default 2)
+  --refine            also the network refined against each photo (refine.h), as captures do
   --rows R            contact sheet rows (default 4)
   --sheet-model-only  contact sheet without the baselines (input, ground truth, model)
   --out DIR           output folder (default eval)
@@ -50,7 +51,7 @@ const cli::Tool kTool{"flashmat-eval", kUsage};
 
 struct Args {
   std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval", photos;
-  bool no_model = false, bf16 = false, linear = false, sheet_model_only = false;
+  bool no_model = false, bf16 = false, linear = false, sheet_model_only = false, refine = false;
   double fov = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2, symmetries = kDefaultSymmetries;
@@ -94,6 +95,8 @@ Args parse(int argc, char** argv) {
       a.bf16 = true;
     else if (flag == "--symmetries")
       a.symmetries = kTool.number(flag, value(), 1, 8);
+    else if (flag == "--refine")
+      a.refine = true;
     else if (flag == "--rows")
       a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
     else if (flag == "--out")
@@ -124,8 +127,12 @@ int photo_sheet(const Args& a) {
   if (a.fov > 0) options.fov_degrees = a.fov;
   const EvalSet set = photo_folder_set(a.photos, options);
   std::vector<std::pair<std::string, MapPredictor>> methods;
-  if (!a.no_model)
-    methods.emplace_back("network", network_method(load_model(a.model), a.bf16, a.symmetries));
+  if (!a.no_model) {
+    const UNet net = load_model(a.model);
+    methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
+    if (a.refine)
+      methods.emplace_back("refined", refined_method(network_method(net, a.bf16, a.symmetries), {}));
+  }
   methods.emplace_back("naive", naive_baseline());
   std::filesystem::create_directories(a.out);
   const std::string path = (std::filesystem::path(a.out) / "photos_sheet.png").string();
@@ -158,6 +165,10 @@ int main(int argc, char** argv) {
       UNet net = load_model(a.model, &info);
       std::cerr << "model " << a.model << " (" << info.total_steps() << " steps)\n";
       methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
+      if (a.refine) {
+        methods.emplace_back("refined",
+                             refined_method(network_method(net, a.bf16, a.symmetries), {}));
+      }
     }
     methods.emplace_back("naive", naive_baseline());
     // The training distribution's mean, from its own fixed seed (not the test seed).

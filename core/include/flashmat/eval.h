@@ -21,6 +21,7 @@
 
 #include "flashmat/network.h"
 #include "flashmat/photo.h"
+#include "flashmat/refine.h"
 #include "flashmat/svbrdf.h"
 #include "flashmat/symmetries.h"
 #include "flashmat/synth.h"
@@ -93,12 +94,16 @@ std::string gloss_markdown(const std::vector<GlossCheck>& checks,
 struct EvalMetrics {
   double normal = 0, diffuse = 0, roughness = 0, specular = 0;  // map RMSE in [0,1]
   double rendering = 0;  // re-rendering RMSE over kEvaluationLights
+  // The same over the novel lights only (all but the flash): what a capture is for, and what
+  // fitting the photo alone cannot improve.
+  double relit = 0;
   int64_t samples = 0;
 };
 
 // The fixed point-light positions of the re-rendering metric (plane units; the camera is at
 // (0, 0, 2.14)): the flash itself, four lights on a ring and three low, grazing ones.
 extern const std::vector<std::array<double, 3>> kEvaluationLights;
+constexpr size_t kFlashLightIndex = 0;  // kEvaluationLights' capture flash
 // Renders [B,3,H,W] of maps under evaluation light `index` seen by the capture camera,
 // clipped to [0,1].
 at::Tensor evaluation_render(const Svbrdf& maps, size_t index);
@@ -121,6 +126,8 @@ MapPredictor constant_maps_baseline(const Svbrdf& mean_maps);  // mean_maps: [1,
 Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t seed);
 // The network (eval mode, deterministic), optionally under CPU bf16 autocast.
 MapPredictor network_method(UNet net, bool bf16 = false, int symmetries = kDefaultSymmetries);
+// `method`'s maps refined against each photo (refine.h) as a capture does.
+MapPredictor refined_method(MapPredictor method, const RefineOptions& options);
 
 // Results as JSON {"set": ..., "samples": N, "methods": {name: {metric: value}}} and as a
 // markdown table (one row per method, the paper's columns).

@@ -38,6 +38,7 @@ EvalMetrics average(const std::vector<EvalMetrics>& list) {
     m.roughness += e.roughness * w;
     m.specular += e.specular * w;
     m.rendering += e.rendering * w;
+    m.relit += e.relit * w;
     m.samples += e.samples;
   }
   const double n = double(std::max<int64_t>(m.samples, 1));
@@ -46,6 +47,7 @@ EvalMetrics average(const std::vector<EvalMetrics>& list) {
   m.roughness /= n;
   m.specular /= n;
   m.rendering /= n;
+  m.relit /= n;
   return m;
 }
 
@@ -161,17 +163,22 @@ EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t bat
     Svbrdf pred = method(set.photos.narrow(0, start, len)).to(at::kFloat);
     pred.check();
     at::Tensor rendering = at::zeros({len}, at::kDouble);
+    at::Tensor relit = at::zeros({len}, at::kDouble);
     for (size_t l = 0; l < kEvaluationLights.size(); ++l) {
-      rendering += rmse(evaluation_render(pred, l), evaluation_render(gt, l)).to(at::kDouble);
+      at::Tensor e = rmse(evaluation_render(pred, l), evaluation_render(gt, l)).to(at::kDouble);
+      rendering += e;
+      if (l != kFlashLightIndex) relit += e;
     }
     rendering /= double(kEvaluationLights.size());
+    relit /= double(kEvaluationLights.size() - 1);
     const auto normal = values(rmse((pred.normal + 1) * 0.5, (gt.normal + 1) * 0.5));
     const auto diffuse = values(rmse(pred.diffuse, gt.diffuse));
     const auto roughness = values(rmse(pred.roughness, gt.roughness));
     const auto specular = values(rmse(pred.specular, gt.specular));
     const auto render = values(rendering);
+    const auto novel = values(relit);
     for (int64_t i = 0; i < len; ++i) {
-      samples.push_back({normal[i], diffuse[i], roughness[i], specular[i], render[i], 1});
+      samples.push_back({normal[i], diffuse[i], roughness[i], specular[i], render[i], novel[i], 1});
     }
   }
   const EvalMetrics m = average(samples);
@@ -227,12 +234,19 @@ MapPredictor network_method(UNet net, bool bf16, int symmetries) {
   };
 }
 
+MapPredictor refined_method(MapPredictor method, const RefineOptions& options) {
+  return [method = std::move(method), options](const at::Tensor& photos) {
+    return refine_maps(method(photos), photos, options);
+  };
+}
+
 std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>& results,
                          const std::string& set_description) {
   nlohmann::json methods = nlohmann::json::object();
   int64_t samples = 0;
   for (const auto& [name, m] : results) {
     methods[name] = {{"rmse_rendering", m.rendering},
+                     {"rmse_novel_lights", m.relit},
                      {"rmse_normal", m.normal},
                      {"rmse_diffuse", m.diffuse},
                      {"rmse_specular", m.specular},
@@ -248,12 +262,13 @@ std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>&
 
 std::string metrics_markdown(const std::vector<std::pair<std::string, EvalMetrics>>& results) {
   std::ostringstream s;
-  s << "| method | re-rendering | normal | diffuse | specular | roughness |\n"
-    << "|---|---|---|---|---|---|\n";
-  char buf[160];
+  s << "| method | re-rendering | novel lights | normal | diffuse | specular | roughness |\n"
+    << "|---|---|---|---|---|---|---|\n";
+  char buf[200];
   for (const auto& [name, m] : results) {
-    std::snprintf(buf, sizeof buf, "| %s | %.4f | %.4f | %.4f | %.4f | %.4f |\n", name.c_str(),
-                  m.rendering, m.normal, m.diffuse, m.specular, m.roughness);
+    std::snprintf(buf, sizeof buf, "| %s | %.4f | %.4f | %.4f | %.4f | %.4f | %.4f |\n",
+                  name.c_str(), m.rendering, m.relit, m.normal, m.diffuse, m.specular,
+                  m.roughness);
     s << buf;
   }
   return s.str();
