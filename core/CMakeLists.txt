@@ -3,8 +3,8 @@
 #   render  GGX microfacet functions and the differentiable renderer
 #   photo   decoding and preparing phone flash photos (OpenCV, libjpeg, libpng, libheif, libexif; no torch)
 #   synth   procedural materials, mixing and synthetic flash photos
-#   model   network, weights files, inference: what serving links (no generator, no trainer)
-#   refine  capture-time refinement of predicted maps against their photo (render)
+#   model   network, weights files, inference (with refine's upsampling): what serving links
+#   refine  the predicted maps against their photo: photo-guided upsampling, refinement (render)
 #   train   rendering loss, training, evaluation (uses synth, model and refine)
 #   export  glb and other formats from the stored map PNGs (OpenCV, JSON; no torch)
 flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
@@ -21,7 +21,7 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/render/render_fused.
 flashmat_add_module(synth ${CMAKE_CURRENT_SOURCE_DIR}/src/synth TORCH DEPS flashmat_render)
 flashmat_add_module(refine ${CMAKE_CURRENT_SOURCE_DIR}/src/refine TORCH DEPS flashmat_render)
 flashmat_add_module(model ${CMAKE_CURRENT_SOURCE_DIR}/src/model TORCH
-  DEPS flashmat_maps flashmat_photo Threads::Threads
+  DEPS flashmat_maps flashmat_photo flashmat_refine Threads::Threads
   DEFINES FLASHMAT_DEFAULT_MODEL="${FLASHMAT_DEFAULT_MODEL}")
 target_link_libraries(flashmat_model PRIVATE nlohmann_json::nlohmann_json)  # weights file header
 flashmat_add_module(train ${CMAKE_CURRENT_SOURCE_DIR}/src/train TORCH

@@ -537,8 +537,12 @@ components:
     Resolution:
       name: resolution
       in: query
-      description: Side of the maps; a multiple of 256 up to the server's limit (512 by default).
-      schema: {type: integer, default: 256, multipleOf: 256}
+      description: >-
+        Side of the maps; a multiple of 256 up to the server's limit (2048 by default). The
+        network makes 256 px maps; larger ones are upsampled with the detail of the photo
+        itself, so the photo's crop (the part covering the training field of view) must be
+        at least this many pixels wide, else the upload is refused (image-too-small).
+      schema: {type: integer, default: 256, multipleOf: 256, minimum: 256, maximum: 2048}
     Symmetries:
       name: symmetries
       in: query

@@ -9,6 +9,9 @@ PhotoOptions photo_options(const proto::CaptureParams& params, int64_t max_pixel
   o.fov_degrees = params.fov_degrees;
   o.focal_length_35mm = params.focal_length_35mm;
   o.max_pixels = max_pixels;
+  // Maps above the network's side take their detail from the photo: the crop must hold that
+  // many pixels rather than be enlarged to them.
+  if (params.resolution > proto::kResolutionStep) o.min_crop_pixels = params.resolution;
   return o;
 }
 

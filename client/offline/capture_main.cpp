@@ -48,7 +48,7 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
   try {
     const std::string photo_path = args.positional.at(0);
     const std::string dir = args.value("--output");
-    const proto::CaptureParams params = capture_params(args, 4096);
+    const proto::CaptureParams params = capture_params(args, proto::kDefaultMaxResolution);
     const Exports exports = exports_arg(args);
 
     PredictorOptions po;
@@ -114,6 +114,7 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
                         {"inference", p.timings.inference_ms},
                         {"decode", p.timings.decode_ms},
                         {"total", p.timings.total_ms}};
+    if (p.timings.upsample_ms > 0) resource.timings["upsample"] = p.timings.upsample_ms;
     resource.attempts = 1;
     resource.content_sha256 = proto::content_sha256(photo_bytes, params);
     resource.model = predictor->description();

@@ -29,7 +29,9 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       dielectrics; also writes gloss.md), relief (strong relief) (default test)
   --samples N         procedural samples, or dataset files (0 = all) (default 200)
   --seed S            procedural seed (default: the suite's own reserved seed)
-  --resolution S      (default 256)
+  --resolution S      (default 256); above 256 (a multiple of it) the network runs at 256 and
+                      its maps are upsampled guided by the photo, as captures do; the table
+                      adds bicubic upsampling and the network run at S itself
   --mean-samples N    generated samples for the mean-maps baseline (default 64)
   --batch B           (default 8)
   --threads T         intra-op threads (default 2)
@@ -129,7 +131,8 @@ int photo_sheet(const Args& a) {
   std::vector<std::pair<std::string, MapPredictor>> methods;
   if (!a.no_model) {
     const UNet net = load_model(a.model);
-    methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
+    methods.emplace_back("network",
+                         upsampled_method(network_method(net, a.bf16, a.symmetries), true));
     if (a.refine)
       methods.emplace_back("refined", refined_method(network_method(net, a.bf16, a.symmetries), {}));
   }
@@ -164,7 +167,16 @@ int main(int argc, char** argv) {
       ModelInfo info;
       UNet net = load_model(a.model, &info);
       std::cerr << "model " << a.model << " (" << info.total_steps() << " steps)\n";
-      methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
+      if (a.resolution > kNetworkResolution) {
+        // What captures do above the network's side, against bicubic upsampling and against
+        // the network run at the photo's side.
+        const MapPredictor at_network_side = network_method(net, a.bf16, a.symmetries);
+        methods.emplace_back("network", upsampled_method(at_network_side, true));
+        methods.emplace_back("bicubic", upsampled_method(at_network_side, false));
+        methods.emplace_back("network at full side", at_network_side);
+      } else {
+        methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
+      }
       if (a.refine) {
         methods.emplace_back("refined",
                              refined_method(network_method(net, a.bf16, a.symmetries), {}));

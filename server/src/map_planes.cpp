@@ -150,8 +150,35 @@ MapPlanes tile_planes(const MapPlanes& maps, int copies) {
   return out;
 }
 
+MapPlanes halve_planes(const MapPlanes& maps) {
+  MapPlanes out(maps.width / 2, maps.height / 2);
+  for (int c = 0; c < MapPlanes::kChannels; ++c) {
+    const float* src = maps.plane(c);
+    float* dst = out.plane(c);
+    for (int y = 0; y < out.height; ++y)
+      for (int x = 0; x < out.width; ++x) {
+        const size_t i = size_t(2 * y) * maps.width + 2 * x;
+        dst[size_t(y) * out.width + x] =
+            0.25f * (src[i] + src[i + 1] + src[i + maps.width] + src[i + maps.width + 1]);
+      }
+  }
+  // Averaged normals are shorter than unit: renormalise in [-1, 1].
+  float *nx = out.plane(0), *ny = out.plane(1), *nz = out.plane(2);
+  for (size_t i = 0; i < size_t(out.width) * out.height; ++i) {
+    const float x = 2 * nx[i] - 1, y = 2 * ny[i] - 1, z = 2 * nz[i] - 1;
+    const float n = std::max(1e-6f, std::sqrt(x * x + y * y + z * z));
+    nx[i] = 0.5f * (x / n + 1);
+    ny[i] = 0.5f * (y / n + 1);
+    nz[i] = 0.5f * (z / n + 1);
+  }
+  return out;
+}
+
 MapPlanes preview_planes(const MapPlanes& stored, const std::string& preview) {
-  return preview == "tiled" ? tile_planes(stored, 2) : stored;
+  if (preview != "tiled") return stored;
+  // Four copies of a large capture would render at twice its side: the copies are halved
+  // first, so no preview is larger than the maps.
+  return tile_planes(stored.width > kMaxTiledCopySide ? halve_planes(stored) : stored, 2);
 }
 
 }  // namespace flashmat::server

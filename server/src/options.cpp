@@ -95,8 +95,11 @@ const std::vector<Option>& options() {
          o.service.decode_budget_bytes = to_int("--decode-budget-mb", v, 64, 1LL << 20) << 20;
        }},
       {"--max-resolution", "FLASHMAT_MAX_RESOLUTION", Kind::kInt,
-       "largest 'resolution' parameter (512)",
-       [](O& o, S v) { o.service.max_resolution = int(to_int("--max-resolution", v, 256, 4096)); }},
+       "largest 'resolution' parameter (2048)",
+       [](O& o, S v) {
+         o.service.max_resolution =
+             int(to_int("--max-resolution", v, 256, proto::kDefaultMaxResolution));
+       }},
       {"--http-threads", "FLASHMAT_HTTP_THREADS", Kind::kInt,
        "HTTP threads; one per open keep-alive connection (64)",
        [](O& o, S v) { o.service.http_threads = int(to_int("--http-threads", v, 1, 1024)); }},
@@ -133,6 +136,11 @@ const std::vector<Option>& options() {
       {"--max-attempts", "FLASHMAT_MAX_ATTEMPTS", Kind::kInt,
        "starts after which a capture that keeps stopping its worker fails (3)",
        [](O& o, S v) { o.service.max_attempts = int(to_int("--max-attempts", v, 1, 100)); }},
+      {"--max-large-captures", "FLASHMAT_MAX_LARGE_CAPTURES", Kind::kInt,
+       "captures of 1024 px and more running at once in this process (1)",
+       [](O& o, S v) {
+         o.service.max_large_captures = int(to_int("--max-large-captures", v, 1, 64));
+       }},
       {"--drain-timeout", "FLASHMAT_DRAIN_TIMEOUT", Kind::kInt,
        "on SIGTERM, wait this long for running captures, ms (30000)",
        [](O& o, S v) {

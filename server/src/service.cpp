@@ -117,7 +117,7 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
       store(*owned_store),
       queue(config.queue_capacity),
       workers(store, queue, *engine, metrics, log,
-              {config.lease_ms, config.poll_ms, config.max_attempts}),
+              {config.lease_ms, config.poll_ms, config.max_attempts, config.max_large_captures}),
       connections(connection_limits(config)),
       http(connections, overload_response(config)) {
   if (config.role == Role::kApi)

@@ -184,6 +184,30 @@ void WorkerPool::process(const CaptureRecord& record, const std::string& worker)
   };
 
   try {
+    // A large capture waits for a slot (renewing its lease meanwhile, as it is held).
+    const bool large = record.params.resolution >= kLargeResolution;
+    if (large) {
+      std::unique_lock<std::mutex> lock(large_mutex_);
+      if (large_running_ >= std::max(1, options_.max_large_captures))
+        log_({{"event", "large_capture_waiting"}, {"capture", id},
+              {"resolution", record.params.resolution}, {"running", large_running_}});
+      while (large_running_ >= std::max(1, options_.max_large_captures) && !cancel_.load())
+        large_done_.wait_for(lock, std::chrono::milliseconds(100));
+      if (cancel_.load()) throw Cancelled();
+      ++large_running_;
+    }
+    struct LargeSlot {
+      WorkerPool* pool;
+      bool held;
+      ~LargeSlot() {
+        if (!held) return;
+        {
+          std::lock_guard<std::mutex> lock(pool->large_mutex_);
+          --pool->large_running_;
+        }
+        pool->large_done_.notify_one();
+      }
+    } slot{this, large};
     EngineResult result = engine_.run(*photo, record.params, cancel_);
     EngineStatus status = engine_.status();
     auto t = finish_timings(result.timings);

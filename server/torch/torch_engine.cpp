@@ -88,6 +88,7 @@ class TorchEngine : public CaptureEngine {
     result.timings["prepare"] = pr.timings.prepare_ms;
     result.timings["inference"] = pr.timings.inference_ms;
     result.timings["decode"] = pr.timings.decode_ms;
+    if (pr.timings.upsample_ms > 0) result.timings["upsample"] = pr.timings.upsample_ms;
 
     // Past the forward pass the rest takes milliseconds: finish rather than cancel.
     auto t0 = Clock::now();

@@ -59,7 +59,8 @@ TEST(CaptureApi, UploadWaitDownloadEveryOutput) {
 TEST(CaptureApi, MultipartUploadWithFieldsAndLargerResolution) {
   InProcessServer server;
   auto c = server.client();
-  httplib::MultipartFormDataItems items = {{"photo", png_photo(2), "p.png", "image/png"},
+  // A photo whose crop holds 512 pixels: larger maps take their detail from the photo.
+  httplib::MultipartFormDataItems items = {{"photo", png_photo(2, 800, 600), "p.png", "image/png"},
                                            {"resolution", "512", "", ""},
                                            {"fov_degrees", "60", "", ""}};
   auto r = c.Post(proto::captures_path().c_str(), items);

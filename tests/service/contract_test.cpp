@@ -194,7 +194,7 @@ TEST(Contract, ParamsParseValidateAndRoundTrip) {
                                                         {"fov_degrees", "1e999"},
                                                         {"fov_degrees", "10x"},
                                                         {"resolution", "256.5"},
-                                                        {"resolution", "1024"},
+                                                        {"resolution", "2304"},
                                                         {"focal_length_35mm", "0"},
                                                         {"resolution", "-256"},
                                                         {"symmetries", "3"},

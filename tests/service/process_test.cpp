@@ -138,21 +138,26 @@ TEST(ServerProcess, KeysCommandPrintsATokenThatAuthenticates) {
   EXPECT_EQ(c.Get("/v1/captures")->status, 200);
 }
 
-TEST(ServerProcess, UntrainedNetworkEndToEnd) {
-  TempDir dir;
-  std::string db = dir / "torch.db";
-  std::unique_ptr<ServerProcess> s;
+// The real server with the untrained network (one pass), or null when this build has no
+// torch engine.
+std::unique_ptr<ServerProcess> untrained_torch_server(const TempDir& dir, const std::string& db) {
   try {
-    s = std::make_unique<ServerProcess>(
+    return std::make_unique<ServerProcess>(
         dir, db,
         std::vector<std::string>{"--engine", "torch", "--allow-untrained", "--model",
                                  dir / "missing.safetensors", "--workers", "1", "--threads", "2",
                                  "--symmetries", "1"});
   } catch (const std::runtime_error& e) {
-    if (std::string(e.what()).find("no torch engine") != std::string::npos)
-      GTEST_SKIP() << "this build has no torch engine";
+    if (std::string(e.what()).find("no torch engine") != std::string::npos) return nullptr;
     throw;
   }
+}
+
+TEST(ServerProcess, UntrainedNetworkEndToEnd) {
+  TempDir dir;
+  std::string db = dir / "torch.db";
+  auto s = untrained_torch_server(dir, db);
+  if (!s) GTEST_SKIP() << "this build has no torch engine";
   auto c = s->client();
   auto ready = body_json(c.Get("/readyz"));
   EXPECT_EQ(ready["model_loaded"], true);
@@ -194,6 +199,65 @@ TEST(ServerProcess, UntrainedNetworkEndToEnd) {
   ASSERT_EQ(a.size(), f.size());
   EXPECT_EQ(cv::norm(a, f, cv::NORM_INF), 0.0);
   EXPECT_GT(cv::norm(decode(render->body), f, cv::NORM_INF), 0.0);
+}
+
+TEST(ServerProcess, LargeCapturesRunOneAtATimeAndSmallOnesPassThem) {
+  TempDir dir;
+  ServerProcess s(dir, dir / "large.db",
+                  {"--engine", "fake-slow", "--fake-delay-ms", "1500", "--workers", "3",
+                   "--max-large-captures", "1"});
+  auto c = s.client();
+  std::vector<std::string> large;
+  for (int i = 0; i < 2; ++i) {
+    auto r = upload(c, jpeg_photo(30 + i, 1300, 1100), "image/jpeg",
+                    "?resolution=1024&fov_degrees=50");
+    ASSERT_EQ(r->status, 202) << r->body;
+    large.push_back(body_json(r)["id"]);
+  }
+  auto small = upload(c, jpeg_photo(22));
+  ASSERT_EQ(small->status, 202);
+  const std::string small_id = body_json(small)["id"];
+  for (const auto& id : large) EXPECT_EQ(wait_capture(c, id)["state"], "done");
+  EXPECT_EQ(wait_capture(c, small_id)["state"], "done");
+  // One of the two large captures waited for the other's slot; the small one never waits.
+  const std::string log = s.stderr_text();
+  size_t waits = 0;
+  for (size_t at = log.find("large_capture_waiting"); at != std::string::npos;
+       at = log.find("large_capture_waiting", at + 1))
+    ++waits;
+  EXPECT_EQ(waits, 1u) << log;
+  EXPECT_EQ(log.find("\"capture\":\"" + small_id + "\",\"event\":\"large_capture_waiting"),
+            std::string::npos);
+}
+
+TEST(ServerProcess, HighResolutionCaptureWithTheRealNetwork) {
+  TempDir dir;
+  auto s = untrained_torch_server(dir, dir / "hires.db");
+  if (!s) GTEST_SKIP() << "this build has no torch engine";
+  auto c = s->client();
+  // The crop must hold the maps' pixels: a 640x480 photo's crop is under 1024.
+  auto small = upload(c, jpeg_photo(23), "image/jpeg", "?resolution=1024");
+  EXPECT_EQ(small->status, 422) << small->body;
+  EXPECT_EQ(body_json(small)["type"].get<std::string>().find("image-too-small") !=
+                std::string::npos,
+            true)
+      << small->body;
+
+  auto r = upload(c, jpeg_photo(24, 1300, 1100), "image/jpeg", "?resolution=1024&fov_degrees=50");
+  ASSERT_EQ(r->status, 202) << r->body;
+  json done = wait_capture(c, body_json(r)["id"], std::chrono::seconds(180));
+  ASSERT_EQ(done["state"], "done") << done.dump();
+  EXPECT_GT(done["timings_ms"]["upsample"].get<double>(), 0.0);  // the network ran at 256
+  for (const auto& m : proto::map_names()) {
+    auto png = c.Get(proto::map_path(done["id"], m).c_str());
+    ASSERT_EQ(png->status, 200);
+    EXPECT_EQ(decode(png->body).cols, 1024) << m;
+  }
+  EXPECT_EQ(decode(c.Get(proto::preview_path(done["id"], "flash").c_str())->body).cols, 1024);
+  EXPECT_EQ(decode(c.Get(proto::preview_path(done["id"], "tiled").c_str())->body).cols, 2048);
+  auto render = c.Get((proto::render_path(done["id"]) + "?light=-2,0,1").c_str());
+  ASSERT_EQ(render->status, 200) << render->body;
+  EXPECT_EQ(decode(render->body).cols, 1024);
 }
 
 }  // namespace

@@ -22,6 +22,7 @@
 #include "flashmat/network.h"
 #include "flashmat/photo.h"
 #include "flashmat/refine.h"
+#include "flashmat/upsample.h"
 #include "flashmat/svbrdf.h"
 #include "flashmat/symmetries.h"
 #include "flashmat/synth.h"
@@ -126,7 +127,11 @@ MapPredictor constant_maps_baseline(const Svbrdf& mean_maps);  // mean_maps: [1,
 Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t seed);
 // The network (eval mode, deterministic), optionally under CPU bf16 autocast.
 MapPredictor network_method(UNet net, bool bf16 = false, int symmetries = kDefaultSymmetries);
-// `method`'s maps refined against each photo (refine.h) as a capture does.
+// For photos larger than kNetworkResolution: `method` on each photo reduced to that side, its
+// maps upsampled guided by the photo (upsample.h, what captures do) or, without `guided`,
+// bicubic (the baseline).
+MapPredictor upsampled_method(MapPredictor method, bool guided);
+// `method`'s maps refined against each photo (refine.h; experimental).
 MapPredictor refined_method(MapPredictor method, const RefineOptions& options);
 
 // Results as JSON {"set": ..., "samples": N, "methods": {name: {metric: value}}} and as a

@@ -13,6 +13,7 @@
 #include "flashmat/photo.h"
 #include "flashmat/svbrdf.h"
 #include "flashmat/symmetries.h"
+#include "flashmat/upsample.h"
 
 namespace flashmat {
 
@@ -32,12 +33,16 @@ struct PredictorOptions {
   // Forward passes averaged over rotations and mirror images of the photo (1, 2, 4 or 8; see
   // predict_symmetrised and kDefaultSymmetries).
   int symmetries = kDefaultSymmetries;
+  // The side the network runs at for larger square photos (whose side is a multiple of it):
+  // their maps are upsampled guided by the photo (upsample.h). 0: run at the photo's side.
+  int64_t network_resolution = kNetworkResolution;
 };
 
 struct StageTimings {
   double prepare_ms = 0;    // decode + crop + resize (when given bytes)
   double inference_ms = 0;  // network forward
   double decode_ms = 0;     // output decoding to maps
+  double upsample_ms = 0;   // high-resolution captures: the photo-guided upsampling
   double total_ms = 0;
 };
 
@@ -53,7 +58,9 @@ class Predictor {
   virtual ~Predictor() = default;
   static std::unique_ptr<Predictor> load(const PredictorOptions& options);
 
-  // From a linear image [1,3,H,W] in [0,1] (H, W multiples of the network's stride).
+  // From a linear image [1,3,H,W] in [0,1] (H, W multiples of the network's stride). A square
+  // image larger than PredictorOptions::network_resolution is reduced to it for the network
+  // and the maps upsampled to the image's side; `input` is then the full image.
   // `symmetries` passes for this call (1, 2, 4, 8); 0 = PredictorOptions::symmetries.
   virtual Prediction predict(const at::Tensor& linear_input, int symmetries = 0) const = 0;
   // From photo bytes: prepare_photo then predict. Throws flashmat::Error on bad input.

@@ -8,6 +8,7 @@
 #include "flashmat/dihedral.h"
 #include "flashmat/error.h"
 #include "flashmat/network.h"
+#include "flashmat/upsample.h"
 #include "flashmat/weights.h"
 
 namespace flashmat {
@@ -22,19 +23,34 @@ double ms_since(Clock::time_point t0) {
 class NetworkPredictor final : public Predictor {
  public:
   NetworkPredictor(UNet net, bool trained, std::string description, at::Device device, bool bf16,
-                   int symmetries)
+                   int symmetries, int64_t network_resolution)
       : net_(std::move(net)),
         trained_(trained),
         description_(std::move(description)),
         device_(device),
         bf16_(bf16 && device.is_cpu()),
-        symmetries_(symmetries) {
+        symmetries_(symmetries),
+        network_resolution_(network_resolution) {
     net_->eval();
     net_->to(device_);
   }
 
   Prediction predict(const at::Tensor& linear_input, int symmetries) const override {
-    return run(linear_input, /*dropout=*/false, passes(symmetries));
+    const int count = passes(symmetries);
+    if (!upsampled(linear_input)) return run(linear_input, /*dropout=*/false, count);
+    // A high-resolution photo: the network at its own resolution, then the maps upsampled
+    // guided by the photo (upsample.h).
+    const auto t0 = Clock::now();
+    at::NoGradGuard no_grad;
+    const at::Tensor full = linear_input.to(at::kCPU, at::kFloat).clamp(0.0, 1.0);
+    Prediction p = run(reduce_photo(full, network_resolution_, network_resolution_),
+                       /*dropout=*/false, count);
+    const auto t1 = Clock::now();
+    p.maps = upsample_maps(p.maps, full);
+    p.input = full;
+    p.timings.upsample_ms = ms_since(t1);
+    p.timings.total_ms = ms_since(t0);
+    return p;
   }
 
   Prediction predict_photo(const std::vector<uint8_t>& bytes, const PhotoOptions& photo_options,
@@ -75,6 +91,14 @@ class NetworkPredictor final : public Predictor {
   int64_t input_stride() const override { return net_->config().stride(); }
 
  private:
+  // Whether `input` is made at the network's resolution and upsampled: one square photo whose
+  // side is a larger multiple of it.
+  bool upsampled(const at::Tensor& input) const {
+    return network_resolution_ > 0 && input.dim() == 4 && input.size(0) == 1 &&
+           input.size(2) == input.size(3) && input.size(2) > network_resolution_ &&
+           input.size(2) % network_resolution_ == 0;
+  }
+
   // The count for one call: the loaded default for 0, else checked.
   int passes(int symmetries) const {
     if (symmetries == 0) return symmetries_;
@@ -116,6 +140,7 @@ class NetworkPredictor final : public Predictor {
   at::Device device_;
   bool bf16_;
   int symmetries_;
+  int64_t network_resolution_;
 };
 
 }  // namespace
@@ -155,7 +180,7 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
                               std::to_string(options.untrained_seed) + "; no model " +
                               std::filesystem::path(path).filename().string() + ")";
     return std::make_unique<NetworkPredictor>(std::move(net), false, std::move(description), device,
-                                              options.bf16, options.symmetries);
+                                              options.bf16, options.symmetries, options.network_resolution);
   }
   ModelInfo info;
   UNet net = load_model(path, &info);
@@ -168,7 +193,7 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
                             describe_network(info.config) + ", " + steps;
   if (!info.generator_version.empty()) description += ", data " + info.generator_version;
   return std::make_unique<NetworkPredictor>(std::move(net), true, std::move(description), device,
-                                            options.bf16, options.symmetries);
+                                            options.bf16, options.symmetries, options.network_resolution);
 }
 
 std::vector<int> symmetry_codes(int symmetries) {

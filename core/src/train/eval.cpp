@@ -234,6 +234,22 @@ MapPredictor network_method(UNet net, bool bf16, int symmetries) {
   };
 }
 
+MapPredictor upsampled_method(MapPredictor method, bool guided) {
+  return [method = std::move(method), guided](const at::Tensor& photos) {
+    const int64_t side = photos.size(3);
+    if (side <= kNetworkResolution) return method(photos);
+    const at::Tensor low = reduce_photo(photos, kNetworkResolution, kNetworkResolution);
+    const Svbrdf maps = method(low);
+    std::vector<Svbrdf> parts;
+    for (int64_t b = 0; b < photos.size(0); ++b) {
+      const Svbrdf one = maps.slice(b, 1);
+      parts.push_back(guided ? upsample_maps(one, photos.narrow(0, b, 1))
+                             : upsample_bicubic(one, photos.size(2), side));
+    }
+    return cat(parts);
+  };
+}
+
 MapPredictor refined_method(MapPredictor method, const RefineOptions& options) {
   return [method = std::move(method), options](const at::Tensor& photos) {
     return refine_maps(method(photos), photos, options);

@@ -45,7 +45,7 @@ struct CaptureParams {
 };
 
 constexpr int kResolutionStep = 256;  // the network halves the input 8 times
-constexpr int kDefaultMaxResolution = 512;
+constexpr int kDefaultMaxResolution = 2048;  // maps above 256 px are upsampled (upsample.h)
 constexpr size_t kMaxCaptureNameBytes = 200;
 
 // A capture name made from any text (a file name): invalid UTF-8 and control characters

@@ -44,7 +44,12 @@ std::vector<uint8_t> encode_linear_rgb_png(const cv::Mat& rgb_linear);
 void make_planes_tileable(MapPlanes& maps);
 // `copies` x `copies` copies of the maps side by side: what the "tiled" preview renders.
 MapPlanes tile_planes(const MapPlanes& maps, int copies);
-// What a preview renders: the stored maps, or for "tiled" 2 x 2 copies of them.
+// The maps at half their side (2 x 2 averages; normals renormalised; odd sides drop the last
+// row or column).
+MapPlanes halve_planes(const MapPlanes& maps);
+// What a preview renders: the stored maps, or for "tiled" 2 x 2 copies of them, halved first
+// when the maps are wider than kMaxTiledCopySide.
+constexpr int kMaxTiledCopySide = 1024;
 MapPlanes preview_planes(const MapPlanes& stored, const std::string& preview);
 
 // A stand-in renderer for the fake engines: Lambertian only (diffuse (1 - s) / pi, n.l, 1/d^2)

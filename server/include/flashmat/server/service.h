@@ -51,7 +51,7 @@ struct ServiceConfig {
   // waits for its share before a 503 `overloaded`.
   int64_t decode_budget_bytes = int64_t(2) << 30;
   int decode_wait_ms = 5000;
-  int max_resolution = 512;           // largest `resolution` parameter
+  int max_resolution = proto::kDefaultMaxResolution;  // largest `resolution` parameter
   // HTTP worker threads, one per open connection. When none is free, a new connection takes
   // the thread of one that is doing least (idle keep-alive, stalled headers, a body below
   // min_body_rate); when none qualifies it waits, up to http_backlog of them, and beyond that
@@ -76,6 +76,7 @@ struct ServiceConfig {
   int queue_full_delay_ms = 250;
   int drain_timeout_ms = 30000;      // grace for running captures on drain
   int max_attempts = 3;              // starts before a crashing capture is marked failed
+  int max_large_captures = 1;        // WorkerOptions::max_large_captures
 };
 
 // Method and OpenAPI path template of a registered route ("GET", "/v1/captures/{id}").

@@ -5,13 +5,15 @@
 // waits for a wake-up from the JobQueue (an upload in this process) or polls the store every
 // poll_ms (uploads through other processes, lapsed leases). A capture deleted meanwhile is
 // skipped; one whose engine is cancelled by a drain goes back to queued. Store failures are
-// retried with backoff, never dropped.
+// retried with backoff, never dropped. Large captures (kLargeResolution and up) run at most
+// max_large_captures at once, which bounds the process's memory.
 //
 // Thread safety: start/drain from one controlling thread; running() from anywhere.
 #pragma once
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <functional>
 #include <map>
 #include <mutex>
@@ -33,7 +35,12 @@ struct WorkerOptions {
   int64_t lease_ms = 30000;  // a dead worker's capture is taken again this long after
   int poll_ms = 500;         // how often an idle worker looks at the store without a wake-up
   int max_attempts = 3;      // starts before a capture that keeps killing workers fails
+  // Captures with maps of at least kLargeResolution px run at most this many at once in this
+  // process (each holds hundreds of MB at 1024 px and more at 2048); a worker that claims one
+  // while the slots are taken waits for a slot.
+  int max_large_captures = 1;
 };
+constexpr int kLargeResolution = 1024;
 
 // Names this process's workers uniquely across machines: host, pid and a random suffix.
 std::string worker_identity();
@@ -75,6 +82,9 @@ class WorkerPool {
   std::map<std::string, std::string> held_;  // capture id -> worker, while it runs
   std::atomic<int> running_{0};
   std::atomic<bool> cancel_{false};
+  std::mutex large_mutex_;  // guards large_running_
+  std::condition_variable large_done_;
+  int large_running_ = 0;
 };
 
 }  // namespace flashmat::server
