@@ -38,6 +38,8 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --bf16              CPU bf16 autocast for the network
   --symmetries K      average the network over K turns/mirrors of each photo: 1, 2, 4, 8
                       (default 2)
+  --attribution       also attribution.md: the network's errors with each of its maps replaced
+                      by the truth in turn (eval.h error_attribution)
   --refine            also the network refined against each photo (refine.h), as captures do
   --rows R            contact sheet rows (default 4)
   --sheet-model-only  contact sheet without the baselines (input, ground truth, model)
@@ -53,7 +55,8 @@ const cli::Tool kTool{"flashmat-eval", kUsage};
 
 struct Args {
   std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval", photos;
-  bool no_model = false, bf16 = false, linear = false, sheet_model_only = false, refine = false;
+  bool no_model = false, bf16 = false, linear = false, sheet_model_only = false, refine = false,
+       attribution = false;
   double fov = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2, symmetries = kDefaultSymmetries;
@@ -97,6 +100,8 @@ Args parse(int argc, char** argv) {
       a.bf16 = true;
     else if (flag == "--symmetries")
       a.symmetries = kTool.number(flag, value(), 1, 8);
+    else if (flag == "--attribution")
+      a.attribution = true;
     else if (flag == "--refine")
       a.refine = true;
     else if (flag == "--rows")
@@ -217,6 +222,12 @@ int main(int argc, char** argv) {
       }
       write_text(out / "gloss.md", report);
       std::cout << report;
+    }
+    if (a.attribution && !a.no_model) {
+      std::cerr << "attributing the network's errors\n";
+      write_text(out / "attribution.md",
+                 heading + ": the network with one map at a time replaced by the truth\n\n" +
+                     metrics_markdown(error_attribution(methods[0].second, set, a.batch)));
     }
     auto sheet_methods = methods;
     if (a.sheet_model_only && !a.no_model) sheet_methods.resize(1);  // methods[0] is the model

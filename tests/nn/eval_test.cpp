@@ -223,5 +223,35 @@ TEST(EvalSuites, GlossChecksSeeAHoleUnderTheHighlightAndAMetallicSpecular) {
   EXPECT_LT(via[0].centre_ratio, kCentreRatioMin);
 }
 
+TEST(Evaluate, ErrorAttributionReplacesOneMapAtATimeWithTheTruth) {
+  EvalSet set;
+  set.maps = constant_svbrdf(2, 32, 32, 0.4, 0.5, 0.04);
+  set.photos = torch::full({2, 3, 32, 32}, 0.3);
+  // Right everywhere but the diffuse, which is half the truth's: a pure level error.
+  const MapPredictor half_diffuse = [](const at::Tensor& p) {
+    return constant_svbrdf(p.size(0), 32, 32, 0.2, 0.5, 0.04);
+  };
+  const NamedMetrics rows = error_attribution(half_diffuse, set, 1);
+  ASSERT_EQ(rows.size(), 7u);
+  EXPECT_EQ(rows[0].first, "method");
+  EXPECT_NEAR(rows[0].second.diffuse, 0.2, 1e-6);
+  EXPECT_GT(rows[0].second.relit, 0.0);
+  for (const auto& [name, m] : rows) {
+    SCOPED_TRACE(name);
+    const bool fixes_it = name == "true diffuse" || name == "diffuse level corrected" ||
+                          name == "all true but the normal";
+    if (fixes_it) {
+      EXPECT_NEAR(m.rendering, 0.0, 1e-6);
+      EXPECT_NEAR(m.relit, 0.0, 1e-6);
+    } else {
+      EXPECT_NEAR(m.relit, rows[0].second.relit, 1e-6);
+    }
+    EXPECT_EQ(m.samples, 2);
+  }
+  EvalSet photos_only = set;
+  photos_only.maps = Svbrdf{};
+  EXPECT_THROW(error_attribution(half_diffuse, photos_only), Error);
+}
+
 }  // namespace
 }  // namespace flashmat

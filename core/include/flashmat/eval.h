@@ -112,6 +112,13 @@ at::Tensor evaluation_render(const Svbrdf& maps, size_t index);
 // Metrics with a name each: one per method, or one per group of samples.
 using NamedMetrics = std::vector<std::pair<std::string, EvalMetrics>>;
 
+// Where a method's error comes from: its metrics with one of its maps replaced by the ground
+// truth at a time ("true normal", "true diffuse", "true roughness", "true specular"), with
+// its diffuse scaled per channel to the truth's mean ("diffuse level corrected": the part of
+// the error that is the photo's unknown exposure) and with all maps but the normal true.
+// The first row is the method itself. Needs ground truth.
+NamedMetrics error_attribution(const MapPredictor& method, const EvalSet& set, int64_t batch = 8);
+
 // Runs `method` over the set in batches of `batch` and averages the metrics. With
 // `per_sample`, also returns each sample's own metrics (samples = 1 each), in set order.
 EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch = 8,

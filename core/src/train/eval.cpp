@@ -186,6 +186,61 @@ EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t bat
   return m;
 }
 
+NamedMetrics error_attribution(const MapPredictor& method, const EvalSet& set, int64_t batch) {
+  if (!set.maps.diffuse.defined()) {
+    throw Error(ErrorCode::kInvalidArgument, "error attribution needs ground-truth maps");
+  }
+  // The method's maps once, then each variant of them against the truth.
+  std::vector<Svbrdf> predicted;
+  for (int64_t start = 0; start < set.size(); start += batch) {
+    const int64_t len = std::min(batch, set.size() - start);
+    predicted.push_back(method(set.photos.narrow(0, start, len)).to(at::kFloat));
+  }
+  const Svbrdf all = cat(predicted);
+  using Variant = std::function<Svbrdf(const Svbrdf& pred, const Svbrdf& truth)>;
+  const std::vector<std::pair<std::string, Variant>> variants = {
+      {"method", [](const Svbrdf& p, const Svbrdf&) { return p; }},
+      {"true normal",
+       [](const Svbrdf& p, const Svbrdf& t) {
+         return Svbrdf{t.normal, p.diffuse, p.roughness, p.specular};
+       }},
+      {"true diffuse",
+       [](const Svbrdf& p, const Svbrdf& t) {
+         return Svbrdf{p.normal, t.diffuse, p.roughness, p.specular};
+       }},
+      {"diffuse level corrected",
+       [](const Svbrdf& p, const Svbrdf& t) {
+         const at::Tensor gain =
+             t.diffuse.mean({2, 3}, true) / p.diffuse.mean({2, 3}, true).clamp_min(1e-4);
+         return Svbrdf{p.normal, (p.diffuse * gain).clamp(0, 1), p.roughness, p.specular};
+       }},
+      {"true roughness",
+       [](const Svbrdf& p, const Svbrdf& t) {
+         return Svbrdf{p.normal, p.diffuse, t.roughness, p.specular};
+       }},
+      {"true specular",
+       [](const Svbrdf& p, const Svbrdf& t) {
+         return Svbrdf{p.normal, p.diffuse, p.roughness, t.specular};
+       }},
+      {"all true but the normal",
+       [](const Svbrdf& p, const Svbrdf& t) {
+         return Svbrdf{p.normal, t.diffuse, t.roughness, t.specular};
+       }},
+  };
+  NamedMetrics out;
+  for (const auto& [name, variant] : variants) {
+    int64_t next = 0;
+    const MapPredictor replay = [&](const at::Tensor& photos) {
+      const int64_t len = photos.size(0);
+      const Svbrdf p = all.slice(next, len), t = set.maps.slice(next, len);
+      next += len;
+      return variant(p, t);
+    };
+    out.emplace_back(name, evaluate(replay, set, batch));
+  }
+  return out;
+}
+
 NamedMetrics average_by_group(const std::vector<EvalMetrics>& per_sample,
                               const std::vector<std::string>& groups) {
   if (per_sample.empty() || per_sample.size() != groups.size()) {
