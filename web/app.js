@@ -176,7 +176,7 @@ function capturePage(main, route) {
   const drop = h('label', { class: 'drop', for: 'photo' }, dropLabel, preview);
   const fov = h('input', { type: 'number', id: 'fov', min: '1', max: '179', step: 'any', placeholder: 'from the photo' });
   const resolution = h('select', { id: 'resolution' }, h('option', { value: '' }, 'default (256)'),
-    h('option', { value: '256' }, '256'), h('option', { value: '512' }, '512'));
+    ...[256, 512, 1024, 2048].map((n) => h('option', { value: String(n) }, String(n))));
   const symmetries = h('select', { id: 'symmetries' }, h('option', { value: '' }, 'server default'),
     ...[1, 2, 4, 8].map((n) => h('option', { value: String(n) }, String(n))));
   const tileable = h('input', { type: 'checkbox', id: 'tileable' });
