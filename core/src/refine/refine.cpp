@@ -201,6 +201,39 @@ struct Hypothesis {
   double finish_roughness = 0;  // the uniform finish's roughness (dielectric hypotheses)
 };
 
+// The best of the finish hypotheses `finish(roughness)` makes: a log grid over the options'
+// range, then a golden-section search between the best candidate's neighbours (near the
+// highlight the lobe of a dark dielectric outshines its diffuse many times, so a small
+// roughness error already digs a hole or raises a bump in the implied diffuse).
+template <typename Finish>
+Hypothesis best_finish(const Finish& finish, const RefineOptions& o) {
+  Hypothesis best;
+  const int n = std::max(3, o.roughness_candidates);
+  const double step = std::log(o.max_roughness / o.min_roughness) / (n - 1);
+  int best_k = 0;
+  for (int k = 0; k < n; ++k) {
+    Hypothesis h = finish(o.min_roughness * std::exp(step * k));
+    if (h.score < best.score) {
+      best = std::move(h);
+      best_k = k;
+    }
+  }
+  double lo = std::log(o.min_roughness) + step * std::max(0, best_k - 1);
+  double hi = std::log(o.min_roughness) + step * std::min(n - 1, best_k + 1);
+  constexpr double kGolden = 0.6180339887498949;
+  for (int i = 0; i < o.roughness_search_steps; ++i) {
+    const double a = hi - kGolden * (hi - lo), b = lo + kGolden * (hi - lo);
+    Hypothesis ha = finish(std::exp(a)), hb = finish(std::exp(b));
+    if (ha.score < hb.score)
+      hi = b;
+    else
+      lo = a;
+    for (Hypothesis* h : {&ha, &hb})
+      if (h->score < best.score) best = std::move(*h);
+  }
+  return best;
+}
+
 Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOptions& o,
                   RefineReport& report) {
   const auto started = std::chrono::steady_clock::now();
@@ -264,9 +297,7 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
     return net;
   }
 
-  // A uniform finish (a varnish, a glaze, a polish): grey specular, one roughness everywhere,
-  // log-spaced candidates.
-  Hypothesis dielectric;
+  // A uniform finish (a varnish, a glaze, a polish): grey specular, one roughness everywhere.
   const at::Tensor grey = at::full_like(net.specular, kDielectricSpecular);
   auto finish = [&](double roughness) {
     Hypothesis h;
@@ -277,30 +308,8 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
     explain(h);
     return h;
   };
-  const int n = std::max(3, o.roughness_candidates);
-  const double step = std::log(o.max_roughness / o.min_roughness) / (n - 1);
-  int best = 0;
-  for (int k = 0; k < n; ++k) {
-    Hypothesis h = finish(o.min_roughness * std::exp(step * k));
-    if (h.score < dielectric.score) {
-      dielectric = std::move(h);
-      best = k;
-    }
-  }
-  // Then a golden-section search between the best candidate's neighbours: near the highlight
-  // the lobe of a dark dielectric outshines its diffuse many times, so a small roughness error
-  // already digs a hole or raises a bump in the implied diffuse.
-  double lo = std::log(o.min_roughness) + step * std::max(0, best - 1);
-  double hi = std::log(o.min_roughness) + step * std::min(n - 1, best + 1);
-  constexpr double kGolden = 0.6180339887498949;
-  for (int i = 0; i < o.roughness_search_steps; ++i) {
-    const double a = hi - kGolden * (hi - lo), b = lo + kGolden * (hi - lo);
-    Hypothesis ha = finish(std::exp(a)), hb = finish(std::exp(b));
-    if (ha.score < hb.score) hi = b; else lo = a;
-    for (Hypothesis* h : {&ha, &hb})
-      if (h->score < dielectric.score) dielectric = std::move(*h);
-  }
-  const bool use_dielectric = suspect && dielectric.score < network.score;
+  Hypothesis dielectric = best_finish(finish, o);
+  const bool use_dielectric = dielectric.score < network.score;
   report.dielectric = use_dielectric;
   report.finish_roughness = use_dielectric ? dielectric.finish_roughness : 0.0;
   report.network_score = network.score;
