@@ -98,9 +98,7 @@ class Transaction {
 // would.
 class Pool : public ConnectionPool<Connection> {
  public:
-  static constexpr size_t kDefaultMaxOpen = 32;
-
-  explicit Pool(std::string path, size_t max_open = kDefaultMaxOpen, size_t max_idle = 8,
+  explicit Pool(std::string path, size_t max_open, size_t max_idle = 8,
                 std::chrono::milliseconds wait = kDefaultWait, int64_t max_pages = 0);
   const std::string& path() const { return path_; }
 

@@ -22,7 +22,8 @@ class SqliteStore final : public Store {
   // Opens (creating if needed) and migrates. Throws DbError. At most `max_connections` are open
   // at once; more callers wait for one (see Pool). max_bytes > 0 caps the database file (a
   // quota; writes beyond throw DbFullError, as on a full disk).
-  explicit SqliteStore(const std::string& path, size_t max_connections = Pool::kDefaultMaxOpen,
+  explicit SqliteStore(const std::string& path,
+                       size_t max_connections = StoreOptions{}.max_connections,
                        int64_t max_bytes = 0);
 
   InsertResult find_existing(const std::string& tenant, const std::optional<std::string>& key,
