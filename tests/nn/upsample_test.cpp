@@ -25,7 +25,7 @@ double correlation(const at::Tensor& a, const at::Tensor& b) {
 }
 
 TEST(Upsample, BringsThePhotosFineAlbedoDetailIntoTheDiffuse) {
-  const int64_t side = 256, low = 64;
+  const int64_t side = 256;
   const Svbrdf truth = fine_material(side);
   const at::Tensor photo = render_flash(truth).clamp(0, 1);
   // What a network at 64 px could know: the truth averaged down.

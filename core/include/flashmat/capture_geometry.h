@@ -21,6 +21,10 @@ inline bool valid_fov_degrees(double degrees) {
   return degrees >= kMinFovDegrees && degrees <= kMaxFovDegrees;  // false for NaN
 }
 
+// How far a phone's flash sits from its lens, at most, in plane units (the plane is 2 wide):
+// the synthetic photos draw their flash within it, the refinement looks for it within it.
+constexpr double kMaxFlashOffset = 0.3;
+
 // Camera height over the plane for a full field of view across the square crop: 1 / tan(fov/2),
 // ~2.1445 for the 50 degree training field of view.
 inline double camera_distance_for_fov(double fov_degrees) {

@@ -56,6 +56,8 @@ at::Tensor read_png(const std::filesystem::path& path, const PngOptions& options
 // Exact piecewise sRGB curves on tensors (inputs clamped to [0,1]); gradients stay finite.
 at::Tensor srgb_to_linear(const at::Tensor& encoded);
 at::Tensor linear_to_srgb(const at::Tensor& linear);
+// Rec. 709 luminance of linear RGB [B,3,H,W] -> [B,1,H,W].
+at::Tensor luminance(const at::Tensor& rgb);
 
 // ---- Exported map sets ------------------------------------------------------------------
 

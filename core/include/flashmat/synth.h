@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "flashmat/capture_geometry.h"
 #include "flashmat/dihedral.h"  // the orientation step
 #include "flashmat/materials.h"
 #include "flashmat/svbrdf.h"
@@ -25,7 +26,7 @@
 namespace flashmat {
 
 struct CameraEffects {
-  double max_flash_offset = 0.3;  // flash offset from the lens, uniform in a disc (plane units)
+  double max_flash_offset = kMaxFlashOffset;  // flash offset from the lens, uniform in a disc
   double exposure_stops = 0.5;    // exposure scale 2^U(-stops, +stops)
   // Std of the per-channel log gains (mean gain 1). Phones balance for the scene, not for the
   // flash, so a flash highlight is often visibly warm or cool: a tint that is the light's, not a

@@ -143,6 +143,10 @@ at::Tensor linear_to_srgb(const at::Tensor& linear) {
                    1.055 * c.clamp_min(0.0031308).pow(1.0 / 2.4) - 0.055);
 }
 
+at::Tensor luminance(const at::Tensor& rgb) {
+  return rgb.narrow(1, 0, 1) * 0.2126 + rgb.narrow(1, 1, 1) * 0.7152 + rgb.narrow(1, 2, 1) * 0.0722;
+}
+
 namespace {
 
 // [C,H,W] in [0,1] -> an 8- or 16-bit OpenCV image (BGR for colour), optionally sRGB-encoded.

@@ -180,7 +180,8 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
                               std::to_string(options.untrained_seed) + "; no model " +
                               std::filesystem::path(path).filename().string() + ")";
     return std::make_unique<NetworkPredictor>(std::move(net), false, std::move(description), device,
-                                              options.bf16, options.symmetries, options.network_resolution);
+                                              options.bf16, options.symmetries,
+                                              options.network_resolution);
   }
   ModelInfo info;
   UNet net = load_model(path, &info);
@@ -193,7 +194,8 @@ std::unique_ptr<Predictor> Predictor::load(const PredictorOptions& options) {
                             describe_network(info.config) + ", " + steps;
   if (!info.generator_version.empty()) description += ", data " + info.generator_version;
   return std::make_unique<NetworkPredictor>(std::move(net), true, std::move(description), device,
-                                            options.bf16, options.symmetries, options.network_resolution);
+                                            options.bf16, options.symmetries,
+                                            options.network_resolution);
 }
 
 std::vector<int> symmetry_codes(int symmetries) {

@@ -7,45 +7,23 @@
 #include <limits>
 #include <vector>
 
+#include "flashmat/capture_geometry.h"  // kMaxFlashOffset
 #include "flashmat/error.h"
+#include "flashmat/map_io.h"  // luminance
 #include "flashmat/render.h"
+#include "gaussian.h"
 
 namespace flashmat {
 namespace {
 
 constexpr double kLogFloor = 1e-3;  // keeps logs of black pixels finite
 constexpr double kDielectricSpecular = 0.04;
-// How far a phone's flash sits from its lens, at most, in plane units (synth.h CameraEffects).
-constexpr double kMaxFlashOffset = 0.3;
-
-at::Tensor luminance(const at::Tensor& rgb) {  // [1,3,H,W] -> [1,1,H,W]
-  static const at::Tensor weights = at::tensor({0.2126f, 0.7152f, 0.0722f}).view({1, 3, 1, 1});
-  return (rgb * weights.to(rgb.options())).sum(1, true);
-}
-
-// Separable Gaussian blur of [1,C,H,W], edges replicated.
-at::Tensor blur(const at::Tensor& x, double sigma) {
-  const int64_t channels = x.size(1);
-  const int64_t radius = std::min<int64_t>(int64_t(std::ceil(3 * sigma)),
-                                           std::min(x.size(2), x.size(3)) - 1);
-  at::Tensor t = at::arange(-radius, radius + 1, x.options()).div(sigma).square().mul(-0.5).exp();
-  t = t / t.sum();
-  at::Tensor kx = t.view({1, 1, 1, -1}).expand({channels, 1, 1, 2 * radius + 1}).contiguous();
-  at::Tensor ky = t.view({1, 1, -1, 1}).expand({channels, 1, 2 * radius + 1, 1}).contiguous();
-  at::Tensor padded = at::replication_pad2d(x, {radius, radius, radius, radius});
-  const int64_t one_value = 1, zero_value = 0;  // ArrayRefs below point at these
-  const at::IntArrayRef one(one_value), zero(zero_value);
-  at::Tensor h = at::conv2d(padded, kx, c10::nullopt, one, zero, one, channels);
-  return at::conv2d(h, ky, c10::nullopt, one, zero, one, channels);
-}
-
 constexpr double kRingWidth = 2.0 / 64;  // plane units: 4 px at 256
 
-// Distance of every texel centre [H*W] to (cx, cy), in plane units.
+// Distance of every texel centre (render.h plane_positions) to (cx, cy), in plane units: [H*W].
 at::Tensor radius_from(int64_t h, int64_t w, double cx, double cy) {
-  at::Tensor xs = (at::arange(w, at::kFloat) * 2 + 1) / double(w) - 1;
-  at::Tensor ys = 1 - (at::arange(h, at::kFloat) * 2 + 1) / double(h);
-  return ((xs.view({1, w}) - cx).square() + (ys.view({h, 1}) - cy).square()).sqrt().flatten();
+  const at::Tensor p = plane_positions(h, w, at::kFloat);
+  return ((p.select(1, 0) - cx).square() + (p.select(1, 1) - cy).square()).sqrt().flatten();
 }
 
 // Weighted means of `values` [H*W] over rings of kRingWidth around the centre, with the
@@ -119,7 +97,8 @@ at::Tensor radial_gain(const at::Tensor& from, const at::Tensor& to, const at::T
 }
 
 // Diffuse luminance in the disk under the highlight (radius kHoleRadius) over the ring
-// around it (kHoleRadius to 2 kHoleRadius), as eval.h's gloss check measures a hole.
+// around it (kHoleRadius to 2 kHoleRadius). Centred on the highlight, not on the photo as
+// eval.h's gloss check is, because it judges the network's read of this very photo.
 constexpr double kHoleRadius = 0.3;
 double centre_over_ring(const at::Tensor& diffuse, const at::Tensor& radius) {
   at::Tensor l = luminance(diffuse).flatten();
@@ -136,11 +115,10 @@ std::array<double, 2> highlight_centre(const at::Tensor& photo, double reach) {
   const int64_t h = photo.size(2), w = photo.size(3);
   const Svbrdf white = constant_svbrdf(1, h, w, 1.0, 1.0, 0.0);
   at::Tensor falloff = luminance(render_flash(white)).clamp_min(1e-6);
-  at::Tensor l = blur(luminance(photo), std::max(1.0, w / 128.0)) / falloff;
-  at::Tensor xs = (at::arange(w, at::kFloat) * 2 + 1) / double(w) - 1;
-  at::Tensor ys = 1 - (at::arange(h, at::kFloat) * 2 + 1) / double(h);
-  at::Tensor r = (xs.view({1, 1, 1, w}).square() + ys.view({1, 1, h, 1}).square()).sqrt();
-  at::Tensor inside = r <= reach;
+  at::Tensor l = detail::gaussian_blur(luminance(photo), std::max(1.0, w / 128.0)) / falloff;
+  const at::Tensor pos = plane_positions(h, w, at::kFloat);
+  const at::Tensor x = pos.narrow(1, 0, 1), y = pos.narrow(1, 1, 1);
+  at::Tensor inside = (x.square() + y.square()).sqrt() <= reach;
   at::Tensor masked = at::where(inside, l, at::zeros_like(l));
   const double peak = masked.max().item<double>();
   const double median = l.index({inside}).median().item<double>();
@@ -149,8 +127,7 @@ std::array<double, 2> highlight_centre(const at::Tensor& photo, double reach) {
   // anywhere on it.
   at::Tensor top = (masked >= 0.95 * peak).to(at::kFloat);
   const double count = top.sum().item<double>();
-  return {(top * xs.view({1, 1, 1, w})).sum().item<double>() / count,
-          (top * ys.view({1, 1, h, 1})).sum().item<double>() / count};
+  return {(top * x).sum().item<double>() / count, (top * y).sum().item<double>() / count};
 }
 
 // Per-channel exposure: the median ratio of the photo to a render, over unmasked pixels

@@ -5,27 +5,17 @@
 #include <string>
 
 #include "flashmat/error.h"
+#include "flashmat/map_io.h"  // luminance
 #include "flashmat/render.h"
+#include "gaussian.h"
 
 namespace flashmat {
 namespace {
 
+using detail::gaussian_blur;
+
 at::Tensor bicubic(const at::Tensor& x, int64_t height, int64_t width) {
   return at::upsample_bicubic2d(x, {height, width}, /*align_corners=*/false);
-}
-
-// Separable Gaussian blur of [B,C,H,W], edges replicated.
-at::Tensor gaussian(const at::Tensor& x, double sigma) {
-  const int64_t channels = x.size(1);
-  const int64_t radius = std::max<int64_t>(1, int64_t(std::ceil(3 * sigma)));
-  at::Tensor t = at::arange(-radius, radius + 1, x.options()).div(sigma).square().mul(-0.5).exp();
-  t = t / t.sum();
-  at::Tensor kx = t.view({1, 1, 1, -1}).expand({channels, 1, 1, 2 * radius + 1}).contiguous();
-  at::Tensor ky = t.view({1, 1, -1, 1}).expand({channels, 1, 2 * radius + 1, 1}).contiguous();
-  at::Tensor padded = at::replication_pad2d(x, {radius, radius, radius, radius});
-  const std::vector<int64_t> one{1, 1}, zero{0, 0};
-  at::Tensor h = at::conv2d(padded, kx, c10::nullopt, one, zero, one, channels);
-  return at::conv2d(h, ky, c10::nullopt, one, zero, one, channels);
 }
 
 int64_t integer_factor(int64_t large, int64_t small) {
@@ -42,7 +32,6 @@ int64_t integer_factor(int64_t large, int64_t small) {
 // the diffuse's, over the pixels where the diffuse makes most of the radiance.
 double network_blur(const at::Tensor& diffuse, const at::Tensor& photo, const at::Tensor& share,
                     const UpsampleOptions& o) {
-  auto luminance = [](const at::Tensor& rgb) { return rgb.mean(1, true); };
   const at::Tensor weight = (share > 0.5).to(at::kFloat);
   if (weight.sum().item<double>() < 16) return o.min_network_blur;
   const at::Tensor target = (luminance(diffuse) + 0.005).log();
@@ -55,7 +44,7 @@ double network_blur(const at::Tensor& diffuse, const at::Tensor& photo, const at
   };
   double best = o.min_network_blur, best_corr = -2;
   for (double sigma = o.min_network_blur; sigma <= o.max_network_blur + 1e-9; sigma *= 1.5) {
-    const double c = weighted_correlation((luminance(gaussian(photo, sigma)) + 0.005).log());
+    const double c = weighted_correlation((luminance(gaussian_blur(photo, sigma)) + 0.005).log());
     if (c > best_corr) {
       best_corr = c;
       best = sigma;
@@ -106,22 +95,22 @@ Svbrdf upsample_maps(const Svbrdf& maps, const at::Tensor& photo, const Upsample
 
   constexpr double kDark = 0.005;  // keeps the ratio of black pixels finite
   const at::Tensor p = photo.to(at::kFloat);
-  // The band the photo supplies starts at the network's own blur: the network's diffuse and
-  // the reduced photo are both low-passed by it before the ratio is taken.
-  const double blur = network_blur(low.diffuse, low_photo.to(at::kFloat), share_low, o);
   const at::Tensor lp = low_photo.to(at::kFloat);
-  // Two bands: what the network blurred away at its own resolution (the reduced photo over
-  // its blur), at full strength; and what lies above its resolution (the photo over the
-  // reduced photo), at detail_strength.
-  const at::Tensor mid = (bicubic(lp, height, width).clamp_min(0) + kDark) /
-                         (bicubic(gaussian(lp, blur), height, width).clamp_min(0) + kDark);
-  const at::Tensor fine = (gaussian(p, o.detail_sigma) + kDark) /
-                          (bicubic(lp, height, width).clamp_min(0) + kDark);
+  // The band the photo supplies starts at the network's own blur: the network's diffuse and
+  // the reduced photo are both low-passed by it before the ratio is taken. Two bands: what
+  // the network blurred away at its own resolution (the reduced photo over its blur), at full
+  // strength; and what lies above its resolution (the photo over the reduced photo), at
+  // detail_strength.
+  const double blur = network_blur(low.diffuse, lp, share_low, o);
+  const at::Tensor reduced = bicubic(lp, height, width).clamp_min(0) + kDark;
+  const at::Tensor mid =
+      reduced / (bicubic(gaussian_blur(lp, blur), height, width).clamp_min(0) + kDark);
+  const at::Tensor fine = (gaussian_blur(p, o.detail_sigma) + kDark) / reduced;
   const at::Tensor unclipped = (p.amax(1, true) < o.clip_level).to(at::kFloat);
   const at::Tensor weight = share * unclipped;
   at::Tensor detail = (1 + weight * (mid - 1)) * (1 + weight * o.detail_strength * (fine - 1));
   detail = detail.clamp(0.5, 2.0);
-  const at::Tensor base = gaussian(low.diffuse, blur);
+  const at::Tensor base = gaussian_blur(low.diffuse, blur);
   out.diffuse = (bicubic(base, height, width).clamp(0, 1) * detail).clamp(0, 1);
   return out;
 }

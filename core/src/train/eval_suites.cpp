@@ -7,6 +7,7 @@
 
 #include "flashmat/error.h"
 #include "flashmat/eval.h"
+#include "flashmat/map_io.h"  // luminance
 #include "flashmat/train.h"  // kTestSeed
 
 namespace flashmat {
@@ -14,10 +15,6 @@ namespace {
 
 constexpr uint64_t kGlossySuiteSeed = 0x6C055EEDull;
 constexpr uint64_t kReliefSuiteSeed = 0x4E11EF5Dull;
-
-at::Tensor luminance(const at::Tensor& rgb) {  // [B,3,H,W] -> [B,1,H,W]
-  return rgb.narrow(1, 0, 1) * 0.2126 + rgb.narrow(1, 1, 1) * 0.7152 + rgb.narrow(1, 2, 1) * 0.0722;
-}
 
 // Per-sample ratio of the mean of `x` [B,1,H,W] over the central disk to that over the ring.
 at::Tensor centre_over_ring(const at::Tensor& x) {
