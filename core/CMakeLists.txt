@@ -1,5 +1,5 @@
 # The core library, one static library per module so each builds and is tested on its own.
-#   maps    SVBRDF type, network encoding, PNG and dataset I/O
+#   maps    SVBRDF type, network encoding, PNG and dataset I/O (photo for sRGB)
 #   render  GGX microfacet functions and the differentiable renderer
 #   photo   decoding and preparing phone flash photos (OpenCV, libjpeg, libpng, libheif, libexif; no torch)
 #   synth   procedural materials, mixing and synthetic flash photos
@@ -11,7 +11,7 @@ flashmat_add_module(photo ${CMAKE_CURRENT_SOURCE_DIR}/src/photo
   DEPS ${OpenCV_LIBS} PkgConfig::EXIF PkgConfig::HEIF JPEG::JPEG PNG::PNG SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
 flashmat_add_module(export ${CMAKE_CURRENT_SOURCE_DIR}/src/export
   DEPS flashmat_photo ${OpenCV_LIBS} nlohmann_json::nlohmann_json SYSTEM_INCLUDES ${OpenCV_INCLUDE_DIRS})
-flashmat_add_module(maps ${CMAKE_CURRENT_SOURCE_DIR}/src/maps TORCH DEPS ${OpenCV_LIBS})
+flashmat_add_module(maps ${CMAKE_CURRENT_SOURCE_DIR}/src/maps TORCH DEPS flashmat_photo ${OpenCV_LIBS})
 flashmat_add_module(render ${CMAKE_CURRENT_SOURCE_DIR}/src/render TORCH DEPS flashmat_maps)
 # The fused render kernels are written for the vectoriser (see render_fused.cpp): their loops
 # need `omp simd`, sqrt without errno and selects the compiler may evaluate eagerly (no FP

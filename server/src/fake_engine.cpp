@@ -1,6 +1,7 @@
 #include "flashmat/server/fake_engine.h"
 
 #include <chrono>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 
@@ -71,11 +72,12 @@ class FakeEngine : public CaptureEngine {
     // Previews from the stored (16-bit) maps, as the torch engine does: render() reproduces them.
     std::vector<uint8_t> blob = encode_svbrdf_blob(maps);
     MapPlanes stored = decode_svbrdf_blob(blob);
-    for (const auto& p : proto::preview_names())
-      result.outputs.push_back(
-          make_output(preview_output(p), "image/png",
-                      encode_linear_rgb_png(render_lambert_planes(preview_planes(stored, p),
-                                                                  preview_render(p)))));
+    for (const auto& p : proto::preview_names()) {
+      const std::optional<MapPlanes> own = preview_planes(stored, p);
+      result.outputs.push_back(make_output(
+          preview_output(p), "image/png",
+          encode_linear_rgb_png(render_lambert_planes(own ? *own : stored, preview_render(p)))));
+    }
     result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
     result.timings["encode"] = ms_since(t3);
     return result;

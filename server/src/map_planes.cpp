@@ -42,11 +42,12 @@ std::vector<uint8_t> encode_svbrdf_blob(const MapPlanes& maps) {
   put_u32(out, kVersion);
   put_u32(out, static_cast<uint32_t>(maps.width));
   put_u32(out, static_cast<uint32_t>(maps.height));
-  out.reserve(kHeader + maps.data.size() * 2);
+  out.resize(kHeader + maps.data.size() * 2);
+  uint8_t* p = out.data() + kHeader;
   for (float v : maps.data) {
-    auto q = static_cast<uint16_t>(std::lround(std::clamp(v, 0.f, 1.f) * 65535.f));
-    out.push_back(static_cast<uint8_t>(q & 0xff));
-    out.push_back(static_cast<uint8_t>(q >> 8));
+    const auto q = static_cast<uint16_t>(std::lround(std::clamp(v, 0.f, 1.f) * 65535.f));
+    *p++ = static_cast<uint8_t>(q & 0xff);
+    *p++ = static_cast<uint8_t>(q >> 8);
   }
   return out;
 }
@@ -174,8 +175,8 @@ MapPlanes halve_planes(const MapPlanes& maps) {
   return out;
 }
 
-MapPlanes preview_planes(const MapPlanes& stored, const std::string& preview) {
-  if (preview != "tiled") return stored;
+std::optional<MapPlanes> preview_planes(const MapPlanes& stored, const std::string& preview) {
+  if (preview != "tiled") return std::nullopt;
   // Four copies of a large capture would render at twice its side: the copies are halved
   // first, so no preview is larger than the maps.
   return tile_planes(stored.width > kMaxTiledCopySide ? halve_planes(stored) : stored, 2);

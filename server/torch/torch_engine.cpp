@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <optional>
 
 #include "flashmat/error.h"
 #include "flashmat/inference.h"
@@ -112,12 +113,14 @@ class TorchEngine : public CaptureEngine {
     // Previews from the stored (16-bit) maps, not the float ones: render.png re-renders the
     // stored maps, and under the flash it must reproduce renders/flash.png exactly.
     std::vector<uint8_t> blob = encode_svbrdf_blob(planes_from_svbrdf(maps));
-    MapPlanes stored = decode_svbrdf_blob(blob);
-    for (const auto& p : proto::preview_names())
-      result.outputs.push_back(make_output(
-          preview_output(p), "image/png",
-          radiance_png(render_request(svbrdf_from_planes(preview_planes(stored, p)),
-                                      preview_render(p)))));
+    const MapPlanes stored = decode_svbrdf_blob(blob);
+    const Svbrdf stored_maps = svbrdf_from_planes(stored);
+    for (const auto& p : proto::preview_names()) {
+      const std::optional<MapPlanes> own = preview_planes(stored, p);
+      const at::Tensor radiance =
+          render_request(own ? svbrdf_from_planes(*own) : stored_maps, preview_render(p));
+      result.outputs.push_back(make_output(preview_output(p), "image/png", radiance_png(radiance)));
+    }
     result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
     result.timings["encode"] = ms_since(t0);
     return result;

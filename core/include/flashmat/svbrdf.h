@@ -39,6 +39,13 @@ struct Svbrdf {
 // statistics (flashmat-synth --stats, the relief suite) are percentiles of it.
 at::Tensor tilt_degrees(const at::Tensor& normal);
 
+// Lengths of the 3-vectors along dimension -3 ([B,3,H,W] -> [B,1,H,W], or [3,H,W] ->
+// [1,H,W]), and those vectors scaled to unit length (lengths below `min_length` taken as
+// `min_length`). Elementwise over the three channel planes: a norm over the channel dimension
+// takes torch's strided reduction path, several times slower at large sizes.
+at::Tensor vector_length(const at::Tensor& v);
+at::Tensor unit_length(const at::Tensor& v, double min_length = 0.0);
+
 // Concatenate along the batch dimension.
 Svbrdf cat(const std::vector<Svbrdf>& parts);
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -151,30 +152,49 @@ cv::Mat ambient_occlusion(const cv::Mat& height, double texel_size, const AoOpti
   require(o.radius_texels >= 1 && o.radius_texels <= 256, "ambient_occlusion: radius_texels not in [1, 256]");
   require(o.directions >= 4 && o.directions <= 64, "ambient_occlusion: directions not in [4, 64]");
   const int w = height.cols, h = height.rows;
-  std::vector<int> steps;  // dense near the texel, sparser further out
-  for (int s = 1; s <= o.radius_texels; s += std::max(1, s / 4)) steps.push_back(s);
-  std::vector<cv::Point2f> dirs;
-  for (int d = 0; d < o.directions; ++d)
-    dirs.emplace_back(float(std::cos(kTwoPi * d / o.directions)), float(std::sin(kTwoPi * d / o.directions)));
+  // Each direction's samples as texel offsets, dense near the texel and sparser further out.
+  struct Sample {
+    int dx, dy;
+    float inv_dist;  // 1 / plane-unit distance
+  };
+  std::vector<std::vector<Sample>> dirs(size_t(o.directions));
+  for (int d = 0; d < o.directions; ++d) {
+    const double cx = std::cos(kTwoPi * d / o.directions), cy = std::sin(kTwoPi * d / o.directions);
+    for (int s = 1; s <= o.radius_texels; s += std::max(1, s / 4))
+      dirs[size_t(d)].push_back({int(std::lround(cx * s)), int(std::lround(cy * s)),
+                                 float(1.0 / (s * texel_size))});
+  }
   cv::Mat ao(h, w, CV_32F);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const float h0 = height.at<float>(y, x);
-      double hidden = 0;
-      for (const auto& dir : dirs) {
-        double horizon = 0;  // sine of the highest elevation seen in this direction
-        for (int s : steps) {
-          const int sx = std::clamp(int(std::lround(x + dir.x * s)), 0, w - 1);
-          const int sy = std::clamp(int(std::lround(y + dir.y * s)), 0, h - 1);
-          const double dh = height.at<float>(sy, sx) - h0;
-          if (dh <= 0) continue;
-          const double dist = s * texel_size;
-          horizon = std::max(horizon, dh / std::sqrt(dh * dh + dist * dist));
+  // Per row and direction, the steepest rise seen (as a slope, which orders like the elevation's
+  // sine) over the direction's samples; edges clamp. Rows are independent.
+  cv::parallel_for_(cv::Range(0, h), [&](const cv::Range& rows) {
+    std::vector<float> steepest(static_cast<size_t>(w)), hidden(static_cast<size_t>(w));
+    for (int y = rows.start; y < rows.end; ++y) {
+      const float* h0 = height.ptr<float>(y);
+      std::fill(hidden.begin(), hidden.end(), 0.0f);
+      for (const auto& samples : dirs) {
+        std::fill(steepest.begin(), steepest.end(), 0.0f);
+        for (const Sample& s : samples) {
+          const float* other = height.ptr<float>(std::clamp(y + s.dy, 0, h - 1));
+          const int lo = std::clamp(-s.dx, 0, w), hi = std::clamp(w - s.dx, lo, w);
+          for (int x = 0; x < lo; ++x)
+            steepest[size_t(x)] = std::max(steepest[size_t(x)], (other[0] - h0[x]) * s.inv_dist);
+          float* t = steepest.data();
+          const float* ahead = other + s.dx;
+          for (int x = lo; x < hi; ++x) t[x] = std::max(t[x], (ahead[x] - h0[x]) * s.inv_dist);
+          for (int x = hi; x < w; ++x)
+            steepest[size_t(x)] = std::max(steepest[size_t(x)], (other[w - 1] - h0[x]) * s.inv_dist);
         }
-        hidden += horizon;  // cosine-weighted: a horizon at elevation e hides sin(e)
+        // A horizon at elevation e hides sin(e) (cosine-weighted); sin = t / sqrt(1 + t^2).
+        for (int x = 0; x < w; ++x) {
+          const float t = steepest[size_t(x)];
+          hidden[size_t(x)] += t / std::sqrt(1.0f + t * t);
+        }
       }
-      ao.at<float>(y, x) = float(1.0 - hidden / dirs.size());
+      float* out = ao.ptr<float>(y);
+      for (int x = 0; x < w; ++x) out[x] = 1.0f - hidden[size_t(x)] / float(dirs.size());
     }
+  });
   return ao;
 }
 

@@ -1,17 +1,22 @@
 // PNG, map-set and dataset I/O (see map_io.h for the storage conventions).
 #include "flashmat/map_io.h"
 
+#include <ATen/Parallel.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <system_error>
+#include <type_traits>
 
 #include "flashmat/error.h"
+#include "flashmat/photo.h"  // linear_to_srgb(float)
 
 namespace flashmat {
 
@@ -120,7 +125,7 @@ at::Tensor unit_to_normal(const at::Tensor& encoded, NormalConvention convention
   if (convention == NormalConvention::kDirectX) {
     n = at::cat({n.narrow(-3, 0, 1), -n.narrow(-3, 1, 1), n.narrow(-3, 2, 1)}, -3);
   }
-  const at::Tensor length = n.norm(2, -3, true);
+  const at::Tensor length = vector_length(n);
   const at::Tensor up = at::zeros_like(n);
   up.narrow(-3, 2, 1).fill_(1.0);
   // Mid-grey (128,128,128) is the shortest 8-bit vector, length ~0.007: no direction at all.
@@ -151,18 +156,36 @@ namespace {
 
 // [C,H,W] in [0,1] -> an 8- or 16-bit OpenCV image (BGR for colour), optionally sRGB-encoded.
 cv::Mat quantise(const at::Tensor& image, bool srgb, int bit_depth) {
-  at::Tensor t = image.detach().to(at::kCPU, at::kFloat).nan_to_num(0.0, 1.0, 0.0);
-  if (srgb) t = linear_to_srgb(t);
-  t = t.clamp(0.0, 1.0);
-  if (t.size(0) == 3) t = t.flip({0});  // OpenCV wants BGR
-  t = t.permute({1, 2, 0}).contiguous();
-  const int channels = static_cast<int>(t.size(2));
-  const cv::Mat wrapped(static_cast<int>(t.size(0)), static_cast<int>(t.size(1)), CV_32FC(channels),
-                        t.data_ptr<float>());
-  cv::Mat quantised;
-  // convertTo rounds to nearest and saturates.
-  wrapped.convertTo(quantised, bit_depth == 8 ? CV_8U : CV_16U, bit_depth == 8 ? 255.0 : 65535.0);
-  return quantised;
+  // One pass over the texels, rows in parallel: at 2048 px a chain of tensor ops (sRGB, clamp,
+  // flip, permute) allocates a full-size temporary per step.
+  const at::Tensor t = image.detach().to(at::kCPU, at::kFloat).contiguous();
+  const int channels = static_cast<int>(t.size(0)), height = static_cast<int>(t.size(1)),
+            width = static_cast<int>(t.size(2));
+  const float* src = t.data_ptr<float>();
+  const size_t plane = size_t(height) * width;
+  const float scale = bit_depth == 8 ? 255.0f : 65535.0f;
+  cv::Mat out(height, width, CV_MAKETYPE(bit_depth == 8 ? CV_8U : CV_16U, channels));
+  at::parallel_for(0, height, 16, [&](int64_t y0, int64_t y1) {
+    for (int64_t y = y0; y < y1; ++y) {
+      for (int c = 0; c < channels; ++c) {
+        const float* row = src + size_t(c) * plane + size_t(y) * width;
+        const int slot = channels == 3 ? 2 - c : c;  // OpenCV wants BGR
+        auto put = [&](auto* dst) {
+          for (int x = 0; x < width; ++x) {
+            float v = std::isnan(row[x]) ? 0.0f : std::clamp(row[x], 0.0f, 1.0f);
+            if (srgb) v = linear_to_srgb(v);
+            dst[size_t(x) * channels + slot] =
+                static_cast<std::remove_pointer_t<decltype(dst)>>(std::lrint(v * scale));
+          }
+        };
+        if (bit_depth == 8)
+          put(out.ptr<uint8_t>(static_cast<int>(y)));
+        else
+          put(out.ptr<uint16_t>(static_cast<int>(y)));
+      }
+    }
+  });
+  return out;
 }
 
 std::vector<uint8_t> encode_as(const cv::Mat& image, const char* ext, const std::vector<int>& params,

@@ -66,6 +66,21 @@ Svbrdf constant_svbrdf(int64_t batch, int64_t height, int64_t width, double diff
           at::full({batch, 3, height, width}, specular, options)};
 }
 
+at::Tensor vector_length(const at::Tensor& v) {
+  if (v.dim() < 3 || v.size(-3) != 3) {
+    throw Error(ErrorCode::kInvalidArgument, "vector lengths need 3-vectors along dimension -3");
+  }
+  return (v.narrow(-3, 0, 1).square() + v.narrow(-3, 1, 1).square() +
+          v.narrow(-3, 2, 1).square())
+      .sqrt();
+}
+
+at::Tensor unit_length(const at::Tensor& v, double min_length) {
+  at::Tensor length = vector_length(v);
+  if (min_length > 0) length = length.clamp_min(min_length);
+  return v / length;
+}
+
 at::Tensor encode_network(const Svbrdf& maps) {
   // Slopes: n = normalize(k x, k y, 1)  =>  x = nx / (k nz). Near-grazing normals clamp.
   at::Tensor nz = maps.normal.narrow(1, 2, 1).clamp_min(1e-3);
@@ -82,7 +97,7 @@ Svbrdf decode_network(const at::Tensor& encoded) {
   }
   at::Tensor slopes = encoded.narrow(1, 0, 2) * kNormalSlopeScale;
   at::Tensor normal = at::cat({slopes, at::ones_like(encoded.narrow(1, 0, 1))}, 1);
-  normal = normal / normal.norm(2, 1, true);
+  normal = unit_length(normal);
   auto to_unit = [](const at::Tensor& t) { return (t + 1.0) * 0.5; };
   return {normal, to_unit(encoded.narrow(1, 2, 3)), to_unit(encoded.narrow(1, 5, 1)),
           to_unit(encoded.narrow(1, 6, 3))};
@@ -97,7 +112,7 @@ Svbrdf from_unit_interval(const at::Tensor& packed) {
     throw Error(ErrorCode::kInvalidArgument, "packed maps must be [B,10,H,W]");
   }
   at::Tensor normal = packed.narrow(1, 0, 3) * 2.0 - 1.0;
-  normal = normal / normal.norm(2, 1, true).clamp_min(1e-8);
+  normal = unit_length(normal, 1e-8);
   return {normal, packed.narrow(1, 3, 3), packed.narrow(1, 6, 1), packed.narrow(1, 7, 3)};
 }
 

@@ -250,7 +250,7 @@ Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmet
     }
   }
   const double n = double(codes.size());
-  return {sum.normal / sum.normal.norm(2, 1, /*keepdim=*/true).clamp_min(1e-6), sum.diffuse / n,
+  return {unit_length(sum.normal, 1e-6), sum.diffuse / n,
           sum.roughness / n, sum.specular / n};
 }
 

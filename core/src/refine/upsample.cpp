@@ -1,6 +1,9 @@
 // Photo-guided upsampling of the network's maps; see upsample.h.
 #include "flashmat/upsample.h"
 
+#include <ATen/Parallel.h>
+
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -17,6 +20,8 @@ using detail::gaussian_blur;
 at::Tensor bicubic(const at::Tensor& x, int64_t height, int64_t width) {
   return at::upsample_bicubic2d(x, {height, width}, /*align_corners=*/false);
 }
+
+at::Tensor cpu_float(const at::Tensor& t) { return t.to(at::kCPU, at::kFloat).contiguous(); }
 
 int64_t integer_factor(int64_t large, int64_t small) {
   if (small < 1 || large < small || large % small != 0) {
@@ -57,7 +62,7 @@ double network_blur(const at::Tensor& diffuse, const at::Tensor& photo, const at
 
 Svbrdf upsample_bicubic(const Svbrdf& maps, int64_t height, int64_t width) {
   at::Tensor normal = bicubic(maps.normal, height, width);
-  normal = normal / normal.norm(2, 1, /*keepdim=*/true).clamp_min(1e-6);
+  normal = unit_length(normal, 1e-6);
   return {normal, bicubic(maps.diffuse, height, width).clamp(0, 1),
           bicubic(maps.roughness, height, width).clamp(0, 1),
           bicubic(maps.specular, height, width).clamp(0, 1)};
@@ -102,16 +107,40 @@ Svbrdf upsample_maps(const Svbrdf& maps, const at::Tensor& photo, const Upsample
   // strength; and what lies above its resolution (the photo over the reduced photo), at
   // detail_strength.
   const double blur = network_blur(low.diffuse, lp, share_low, o);
-  const at::Tensor reduced = bicubic(lp, height, width).clamp_min(0) + kDark;
-  const at::Tensor mid =
-      reduced / (bicubic(gaussian_blur(lp, blur), height, width).clamp_min(0) + kDark);
-  const at::Tensor fine = (gaussian_blur(p, o.detail_sigma) + kDark) / reduced;
-  const at::Tensor unclipped = (p.amax(1, true) < o.clip_level).to(at::kFloat);
-  const at::Tensor weight = share * unclipped;
-  at::Tensor detail = (1 + weight * (mid - 1)) * (1 + weight * o.detail_strength * (fine - 1));
-  detail = detail.clamp(0.5, 2.0);
-  const at::Tensor base = gaussian_blur(low.diffuse, blur);
-  out.diffuse = (bicubic(base, height, width).clamp(0, 1) * detail).clamp(0, 1);
+  const at::Tensor reduced = cpu_float(bicubic(lp, height, width));
+  const at::Tensor reduced_blurred = cpu_float(bicubic(gaussian_blur(lp, blur), height, width));
+  const at::Tensor fine_blurred = cpu_float(gaussian_blur(p, o.detail_sigma));
+  const at::Tensor base = cpu_float(bicubic(gaussian_blur(low.diffuse, blur), height, width));
+  const at::Tensor photo_f = cpu_float(p), share_f = cpu_float(share);
+  at::Tensor diffuse = at::empty_like(base);
+  const int64_t plane = height * width;
+  const float* r_p = reduced.data_ptr<float>();
+  const float* b_p = reduced_blurred.data_ptr<float>();
+  const float* f_p = fine_blurred.data_ptr<float>();
+  const float* base_p = base.data_ptr<float>();
+  const float* photo_p = photo_f.data_ptr<float>();
+  const float* share_p = share_f.data_ptr<float>();
+  float* out_p = diffuse.data_ptr<float>();
+  const float clip = float(o.clip_level), strength = float(o.detail_strength), dark = kDark;
+  // One pass per texel for the detail and its application: at 2048 px each tensor op here
+  // would allocate and fill a full-size temporary.
+  at::parallel_for(0, plane, 4096, [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      const float brightest =
+          std::max(photo_p[i], std::max(photo_p[plane + i], photo_p[2 * plane + i]));
+      const float weight = brightest < clip ? share_p[i] : 0.0f;
+      for (int64_t c = 0; c < 3; ++c) {
+        const int64_t j = c * plane + i;
+        const float r = std::max(r_p[j], 0.0f) + dark;
+        const float mid = r / (std::max(b_p[j], 0.0f) + dark);
+        const float fine = (f_p[j] + dark) / r;
+        const float detail = std::clamp(
+            (1 + weight * (mid - 1)) * (1 + weight * strength * (fine - 1)), 0.5f, 2.0f);
+        out_p[j] = std::clamp(std::clamp(base_p[j], 0.0f, 1.0f) * detail, 0.0f, 1.0f);
+      }
+    }
+  });
+  out.diffuse = diffuse.to(low.diffuse.options());
   return out;
 }
 

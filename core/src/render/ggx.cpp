@@ -3,6 +3,8 @@
 
 #include <cmath>
 
+#include "flashmat/svbrdf.h"
+
 namespace flashmat::ggx {
 
 at::Tensor distribution(const at::Tensor& n_dot_h, const at::Tensor& alpha) {
@@ -25,7 +27,7 @@ at::Tensor reflectance_cosine(const at::Tensor& n, const at::Tensor& l, const at
                               const at::Tensor& diffuse, const at::Tensor& roughness,
                               const at::Tensor& specular) {
   at::Tensor h = l + v;
-  h = h / h.norm(2, 1, true).clamp_min(1e-12);
+  h = unit_length(h, 1e-12);
   // Cosines clamped at zero: back-facing configurations contribute nothing.
   at::Tensor n_dot_h = (n * h).sum(1, true).clamp_min(0.0);
   at::Tensor n_dot_l = (n * l).sum(1, true).clamp_min(0.0);

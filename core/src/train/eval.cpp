@@ -277,7 +277,7 @@ Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t s
   const EvalSet set = procedural_eval_set(config, samples, seed);
   auto mean = [](const at::Tensor& t) { return t.mean({0, 2, 3}, true); };
   at::Tensor n = mean(set.maps.normal);
-  return {n / n.norm(2, 1, true).clamp_min(1e-6), mean(set.maps.diffuse), mean(set.maps.roughness),
+  return {unit_length(n, 1e-6), mean(set.maps.diffuse), mean(set.maps.roughness),
           mean(set.maps.specular)};
 }
 

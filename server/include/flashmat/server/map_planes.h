@@ -9,6 +9,7 @@
 #include <array>
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -47,10 +48,10 @@ MapPlanes tile_planes(const MapPlanes& maps, int copies);
 // The maps at half their side (2 x 2 averages; normals renormalised; odd sides drop the last
 // row or column).
 MapPlanes halve_planes(const MapPlanes& maps);
-// What a preview renders: the stored maps, or for "tiled" 2 x 2 copies of them, halved first
-// when the maps are wider than kMaxTiledCopySide.
+// What a preview renders when it is not the stored maps themselves (std::nullopt): for
+// "tiled" 2 x 2 copies of them, halved first when the maps are wider than kMaxTiledCopySide.
 constexpr int kMaxTiledCopySide = 1024;
-MapPlanes preview_planes(const MapPlanes& stored, const std::string& preview);
+std::optional<MapPlanes> preview_planes(const MapPlanes& stored, const std::string& preview);
 
 // A stand-in renderer for the fake engines: Lambertian only (diffuse (1 - s) / pi, n.l, 1/d^2)
 // under the request's point light. The real engine renders with flashmat::render (full GGX);
