@@ -14,13 +14,17 @@
 # server and the temporary folder are cleaned up on any exit.
 #
 # usage: bench/highres_bench.sh [BUILD [PHOTO]]          BUILD defaults to build
-# environment (defaults): RUNS=3, RESOLUTIONS="256 1024 2048"
+# environment (defaults): RUNS=3, RESOLUTIONS="256 1024 2048", HUGE_PAGES=1 (glibc's
+# transparent huge pages for large blocks in every process, as deploy/systemd sets them for
+# the server and `flashmat capture` for its helper; 0 measures without them)
 set -euo pipefail
 
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=$(cd "${1:-$root/build}" && pwd)
 RUNS=${RUNS:-3}
 RESOLUTIONS=${RESOLUTIONS:-256 1024 2048}
+HUGE_PAGES=${HUGE_PAGES:-1}
+export GLIBC_TUNABLES="glibc.malloc.hugetlb=$HUGE_PAGES"
 client_bin=$build/client/flashmat
 server_bin=$build/server/flashmat-server
 synth_bin=$build/core/flashmat-synth
@@ -67,7 +71,8 @@ stage() { sed -n "/\"timings_ms\"/,/}/s/.*\"$2\": \\([0-9.]*\\).*/\\1/p" "$1" | 
 median() { sort -g | awk '{ v[NR] = $1 } END { if (NR) printf "%.0f", v[int((NR + 1) / 2)] }'; }
 largest() { sort -g | tail -n 1; }
 
-echo "Photo: $photo_label. Model: models/default.safetensors. Runs per row: $RUNS."
+echo "Photo: $photo_label. Model: models/default.safetensors. Runs per row: $RUNS." \
+  "Huge pages (glibc.malloc.hugetlb): $HUGE_PAGES."
 echo
 echo "| path | resolution | wall s (median) | prepare ms | inference ms | upsample ms | total ms | peak memory |"
 echo "|---|---|---|---|---|---|---|---|"

@@ -34,7 +34,9 @@ cleanup() {
   rm -rf "$work"
 }
 trap cleanup EXIT
-"$build/server/flashmat-server" --port 0 --port-file "$work/port" --db "$work/captures.db" \
+# Transparent huge pages for glibc's large blocks, as deploy/systemd's units set them.
+GLIBC_TUNABLES=glibc.malloc.hugetlb=1 \
+  "$build/server/flashmat-server" --port 0 --port-file "$work/port" --db "$work/captures.db" \
   --workers 1 --threads "$(nproc)" 2> "$work/server.log" &
 server_pid=$!
 for _ in $(seq 1 300); do  # the model loads in a few seconds; give up after 30 s

@@ -5,7 +5,8 @@ flashmat_add_test(render ${CMAKE_CURRENT_SOURCE_DIR}/render TORCH flashmat::rend
 flashmat_add_test(synth ${CMAKE_CURRENT_SOURCE_DIR}/synth TORCH flashmat::synth)
 flashmat_add_test(nn ${CMAKE_CURRENT_SOURCE_DIR}/nn TORCH flashmat::core)
 if(FLASHMAT_BUILD_SERVICE AND TARGET flashmat_service)
-  flashmat_add_test(service ${CMAKE_CURRENT_SOURCE_DIR}/service flashmat_service flashmat_proto)
+  flashmat_add_test(service ${CMAKE_CURRENT_SOURCE_DIR}/service flashmat_service flashmat_proto
+                    flashmat_client)
   # Test support that is not a *_test.cpp: a throwaway PostgreSQL cluster, and fresh stores of
   # each kind for the shared store suite.
   target_sources(test_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/service/pg_cluster.cpp

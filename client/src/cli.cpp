@@ -393,6 +393,28 @@ std::string command_usage(const std::string& command) {
   return cli_usage();
 }
 
+std::vector<std::string> capture_helper_environment(char** environment) {
+  // Transparent huge pages for glibc's large blocks (this machine's kernel: madvise mode): a
+  // 2048 px capture allocates gigabytes once, and faulting them in 4 KiB pages is a large
+  // share of its time (docs/benchmarks.md). glibc reads the setting only at startup, so the
+  // helper gets it in its environment. An existing GLIBC_TUNABLES is kept and extended.
+  constexpr const char* kName = "GLIBC_TUNABLES=";
+  constexpr const char* kHugePages = "glibc.malloc.hugetlb=1";
+  std::vector<std::string> out;
+  bool found = false;
+  for (char** e = environment; e && *e; ++e) {
+    std::string entry = *e;
+    if (entry.rfind(kName, 0) == 0) {
+      found = true;
+      if (entry.find("glibc.malloc.hugetlb=") == std::string::npos)
+        entry += (entry.size() > std::strlen(kName) ? ":" : "") + std::string(kHugePages);
+    }
+    out.push_back(entry);
+  }
+  if (!found) out.push_back(kName + std::string(kHugePages));
+  return out;
+}
+
 int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err) {
   std::string self(4096, '\0');
   ssize_t n = readlink("/proc/self/exe", self.data(), self.size() - 1);
@@ -409,8 +431,12 @@ int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err)
   std::vector<std::string> copy = args;
   for (auto& a : copy) argv.push_back(a.data());
   argv.push_back(nullptr);
+  std::vector<std::string> env = capture_helper_environment(environ);
+  std::vector<char*> envp;
+  for (auto& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
   std::cout.flush();
-  execv(helper.c_str(), argv.data());
+  execve(helper.c_str(), argv.data(), envp.data());
   err << "flashmat: cannot run " << helper << ": " << std::strerror(errno) << "\n";
   return 1;
 }

@@ -42,6 +42,10 @@ int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, i
 // command starts in milliseconds instead of loading torch. Replaces the process; returns only
 // on failure.
 int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err);
+// The helper's environment: `environment` (a null-terminated array, as `environ`) with glibc's
+// transparent huge pages for large blocks switched on in GLIBC_TUNABLES, unless it already
+// sets glibc.malloc.hugetlb.
+std::vector<std::string> capture_helper_environment(char** environment);
 
 int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
