@@ -42,6 +42,7 @@ include(FlashmatTargets)  # after find_package(Torch): it builds the torch PCH
 set(FLASHMAT_DEFAULT_MODEL "${CMAKE_CURRENT_SOURCE_DIR}/models/default.safetensors"
     CACHE FILEPATH "Weights loaded when no --model is given")
 
+add_subdirectory(base)
 add_subdirectory(core)
 if(FLASHMAT_BUILD_SERVICE)
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)

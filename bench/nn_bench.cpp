@@ -13,10 +13,10 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
-#include "flashmat/inference.h"
-#include "flashmat/loss.h"
-#include "flashmat/network.h"
-#include "flashmat/synth.h"
+#include "flashmat/model/inference.h"
+#include "flashmat/train/loss.h"
+#include "flashmat/model/network.h"
+#include "flashmat/synth/synth.h"
 
 namespace flashmat {
 namespace {

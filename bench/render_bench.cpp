@@ -6,8 +6,8 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
-#include "flashmat/network.h"
-#include "flashmat/render.h"
+#include "flashmat/model/network.h"
+#include "flashmat/render/render.h"
 
 namespace {
 

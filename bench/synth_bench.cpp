@@ -12,8 +12,8 @@
 #include <thread>
 #include <vector>
 
-#include "flashmat/materials.h"
-#include "flashmat/synth.h"
+#include "flashmat/synth/materials.h"
+#include "flashmat/synth/synth.h"
 
 namespace {
 

@@ -25,7 +25,7 @@ foreach(name IN LISTS files)
   math(EXPR i "${i} + 1")
 endforeach()
 file(WRITE ${OUT} "// Generated from web/ by cmake/EmbedWebAssets.cmake; do not edit.
-#include \"web_assets.h\"
+#include \"http/web_assets.h\"
 
 namespace flashmat::server {
 namespace {

@@ -5,7 +5,8 @@ add_library(flashmat_warnings INTERFACE)
 target_compile_options(flashmat_warnings INTERFACE -Wall -Wextra)
 
 # flashmat_add_module(NAME DIR [TORCH] [DEPS ...] [DEFINES ...] [SYSTEM_INCLUDES ...]):
-# library flashmat_NAME from DIR/*.cpp, aliased flashmat::NAME, public headers in core/include.
+# library flashmat_NAME from DIR/*.cpp, aliased flashmat::NAME, public headers in
+# core/include/flashmat/NAME; every module links flashmat_base.
 function(flashmat_add_module name dir)
   cmake_parse_arguments(M "TORCH" "" "DEPS;DEFINES;SYSTEM_INCLUDES" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${dir}/*.cpp)
@@ -23,7 +24,7 @@ function(flashmat_add_module name dir)
   endif()
   target_include_directories(flashmat_${name} ${scope} ${PROJECT_SOURCE_DIR}/core/include)
   target_include_directories(flashmat_${name} SYSTEM ${scope} ${M_SYSTEM_INCLUDES})
-  target_link_libraries(flashmat_${name} ${scope} ${M_DEPS})
+  target_link_libraries(flashmat_${name} ${scope} flashmat_base ${M_DEPS})
   target_compile_definitions(flashmat_${name} ${scope} ${M_DEFINES})
   if(M_TORCH AND NOT srcs)
     target_link_libraries(flashmat_${name} INTERFACE ${TORCH_LIBRARIES})

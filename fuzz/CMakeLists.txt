@@ -26,7 +26,7 @@ set(root ${CMAKE_CURRENT_SOURCE_DIR}/..)
 set(sanitize -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 add_compile_options(-g -O1 ${sanitize} -fsanitize=fuzzer-no-link)
 add_link_options(${sanitize})
-include_directories(${root}/core/include ${root}/proto/include)
+include_directories(${root}/base/include ${root}/core/include ${root}/proto/include)
 
 file(GLOB photo_srcs ${root}/core/src/photo/*.cpp)
 add_executable(photo_fuzz photo_fuzz.cpp ${photo_srcs})
@@ -34,7 +34,7 @@ target_include_directories(photo_fuzz SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(photo_fuzz PRIVATE ${OpenCV_LIBS} PkgConfig::EXIF PkgConfig::HEIF JPEG::JPEG PNG::PNG
                       -fsanitize=fuzzer)
 
-add_executable(params_fuzz params_fuzz.cpp ${root}/proto/src/params.cpp)
+add_executable(params_fuzz params_fuzz.cpp ${root}/proto/src/params.cpp ${root}/proto/src/paths.cpp)
 target_link_libraries(params_fuzz PRIVATE nlohmann_json::nlohmann_json -fsanitize=fuzzer)
 
 add_executable(safetensors_fuzz safetensors_fuzz.cpp ${root}/core/src/model/safetensors.cpp)
@@ -42,7 +42,8 @@ target_link_libraries(safetensors_fuzz PRIVATE nlohmann_json::nlohmann_json -fsa
 
 find_package(Torch REQUIRED)
 add_executable(dataset_fuzz dataset_fuzz.cpp ${root}/core/src/maps/map_io.cpp
-               ${root}/core/src/maps/svbrdf.cpp)
+               ${root}/core/src/maps/svbrdf.cpp ${root}/core/src/photo/srgb.cpp
+               ${root}/core/src/photo/png_encode.cpp)
 target_include_directories(dataset_fuzz SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_compile_options(dataset_fuzz PRIVATE ${TORCH_CXX_FLAGS})
 target_link_libraries(dataset_fuzz PRIVATE ${TORCH_LIBRARIES} ${OpenCV_LIBS} -fsanitize=fuzzer)

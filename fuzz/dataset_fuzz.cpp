@@ -7,8 +7,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "flashmat/error.h"
-#include "flashmat/map_io.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"
 
 namespace {
 

@@ -5,7 +5,7 @@
 #include <utility>
 #include <vector>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 #include "flashmat/proto/api.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::vector<uint8_t> bytes(data, data + size);

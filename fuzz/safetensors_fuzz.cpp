@@ -3,8 +3,8 @@
 #include <cstdint>
 #include <string>
 
-#include "flashmat/error.h"
-#include "flashmat/safetensors.h"
+#include "flashmat/base/error.h"
+#include "flashmat/model/safetensors.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string bytes(reinterpret_cast<const char*>(data), size);

@@ -2,8 +2,8 @@
 # (de)serialisation, resource paths and problem types. proto/openapi.yaml documents the same
 # contract for everyone else; it is embedded in the library (the server serves it) and
 # tests/service checks that it agrees with the routes the server registers.
-# Depends only on nlohmann-json, the header-only core/include/flashmat/error.h and symmetries.h,
-# and OpenSSL's libcrypto (SHA-256 for content hashes, which the server and the client must
+# Depends only on nlohmann-json, flashmat_base (errors, symmetries, capture geometry) and
+# OpenSSL's libcrypto (SHA-256 for content hashes, which the server and the client must
 # compute alike).
 find_package(OpenSSL REQUIRED)
 file(GLOB proto_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
@@ -25,7 +25,6 @@ const std::string& openapi_yaml() {
 
 add_library(flashmat_proto STATIC ${proto_srcs} ${CMAKE_CURRENT_BINARY_DIR}/openapi_embed.cpp)
 add_library(flashmat::proto ALIAS flashmat_proto)
-target_include_directories(flashmat_proto PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-                           ${PROJECT_SOURCE_DIR}/core/include)
-target_link_libraries(flashmat_proto PUBLIC nlohmann_json::nlohmann_json
+target_include_directories(flashmat_proto PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(flashmat_proto PUBLIC flashmat_base nlohmann_json::nlohmann_json
                       PRIVATE OpenSSL::Crypto flashmat_warnings)

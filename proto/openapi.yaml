@@ -289,7 +289,7 @@ paths:
         `glb`: glTF 2.0 binary, one square plane 1 m wide facing +Z with the material
         (metallic-roughness with KHR_materials_specular for the dielectric specular), every
         texture embedded as PNG. A texel is read as metal when its specular is bright and its
-        diffuse dark (core/include/flashmat/export.h states the rule); dielectrics keep F0
+        diffuse dark (core/include/flashmat/export/export.h states the rule); dielectrics keep F0
         through the specular extension. Validated by the Khronos glTF validator in the tests.
 
         The PNG sets come as a zip (ID-FORMAT.zip), named after the capture's `name` (else its

@@ -1,7 +1,14 @@
 # The capture service.
-#   flashmat_service       everything but main: HTTP routes, SQLite store, job queue and workers,
-#                          metrics, the engine interface and the fake engines (torch-free, so the
-#                          service tests build and link fast).
+#   flashmat_service       everything but main (torch-free, so the service tests build and link
+#                          fast), in folders of src/ with private headers:
+#                            http/    the routes, the router, refusals, CORS, the output cache
+#                            store/   the capture store: SQLite and PostgreSQL, API keys, schemas
+#                            engine/  the engine interface's helpers and the fake engines
+#                            jobs/    the job queue and the inference workers
+#                          and at src/ itself what several folders use (crypto, metrics,
+#                          options). Public (include/): service, options, engines, log.
+#                          The dependencies run http -> jobs -> store, engine; never engine ->
+#                          store.
 #   flashmat_engine_torch  the real engine over flashmat::Predictor and flashmat::render; the only
 #                          server code that sees torch. Built unless FLASHMAT_TORCH_ENGINE=OFF.
 #   flashmat-server        main: flags, `keys` subcommands, signals.
@@ -9,7 +16,7 @@ find_package(OpenSSL REQUIRED)  # SHA-256 and random tokens (cpp-httplib links i
 find_package(ZLIB REQUIRED)     # CRC-32 for maps.zip
 pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)  # the PostgreSQL store (libpq-dev)
 
-file(GLOB service_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+file(GLOB_RECURSE service_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 # The web app (web/) compiled into the server: regenerated whenever one of its files changes.
 file(GLOB web_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/web/*)
 add_custom_command(
@@ -34,6 +41,7 @@ if(build_torch_engine)
   add_library(flashmat_engine_torch STATIC ${CMAKE_CURRENT_SOURCE_DIR}/torch/torch_engine.cpp)
   target_link_libraries(flashmat_engine_torch PUBLIC flashmat_service flashmat::model flashmat::render
                         PRIVATE flashmat_warnings)
+  target_include_directories(flashmat_engine_torch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   flashmat_use_torch_pch(flashmat_engine_torch)
   target_compile_definitions(flashmat_engine_torch PUBLIC FLASHMAT_HAS_TORCH_ENGINE=1)
   set(FLASHMAT_TORCH_ENGINE_TARGET flashmat_engine_torch PARENT_SCOPE)
@@ -45,6 +53,7 @@ endif()
 
 add_executable(flashmat-server ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat-server PRIVATE flashmat_service ${engine_lib} flashmat_warnings)
+target_include_directories(flashmat-server PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)  # keys: the store
 flashmat_stamp_version(flashmat-server)
 
 # The service tests spawn flashmat-server and flashmat; make `--target test_service` build them.

@@ -12,13 +12,13 @@
 #include <iostream>
 #include <thread>
 
-#include "flashmat/error.h"
-#include "flashmat/server/crypto.h"
+#include "crypto.h"  // server/src: the `keys` subcommands work on the store directly
+#include "flashmat/base/error.h"
 #include "flashmat/server/fake_engine.h"
 #include "flashmat/server/options.h"
 #include "flashmat/server/service.h"
-#include "flashmat/server/store.h"
 #include "flashmat/server/torch_engine.h"
+#include "store/store.h"
 
 namespace fs = flashmat::server;
 

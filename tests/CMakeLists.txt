@@ -1,3 +1,4 @@
+flashmat_add_test(base ${CMAKE_CURRENT_SOURCE_DIR}/base flashmat::base)
 flashmat_add_test(photo ${CMAKE_CURRENT_SOURCE_DIR}/photo flashmat::photo)
 flashmat_add_test(export ${CMAKE_CURRENT_SOURCE_DIR}/export flashmat::export)
 flashmat_add_test(maps ${CMAKE_CURRENT_SOURCE_DIR}/maps TORCH flashmat::maps)

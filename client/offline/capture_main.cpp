@@ -11,12 +11,12 @@
 #include "flashmat/capture/capture.h"
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/cli.h"
-#include "flashmat/error.h"
-#include "flashmat/export.h"
-#include "flashmat/inference.h"
-#include "flashmat/map_io.h"
-#include "flashmat/relief.h"
-#include "flashmat/svbrdf.h"  // to_unit_interval
+#include "flashmat/base/error.h"
+#include "flashmat/export/export.h"
+#include "flashmat/model/inference.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/export/relief.h"
+#include "flashmat/maps/svbrdf.h"  // to_unit_interval
 
 namespace flashmat::client {
 namespace {

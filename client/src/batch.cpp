@@ -6,7 +6,7 @@
 #include <mutex>
 #include <thread>
 
-#include "flashmat/client/progress_bar.h"
+#include "flashmat/base/progress.h"
 
 namespace flashmat::client {
 namespace {
@@ -117,7 +117,10 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
   BatchReport report;
   report.total = static_cast<int>(files.size());
   std::mutex report_mutex;
-  ProgressBar bar(report.total, progress, "batch", o.progress_interactive);
+  ProgressBar::Options bar_options{"batch", "photos"};
+  bar_options.interactive = o.progress_interactive;
+  bar_options.count_failures = true;
+  ProgressBar bar(report.total, progress, bar_options);
   std::atomic<size_t> next{0};
 
   auto process = [&](ApiClient& api, size_t i) {
@@ -201,7 +204,7 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
           ++report.done;
         }
       }
-      bar.advance(!error.empty());
+      bar.add(1, error.empty() ? 0 : 1);
     }
   };
   std::vector<std::thread> threads;

@@ -12,7 +12,7 @@
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/batch.h"
 #include "flashmat/client/loadtest.h"
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat::client {
 namespace {

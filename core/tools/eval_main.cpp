@@ -11,11 +11,11 @@
 #include <torch/torch.h>
 
 #include "cli_args.h"
-#include "flashmat/capture_geometry.h"
-#include "flashmat/error.h"
-#include "flashmat/eval.h"
-#include "flashmat/train.h"
-#include "flashmat/weights.h"
+#include "flashmat/base/capture_geometry.h"
+#include "flashmat/base/error.h"
+#include "flashmat/train/eval.h"
+#include "flashmat/train/train.h"
+#include "flashmat/model/weights.h"
 
 using namespace flashmat;
 

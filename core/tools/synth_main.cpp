@@ -20,11 +20,11 @@
 #include <vector>
 
 #include "cli_args.h"
-#include "flashmat/error.h"
-#include "flashmat/map_io.h"
-#include "flashmat/materials.h"
-#include "flashmat/progress.h"
-#include "flashmat/synth.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/synth/materials.h"
+#include "flashmat/base/progress.h"
+#include "flashmat/synth/synth.h"
 
 namespace fs = std::filesystem;
 using namespace flashmat;

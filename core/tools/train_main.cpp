@@ -8,9 +8,9 @@
 #include <string>
 
 #include "cli_args.h"
-#include "flashmat/error.h"
-#include "flashmat/materials.h"
-#include "flashmat/train.h"
+#include "flashmat/base/error.h"
+#include "flashmat/synth/materials.h"
+#include "flashmat/train/train.h"
 
 using namespace flashmat;
 

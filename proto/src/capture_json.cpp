@@ -5,7 +5,7 @@
 #include <ctime>
 #include <string>
 
-#include "flashmat/capture_geometry.h"
+#include "flashmat/base/capture_geometry.h"
 #include "flashmat/proto/api.h"
 
 namespace flashmat::proto {

@@ -5,27 +5,16 @@
 #include <cstdlib>
 #include <set>
 
-#include "flashmat/capture_geometry.h"
-#include "flashmat/error.h"
+#include "flashmat/base/capture_geometry.h"
+#include "flashmat/base/error.h"
 #include "flashmat/proto/api.h"
-#include "flashmat/symmetries.h"
+#include "flashmat/base/symmetries.h"
 
 namespace flashmat::proto {
 namespace {
 
-// A user's text as it may appear in an error: printable ASCII only (the detail must be valid
-// UTF-8 JSON) and short (a 5 kB value is not echoed back).
-std::string quoted(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    if (out.size() >= 64) return out + "...";
-    out += (c >= 0x20 && c < 0x7f) ? c : '?';
-  }
-  return out;
-}
-
 [[noreturn]] void bad(const std::string& name, const std::string& why) {
-  throw Error(ErrorCode::kInvalidArgument, "parameter '" + quoted(name) + "' " + why);
+  throw Error(ErrorCode::kInvalidArgument, "parameter '" + printable(name) + "' " + why);
 }
 
 // Plain decimal notation only: strtod alone also takes hex ("0x100" is 256), "inf" and "nan".
@@ -59,16 +48,16 @@ double parse_number(const std::string& name, const std::string& text, double lo,
   if (!is_decimal(text, integer))
     bad(name,
         std::string(integer ? "must be a whole number in decimal digits" : "must be a number") +
-            ", got '" + quoted(text) + "'");
+            ", got '" + printable(text) + "'");
   char* end = nullptr;
   errno = 0;
   double v = std::strtod(text.c_str(), &end);
   if (errno != 0 || end != text.c_str() + text.size() || !std::isfinite(v))
-    bad(name, "must be a number, got '" + quoted(text) + "'");
+    bad(name, "must be a number, got '" + printable(text) + "'");
   if (v < lo || v > hi) {
     char range[64];
     std::snprintf(range, sizeof range, "between %g and %g", lo, hi);
-    bad(name, std::string("must be ") + range + ", got '" + quoted(text) + "'");
+    bad(name, std::string("must be ") + range + ", got '" + printable(text) + "'");
   }
   return v;
 }
@@ -153,18 +142,18 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
       else if (value == "false" || value == "0")
         flag = false;
       else
-        bad(name, "must be true or false, got '" + quoted(value) + "'");
+        bad(name, "must be true or false, got '" + printable(value) + "'");
     } else if (name == "resolution") {
       double r = parse_number(name, value, kResolutionStep, 1 << 14, true);
       if (r != std::floor(r) || static_cast<int>(r) % kResolutionStep != 0 ||
           static_cast<int>(r) > max_resolution)
         bad(name, "must be a multiple of " + std::to_string(kResolutionStep) + " up to " +
-                      std::to_string(max_resolution) + ", got '" + quoted(value) + "'");
+                      std::to_string(max_resolution) + ", got '" + printable(value) + "'");
       p.resolution = static_cast<int>(r);
     } else if (name == "symmetries") {
       const double n = parse_number(name, value, 1, 8, true);
       if (n != std::floor(n) || !valid_symmetries(static_cast<int>(n)))
-        bad(name, "must be 1, 2, 4 or 8, got '" + quoted(value) + "'");
+        bad(name, "must be 1, 2, 4 or 8, got '" + printable(value) + "'");
       p.symmetries = static_cast<int>(n);
     } else if (name == "name") {
       if (value.empty() || value.size() > kMaxCaptureNameBytes)

@@ -1,7 +1,7 @@
 // Resource paths, capture ids and problem types: names both sides must spell the same way.
 #include "flashmat/proto/api.h"
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat::proto {
 
@@ -103,6 +103,15 @@ constexpr const char* kProblemPrefix = "urn:flashmat:problem:";
 }
 
 std::string problem_type(const std::string& slug) { return kProblemPrefix + slug; }
+
+std::string printable(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (out.size() >= 64) return out + "...";
+    out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  }
+  return out;
+}
 
 std::string problem_slug(const std::string& type) {
   const std::string prefix = kProblemPrefix;

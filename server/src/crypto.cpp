@@ -1,4 +1,4 @@
-#include "flashmat/server/crypto.h"
+#include "crypto.h"
 
 #include <openssl/crypto.h>
 #include <openssl/rand.h>

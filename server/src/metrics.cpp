@@ -1,4 +1,4 @@
-#include "flashmat/server/metrics.h"
+#include "metrics.h"
 
 #include <algorithm>
 #include <cstdio>

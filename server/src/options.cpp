@@ -5,7 +5,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
-#include "cors.h"
+#include "http/cors.h"
 
 namespace flashmat::server {
 namespace {

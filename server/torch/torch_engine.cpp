@@ -6,11 +6,11 @@
 #include <cstring>
 #include <optional>
 
-#include "flashmat/error.h"
-#include "flashmat/inference.h"
-#include "flashmat/map_io.h"
-#include "flashmat/render.h"
-#include "flashmat/server/map_planes.h"
+#include "flashmat/base/error.h"
+#include "flashmat/model/inference.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/render/render.h"
+#include "engine/map_planes.h"
 
 namespace flashmat::server {
 namespace {
@@ -45,7 +45,7 @@ std::vector<uint8_t> radiance_png(const at::Tensor& radiance) {
 
 at::Tensor render_request(const Svbrdf& maps, const RenderRequest& r) {
   auto opts = maps.diffuse.options();
-  double intensity = r.intensity >= 0 ? r.intensity : render_default_intensity(r.light);
+  double intensity = light_intensity(r);
   Light light;
   light.emitter.kind = Emitter::Kind::kPoint;
   light.emitter.where = at::tensor({r.light[0], r.light[1], r.light[2]}, opts).view({1, 3});

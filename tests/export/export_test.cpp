@@ -10,9 +10,9 @@
 #include <filesystem>
 #include <fstream>
 
-#include "flashmat/error.h"
-#include "flashmat/export.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/error.h"
+#include "flashmat/export/export.h"
+#include "flashmat/photo/photo.h"
 #include "gltf_validator.h"
 
 namespace flashmat {

@@ -14,9 +14,9 @@
 #include <regex>
 #include <unistd.h>
 
-#include "flashmat/error.h"
-#include "flashmat/export.h"
-#include "flashmat/relief.h"
+#include "flashmat/base/error.h"
+#include "flashmat/export/export.h"
+#include "flashmat/export/relief.h"
 
 namespace flashmat {
 namespace {

@@ -8,8 +8,8 @@
 #include <cstring>
 #include <random>
 
-#include "flashmat/error.h"
-#include "flashmat/relief.h"
+#include "flashmat/base/error.h"
+#include "flashmat/export/relief.h"
 
 namespace flashmat {
 namespace {

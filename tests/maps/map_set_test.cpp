@@ -3,7 +3,7 @@
 
 #include <fstream>
 
-#include "flashmat/map_io.h"
+#include "flashmat/maps/map_io.h"
 #include "maps_test_util.h"
 
 namespace flashmat {

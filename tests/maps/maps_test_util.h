@@ -10,8 +10,8 @@
 #include <optional>
 #include <string>
 
-#include "flashmat/error.h"
-#include "flashmat/svbrdf.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/svbrdf.h"
 
 namespace flashmat::test {
 

@@ -5,7 +5,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
-#include "flashmat/map_io.h"
+#include "flashmat/maps/map_io.h"
 #include "maps_test_util.h"
 
 namespace flashmat {

@@ -7,9 +7,9 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/eval.h"
-#include "flashmat/train.h"
+#include "flashmat/base/error.h"
+#include "flashmat/train/eval.h"
+#include "flashmat/train/train.h"
 
 namespace flashmat {
 namespace {

@@ -7,10 +7,10 @@
 #include <torch/torch.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/inference.h"
-#include "flashmat/synth.h"
-#include "flashmat/weights.h"
+#include "flashmat/base/error.h"
+#include "flashmat/model/inference.h"
+#include "flashmat/synth/synth.h"
+#include "flashmat/model/weights.h"
 
 namespace flashmat {
 namespace {

@@ -4,9 +4,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "flashmat/error.h"
-#include "flashmat/loss.h"
-#include "flashmat/synth.h"
+#include "flashmat/base/error.h"
+#include "flashmat/train/loss.h"
+#include "flashmat/synth/synth.h"
 
 namespace flashmat {
 namespace {

@@ -2,8 +2,8 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "flashmat/error.h"
-#include "flashmat/network.h"
+#include "flashmat/base/error.h"
+#include "flashmat/model/network.h"
 
 namespace flashmat {
 namespace {

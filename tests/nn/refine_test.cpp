@@ -3,9 +3,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "flashmat/error.h"
-#include "flashmat/refine.h"
-#include "flashmat/render.h"
+#include "flashmat/base/error.h"
+#include "flashmat/refine/refine.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat {
 namespace {

@@ -8,10 +8,10 @@
 #include <torch/torch.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/map_io.h"
-#include "flashmat/train.h"
-#include "flashmat/weights.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/train/train.h"
+#include "flashmat/model/weights.h"
 
 namespace flashmat {
 namespace {

@@ -3,9 +3,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "flashmat/error.h"
-#include "flashmat/render.h"
-#include "flashmat/upsample.h"
+#include "flashmat/base/error.h"
+#include "flashmat/render/render.h"
+#include "flashmat/refine/upsample.h"
 
 namespace flashmat {
 namespace {

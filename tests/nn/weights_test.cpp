@@ -7,8 +7,8 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "flashmat/error.h"
-#include "flashmat/weights.h"
+#include "flashmat/base/error.h"
+#include "flashmat/model/weights.h"
 
 namespace flashmat {
 namespace {

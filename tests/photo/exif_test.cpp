@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "flashmat/photo.h"
+#include "flashmat/photo/photo.h"
 #include "photo_test_images.h"
 
 namespace flashmat {

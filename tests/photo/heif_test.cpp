@@ -8,8 +8,8 @@
 #include <iterator>
 #include <opencv2/imgproc.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 #include "heic_encode.h"
 #include "photo_test_images.h"
 

@@ -5,8 +5,8 @@
 #include <cstdio>
 #include <functional>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 #include "photo_test_images.h"
 
 namespace flashmat {

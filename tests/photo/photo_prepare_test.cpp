@@ -4,9 +4,9 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
-#include "flashmat/capture_geometry.h"
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/capture_geometry.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 #include "photo_test_images.h"
 
 namespace flashmat {

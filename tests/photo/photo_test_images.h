@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat::test {
 

@@ -2,8 +2,8 @@
 
 #include <cmath>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 
 namespace flashmat {
 namespace {

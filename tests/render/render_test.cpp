@@ -4,9 +4,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "flashmat/error.h"
-#include "flashmat/ggx.h"
-#include "flashmat/render.h"
+#include "flashmat/base/error.h"
+#include "flashmat/render/ggx.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat {
 namespace {

@@ -2,7 +2,7 @@
 // download, list, delete, ETags, idempotency, deduplication.
 #include <sstream>
 
-#include "flashmat/relief.h"
+#include "flashmat/export/relief.h"
 
 #include "../export/gltf_validator.h"
 #include "../photo/heic_encode.h"

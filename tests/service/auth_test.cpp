@@ -1,6 +1,6 @@
 // API keys: missing or wrong keys get 401, captures are private to their key's tenant, and a
 // server without keys refuses to listen beyond loopback.
-#include "flashmat/server/crypto.h"
+#include "crypto.h"
 #include "test_support.h"
 
 namespace flashmat::test {

@@ -6,7 +6,7 @@
 #include <iostream>
 #include <memory>
 
-#include "flashmat/photo.h"  // srgb_to_linear
+#include "flashmat/photo/photo.h"  // srgb_to_linear
 #include "test_support.h"
 
 namespace flashmat::test {

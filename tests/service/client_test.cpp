@@ -5,8 +5,8 @@
 #include <set>
 
 #include "flashmat/client/cli.h"
-#include "flashmat/server/crypto.h"
-#include "flashmat/relief.h"
+#include "crypto.h"
+#include "flashmat/export/relief.h"
 #include "test_support.h"
 
 namespace flashmat::test {

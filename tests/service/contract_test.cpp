@@ -6,8 +6,8 @@
 #include <set>
 #include <sstream>
 
-#include "flashmat/error.h"
-#include "flashmat/server/problem.h"
+#include "flashmat/base/error.h"
+#include "http/problem.h"
 #include "test_support.h"
 
 namespace flashmat::test {

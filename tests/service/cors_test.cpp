@@ -3,7 +3,7 @@
 // page may send, other origins left without the headers a browser needs.
 #include <gtest/gtest.h>
 
-#include "cors.h"
+#include "http/cors.h"
 #include "test_support.h"
 
 namespace flashmat::test {

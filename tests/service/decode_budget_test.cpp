@@ -4,7 +4,7 @@
 
 #include <thread>
 
-#include "decode_budget.h"
+#include "http/decode_budget.h"
 #include "test_support.h"
 
 namespace flashmat::test {

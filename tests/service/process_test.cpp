@@ -1,6 +1,6 @@
 // The real flashmat-server binary as a child process: kill -9 mid-capture and restart, SIGTERM
 // drains, and the real (untrained) network end to end when this build has it.
-#include "flashmat/server/store.h"
+#include "store/store.h"
 #include "test_support.h"
 
 namespace flashmat::test {

@@ -9,7 +9,7 @@
 #include <memory>
 #include <thread>
 
-#include "connection_guard.h"
+#include "http/connection_guard.h"
 #include "test_support.h"
 
 namespace flashmat::test {

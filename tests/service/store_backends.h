@@ -6,7 +6,7 @@
 #include <memory>
 #include <string>
 
-#include "flashmat/server/store.h"
+#include "store/store.h"
 
 namespace flashmat::test {
 

@@ -4,7 +4,7 @@
 #include <set>
 #include <thread>
 
-#include "flashmat/server/crypto.h"
+#include "crypto.h"
 #include "store_backends.h"
 #include "test_support.h"
 

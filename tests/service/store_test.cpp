@@ -2,11 +2,11 @@
 // small codecs the service stores. The store contract itself: store_suite_test.cpp.
 #include <sqlite3.h>
 
-#include "flashmat/server/crypto.h"
-#include "flashmat/server/map_planes.h"
-#include "flashmat/server/metrics.h"
-#include "flashmat/server/zip_writer.h"
-#include "sqlite_store.h"
+#include "crypto.h"
+#include "engine/map_planes.h"
+#include "metrics.h"
+#include "http/zip_writer.h"
+#include "store/sqlite_store.h"
 #include "test_support.h"
 
 namespace flashmat::test {

@@ -1,10 +1,10 @@
 // Material generators: registry, parameters, determinism, and physically plausible values.
-#include "flashmat/materials.h"
+#include "flashmat/synth/materials.h"
 
 #include <gtest/gtest.h>
 
-#include "flashmat/error.h"
-#include "flashmat/synth.h"
+#include "flashmat/base/error.h"
+#include "flashmat/synth/synth.h"
 
 namespace flashmat {
 namespace {

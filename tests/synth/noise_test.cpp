@@ -1,10 +1,10 @@
 // Noise and pattern primitives: statistics, determinism, geometry of the patterns.
-#include "flashmat/noise.h"
+#include "flashmat/synth/noise.h"
 
 #include <gtest/gtest.h>
 
-#include "flashmat/error.h"
-#include "flashmat/synth.h"
+#include "flashmat/base/error.h"
+#include "flashmat/synth/synth.h"
 
 namespace flashmat::noise {
 namespace {

@@ -1,11 +1,11 @@
 // Synthetic batches: configuration checks, determinism, LDR photos, orientation transforms.
-#include "flashmat/synth.h"
+#include "flashmat/synth/synth.h"
 
 #include <gtest/gtest.h>
 
-#include "flashmat/error.h"
-#include "flashmat/map_io.h"
-#include "flashmat/render.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat {
 namespace {

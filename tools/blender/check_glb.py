@@ -5,7 +5,7 @@
 #   blender -b --factory-startup --python-exit-code 3 -P tools/blender/check_glb.py -- \
 #       IN.glb OUT.png [RESOLUTION] [SAMPLES]
 #
-# The scene is the capture's (core/include/flashmat/render.h, FlashGeometry): a camera on the
+# The scene is the capture's (core/include/flashmat/render/render.h, FlashGeometry): a camera on the
 # plane's axis with a 50 degree field of view that just covers the plane, and a point light at
 # the lens. The light's power is calibrated the way core defines the flash: a white Lambertian
 # plane in its place renders 1.0 at the centre. OUT.png is 8-bit sRGB (view transform

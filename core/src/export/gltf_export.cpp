@@ -6,9 +6,9 @@
 #include <algorithm>
 #include <cstring>
 
-#include "flashmat/error.h"
-#include "flashmat/export.h"
-#include "flashmat/photo.h"  // srgb_to_linear, linear_to_srgb
+#include "flashmat/base/error.h"
+#include "flashmat/export/export.h"
+#include "flashmat/photo/photo.h"  // srgb_to_linear, linear_to_srgb
 #include "metal_rough.h"
 
 namespace flashmat {

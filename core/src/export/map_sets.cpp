@@ -6,9 +6,9 @@
 #include <cstdio>
 #include <string>
 
-#include "flashmat/error.h"
-#include "flashmat/export.h"
-#include "flashmat/relief.h"
+#include "flashmat/base/error.h"
+#include "flashmat/export/export.h"
+#include "flashmat/export/relief.h"
 #include "metal_rough.h"
 
 namespace flashmat {
@@ -42,7 +42,7 @@ std::string mtlx_document(const std::string& n, double specular_weight) {
   char weight[32];
   std::snprintf(weight, sizeof weight, "%.6g", specular_weight);
   return "<?xml version=\"1.0\"?>\n"
-         "<!-- flashmat capture " + n + ": a MaterialX standard_surface (see flashmat/export.h) -->\n"
+         "<!-- flashmat capture " + n + ": a MaterialX standard_surface (see flashmat/export/export.h) -->\n"
          "<materialx version=\"1.38\" colorspace=\"lin_rec709\">\n"
          "  <nodegraph name=\"" + ng + "\">\n" +
          image("base_color_image", "color3", "base_color.png", "srgb_texture") +

@@ -7,8 +7,8 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"  // srgb_to_linear, linear_to_srgb
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"  // srgb_to_linear, linear_to_srgb
 
 namespace flashmat {
 namespace {

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "flashmat/export.h"
+#include "flashmat/export/export.h"
 
 namespace flashmat::export_detail {
 

@@ -1,5 +1,5 @@
 // Height, ambient occlusion and seamless tiling; see relief.h for the methods.
-#include "flashmat/relief.h"
+#include "flashmat/export/relief.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,7 +11,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 #include "metal_rough.h"
 
 namespace flashmat {

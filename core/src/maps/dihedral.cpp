@@ -1,9 +1,9 @@
 // Quarter turns and mirror images of maps and photos; see dihedral.h.
-#include "flashmat/dihedral.h"
+#include "flashmat/maps/dihedral.h"
 
 #include <tuple>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat {
 

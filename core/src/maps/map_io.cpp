@@ -1,7 +1,5 @@
 // PNG, map-set and dataset I/O (see map_io.h for the storage conventions).
-#include "flashmat/map_io.h"
-
-#include <ATen/Parallel.h>
+#include "flashmat/maps/map_io.h"
 
 #include <algorithm>
 #include <cctype>
@@ -13,10 +11,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <system_error>
-#include <type_traits>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"  // linear_to_srgb(float)
+#include "flashmat/base/error.h"
+#include "flashmat/photo/png_encode.h"
 
 namespace flashmat {
 
@@ -156,36 +153,10 @@ namespace {
 
 // [C,H,W] in [0,1] -> an 8- or 16-bit OpenCV image (BGR for colour), optionally sRGB-encoded.
 cv::Mat quantise(const at::Tensor& image, bool srgb, int bit_depth) {
-  // One pass over the texels, rows in parallel: at 2048 px a chain of tensor ops (sRGB, clamp,
-  // flip, permute) allocates a full-size temporary per step.
   const at::Tensor t = image.detach().to(at::kCPU, at::kFloat).contiguous();
-  const int channels = static_cast<int>(t.size(0)), height = static_cast<int>(t.size(1)),
-            width = static_cast<int>(t.size(2));
-  const float* src = t.data_ptr<float>();
-  const size_t plane = size_t(height) * width;
-  const float scale = bit_depth == 8 ? 255.0f : 65535.0f;
-  cv::Mat out(height, width, CV_MAKETYPE(bit_depth == 8 ? CV_8U : CV_16U, channels));
-  at::parallel_for(0, height, 16, [&](int64_t y0, int64_t y1) {
-    for (int64_t y = y0; y < y1; ++y) {
-      for (int c = 0; c < channels; ++c) {
-        const float* row = src + size_t(c) * plane + size_t(y) * width;
-        const int slot = channels == 3 ? 2 - c : c;  // OpenCV wants BGR
-        auto put = [&](auto* dst) {
-          for (int x = 0; x < width; ++x) {
-            float v = std::isnan(row[x]) ? 0.0f : std::clamp(row[x], 0.0f, 1.0f);
-            if (srgb) v = linear_to_srgb(v);
-            dst[size_t(x) * channels + slot] =
-                static_cast<std::remove_pointer_t<decltype(dst)>>(std::lrint(v * scale));
-          }
-        };
-        if (bit_depth == 8)
-          put(out.ptr<uint8_t>(static_cast<int>(y)));
-        else
-          put(out.ptr<uint16_t>(static_cast<int>(y)));
-      }
-    }
-  });
-  return out;
+  return quantise_image(FloatImage::planar(t.data_ptr<float>(), static_cast<int>(t.size(0)),
+                                           static_cast<int>(t.size(1)), static_cast<int>(t.size(2))),
+                        srgb, bit_depth);
 }
 
 std::vector<uint8_t> encode_as(const cv::Mat& image, const char* ext, const std::vector<int>& params,

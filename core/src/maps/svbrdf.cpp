@@ -1,10 +1,10 @@
 // SVBRDF container helpers and the network's 9-channel encoding (see svbrdf.h).
-#include "flashmat/svbrdf.h"
+#include "flashmat/maps/svbrdf.h"
 
 #include <cmath>
 #include <string>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat {
 namespace {

@@ -1,15 +1,15 @@
 // Predictor over a loaded UNet; see inference.h.
-#include "flashmat/inference.h"
+#include "flashmat/model/inference.h"
 
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
 
-#include "flashmat/dihedral.h"
-#include "flashmat/error.h"
-#include "flashmat/network.h"
-#include "flashmat/upsample.h"
-#include "flashmat/weights.h"
+#include "flashmat/maps/dihedral.h"
+#include "flashmat/base/error.h"
+#include "flashmat/model/network.h"
+#include "flashmat/refine/upsample.h"
+#include "flashmat/model/weights.h"
 
 namespace flashmat {
 namespace {

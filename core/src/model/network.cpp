@@ -1,5 +1,5 @@
 // The U-Net with a global-features track; see network.h for the layer list.
-#include "flashmat/network.h"
+#include "flashmat/model/network.h"
 
 #include <malloc.h>
 
@@ -11,7 +11,7 @@
 #include <ATen/autocast_mode.h>
 #include <nlohmann/json.hpp>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat {
 namespace F = torch::nn::functional;

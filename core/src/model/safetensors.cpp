@@ -1,5 +1,5 @@
 // The safetensors header and layout checks; see safetensors.h. No torch here.
-#include "flashmat/safetensors.h"
+#include "flashmat/model/safetensors.h"
 
 #include <algorithm>
 #include <cctype>
@@ -7,7 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat {
 namespace {

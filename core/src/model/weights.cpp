@@ -1,5 +1,5 @@
 // safetensors reading and writing, and model files; see weights.h.
-#include "flashmat/weights.h"
+#include "flashmat/model/weights.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -10,7 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
               "safetensors data is little-endian; this code copies host bytes");

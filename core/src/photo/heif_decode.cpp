@@ -11,7 +11,7 @@
 #include <opencv2/imgproc.hpp>
 #include <string>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 #include "photo_internal.h"
 
 namespace flashmat::photo_detail {

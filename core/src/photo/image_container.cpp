@@ -3,8 +3,8 @@
 // and a declared size must be checked before any decoder allocates for it.
 #include <cstring>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 #include "photo_internal.h"
 
 namespace flashmat::photo_detail {

@@ -8,7 +8,7 @@
 #include <jerror.h>
 #include <jpeglib.h>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 #include "photo_internal.h"
 
 namespace flashmat::photo_detail {

@@ -4,8 +4,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 #include "photo_internal.h"
 
 namespace flashmat::photo_detail {

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <string>
 
-#include "flashmat/capture_geometry.h"
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/capture_geometry.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 #include "photo_internal.h"
 
 namespace flashmat {

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
-#include "flashmat/photo.h"
+#include "flashmat/photo/photo.h"
 #include "photo_internal.h"
 
 namespace flashmat::photo_detail {

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 #include "photo_internal.h"
 
 namespace flashmat::photo_detail {

@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "flashmat/capture_geometry.h"
-#include "flashmat/error.h"
-#include "flashmat/photo.h"
+#include "flashmat/base/capture_geometry.h"
+#include "flashmat/base/error.h"
+#include "flashmat/photo/photo.h"
 
 namespace flashmat {
 

@@ -1,5 +1,5 @@
 // Capture-time refinement; see refine.h for the method.
-#include "flashmat/refine.h"
+#include "flashmat/refine/refine.h"
 
 #include <algorithm>
 #include <chrono>
@@ -7,10 +7,10 @@
 #include <limits>
 #include <vector>
 
-#include "flashmat/capture_geometry.h"  // kMaxFlashOffset
-#include "flashmat/error.h"
-#include "flashmat/map_io.h"  // luminance
-#include "flashmat/render.h"
+#include "flashmat/base/capture_geometry.h"  // kMaxFlashOffset
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"  // luminance
+#include "flashmat/render/render.h"
 #include "gaussian.h"
 
 namespace flashmat {

@@ -1,5 +1,5 @@
 // Photo-guided upsampling of the network's maps; see upsample.h.
-#include "flashmat/upsample.h"
+#include "flashmat/refine/upsample.h"
 
 #include <ATen/Parallel.h>
 
@@ -7,9 +7,9 @@
 #include <cmath>
 #include <string>
 
-#include "flashmat/error.h"
-#include "flashmat/map_io.h"  // luminance
-#include "flashmat/render.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"  // luminance
+#include "flashmat/render/render.h"
 #include "gaussian.h"
 
 namespace flashmat {

@@ -1,9 +1,9 @@
 // GGX microfacet terms as in the paper's code; see ggx.h for the formulas.
-#include "flashmat/ggx.h"
+#include "flashmat/render/ggx.h"
 
 #include <cmath>
 
-#include "flashmat/svbrdf.h"
+#include "flashmat/maps/svbrdf.h"
 
 namespace flashmat::ggx {
 

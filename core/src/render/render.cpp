@@ -1,10 +1,10 @@
 // The differentiable renderer over the material plane; see render.h for the geometry.
-#include "flashmat/render.h"
+#include "flashmat/render/render.h"
 
 #include <cmath>
 
-#include "flashmat/error.h"
-#include "flashmat/ggx.h"
+#include "flashmat/base/error.h"
+#include "flashmat/render/ggx.h"
 #include "render_fused.h"
 
 namespace flashmat {
@@ -63,8 +63,7 @@ double FlashGeometry::camera_distance() const { return camera_distance_for_fov(f
 double FlashGeometry::flash_intensity() const {
   if (intensity >= 0) return intensity;
   // White Lambertian texel straight under the flash: (1/pi) * I / d^2 = 1  =>  I = pi d^2.
-  const double d = camera_distance();
-  return M_PI * d * d;
+  return centre_lit_intensity(0, 0, camera_distance());
 }
 
 Camera FlashGeometry::camera(int64_t batch, const at::TensorOptions& options) const {

@@ -1,8 +1,8 @@
 // Private to the render module: the fused CPU path of `render` (forward and backward kernels).
 #pragma once
 
-#include "flashmat/ggx.h"
-#include "flashmat/render.h"
+#include "flashmat/render/ggx.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat::detail {
 

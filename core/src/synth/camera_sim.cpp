@@ -4,10 +4,10 @@
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
-#include "flashmat/error.h"
-#include "flashmat/map_io.h"
-#include "flashmat/render.h"
-#include "flashmat/synth.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/render/render.h"
+#include "flashmat/synth/synth.h"
 
 namespace flashmat {
 namespace {

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "flashmat/materials.h"
-#include "flashmat/noise.h"
+#include "flashmat/synth/materials.h"
+#include "flashmat/synth/noise.h"
 
 namespace flashmat::kit {
 

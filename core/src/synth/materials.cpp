@@ -1,11 +1,11 @@
 // Generator base class, registry, mixing, and the private kit the class generators share.
-#include "flashmat/materials.h"
+#include "flashmat/synth/materials.h"
 
 #include <algorithm>
 #include <cmath>
 #include <sstream>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 #include "material_kit.h"
 
 namespace flashmat {

@@ -1,12 +1,12 @@
 // Noise and pattern primitives; see noise.h for the contracts.
-#include "flashmat/noise.h"
+#include "flashmat/synth/noise.h"
 
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat::noise {
 namespace {

@@ -1,5 +1,5 @@
 // Synthetic batches: class draws, generation grouped by class, mixing, orientation, photos.
-#include "flashmat/synth.h"
+#include "flashmat/synth/synth.h"
 
 #include <ATen/CPUGeneratorImpl.h>
 
@@ -10,7 +10,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat {
 namespace {

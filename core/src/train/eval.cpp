@@ -1,5 +1,5 @@
 // Evaluation metrics, baselines and reports; see eval.h.
-#include "flashmat/eval.h"
+#include "flashmat/train/eval.h"
 
 #include <algorithm>
 #include <cctype>
@@ -13,10 +13,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/inference.h"
-#include "flashmat/map_io.h"
-#include "flashmat/render.h"
+#include "flashmat/base/error.h"
+#include "flashmat/model/inference.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat {
 

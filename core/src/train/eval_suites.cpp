@@ -5,10 +5,10 @@
 #include <map>
 #include <sstream>
 
-#include "flashmat/error.h"
-#include "flashmat/eval.h"
-#include "flashmat/map_io.h"  // luminance
-#include "flashmat/train.h"  // kTestSeed
+#include "flashmat/base/error.h"
+#include "flashmat/train/eval.h"
+#include "flashmat/maps/map_io.h"  // luminance
+#include "flashmat/train/train.h"  // kTestSeed
 
 namespace flashmat {
 namespace {

@@ -1,9 +1,9 @@
 // The rendering loss; see loss.h.
-#include "flashmat/loss.h"
+#include "flashmat/train/loss.h"
 
 #include <cmath>
 
-#include "flashmat/error.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat {
 namespace {

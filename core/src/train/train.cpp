@@ -1,5 +1,5 @@
 // The training loop, checkpoints and logs; see train.h.
-#include "flashmat/train.h"
+#include "flashmat/train/train.h"
 
 #include <unistd.h>
 
@@ -9,14 +9,16 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
+#include <optional>
 #include <sstream>
 
 #include <ATen/CPUGeneratorImpl.h>
 #include <nlohmann/json.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/progress.h"
-#include "flashmat/weights.h"
+#include "flashmat/base/error.h"
+#include "flashmat/base/progress.h"
+#include "flashmat/model/weights.h"
 #include "train_internal.h"
 
 namespace flashmat {
@@ -131,7 +133,275 @@ void TrainOptions::validate() const {
   require(!output_dir.empty(), "output folder must be given");
 }
 
-TrainResult train(const TrainOptions& options, std::ostream& log, const std::atomic<bool>* stop) {
+namespace {
+
+// What the --loss name means in loss weights, and --normal-weight over it.
+RenderingLossOptions loss_options_for(const TrainOptions& options) {
+  RenderingLossOptions o;
+  if (options.loss != "paper") o.map_weight = 0.1;
+  if (options.loss == "relit") {
+    o.normal_weight = 1.0;
+    o.capture_view_configs = 3;
+    o.capture_view_weight = 1.0;
+  }
+  if (options.normal_weight >= 0) o.normal_weight = options.normal_weight;
+  return o;
+}
+
+// Constant, or a cosine from the rate to the final rate over the decay steps.
+double learning_rate_at(const TrainOptions& options, int64_t step) {
+  if (options.final_learning_rate < 0) return options.learning_rate;
+  const int64_t length = options.decay_steps > 0 ? options.decay_steps : options.steps;
+  const double t = std::min(1.0, double(step) / double(length));
+  return options.final_learning_rate +
+         (options.learning_rate - options.final_learning_rate) * 0.5 * (1 + std::cos(M_PI * t));
+}
+
+// One run from setup to export: the network and its optimiser, the three random streams,
+// the log and the checkpoint. train() is its step loop.
+class TrainingRun {
+ public:
+  TrainingRun(const TrainOptions& options, std::ostream& log)
+      : o_(options),
+        log_(log),
+        device_(options.device),
+        dir_(options.output_dir),
+        net_(options.network),
+        adam_(net_->parameters(), torch::optim::AdamOptions(options.learning_rate)
+                                      .betas({options.beta1, 0.999})
+                                      .eps(1e-8)),
+        data_gen_(make_cpu_generator(stream_seed(options.seed, 1))),
+        loss_gen_(make_cpu_generator(stream_seed(options.seed, 2))),
+        dropout_gen_(at::detail::getDefaultCPUGenerator()),  // at::dropout's source
+        loss_options_(loss_options_for(options)) {
+    SynthConfig synth = o_.synth;
+    synth.size = o_.resolution;
+    synth.device = "cpu";  // drawn on the CPU from CPU generators; moved to the device below
+    source_ = o_.dataset_dir.empty() ? make_procedural_source(synth, o_.resolution)
+                                     : make_dataset_source(o_.dataset_dir, o_.resolution);
+    set_generator_state(dropout_gen_, make_cpu_generator(stream_seed(o_.seed, 3)).get_state());
+    // Adam holds the parameters themselves: initialising and moving them in place keeps it valid.
+    net_->initialize(stream_seed(o_.seed, 0));
+    net_->to(device_);
+    const bool resuming = o_.resume && fs::exists(checkpoint_path());
+    if (!o_.init_weights.empty()) start_from_init(resuming);
+    if (resuming) resume();
+    rows_ = read_log(dir_ / "log.csv", result_.start_step);
+    // A resumed run reports what its log already holds until it logs anew: one resumed only to
+    // export (a spent --max-minutes) would otherwise record no validation in the weights.
+    for (const auto& r : rows_) {
+      if (r.train >= 0) result_.last_train_loss = r.train;
+      if (r.val >= 0) result_.validation_loss = r.val;
+    }
+    validation_ = make_validation_set(synth, o_.eval_samples, kValidationSeed);
+    step_ = result_.start_step;
+    log_ << "training " << describe_network(o_.network) << " on " << source_->describe()
+         << ", batch " << o_.batch << ", " << o_.steps << " steps, " << o_.device
+         << (o_.bf16 ? " bf16" : "") << "\n";
+    interactive_ = &log_ == &std::cerr && isatty(STDERR_FILENO);
+    ProgressBar::Options bar{"train", "samples"};
+    bar.interactive = interactive_ ? 1 : 0;
+    bar_.emplace((o_.steps - result_.start_step) * o_.batch, log_, bar);
+    start_ = last_checkpoint_ = window_start_ = Clock::now();
+  }
+
+  int64_t step_count() const { return step_; }
+  TrainResult& result() { return result_; }
+  double elapsed() const {
+    return elapsed_before_ + std::chrono::duration<double>(Clock::now() - start_).count();
+  }
+  bool budget_spent() const { return o_.max_minutes > 0 && elapsed() >= o_.max_minutes * 60; }
+
+  // One optimiser step on a fresh batch.
+  void step() {
+    SynthesisBatch batch = source_->next(o_.batch, data_gen_);
+    const at::Tensor photo = batch.photo.to(device_);
+    const Svbrdf target = batch.maps.to(at::TensorOptions(device_).dtype(at::kFloat));
+    net_->train();
+    at::Tensor encoded;
+    {
+      ScopedCpuAutocast autocast(o_.bf16 && device_.is_cpu());
+      encoded = net_->forward_linear(photo);
+    }
+    at::Tensor loss = training_loss(decode_network(encoded), target, loss_options_, loss_gen_);
+    for (auto& group : adam_.param_groups()) {
+      static_cast<torch::optim::AdamOptions&>(group.options()).lr(learning_rate_at(o_, step_));
+    }
+    adam_.zero_grad();
+    loss.backward();
+    adam_.step();
+    ++step_;
+    window_loss_ += loss.item<double>();
+    ++window_steps_;
+    bar_->add(o_.batch);
+  }
+
+  // After a step: a log row every log_every steps, at validations and at the end.
+  void log_if_due() {
+    const bool last = step_ == o_.steps || budget_spent();
+    const bool validate = validation_.size() > 0 && (step_ % o_.eval_every == 0 || last);
+    if (step_ % o_.log_every != 0 && !validate && !last) return;
+    CsvRow row{step_, window_loss_ / window_steps_, -1, 0, elapsed()};
+    const double window_s = std::chrono::duration<double>(Clock::now() - window_start_).count();
+    row.rate = window_s > 0 ? window_steps_ * o_.batch / window_s : 0;
+    if (validate) {
+      row.val = validation_loss(*net_, validation_, o_.bf16 && device_.is_cpu(), device_);
+      result_.validation_loss = row.val;
+    }
+    result_.last_train_loss = row.train;
+    rows_.push_back(row);
+    write_log(dir_ / "log.csv", rows_);
+    if (validate) plot_log(dir_ / "loss.png", rows_);
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "step %lld loss %.4f%s %.2f samples/s",
+                  static_cast<long long>(step_), row.train,
+                  row.val >= 0 ? (" val " + std::to_string(row.val)).c_str() : "", row.rate);
+    if (interactive_) log_ << "\r\x1b[K";  // over the progress bar's line
+    log_ << buf << "\n";
+    window_loss_ = 0;
+    window_steps_ = 0;
+    window_start_ = Clock::now();
+  }
+
+  void checkpoint_if_due() {
+    if (std::chrono::duration<double>(Clock::now() - last_checkpoint_).count() <
+        o_.checkpoint_minutes * 60)
+      return;
+    save_checkpoint();
+    last_checkpoint_ = Clock::now();
+  }
+
+  // The final checkpoint and plot, then the weights unless the run was interrupted.
+  TrainResult finish() {
+    bar_->finish();
+    result_.steps = step_;
+    if (result_.out_of_time) {
+      log_ << "time budget of " << o_.max_minutes << " min reached at step " << step_ << "\n";
+    }
+    save_checkpoint();
+    if (!rows_.empty()) plot_log(dir_ / "loss.png", rows_);
+    if (result_.interrupted) {
+      log_ << "stopped at step " << step_ << "; checkpoint " << checkpoint_path().string()
+           << " (run again with the same output folder to resume)\n";
+      return result_;
+    }
+    const fs::path model_path = dir_ / "model.safetensors";
+    net_->to(at::kCPU);
+    save_model(model_path.string(), net_, export_info(), o_.export_dtype);
+    result_.model_path = model_path.string();
+    log_ << "wrote " << result_.model_path << "\n";
+    return result_;
+  }
+
+ private:
+  fs::path checkpoint_path() const { return dir_ / "checkpoint.pt"; }
+
+  // Fine-tuning: the init weights (unless the checkpoint's replace them) and their step count.
+  void start_from_init(bool resuming) {
+    if (resuming) {
+      // The weights come from the checkpoint; the init file only gives its step count. Gone
+      // or broken by now, it costs only that count: the run still resumes and exports.
+      try {
+        init_steps_ =
+            model_info(read_safetensors(o_.init_weights), o_.init_weights).total_steps();
+      } catch (const Error& e) {
+        log_ << "warning: cannot read the init weights' step count (" << e.what()
+             << "); the model records only this run's steps\n";
+      }
+      return;
+    }
+    const WeightsFile file = read_safetensors(o_.init_weights);
+    const ModelInfo init_info = model_info(file, o_.init_weights);
+    if (network_config_to_json(init_info.config) != network_config_to_json(o_.network)) {
+      throw Error(ErrorCode::kInvalidArgument,
+                  "init weights " + o_.init_weights + " are for network " +
+                      network_config_to_json(init_info.config) + ", not " +
+                      network_config_to_json(o_.network));
+    }
+    load_module_tensors(*net_, file, o_.init_weights);
+    init_steps_ = init_info.total_steps();
+    log_ << "starting from " << o_.init_weights << " (" << init_steps_ << " steps)\n";
+  }
+
+  void resume() {
+    Checkpoint cp = read_checkpoint(checkpoint_path().string());
+    if (cp.network_json != network_config_to_json(o_.network)) {
+      throw Error(ErrorCode::kInvalidArgument,
+                  "checkpoint " + checkpoint_path().string() + " is for network " +
+                      cp.network_json + ", not " + network_config_to_json(o_.network) +
+                      " (use another output folder or matching --width/--depth)");
+    }
+    apply_checkpoint(cp, *net_, adam_, device_);
+    set_generator_state(data_gen_, cp.data_rng);
+    set_generator_state(loss_gen_, cp.loss_rng);
+    set_generator_state(dropout_gen_, cp.dropout_rng);
+    result_.start_step = cp.step;
+    elapsed_before_ = cp.elapsed_seconds;
+    log_ << "resuming " << checkpoint_path().string() << " at step " << cp.step << "\n";
+  }
+
+  void save_checkpoint() {
+    Checkpoint cp;
+    cp.step = step_;
+    cp.elapsed_seconds = elapsed();
+    cp.network_json = network_config_to_json(o_.network);
+    cp.data_rng = generator_state(data_gen_);
+    cp.loss_rng = generator_state(loss_gen_);
+    cp.dropout_rng = generator_state(dropout_gen_);
+    write_checkpoint(checkpoint_path().string(), cp, *net_, adam_);
+  }
+
+  // What the weights file records of this run.
+  ModelInfo export_info() const {
+    ModelInfo info;
+    info.config = o_.network;
+    info.training_steps = step_;
+    info.generator_version =
+        o_.dataset_dir.empty() ? o_.generator_version : "dataset:" + o_.dataset_dir;
+    const nlohmann::json evaluation = {{"validation_rendering_loss", result_.validation_loss},
+                                       {"validation_samples", validation_.size()},
+                                       {"validation_seed", kValidationSeed},
+                                       {"final_train_loss", result_.last_train_loss}};
+    info.evaluation = evaluation.dump();
+    info.description = o_.description;
+    info.extra["loss"] = o_.loss;
+    info.extra["batch"] = std::to_string(o_.batch);
+    info.extra["learning_rate"] = std::to_string(o_.learning_rate);
+    if (o_.final_learning_rate >= 0) {
+      info.extra["final_learning_rate"] = std::to_string(o_.final_learning_rate);
+    }
+    if (!o_.init_weights.empty()) {
+      info.extra["init_weights"] = o_.init_weights;
+      info.steps_before = init_steps_;
+    }
+    info.extra["seed"] = std::to_string(o_.seed);
+    return info;
+  }
+
+  const TrainOptions& o_;
+  std::ostream& log_;
+  const at::Device device_;
+  const fs::path dir_;
+  std::unique_ptr<BatchSource> source_;
+  UNet net_;
+  torch::optim::Adam adam_;
+  at::Generator data_gen_, loss_gen_, dropout_gen_;
+  const RenderingLossOptions loss_options_;
+  ValidationSet validation_;
+  TrainResult result_;
+  std::vector<CsvRow> rows_;
+  int64_t init_steps_ = 0;  // the init weights' own training, recorded in the export
+  double elapsed_before_ = 0;
+  int64_t step_ = 0;
+  bool interactive_ = false;
+  std::optional<ProgressBar> bar_;
+  Clock::time_point start_, last_checkpoint_, window_start_;
+  double window_loss_ = 0;
+  int64_t window_steps_ = 0;
+};
+
+// Checks that need no allocation, then the output folder; before anything heavy is built.
+void prepare(const TrainOptions& options) {
   options.validate();
   if (options.device != "cpu" && !torch::cuda::is_available()) {
     throw Error(ErrorCode::kUnsupported, "device " + options.device +
@@ -140,234 +410,31 @@ TrainResult train(const TrainOptions& options, std::ostream& log, const std::ato
   }
   if (options.threads > 0) at::set_num_threads(options.threads);
   keep_freed_memory();
-  const at::Device device(options.device);
   const fs::path dir(options.output_dir);
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (!fs::is_directory(dir)) throw Error(ErrorCode::kIoError, "cannot create " + dir.string());
-  const fs::path checkpoint_path = dir / "checkpoint.pt", log_path = dir / "log.csv",
-                 plot_path = dir / "loss.png", model_path = dir / "model.safetensors";
+}
 
-  SynthConfig synth = options.synth;
-  synth.size = options.resolution;
-  synth.device = "cpu";  // drawn on the CPU from CPU generators; moved to the device below
-  std::unique_ptr<BatchSource> source =
-      options.dataset_dir.empty() ? make_procedural_source(synth, options.resolution)
-                                  : make_dataset_source(options.dataset_dir, options.resolution);
+}  // namespace
 
-  UNet net(options.network);
-  net->initialize(stream_seed(options.seed, 0));
-  net->to(device);
-  torch::optim::Adam adam(
-      net->parameters(),
-      torch::optim::AdamOptions(options.learning_rate).betas({options.beta1, 0.999}).eps(1e-8));
-  at::Generator data_gen = make_cpu_generator(stream_seed(options.seed, 1));
-  at::Generator loss_gen = make_cpu_generator(stream_seed(options.seed, 2));
-  at::Generator dropout_gen = at::detail::getDefaultCPUGenerator();  // at::dropout's source
-  set_generator_state(dropout_gen, make_cpu_generator(stream_seed(options.seed, 3)).get_state());
-
-  TrainResult result;
-  double elapsed_before = 0;
-  const bool resuming = options.resume && fs::exists(checkpoint_path);
-  int64_t init_steps = 0;  // the init weights' own training, recorded in the export
-  if (!options.init_weights.empty() && !resuming) {
-    const WeightsFile file = read_safetensors(options.init_weights);
-    const ModelInfo init_info = model_info(file, options.init_weights);
-    if (network_config_to_json(init_info.config) != network_config_to_json(options.network)) {
-      throw Error(ErrorCode::kInvalidArgument,
-                  "init weights " + options.init_weights + " are for network " +
-                      network_config_to_json(init_info.config) + ", not " +
-                      network_config_to_json(options.network));
-    }
-    load_module_tensors(*net, file, options.init_weights);
-    init_steps = init_info.total_steps();
-    log << "starting from " << options.init_weights << " (" << init_steps << " steps)\n";
-  }
-  if (!options.init_weights.empty() && resuming) {
-    // The weights come from the checkpoint; the init file only gives its step count. Gone or
-    // broken by now, it costs only that count: the run still resumes and exports.
-    try {
-      init_steps =
-          model_info(read_safetensors(options.init_weights), options.init_weights).total_steps();
-    } catch (const Error& e) {
-      log << "warning: cannot read the init weights' step count (" << e.what()
-          << "); the model records only this run's steps\n";
-    }
-  }
-  if (resuming) {
-    Checkpoint cp = read_checkpoint(checkpoint_path.string());
-    if (cp.network_json != network_config_to_json(options.network)) {
-      throw Error(ErrorCode::kInvalidArgument,
-                  "checkpoint " + checkpoint_path.string() + " is for network " + cp.network_json +
-                      ", not " + network_config_to_json(options.network) +
-                      " (use another output folder or matching --width/--depth)");
-    }
-    apply_checkpoint(cp, *net, adam, device);
-    set_generator_state(data_gen, cp.data_rng);
-    set_generator_state(loss_gen, cp.loss_rng);
-    set_generator_state(dropout_gen, cp.dropout_rng);
-    result.start_step = cp.step;
-    elapsed_before = cp.elapsed_seconds;
-    log << "resuming " << checkpoint_path.string() << " at step " << cp.step << "\n";
-  }
-  std::vector<CsvRow> rows = read_log(log_path, result.start_step);
-  // A resumed run reports what its log already holds until it logs anew: one resumed only to
-  // export (a spent --max-minutes) would otherwise record no validation in the weights.
-  for (const auto& r : rows) {
-    if (r.train >= 0) result.last_train_loss = r.train;
-    if (r.val >= 0) result.validation_loss = r.val;
-  }
-
-  const ValidationSet validation =
-      make_validation_set(synth, options.eval_samples, kValidationSeed);
-  RenderingLossOptions loss_options;
-  if (options.loss != "paper") loss_options.map_weight = 0.1;
-  if (options.loss == "relit") {
-    loss_options.normal_weight = 1.0;
-    loss_options.capture_view_configs = 3;
-    loss_options.capture_view_weight = 1.0;
-  }
-  if (options.normal_weight >= 0) loss_options.normal_weight = options.normal_weight;
-  auto learning_rate_at = [&](int64_t step) {
-    if (options.final_learning_rate < 0) return options.learning_rate;
-    const int64_t length = options.decay_steps > 0 ? options.decay_steps : options.steps;
-    const double t = std::min(1.0, double(step) / double(length));
-    return options.final_learning_rate +
-           (options.learning_rate - options.final_learning_rate) * 0.5 * (1 + std::cos(M_PI * t));
-  };
-
-  auto save = [&](int64_t step, double elapsed) {
-    Checkpoint cp;
-    cp.step = step;
-    cp.elapsed_seconds = elapsed;
-    cp.network_json = network_config_to_json(options.network);
-    cp.data_rng = generator_state(data_gen);
-    cp.loss_rng = generator_state(loss_gen);
-    cp.dropout_rng = generator_state(dropout_gen);
-    write_checkpoint(checkpoint_path.string(), cp, *net, adam);
-  };
-
-  log << "training " << describe_network(options.network) << " on " << source->describe()
-      << ", batch " << options.batch << ", " << options.steps << " steps, " << options.device
-      << (options.bf16 ? " bf16" : "") << "\n";
-  const bool interactive = &log == &std::cerr && isatty(STDERR_FILENO);
-  ProgressBar::Options bar_options;
-  bar_options.label = "train";
-  bar_options.unit = "samples";
-  bar_options.interactive = interactive ? 1 : 0;
-  ProgressBar bar((options.steps - result.start_step) * options.batch, log, bar_options);
-  const auto start = Clock::now();
-  auto last_checkpoint = start;
-  auto window_start = start;
-  double window_loss = 0;
-  int64_t window_steps = 0;
-  auto elapsed = [&] {
-    return elapsed_before + std::chrono::duration<double>(Clock::now() - start).count();
-  };
-  auto budget_spent = [&] {
-    return options.max_minutes > 0 && elapsed() >= options.max_minutes * 60;
-  };
-
-  int64_t step = result.start_step;
-  while (step < options.steps) {
+TrainResult train(const TrainOptions& options, std::ostream& log, const std::atomic<bool>* stop) {
+  prepare(options);
+  TrainingRun run(options, log);
+  while (run.step_count() < options.steps) {
     if (stop && stop->load()) {
-      result.interrupted = true;
+      run.result().interrupted = true;
       break;
     }
-    if (budget_spent()) {
-      result.out_of_time = true;
+    if (run.budget_spent()) {
+      run.result().out_of_time = true;
       break;
     }
-    SynthesisBatch batch = source->next(options.batch, data_gen);
-    const at::Tensor photo = batch.photo.to(device);
-    const Svbrdf target = batch.maps.to(at::TensorOptions(device).dtype(at::kFloat));
-    net->train();
-    at::Tensor encoded;
-    {
-      ScopedCpuAutocast autocast(options.bf16 && device.is_cpu());
-      encoded = net->forward_linear(photo);
-    }
-    at::Tensor loss = training_loss(decode_network(encoded), target, loss_options, loss_gen);
-    for (auto& group : adam.param_groups()) {
-      static_cast<torch::optim::AdamOptions&>(group.options()).lr(learning_rate_at(step));
-    }
-    adam.zero_grad();
-    loss.backward();
-    adam.step();
-    ++step;
-    window_loss += loss.item<double>();
-    ++window_steps;
-    bar.add(options.batch);
-
-    const bool last = step == options.steps || budget_spent();
-    const bool do_eval = validation.size() > 0 && (step % options.eval_every == 0 || last);
-    if (step % options.log_every == 0 || do_eval || last) {
-      CsvRow row{step, window_loss / window_steps, -1, 0, elapsed()};
-      const double window_s = std::chrono::duration<double>(Clock::now() - window_start).count();
-      row.rate = window_s > 0 ? window_steps * options.batch / window_s : 0;
-      if (do_eval) {
-        row.val = validation_loss(*net, validation, options.bf16 && device.is_cpu(), device);
-        result.validation_loss = row.val;
-      }
-      result.last_train_loss = row.train;
-      rows.push_back(row);
-      write_log(log_path, rows);
-      if (do_eval) plot_log(plot_path, rows);
-      char buf[200];
-      std::snprintf(buf, sizeof buf, "step %lld loss %.4f%s %.2f samples/s",
-                    static_cast<long long>(step), row.train,
-                    row.val >= 0 ? (" val " + std::to_string(row.val)).c_str() : "", row.rate);
-      if (interactive) log << "\r\x1b[K";  // over the progress bar's line
-      log << buf << "\n";
-      window_loss = 0;
-      window_steps = 0;
-      window_start = Clock::now();
-    }
-    if (std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >=
-        options.checkpoint_minutes * 60) {
-      save(step, elapsed());
-      last_checkpoint = Clock::now();
-    }
+    run.step();
+    run.log_if_due();
+    run.checkpoint_if_due();
   }
-  bar.finish();
-  result.steps = step;
-  if (result.out_of_time) {
-    log << "time budget of " << options.max_minutes << " min reached at step " << step << "\n";
-  }
-  save(step, elapsed());
-  if (!rows.empty()) plot_log(plot_path, rows);
-  if (result.interrupted) {
-    log << "stopped at step " << step << "; checkpoint " << checkpoint_path.string()
-        << " (run again with the same output folder to resume)\n";
-    return result;
-  }
-  ModelInfo info;
-  info.config = options.network;
-  info.training_steps = step;
-  info.generator_version =
-      options.dataset_dir.empty() ? options.generator_version : "dataset:" + options.dataset_dir;
-  nlohmann::json evaluation = {{"validation_rendering_loss", result.validation_loss},
-                               {"validation_samples", validation.size()},
-                               {"validation_seed", kValidationSeed},
-                               {"final_train_loss", result.last_train_loss}};
-  info.evaluation = evaluation.dump();
-  info.description = options.description;
-  info.extra["loss"] = options.loss;
-  info.extra["batch"] = std::to_string(options.batch);
-  info.extra["learning_rate"] = std::to_string(options.learning_rate);
-  if (options.final_learning_rate >= 0) {
-    info.extra["final_learning_rate"] = std::to_string(options.final_learning_rate);
-  }
-  if (!options.init_weights.empty()) {
-    info.extra["init_weights"] = options.init_weights;
-    info.steps_before = init_steps;
-  }
-  info.extra["seed"] = std::to_string(options.seed);
-  net->to(at::kCPU);
-  save_model(model_path.string(), net, info, options.export_dtype);
-  result.model_path = model_path.string();
-  log << "wrote " << result.model_path << "\n";
-  return result;
+  return run.finish();
 }
 
 }  // namespace flashmat

@@ -8,10 +8,10 @@
 
 #include <torch/torch.h>
 
-#include "flashmat/loss.h"
-#include "flashmat/network.h"
-#include "flashmat/svbrdf.h"
-#include "flashmat/synth.h"
+#include "flashmat/train/loss.h"
+#include "flashmat/model/network.h"
+#include "flashmat/maps/svbrdf.h"
+#include "flashmat/synth/synth.h"
 
 namespace flashmat {
 

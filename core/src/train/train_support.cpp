@@ -7,10 +7,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "flashmat/error.h"
-#include "flashmat/eval.h"
-#include "flashmat/map_io.h"
-#include "flashmat/train.h"
+#include "flashmat/base/error.h"
+#include "flashmat/train/eval.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/train/train.h"
 #include "train_internal.h"
 
 namespace flashmat {

@@ -1,14 +1,14 @@
 // The capture pipeline's shared steps, between core and the programs that capture (the
 // server's engines and the offline `flashmat capture`), so that both turn the same request
 // into the same photo preparation and report it alike. Torch-free: core's photo module and
-// proto only. (Issue 13: the output assembly moves here next.)
+// proto only. The render scenes are in previews.h.
 //
 // Contract: pure functions, thread-safe; no errors of their own.
 #pragma once
 
 #include <cstdint>
 
-#include "flashmat/photo.h"
+#include "flashmat/photo/photo.h"
 #include "flashmat/proto/api.h"
 
 namespace flashmat::capture {

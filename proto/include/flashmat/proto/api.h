@@ -193,6 +193,9 @@ bool valid_capture_id(const std::string& id);
 std::string problem_type(const std::string& slug);
 // The slug of a problem type, or "" when it is not one of ours.
 std::string problem_slug(const std::string& type);
+// A client's text as it may appear in a problem's detail: printable ASCII only (the detail
+// must be valid UTF-8 JSON), at most 64 characters then "..." (a 5 kB value is not echoed).
+std::string printable(const std::string& text);
 
 // The OpenAPI document, embedded from proto/openapi.yaml at build time.
 const std::string& openapi_yaml();

@@ -15,7 +15,8 @@
 #include <vector>
 
 #include "flashmat/capture/capture.h"  // photo_options, summarize
-#include "flashmat/photo.h"
+#include "flashmat/capture/previews.h"
+#include "flashmat/photo/photo.h"
 #include "flashmat/proto/api.h"
 #include "flashmat/server/output.h"
 
@@ -44,12 +45,11 @@ struct EngineStatus {
   std::string description;  // model name and source, for /readyz and capture resources
 };
 
-// A point light and a point camera over the material plane (units of the plane: it is 2 wide).
-struct RenderRequest {
-  std::array<double, 3> light{0, 0, 0};
-  std::array<double, 3> view{0, 0, 0};
-  double intensity = -1;  // < 0: render_default_intensity(light)
-};
+// The render scenes (the flash, the previews) are capture's (flashmat/capture/previews.h).
+using capture::flash_render;
+using capture::light_intensity;
+using capture::preview_render;
+using capture::RenderRequest;
 
 struct EngineResult {
   std::vector<Output> outputs;  // every map, input.png, every preview, svbrdf.bin
@@ -79,18 +79,5 @@ class CaptureEngine {
 // with libjpeg's reduced decode since the pixels are thrown away (~4x faster on 12 MP).
 proto::PhotoSummary check_photo(const std::vector<uint8_t>& photo,
                                 const proto::CaptureParams& params, int64_t max_pixels);
-
-// ---- The render scene shared by every engine ----------------------------------------------
-
-// The capture's own flash: co-located with the camera, at the height where the 50 degree
-// training field of view just covers the plane (core's camera_distance_for_fov).
-RenderRequest flash_render();
-// Fixed previews: "flash" (the capture's flash), "raking" (a low light from the left, about 15
-// degrees above the plane, shows relief), "top" (light from the top edge at 45 degrees),
-// "tiled" (the flash over 2 x 2 copies of the maps, map_planes.h preview_planes: seams show).
-RenderRequest preview_render(const std::string& preview);
-// Intensity that renders a white Lambertian texel at the plane centre near 1.0: pi d^2 / cos,
-// with the cosine floored at 0.2 so raking light stays visible.
-double render_default_intensity(const std::array<double, 3>& light);
 
 }  // namespace flashmat::server

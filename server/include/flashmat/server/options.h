@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "flashmat/server/service.h"
-#include "flashmat/symmetries.h"
+#include "flashmat/base/symmetries.h"
 
 namespace flashmat::server {
 

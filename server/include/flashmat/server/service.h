@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "flashmat/server/engine.h"
-#include "flashmat/server/worker_pool.h"
+#include "flashmat/server/log.h"
 
 namespace flashmat::server {
 
@@ -90,6 +90,8 @@ constexpr const char* kAnonymousTenant = "anonymous";
 
 // A log sink writing one JSON object per line to stderr (thread-safe).
 LogSink stderr_log_sink();
+
+class Store;  // the capture store (private: server/src/store/store.h)
 
 class Service {
  public:

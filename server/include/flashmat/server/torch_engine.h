@@ -8,7 +8,7 @@
 #include <string>
 
 #include "flashmat/server/engine.h"
-#include "flashmat/symmetries.h"
+#include "flashmat/base/symmetries.h"
 
 namespace flashmat::server {
 

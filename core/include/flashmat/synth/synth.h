@@ -1,0 +1,126 @@
+// Synthetic training data: procedural materials (materials.h), perturbed, mixed in pairs and
+// randomly oriented, rendered as phone flash photos with camera effects. The trainer draws
+// batches on the fly; `flashmat-synth` writes them to disk in the paper's dataset format.
+//
+// The photo simulation: a flash rendering (render.h) with the flash at a random offset from
+// the lens, exposure and white-balance jitter, shot and read noise, clipping to [0,1], 8-bit
+// quantisation of the sRGB-encoded value (returned linear), and optional JPEG compression.
+//
+// Everything random comes from the caller's CPU generator, so a seed reproduces a batch
+// exactly whatever the device. A Synthesizer is immutable after construction: `next` is safe
+// to call from several threads at once, each with its own generator.
+#pragma once
+
+#include <ATen/ATen.h>
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flashmat/base/capture_geometry.h"
+#include "flashmat/maps/dihedral.h"  // the orientation step
+#include "flashmat/synth/materials.h"
+#include "flashmat/maps/svbrdf.h"
+
+namespace flashmat {
+
+struct CameraEffects {
+  double max_flash_offset = kMaxFlashOffset;  // flash offset from the lens, uniform in a disc
+  double exposure_stops = 0.5;    // exposure scale 2^U(-stops, +stops)
+  // Std of the per-channel log gains (mean gain 1). Phones balance for the scene, not for the
+  // flash, so a flash highlight is often visibly warm or cool: a tint that is the light's, not a
+  // coloured (metallic) specular.
+  double white_balance = 0.12;
+  double shot_noise_max = 2e-3;   // shot-noise variance per unit signal, log-uniform up to this
+  double read_noise_max = 4e-3;   // read-noise std, log-uniform up to this
+  // Metering: a phone exposes dark materials longer and bright ones shorter. Each photo's gain
+  // is (reference / its mean)^a with a ~ U(0, auto_exposure): 0 is a fixed exposure, 1 would
+  // normalise every photo to the same mean (and lose the albedo's absolute level).
+  double auto_exposure = 0.5;
+  // Phones roll highlights off instead of clipping them at once: with this probability a photo
+  // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
+  // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
+  double highlight_rolloff_probability = 0.5;
+  // Phones sharpen: with this probability the display-encoded photo gets an unsharp mask of
+  // amount ~ U(0.3, 1.2) over a 3x3 binomial blur, which rings around highlights and edges.
+  double sharpen_probability = 0.5;
+  bool quantize = true;           // 8-bit sRGB quantisation (the LDR photo a phone stores)
+  double jpeg_probability = 0.3;  // share of samples JPEG-compressed (CPU round trip)
+  int jpeg_quality_min = 70;      // JPEG quality drawn uniformly in [min, max]
+  int jpeg_quality_max = 95;
+};
+
+struct SynthConfig {
+  int64_t size = 256;                // output maps and photos are size x size
+  std::vector<std::string> classes;  // class names to draw from; empty = all nine
+  // Draw weight of a class relative to 1 for the others (absent: 1): metals are rarer among
+  // the materials people photograph than one class in nine.
+  std::map<std::string, double> class_weights = {{"metal", 0.5}};
+  double mix_probability = 0.3;  // share of samples that blend two materials
+  // Share of main materials of the classes that take a clear finish (paint, plastic, leather,
+  // wood, stone, tiles) given a glossy one: varnish, lacquer, polish or glaze, roughness
+  // log-uniform in [0.05, 0.45] keeping some of the material's own roughness pattern.
+  double gloss_probability = 0.3;
+  // Share of those glossy samples whose diffuse is also darkened x U(0.1, 0.5): black leather,
+  // dark varnished wood, granite, dark paint, where the flash highlight outshines the diffuse.
+  double gloss_dark_share = 0.5;
+  // Share of the darkened ones that are near-black instead (version 4): diffuse rescaled to a
+  // mean log-uniform in [0.01, 0.05] under a broad finish, roughness log-uniform in
+  // [0.15, 0.5], so the specular lobe outshines the diffuse over most of the photo, as on
+  // dark varnished wood and black leather (a metal explains such a photo at the capture view
+  // as well; only the grey 0.04 specular and the training data tell them apart).
+  double gloss_black_share = 0.5;
+  bool dihedral = true;  // random 90-degree rotations and mirror flips
+  CameraEffects camera;
+  std::string device = "cpu";  // where the batch is built: "cpu" or "cuda[:N]"
+
+  // Throws Error(kInvalidArgument) naming the offending field.
+  void validate() const;
+};
+
+struct SynthesisBatch {
+  at::Tensor photo;      // [B,3,S,S] linear, in [0,1], 8-bit quantised in sRGB when enabled
+  Svbrdf maps;           // [B,*,S,S] the ground truth
+  at::Tensor class_ids;  // [B] int64: class of each sample's main material
+};
+
+class Synthesizer {
+ public:
+  // Validates the configuration and builds one generator per class.
+  explicit Synthesizer(SynthConfig config);
+
+  // A batch of `batch` fresh samples, on the configured device.
+  SynthesisBatch next(int64_t batch, at::Generator& gen) const;
+
+  const SynthConfig& config() const { return config_; }
+  const std::vector<int>& class_ids() const { return class_ids_; }
+
+ private:
+  SynthConfig config_;
+  std::vector<int> class_ids_;                                  // the classes drawn from
+  std::vector<double> class_cdf_;                               // cumulative draw weights
+  std::vector<bool> takes_gloss_;                               // indexed by class id
+  std::vector<std::unique_ptr<MaterialGenerator>> generators_;  // indexed by class id
+};
+
+// Convenience: one batch without keeping a Synthesizer.
+SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generator& gen);
+
+// The photo a phone would store of `maps` under its flash, with the effects above.
+at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& effects,
+                                at::Generator& gen);
+
+// A CPU generator seeded with `seed` (tools, tests, benchmarks).
+at::Generator make_cpu_generator(uint64_t seed);
+
+// Process-wide glibc malloc tuning for programs that churn through megabyte-sized CPU tensors
+// (synthesis, CPU training): by default glibc hands freed large blocks back to the kernel and
+// the next tensor faults them in again, which made synthesis 3-10x slower on the development
+// VM. Keeps freed memory in the process instead. Call once, early, from main(); a no-op
+// elsewhere than glibc. Returns false if glibc refused a setting. Not keep_freed_memory
+// (network.h): this one also pins every thread to one malloc arena, right for a
+// single-threaded generator, wrong for the server's worker threads.
+bool keep_freed_memory_in_process();
+
+}  // namespace flashmat

@@ -1,0 +1,80 @@
+// The paper's rendering loss: ground truth and prediction rendered under the same random
+// lighting configurations (fresh for every sample of every batch), compared as
+// mean |log(R_gt + 0.01) - log(R_pred + 0.01)| over all pixels, channels and configurations.
+//   - 3 "diffuse" configurations: view and light directions drawn independently from the
+//     cosine-weighted hemisphere, both at infinity (directional camera and light).
+//   - 6 "specular" configurations: v from the cosine-weighted hemisphere, l = v * (-1,-1,1),
+//     both shifted by a random plane point (U(-1,1), U(-1,1), 0) and placed at independent
+//     distances exp(N(0.5, 0.75)) along their directions (point camera, point light).
+// Light intensities (our choice; the renderer models the 1/d^2 fall-off the 2018 loss lacked):
+// pi for directional lights and pi * d_light^2 for point lights, so a white Lambertian texel
+// facing the light (at the shift point, for point lights) renders 1, as under the capture flash.
+// The optional map term (follow-up work, weight 0.1) adds L1 on normal, log(diffuse + 0.01),
+// roughness and log(specular + 0.01).
+//
+// All randomness comes from the caller's CPU generator; everything else runs on the maps'
+// device. Pure functions: safe from several threads with separate generators.
+#pragma once
+
+#include <vector>
+
+#include <ATen/ATen.h>
+
+#include "flashmat/render/render.h"
+#include "flashmat/maps/svbrdf.h"
+
+namespace flashmat {
+
+// Largest sin^2(theta) the hemisphere sampler returns: the paper's code keeps the disc radius
+// slightly below 1 to avoid grazing directions (theta <= ~86 degrees here).
+constexpr double kMaxHemisphereSinSq = 0.995;
+
+// n unit directions [n,3] (float32, CPU) with density cos(theta) / pi on the hemisphere z > 0,
+// restricted to sin^2(theta) <= max_sin_sq: r = sqrt(U * max_sin_sq), phi = 2 pi U,
+// z = sqrt(1 - r^2).
+at::Tensor sample_cosine_hemisphere(int64_t n, at::Generator& gen,
+                                    double max_sin_sq = kMaxHemisphereSinSq);
+
+struct RenderingLossOptions {
+  int diffuse_configs = 3;   // directional view and light
+  int specular_configs = 6;  // mirrored point camera and light
+  double map_weight = 0.0;   // 0: the paper's loss; 0.1: "mixed" (rendering + 0.1 * map L1)
+  // Extra L1 on the normal map alone: flat is a strong guess on gentle relief, and the
+  // rendering loss alone lets normals absorb shading noise.
+  double normal_weight = 0.0;
+  // Relighting from the capture camera, compared in linear clamped radiance (what a viewer
+  // sees; the log loss above is blind to errors in bright highlights). 0 configs: none.
+  int capture_view_configs = 0;
+  double capture_view_weight = 0.0;
+};
+
+// One lighting configuration for every sample of a batch ([B,3] each).
+struct LossScene {
+  Light light;
+  Camera camera;
+};
+
+// Fresh random configurations for a batch: diffuse ones first, then specular ones (the
+// capture-view ones are drawn by training_loss).
+std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOptions& options,
+                                          at::Generator& gen, const at::TensorOptions& tensor);
+
+// Capture-camera views under random point lights (see RenderingLossOptions).
+std::vector<LossScene> sample_capture_view_scenes(int64_t batch, int configs, at::Generator& gen,
+                                                  const at::TensorOptions& tensor);
+
+// Renders maps under every scene: [B, scenes, 3, H, W].
+at::Tensor render_scenes(const Svbrdf& maps, const std::vector<LossScene>& scenes);
+
+// The rendering term alone, for given scenes (scalar tensor).
+at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
+                          const std::vector<LossScene>& scenes);
+// The map L1 term alone (scalar tensor).
+at::Tensor map_l1_loss(const Svbrdf& prediction, const Svbrdf& target);
+
+// The training loss: rendering term under fresh scenes + map_weight * map term, plus the
+// optional normal and capture-view terms.
+at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
+                         const RenderingLossOptions& options, at::Generator& gen);
+
+}  // namespace flashmat
