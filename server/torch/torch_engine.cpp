@@ -1,10 +1,10 @@
 // The real engine: flashmat::Predictor for the maps, flashmat::render for previews and
-// re-renders, flashmat/map_io for the PNGs. The only server file that includes torch.
+// re-renders; the outputs assembled as every engine's (engine/map_planes.h capture_outputs).
+// The only server file that includes torch.
 #include "flashmat/server/torch_engine.h"
 
 #include <chrono>
 #include <cstring>
-#include <optional>
 
 #include "flashmat/base/error.h"
 #include "flashmat/model/inference.h"
@@ -93,35 +93,18 @@ class TorchEngine : public CaptureEngine {
 
     // Past the forward pass the rest takes milliseconds: finish rather than cancel.
     auto t0 = Clock::now();
-    Svbrdf maps = pr.maps.to(at::kFloat);
-    if (params.tileable) {
-      MapPlanes planes = planes_from_svbrdf(maps);
-      make_planes_tileable(planes);
-      maps = svbrdf_from_planes(planes);
-    }
-    const std::pair<const char*, MapKind> kinds[] = {{"normal", MapKind::kNormal},
-                                                     {"diffuse", MapKind::kDiffuse},
-                                                     {"roughness", MapKind::kRoughness},
-                                                     {"specular", MapKind::kSpecular}};
-    for (const auto& [name, kind] : kinds)
-      result.outputs.push_back(
-          make_output(map_output(name), "image/png", encode_map_png(maps, kind)));
+    MapPlanes planes = planes_from_svbrdf(pr.maps.to(at::kFloat));
+    if (params.tileable) make_planes_tileable(planes);
     PngOptions srgb;
     srgb.srgb = true;
-    result.outputs.push_back(make_output(kInputOutput, "image/png",
-                                         encode_png(pr.input[0].to(at::kFloat).clamp(0, 1), srgb)));
-    // Previews from the stored (16-bit) maps, not the float ones: render.png re-renders the
-    // stored maps, and under the flash it must reproduce renders/flash.png exactly.
-    std::vector<uint8_t> blob = encode_svbrdf_blob(planes_from_svbrdf(maps));
-    const MapPlanes stored = decode_svbrdf_blob(blob);
-    const Svbrdf stored_maps = svbrdf_from_planes(stored);
-    for (const auto& p : proto::preview_names()) {
-      const std::optional<MapPlanes> own = preview_planes(stored, p);
-      const at::Tensor radiance =
-          render_request(own ? svbrdf_from_planes(*own) : stored_maps, preview_render(p));
-      result.outputs.push_back(make_output(preview_output(p), "image/png", radiance_png(radiance)));
-    }
-    result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
+    Svbrdf stored;  // the stored maps as tensors, converted once for their previews
+    result.outputs = capture_outputs(
+        planes, encode_png(pr.input[0].to(at::kFloat).clamp(0, 1), srgb),
+        [&](const MapPlanes& m, bool is_stored, const RenderRequest& scene) {
+          if (!is_stored) return radiance_png(render_request(svbrdf_from_planes(m), scene));
+          if (!stored.diffuse.defined()) stored = svbrdf_from_planes(m);
+          return radiance_png(render_request(stored, scene));
+        });
     result.timings["encode"] = ms_since(t0);
     return result;
   }

@@ -1,7 +1,6 @@
 #include "flashmat/server/fake_engine.h"
 
 #include <chrono>
-#include <optional>
 #include <stdexcept>
 #include <thread>
 
@@ -65,20 +64,10 @@ class FakeEngine : public CaptureEngine {
     result.timings["decode"] = ms_since(t2);
 
     auto t3 = Clock::now();
-    for (const auto& m : proto::map_names())
-      result.outputs.push_back(
-          make_output(map_output(m), "image/png", encode_map_planes_png(maps, m)));
-    result.outputs.push_back(make_output(kInputOutput, "image/png", encode_linear_rgb_png(img)));
-    // Previews from the stored (16-bit) maps, as the torch engine does: render() reproduces them.
-    std::vector<uint8_t> blob = encode_svbrdf_blob(maps);
-    MapPlanes stored = decode_svbrdf_blob(blob);
-    for (const auto& p : proto::preview_names()) {
-      const std::optional<MapPlanes> own = preview_planes(stored, p);
-      result.outputs.push_back(make_output(
-          preview_output(p), "image/png",
-          encode_linear_rgb_png(render_lambert_planes(own ? *own : stored, preview_render(p)))));
-    }
-    result.outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", blob));
+    result.outputs = capture_outputs(maps, encode_linear_rgb_png(img),
+                                     [](const MapPlanes& m, bool, const RenderRequest& scene) {
+                                       return encode_linear_rgb_png(render_lambert_planes(m, scene));
+                                     });
     result.timings["encode"] = ms_since(t3);
     return result;
   }

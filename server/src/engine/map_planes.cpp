@@ -154,4 +154,21 @@ std::optional<MapPlanes> preview_planes(const MapPlanes& stored, const std::stri
   return tile_planes(stored.width > kMaxTiledCopySide ? halve_planes(stored) : stored, 2);
 }
 
+std::vector<Output> capture_outputs(const MapPlanes& maps, std::vector<uint8_t> input_png,
+                                    const PreviewRenderer& render_png) {
+  std::vector<Output> outputs;
+  for (const auto& m : proto::map_names())
+    outputs.push_back(make_output(map_output(m), "image/png", encode_map_planes_png(maps, m)));
+  outputs.push_back(make_output(kInputOutput, "image/png", std::move(input_png)));
+  std::vector<uint8_t> blob = encode_svbrdf_blob(maps);
+  const MapPlanes stored = decode_svbrdf_blob(blob);
+  for (const auto& p : proto::preview_names()) {
+    const std::optional<MapPlanes> own = preview_planes(stored, p);
+    outputs.push_back(make_output(preview_output(p), "image/png",
+                                  render_png(own ? *own : stored, !own, preview_render(p))));
+  }
+  outputs.push_back(make_output(kSvbrdfOutput, "application/octet-stream", std::move(blob)));
+  return outputs;
+}
+
 }  // namespace flashmat::server

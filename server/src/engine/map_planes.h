@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
@@ -52,6 +53,19 @@ MapPlanes halve_planes(const MapPlanes& maps);
 // "tiled" 2 x 2 copies of them, halved first when the maps are wider than kMaxTiledCopySide.
 constexpr int kMaxTiledCopySide = 1024;
 std::optional<MapPlanes> preview_planes(const MapPlanes& stored, const std::string& preview);
+
+// Renders `maps` under `scene` to an sRGB PNG: each engine's own renderer. `stored` says the
+// maps are the capture's stored maps (the same object on every such call, so a renderer may
+// convert them once), not maps made for this one preview.
+using PreviewRenderer = std::function<std::vector<uint8_t>(
+    const MapPlanes& maps, bool stored, const RenderRequest& scene)>;
+
+// Every output of a capture from its maps, in the engines' one order: the four map PNGs,
+// input.png (given), each preview, svbrdf.bin. Previews are rendered from the stored (16-bit)
+// maps, not the float ones: render.png re-renders the stored maps, and under the flash it must
+// reproduce renders/flash.png exactly.
+std::vector<Output> capture_outputs(const MapPlanes& maps, std::vector<uint8_t> input_png,
+                                    const PreviewRenderer& render_png);
 
 // A stand-in renderer for the fake engines: Lambertian only (diffuse (1 - s) / pi, n.l, 1/d^2)
 // under the request's point light. The real engine renders with flashmat::render (full GGX);
