@@ -74,7 +74,14 @@ struct Service::Impl {
   void route(const std::string& method, const std::string& path, bool authenticated, Handler h);
   void route_with_reader(const std::string& path, bool authenticated, ReaderHandler h);  // POST
   void register_capture_routes();  // capture_routes.cpp
-  void register_output_routes();   // output_routes.cpp
+  void register_output_routes();   // output_routes.cpp, with its handlers:
+  void serve_output(const httplib::Request& req, httplib::Response& res, const std::string& id,
+                    const std::string& name);  // a stored output, with its ETag
+  void serve_derived_map(const httplib::Request& req, httplib::Response& res,
+                         const std::string& id, const std::string& map);  // height, ao
+  void serve_maps_zip(const httplib::Request& req, httplib::Response& res, const std::string& id);
+  void serve_export(const httplib::Request& req, httplib::Response& res, const std::string& id);
+  void serve_render(const httplib::Request& req, httplib::Response& res, const std::string& id);
   void register_health_routes();   // health_routes.cpp
   void register_web_routes();      // web_routes.cpp
 
