@@ -200,115 +200,119 @@ void Service::Impl::pace_refusal() {
   pacing.fetch_sub(1);
 }
 
+void Service::Impl::admit_upload() {
+  // Before decoding: a refused upload must not cost a full decode, or a flood of them takes
+  // the CPU from the workers.
+  if (!accepting.load())
+    throw ApiError("shutting-down", "the server is shutting down; retry shortly")
+        .header("Retry-After", std::to_string(config.retry_after_s));
+  if (!queue.try_reserve(store.count_queued())) {
+    pace_refusal();
+    throw ApiError("queue-full", "the capture queue is full (" + std::to_string(queue.capacity()) +
+                                     " waiting); retry later")
+        .header("Retry-After", std::to_string(config.retry_after_s));
+  }
+}
+
+InsertResult Service::Impl::insert_capture(NewCapture n, const std::vector<uint8_t>& photo,
+                                           const std::string& content_type) {
+  InsertResult inserted;
+  try {
+    // The decode's memory, from the header; a size over the pixel limit is refused by
+    // validate before any pixel is decoded, so it needs none.
+    const ImageHeader declared = read_image_header(photo);
+    DecodeBudget::Lease lease;
+    if (int64_t(declared.width) * declared.height <= config.max_pixels) {
+      lease = decode_budget.acquire(DecodeBudget::estimate(declared.width, declared.height),
+                                    std::chrono::milliseconds(config.decode_wait_ms));
+      if (!lease)
+        throw ApiError("overloaded", "too many large photos are being decoded; retry later")
+            .header("Retry-After", std::to_string(config.retry_after_s));
+    }
+    n.photo = engine->validate(photo, n.params);
+    lease = {};
+    n.photo.bytes = static_cast<int64_t>(photo.size());
+    n.photo.content_type = content_type;
+    n.photo_bytes = &photo;
+    inserted = store.insert(n);
+  } catch (...) {
+    queue.cancel_reservation();
+    throw;
+  }
+  if (inserted.outcome == InsertOutcome::kCreated) {
+    queue.commit_reservation();  // durable first, then a worker is woken
+  } else {
+    queue.cancel_reservation();
+  }
+  return inserted;
+}
+
+void Service::Impl::create_capture(const httplib::Request& req, httplib::Response& res,
+                                   const httplib::ContentReader& reader) {
+  RequestContext& ctx = request_context();
+  Upload up = read_upload(req, res, reader, config.max_body_bytes);
+  if (up.bytes.empty()) throw ApiError("empty-input", "the upload has no photo bytes");
+  NewCapture n;
+  n.params = proto::parse_capture_params(up.fields, config.max_resolution);
+  n.idempotency_key = idempotency_key(req);
+  n.tenant = ctx.tenant;
+  std::vector<uint8_t> photo(up.bytes.begin(), up.bytes.end());
+  up.bytes.clear();
+  up.bytes.shrink_to_fit();
+  n.content_sha256 = proto::content_sha256(photo, n.params);
+
+  InsertResult r = store.find_existing(ctx.tenant, n.idempotency_key, n.content_sha256);
+  if (r.outcome == InsertOutcome::kCreated) {  // nothing stored yet: new work
+    admit_upload();
+    n.id = new_capture_id();
+    r = insert_capture(std::move(n), photo, up.content_type);
+  }
+  if (r.outcome == InsertOutcome::kKeyConflict)
+    throw ApiError("idempotency-key-reused",
+                   "this Idempotency-Key was used for a different photo or "
+                   "parameters; use a new key for a new request",
+                   "Idempotency-Key");
+  const CaptureRecord& c = *r.capture;
+  ctx.capture = c.id;
+  res.set_header("Location", proto::capture_path(c.id));
+  if (r.outcome == InsertOutcome::kReplayed) res.set_header("Idempotent-Replayed", "true");
+  // A duplicate upload is not new work: 200 with the capture that has it.
+  send_json(res, r.outcome == InsertOutcome::kDuplicate ? 200 : 202, resource(c));
+}
+
+void Service::Impl::list_captures(const httplib::Request& req, httplib::Response& res) {
+  check_query(req, {"limit", "cursor"});
+  int limit = proto::kDefaultListLimit;
+  if (req.has_param("limit")) {
+    std::string text = req.get_param_value("limit");
+    if (text.empty() || text.size() > 4 ||
+        text.find_first_not_of("0123456789") != std::string::npos || std::stoi(text) < 1 ||
+        std::stoi(text) > proto::kMaxListLimit)
+      throw ApiError("invalid-parameter",
+                     "limit must be 1 to " + std::to_string(proto::kMaxListLimit), "limit");
+    limit = std::stoi(text);
+  }
+  int64_t before = req.has_param("cursor") ? parse_cursor(req.get_param_value("cursor")) : 0;
+  // One extra row tells whether there is a next page.
+  auto rows = store.list(request_context().tenant, limit + 1, before);
+  proto::CaptureList list;
+  for (size_t i = 0; i < rows.size() && i < static_cast<size_t>(limit); ++i)
+    list.items.push_back(resource(rows[i]));
+  if (rows.size() > static_cast<size_t>(limit)) list.next_cursor = cursor_for(rows[limit - 1].seq);
+  res.set_header("Cache-Control", "no-store");
+  send_json(res, 200, list);
+}
+
 void Service::Impl::register_capture_routes() {
-  route_with_reader(
-      "/v1/captures", true,
-      [this](const httplib::Request& req, httplib::Response& res, const PathParams&,
-             const httplib::ContentReader& reader) {
-        RequestContext& ctx = request_context();
-        Upload up = read_upload(req, res, reader, config.max_body_bytes);
-        if (up.bytes.empty()) throw ApiError("empty-input", "the upload has no photo bytes");
-        proto::CaptureParams params = proto::parse_capture_params(up.fields, config.max_resolution);
-        auto key = idempotency_key(req);
-
-        std::vector<uint8_t> photo(up.bytes.begin(), up.bytes.end());
-        up.bytes.clear();
-        up.bytes.shrink_to_fit();
-        std::string sha = proto::content_sha256(photo, params);
-        auto respond = [&](const InsertResult& r) {
-          if (r.outcome == InsertOutcome::kKeyConflict)
-            throw ApiError("idempotency-key-reused",
-                           "this Idempotency-Key was used for a different photo or "
-                           "parameters; use a new key for a new request",
-                           "Idempotency-Key");
-          const CaptureRecord& c = *r.capture;
-          ctx.capture = c.id;
-          res.set_header("Location", proto::capture_path(c.id));
-          if (r.outcome == InsertOutcome::kReplayed) res.set_header("Idempotent-Replayed", "true");
-          // A duplicate upload is not new work: 200 with the capture that has it.
-          int status = r.outcome == InsertOutcome::kDuplicate ? 200 : 202;
-          send_json(res, status, resource(c));
-        };
-
-        InsertResult existing = store.find_existing(ctx.tenant, key, sha);
-        if (existing.outcome != InsertOutcome::kCreated) return respond(existing);
-
-        // Admission before decoding: a refused upload must not cost a full decode, or a flood
-        // of them takes the CPU from the workers.
-        if (!accepting.load())
-          throw ApiError("shutting-down", "the server is shutting down; retry shortly")
-              .header("Retry-After", std::to_string(config.retry_after_s));
-        if (!queue.try_reserve(store.count_queued())) {
-          pace_refusal();
-          throw ApiError("queue-full", "the capture queue is full (" +
-                                           std::to_string(queue.capacity()) +
-                                           " waiting); retry later")
-              .header("Retry-After", std::to_string(config.retry_after_s));
-        }
-        InsertResult inserted;
-        try {
-          // The decode's memory, from the header; a size over the pixel limit is refused by
-          // validate before any pixel is decoded, so it needs none.
-          ImageHeader declared = read_image_header(photo);
-          DecodeBudget::Lease lease;
-          if (int64_t(declared.width) * declared.height <= config.max_pixels) {
-            lease = decode_budget.acquire(DecodeBudget::estimate(declared.width, declared.height),
-                                          std::chrono::milliseconds(config.decode_wait_ms));
-            if (!lease)
-              throw ApiError("overloaded", "too many large photos are being decoded; retry later")
-                  .header("Retry-After", std::to_string(config.retry_after_s));
-          }
-          proto::PhotoSummary summary = engine->validate(photo, params);
-          lease = {};
-          summary.bytes = static_cast<int64_t>(photo.size());
-          summary.content_type = up.content_type;
-          NewCapture n;
-          n.id = new_capture_id();
-          n.tenant = ctx.tenant;
-          n.params = params;
-          n.photo = summary;
-          n.content_sha256 = sha;
-          n.photo_bytes = &photo;
-          n.idempotency_key = key;
-          inserted = store.insert(n);
-        } catch (...) {
-          queue.cancel_reservation();
-          throw;
-        }
-        if (inserted.outcome == InsertOutcome::kCreated) {
-          queue.commit_reservation();  // durable first, then a worker is woken
-        } else {
-          queue.cancel_reservation();
-        }
-        respond(inserted);
-      });
-
+  route_with_reader("/v1/captures", true,
+                    [this](const httplib::Request& req, httplib::Response& res, const PathParams&,
+                           const httplib::ContentReader& reader) {
+                      create_capture(req, res, reader);
+                    });
   route("GET", "/v1/captures", true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams&) {
-          check_query(req, {"limit", "cursor"});
-          int limit = proto::kDefaultListLimit;
-          if (req.has_param("limit")) {
-            std::string text = req.get_param_value("limit");
-            if (text.empty() || text.size() > 4 ||
-                text.find_first_not_of("0123456789") != std::string::npos || std::stoi(text) < 1 ||
-                std::stoi(text) > proto::kMaxListLimit)
-              throw ApiError("invalid-parameter",
-                             "limit must be 1 to " + std::to_string(proto::kMaxListLimit), "limit");
-            limit = std::stoi(text);
-          }
-          int64_t before =
-              req.has_param("cursor") ? parse_cursor(req.get_param_value("cursor")) : 0;
-          // One extra row tells whether there is a next page.
-          auto rows = store.list(request_context().tenant, limit + 1, before);
-          proto::CaptureList list;
-          for (size_t i = 0; i < rows.size() && i < static_cast<size_t>(limit); ++i)
-            list.items.push_back(resource(rows[i]));
-          if (rows.size() > static_cast<size_t>(limit))
-            list.next_cursor = cursor_for(rows[limit - 1].seq);
-          res.set_header("Cache-Control", "no-store");
-          send_json(res, 200, list);
+          list_captures(req, res);
         });
-
   route("GET", "/v1/captures/{id}", true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           check_query(req, {});
@@ -316,7 +320,6 @@ void Service::Impl::register_capture_routes() {
           res.set_header("Cache-Control", "no-store");
           send_json(res, 200, resource(r));
         });
-
   route("DELETE", "/v1/captures/{id}", true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           check_query(req, {});

@@ -73,7 +73,16 @@ struct Service::Impl {
   void configure_http();
   void route(const std::string& method, const std::string& path, bool authenticated, Handler h);
   void route_with_reader(const std::string& path, bool authenticated, ReaderHandler h);  // POST
-  void register_capture_routes();  // capture_routes.cpp
+  void register_capture_routes();  // capture_routes.cpp, with its handlers:
+  void create_capture(const httplib::Request& req, httplib::Response& res,
+                      const httplib::ContentReader& reader);  // POST /v1/captures
+  void list_captures(const httplib::Request& req, httplib::Response& res);
+  // Refuses new work while draining or when the queue is full; else reserves a queue slot.
+  void admit_upload();
+  // Validates the photo (within the decode budget) and stores the capture; commits the queue
+  // reservation when it is new, cancels it otherwise or on any error.
+  InsertResult insert_capture(NewCapture capture, const std::vector<uint8_t>& photo,
+                              const std::string& content_type);
   void register_output_routes();   // output_routes.cpp, with its handlers:
   void serve_output(const httplib::Request& req, httplib::Response& res, const std::string& id,
                     const std::string& name);  // a stored output, with its ETag
