@@ -58,6 +58,14 @@ extern "C" void on_signal(int sig) {
   std::signal(sig, SIG_DFL);
 }
 
+TrainLoss loss_flag(const std::string& name) {
+  try {
+    return parse_train_loss(name);
+  } catch (const Error& e) {
+    kTool.fail(e.what());
+  }
+}
+
 TrainOptions parse(int argc, char** argv) {
   TrainOptions o;
   std::ostringstream command;
@@ -96,7 +104,7 @@ TrainOptions parse(int argc, char** argv) {
     else if (flag == "--beta1")
       o.beta1 = kTool.number(flag, value(), 0.0, 0.9999);
     else if (flag == "--loss")
-      o.loss = value();
+      o.loss = loss_flag(value());
     else if (flag == "--normal-weight")
       o.normal_weight = kTool.number(flag, value(), 0.0, 100.0);
     else if (flag == "--bf16")

@@ -130,7 +130,7 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   o.init_weights = base;
   o.learning_rate = 1e-9;
   o.final_learning_rate = 0.0;
-  o.loss = "relit";
+  o.loss = TrainLoss::kRelit;
   const TrainResult r = train(o, log_);
   EXPECT_EQ(r.start_step, 0);
   EXPECT_NE(log_.str().find("starting from " + base), std::string::npos);
@@ -211,9 +211,8 @@ TEST_F(TrainTest, RefusesBadOptionsAndForeignCheckpoints) {
   o = tiny("bad", 1);
   o.seed = kValidationSeed;
   expect_invalid(o);
-  o = tiny("bad", 1);
-  o.loss = "l2";
-  expect_invalid(o);
+  EXPECT_THROW(parse_train_loss("l2"), Error);
+  EXPECT_EQ(parse_train_loss("mixed"), TrainLoss::kMixed);
   train(tiny("other", 1), log_);
   o = tiny("other", 2);
   o.network.width = 0.25;  // the checkpoint there is for width 0.125

@@ -107,6 +107,22 @@ void plot_log(const fs::path& path, const std::vector<CsvRow>& rows) {
 
 }  // namespace
 
+const char* train_loss_name(TrainLoss loss) {
+  switch (loss) {
+    case TrainLoss::kPaper: return "paper";
+    case TrainLoss::kMixed: return "mixed";
+    case TrainLoss::kRelit: return "relit";
+  }
+  return "paper";
+}
+
+TrainLoss parse_train_loss(const std::string& name) {
+  for (TrainLoss l : {TrainLoss::kPaper, TrainLoss::kMixed, TrainLoss::kRelit})
+    if (name == train_loss_name(l)) return l;
+  throw Error(ErrorCode::kInvalidArgument,
+              "train: loss must be \"paper\", \"mixed\" or \"relit\", got \"" + name + "\"");
+}
+
 void TrainOptions::validate() const {
   require(resolution >= 16 && resolution <= 2048, "resolution must be in [16, 2048]");
   network.validate();
@@ -118,8 +134,6 @@ void TrainOptions::validate() const {
   require(beta1 >= 0 && beta1 < 1, "beta1 must be in [0, 1)");
   require(steps >= 1, "steps must be >= 1");
   require(max_minutes >= 0, "max minutes must be >= 0");
-  require(loss == "paper" || loss == "mixed" || loss == "relit",
-          "loss must be \"paper\", \"mixed\" or \"relit\"");
   require(normal_weight <= 100, "normal weight must be at most 100 (negative: the loss's own)");
   require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
   require(decay_steps >= 0, "decay steps must be >= 0");
@@ -138,8 +152,8 @@ namespace {
 // What the --loss name means in loss weights, and --normal-weight over it.
 RenderingLossOptions loss_options_for(const TrainOptions& options) {
   RenderingLossOptions o;
-  if (options.loss != "paper") o.map_weight = 0.1;
-  if (options.loss == "relit") {
+  if (options.loss != TrainLoss::kPaper) o.map_weight = 0.1;
+  if (options.loss == TrainLoss::kRelit) {
     o.normal_weight = 1.0;
     o.capture_view_configs = 3;
     o.capture_view_weight = 1.0;
@@ -364,7 +378,7 @@ class TrainingRun {
                                        {"final_train_loss", result_.last_train_loss}};
     info.evaluation = evaluation.dump();
     info.description = o_.description;
-    info.extra["loss"] = o_.loss;
+    info.extra["loss"] = train_loss_name(o_.loss);
     info.extra["batch"] = std::to_string(o_.batch);
     info.extra["learning_rate"] = std::to_string(o_.learning_rate);
     if (o_.final_learning_rate >= 0) {

@@ -33,6 +33,15 @@ namespace flashmat {
 constexpr uint64_t kValidationSeed = 0x5A11DA7Eull;  // train-time validation
 constexpr uint64_t kTestSeed = 0x7E57C0DEull;        // flashmat-eval's default test set
 
+// The training loss (RenderingLossOptions): the paper's rendering loss; "mixed", the
+// rendering loss + 0.1 map L1; "relit", mixed + 1.0 normal L1 + linear capture-view
+// relighting L1 under 3 lights.
+enum class TrainLoss { kPaper, kMixed, kRelit };
+// "paper", "mixed", "relit" (--loss, and the weights' metadata).
+const char* train_loss_name(TrainLoss loss);
+// The loss of that name; throws Error(kInvalidArgument) naming the three otherwise.
+TrainLoss parse_train_loss(const std::string& name);
+
 struct TrainOptions {
   // Data
   std::string dataset_dir;   // paper-format PNG folder; empty = on-the-fly procedural data
@@ -55,11 +64,9 @@ struct TrainOptions {
   // Wall-clock budget in minutes (0 = none), counted across resumes: when reached the run ends
   // as if `steps` were done (weights exported), so candidates can be compared at equal time.
   double max_minutes = 0;
-  // "paper" (rendering loss), "mixed" (+ 0.1 map L1) or "relit" (mixed + 1.0 normal L1 +
-  // linear capture-view relighting L1 under 3 lights; see RenderingLossOptions)
-  std::string loss = "paper";
+  TrainLoss loss = TrainLoss::kPaper;
   // Extra L1 on the unit normals (RenderingLossOptions::normal_weight); < 0 keeps the loss's
-  // own (0, or 1.0 for "relit").
+  // own (0, or 1.0 for kRelit).
   double normal_weight = -1;
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
