@@ -98,21 +98,112 @@ void download_capture(ApiClient& api, const proto::CaptureResource& c, const std
   write_file_atomic((fsys::path(dir) / "capture.json").string(), text.data(), text.size());
 }
 
+namespace {
+
+// Output folder per photo: its stem, or its full name when two photos share a stem.
+std::vector<std::string> output_names(const std::vector<std::string>& files) {
+  std::vector<std::string> names;
+  for (const auto& f : files) {
+    const std::string stem = fsys::path(f).stem().string();
+    const bool shared = std::count_if(files.begin(), files.end(), [&](const std::string& g) {
+                          return fsys::path(g).stem().string() == stem;
+                        }) > 1;
+    names.push_back(shared ? f : stem);
+  }
+  return names;
+}
+
+enum class PhotoOutcome { kDone, kSkipped };
+
+// One photo of a batch, resumable through the manifest: skipped when its outputs are there,
+// else its capture found again or uploaded, waited for and downloaded. Throws on failure.
+class PhotoJob {
+ public:
+  PhotoJob(ApiClient& api, const BatchOptions& o, Manifest& manifest, std::string file,
+           std::string out_name)
+      : api_(api), o_(o), manifest_(manifest), file_(std::move(file)),
+        out_name_(std::move(out_name)),
+        out_dir_((fsys::path(o.output_dir) / out_name_).string()) {}
+
+  PhotoOutcome run() {
+    bytes_ = read_file((fsys::path(o_.input_dir) / file_).string());
+    // The server's content hash: a photo it would deduplicate is one the manifest knows.
+    sha_ = proto::content_sha256(bytes_, o_.params);
+    entry_ = manifest_.get(file_);
+    if (entry_.value("sha256", "") != sha_) entry_ = json{{"sha256", sha_}};
+    if (entry_.value("state", "") == "done" && outputs_present(out_dir_))
+      return PhotoOutcome::kSkipped;
+    const std::string id = capture_id();
+    proto::CaptureResource c = api_.wait(id, o_.wait_timeout);
+    if (c.state == proto::CaptureState::kFailed) {
+      entry_["state"] = "failed";
+      entry_["error"] = c.error ? c.error->detail : "failed";
+      manifest_.set(file_, entry_);
+      throw std::runtime_error(
+          "capture " + id + " failed: " +
+          (c.error ? c.error->detail + " (" + proto::problem_slug(c.error->type) + ")"
+                   : std::string("unknown error")));
+    }
+    download_capture(api_, c, out_dir_, o_.retry, o_.exports);
+    entry_["state"] = "done";
+    entry_["output"] = out_name_;
+    entry_.erase("error");
+    manifest_.set(file_, entry_);
+    return PhotoOutcome::kDone;
+  }
+
+ private:
+  // The manifest's capture while the server still has it, else a new upload.
+  std::string capture_id() {
+    std::string id = entry_.value("capture", "");
+    // A failed capture stays failed on the server: a rerun uploads the photo again, under a
+    // new key (the old one would replay the failure). The server never deduplicates onto
+    // failures.
+    if (entry_.value("state", "") == "failed") {
+      entry_["attempt"] = entry_.value("attempt", 1) + 1;
+      id.clear();
+    }
+    if (!id.empty()) {
+      try {
+        api_.get(id);
+        return id;
+      } catch (const ClientError& e) {
+        if (e.status() != 404) throw;  // 404: deleted on the server, upload again
+      }
+    }
+    // The first attempt keeps the original key, so manifests from older runs still replay.
+    const int attempt = entry_.value("attempt", 1);
+    std::string key = "batch-" + sha_.substr(0, 40);
+    if (attempt > 1) key += "-" + std::to_string(attempt);
+    // Named by its path in the folder; the name is a label outside the digest and the key.
+    proto::CaptureParams named = o_.params;
+    named.name = proto::capture_name_from(file_);
+    UploadResult up;
+    with_retries([&] { up = api_.upload(bytes_, sniff_content_type(bytes_), named, key); },
+                 o_.retry);
+    entry_["capture"] = up.capture.id;
+    entry_["state"] = "uploaded";
+    manifest_.set(file_, entry_);
+    return up.capture.id;
+  }
+
+  ApiClient& api_;
+  const BatchOptions& o_;
+  Manifest& manifest_;
+  const std::string file_, out_name_, out_dir_;
+  std::vector<uint8_t> bytes_;
+  std::string sha_;
+  json entry_;
+};
+
+}  // namespace
+
 BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::ostream& progress) {
   ApiClient check_url(config);  // throws for a malformed URL before any thread starts
-  std::vector<std::string> files = list_photos(o.input_dir);
+  const std::vector<std::string> files = list_photos(o.input_dir);
+  const std::vector<std::string> out_names = output_names(files);
   fsys::create_directories(o.output_dir);
   Manifest manifest((fsys::path(o.output_dir) / "manifest.json").string());
-
-  // Output folder per photo: its stem, or its full name when two photos share a stem.
-  std::vector<std::string> out_names;
-  for (const auto& f : files) {
-    std::string stem = fsys::path(f).stem().string();
-    bool shared = std::count_if(files.begin(), files.end(), [&](const std::string& g) {
-                    return fsys::path(g).stem().string() == stem;
-                  }) > 1;
-    out_names.push_back(shared ? f : stem);
-  }
 
   BatchReport report;
   report.total = static_cast<int>(files.size());
@@ -123,71 +214,13 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
   ProgressBar bar(report.total, progress, bar_options);
   std::atomic<size_t> next{0};
 
-  auto process = [&](ApiClient& api, size_t i) {
-    const std::string& file = files[i];
-    std::string out_dir = (fsys::path(o.output_dir) / out_names[i]).string();
-    auto bytes = read_file((fsys::path(o.input_dir) / file).string());
-    // The server's content hash: a photo it would deduplicate is one the manifest knows.
-    std::string sha = proto::content_sha256(bytes, o.params);
-    json entry = manifest.get(file);
-    if (entry.value("sha256", "") != sha) entry = json{{"sha256", sha}};
-    if (entry.value("state", "") == "done" && outputs_present(out_dir)) return std::string("skip");
-
-    std::string id = entry.value("capture", "");
-    // A failed capture stays failed on the server: a rerun uploads the photo again, under a new
-    // key (the old one would replay the failure). The server never deduplicates onto failures.
-    if (entry.value("state", "") == "failed") {
-      entry["attempt"] = entry.value("attempt", 1) + 1;
-      id.clear();
-    }
-    if (!id.empty()) {
-      try {
-        api.get(id);
-      } catch (const ClientError& e) {
-        if (e.status() != 404) throw;
-        id.clear();  // deleted on the server: upload again
-      }
-    }
-    if (id.empty()) {
-      // The first attempt keeps the original key, so manifests from older runs still replay.
-      int attempt = entry.value("attempt", 1);
-      std::string key = "batch-" + sha.substr(0, 40);
-      if (attempt > 1) key += "-" + std::to_string(attempt);
-      // Named by its path in the folder; the name is a label outside the digest and the key.
-      proto::CaptureParams named = o.params;
-      named.name = proto::capture_name_from(file);
-      UploadResult up;
-      with_retries([&] { up = api.upload(bytes, sniff_content_type(bytes), named, key); },
-                   o.retry);
-      id = up.capture.id;
-      entry["capture"] = id;
-      entry["state"] = "uploaded";
-      manifest.set(file, entry);
-    }
-    proto::CaptureResource c = api.wait(id, o.wait_timeout);
-    if (c.state == proto::CaptureState::kFailed) {
-      entry["state"] = "failed";
-      entry["error"] = c.error ? c.error->detail : "failed";
-      manifest.set(file, entry);
-      throw std::runtime_error(
-          "capture " + id + " failed: " +
-          (c.error ? c.error->detail + " (" + proto::problem_slug(c.error->type) + ")"
-                   : std::string("unknown error")));
-    }
-    download_capture(api, c, out_dir, o.retry, o.exports);
-    entry["state"] = "done";
-    entry["output"] = out_names[i];
-    entry.erase("error");
-    manifest.set(file, entry);
-    return std::string("done");
-  };
-
   auto worker = [&] {
     ApiClient api(config);
     for (size_t i = next++; i < files.size(); i = next++) {
-      std::string outcome, error;
+      PhotoOutcome outcome = PhotoOutcome::kDone;
+      std::string error;
       try {
-        outcome = process(api, i);
+        outcome = PhotoJob(api, o, manifest, files[i], out_names[i]).run();
       } catch (const ClientError& e) {
         error = describe(e);
       } catch (const std::exception& e) {
@@ -198,7 +231,7 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
         if (!error.empty()) {
           ++report.failed;
           report.failures.push_back({files[i], error});
-        } else if (outcome == "skip") {
+        } else if (outcome == PhotoOutcome::kSkipped) {
           ++report.skipped;
         } else {
           ++report.done;
@@ -208,7 +241,7 @@ BatchReport run_batch(const ClientConfig& config, const BatchOptions& o, std::os
     }
   };
   std::vector<std::thread> threads;
-  int n = std::max(1, std::min<int>(o.concurrency, std::max<int>(1, report.total)));
+  const int n = std::max(1, std::min<int>(o.concurrency, std::max<int>(1, report.total)));
   for (int t = 0; t < n; ++t) threads.emplace_back(worker);
   for (auto& t : threads) t.join();
   bar.finish();
