@@ -99,103 +99,79 @@ std::vector<uint8_t> with_jpeg_comment(const std::vector<uint8_t>& jpeg, const s
   return out;
 }
 
-LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o) {
+namespace {
+
+// What the worker threads share: the photo, the run's clock and counters.
+struct LoadRun {
   std::vector<uint8_t> photo;
-  if (!o.photo_path.empty()) photo = read_file(o.photo_path);
-  std::string photo_type = sniff_content_type(photo);
-  const std::vector<Route> routes = pick_routes(o, !photo.empty());
-  bool unique_uploads = o.unique || std::any_of(routes.begin(), routes.end(), [](const Route& r) {
-                          return r.kind == Kind::kCapture;
-                        });
-  if (unique_uploads && !photo.empty() && photo_type != "image/jpeg")
-    throw std::invalid_argument("unique uploads and the capture route need a JPEG photo");
-  ApiClient(config).ready();  // fails fast, with a clear line, when nothing listens there
-
-  // Distinct across runs too, so a second run against the same database is not deduplicated.
-  const std::string run_tag = "flashmat loadtest " + std::to_string(std::random_device{}()) + " ";
-
+  std::string photo_type;
+  bool unique_uploads = false;
+  std::string run_tag;  // distinct across runs, so a second run is not deduplicated
+  Clock::time_point start, deadline;
   std::atomic<int64_t> issued{0};
   std::atomic<int64_t> unfinished{0};
-  std::mutex mutex;  // guards samples
-  std::vector<Sample> samples;
-  auto start = Clock::now();
-  auto deadline = start + std::chrono::duration_cast<Clock::duration>(
-                              std::chrono::duration<double>(o.duration_s));
+};
 
-  auto worker = [&] {
-    httplib::Client http(config.url);
-    http.set_connection_timeout(config.connect_timeout_s, 0);
-    http.set_read_timeout(config.timeout_s, 0);
-    http.set_keep_alive(true);
-    http.set_tcp_nodelay(true);
-    if (!config.api_key.empty()) http.set_bearer_token_auth(config.api_key);
-    auto post = [&](int64_t i) {
-      std::vector<uint8_t> tagged;
-      if (unique_uploads) tagged = with_jpeg_comment(photo, run_tag + std::to_string(i));
-      const std::vector<uint8_t>& body = unique_uploads ? tagged : photo;
-      return http.Post(proto::captures_path().c_str(), reinterpret_cast<const char*>(body.data()),
-                       body.size(), photo_type.c_str());
-    };
-    // Upload, then poll until done (200) or failed (its problem's status); nullopt when the
-    // deadline comes first.
-    auto capture = [&](int64_t i) -> std::optional<int> {
-      httplib::Result r = post(i);
-      if (!r || (r->status != 200 && r->status != 202)) return r ? r->status : 0;
-      try {
-        auto c = nlohmann::json::parse(r->body).get<proto::CaptureResource>();
-        const std::string path = proto::capture_path(c.id);
-        for (;;) {
-          if (c.state == proto::CaptureState::kDone) return 200;
-          if (c.state == proto::CaptureState::kFailed) return c.error ? c.error->status : 500;
-          auto now = Clock::now();
-          if (now >= deadline) return std::nullopt;
-          std::this_thread::sleep_for(std::min<Clock::duration>(kPollInterval, deadline - now));
-          r = http.Get(path.c_str());
-          if (!r || r->status != 200) return r ? r->status : 0;
-          c = nlohmann::json::parse(r->body).get<proto::CaptureResource>();
-        }
-      } catch (const nlohmann::json::exception&) {
-        return 0;  // not a capture: counted like a broken response
-      }
-    };
+// One worker's connection and its requests.
+class LoadClient {
+ public:
+  LoadClient(const ClientConfig& config, const LoadRun& run) : run_(run), http_(config.url) {
+    http_.set_connection_timeout(config.connect_timeout_s, 0);
+    http_.set_read_timeout(config.timeout_s, 0);
+    http_.set_keep_alive(true);
+    http_.set_tcp_nodelay(true);
+    if (!config.api_key.empty()) http_.set_bearer_token_auth(config.api_key);
+  }
 
-    std::vector<Sample> local;
-    for (;;) {
-      int64_t i = issued++;
-      if (i >= o.max_requests) break;
-      if (o.rate > 0) {
-        auto slot = start + std::chrono::duration_cast<Clock::duration>(
-                                std::chrono::duration<double>(double(i) / o.rate));
-        if (slot >= deadline) break;
-        std::this_thread::sleep_until(slot);
+  // Request i on its route: the status (0: no answer), or nullopt for a capture the deadline
+  // cut short.
+  std::optional<int> request(const Route& route, int64_t i) {
+    if (route.kind == Kind::kCapture) return capture(i);
+    httplib::Result r = route.kind == Kind::kUpload ? post(i) : http_.Get(route.path.c_str());
+    return r ? r->status : 0;
+  }
+
+ private:
+  httplib::Result post(int64_t i) {
+    std::vector<uint8_t> tagged;
+    if (run_.unique_uploads)
+      tagged = with_jpeg_comment(run_.photo, run_.run_tag + std::to_string(i));
+    const std::vector<uint8_t>& body = run_.unique_uploads ? tagged : run_.photo;
+    return http_.Post(proto::captures_path().c_str(), reinterpret_cast<const char*>(body.data()),
+                      body.size(), run_.photo_type.c_str());
+  }
+
+  // Upload, then poll until done (200) or failed (its problem's status); nullopt when the
+  // deadline comes first.
+  std::optional<int> capture(int64_t i) {
+    httplib::Result r = post(i);
+    if (!r || (r->status != 200 && r->status != 202)) return r ? r->status : 0;
+    try {
+      auto c = nlohmann::json::parse(r->body).get<proto::CaptureResource>();
+      const std::string path = proto::capture_path(c.id);
+      for (;;) {
+        if (c.state == proto::CaptureState::kDone) return 200;
+        if (c.state == proto::CaptureState::kFailed) return c.error ? c.error->status : 500;
+        auto now = Clock::now();
+        if (now >= run_.deadline) return std::nullopt;
+        std::this_thread::sleep_for(std::min<Clock::duration>(kPollInterval, run_.deadline - now));
+        r = http_.Get(path.c_str());
+        if (!r || r->status != 200) return r ? r->status : 0;
+        c = nlohmann::json::parse(r->body).get<proto::CaptureResource>();
       }
-      if (Clock::now() >= deadline) break;
-      const Route& route = routes[static_cast<size_t>(i) % routes.size()];
-      auto t0 = Clock::now();
-      int status = 0;
-      if (route.kind == Kind::kCapture) {
-        auto s = capture(i);
-        if (!s) {
-          ++unfinished;
-          continue;
-        }
-        status = *s;
-      } else {
-        httplib::Result r = route.kind == Kind::kUpload ? post(i) : http.Get(route.path.c_str());
-        status = r ? r->status : 0;
-      }
-      double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-      local.push_back({&route, status, ms});
+    } catch (const nlohmann::json::exception&) {
+      return 0;  // not a capture: counted like a broken response
     }
-    std::lock_guard<std::mutex> lock(mutex);
-    samples.insert(samples.end(), local.begin(), local.end());
-  };
-  std::vector<std::thread> threads;
-  for (int t = 0; t < std::max(1, o.concurrency); ++t) threads.emplace_back(worker);
-  for (auto& t : threads) t.join();
+  }
 
+  const LoadRun& run_;
+  httplib::Client http_;
+};
+
+LoadtestReport summarize(const std::vector<Sample>& samples, double elapsed_s,
+                         int64_t unfinished) {
   LoadtestReport report;
-  report.elapsed_s = std::chrono::duration<double>(Clock::now() - start).count();
+  report.elapsed_s = elapsed_s;
   std::map<std::string, std::vector<double>> latencies;
   for (const auto& s : samples) {
     RouteStats& rs = report.routes[s.route->name];
@@ -219,11 +195,64 @@ LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o
   }
   report.requests = static_cast<int64_t>(samples.size());
   report.throughput = report.elapsed_s > 0 ? report.requests / report.elapsed_s : 0;
-  report.captures_unfinished = unfinished.load();
+  report.captures_unfinished = unfinished;
   report.captures_per_minute =
       report.elapsed_s > 0 ? 60.0 * static_cast<double>(report.captures_done) / report.elapsed_s
                            : 0;
   return report;
+}
+
+}  // namespace
+
+LoadtestReport run_loadtest(const ClientConfig& config, const LoadtestOptions& o) {
+  LoadRun run;
+  if (!o.photo_path.empty()) run.photo = read_file(o.photo_path);
+  run.photo_type = sniff_content_type(run.photo);
+  const std::vector<Route> routes = pick_routes(o, !run.photo.empty());
+  run.unique_uploads = o.unique || std::any_of(routes.begin(), routes.end(), [](const Route& r) {
+                         return r.kind == Kind::kCapture;
+                       });
+  if (run.unique_uploads && !run.photo.empty() && run.photo_type != "image/jpeg")
+    throw std::invalid_argument("unique uploads and the capture route need a JPEG photo");
+  ApiClient(config).ready();  // fails fast, with a clear line, when nothing listens there
+  run.run_tag = "flashmat loadtest " + std::to_string(std::random_device{}()) + " ";
+  run.start = Clock::now();
+  run.deadline = run.start + std::chrono::duration_cast<Clock::duration>(
+                                 std::chrono::duration<double>(o.duration_s));
+
+  std::mutex mutex;  // guards samples
+  std::vector<Sample> samples;
+  auto worker = [&] {
+    LoadClient client(config, run);
+    std::vector<Sample> local;
+    for (;;) {
+      const int64_t i = run.issued++;
+      if (i >= o.max_requests) break;
+      if (o.rate > 0) {
+        auto slot = run.start + std::chrono::duration_cast<Clock::duration>(
+                                    std::chrono::duration<double>(double(i) / o.rate));
+        if (slot >= run.deadline) break;
+        std::this_thread::sleep_until(slot);
+      }
+      if (Clock::now() >= run.deadline) break;
+      const Route& route = routes[static_cast<size_t>(i) % routes.size()];
+      const auto t0 = Clock::now();
+      const std::optional<int> status = client.request(route, i);
+      if (!status) {
+        ++run.unfinished;
+        continue;
+      }
+      local.push_back(
+          {&route, *status, std::chrono::duration<double, std::milli>(Clock::now() - t0).count()});
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    samples.insert(samples.end(), local.begin(), local.end());
+  };
+  std::vector<std::thread> threads;
+  for (int t = 0; t < std::max(1, o.concurrency); ++t) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  return summarize(samples, std::chrono::duration<double>(Clock::now() - run.start).count(),
+                   run.unfinished.load());
 }
 
 void print_loadtest(const LoadtestReport& r, std::ostream& out) {

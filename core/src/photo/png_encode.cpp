@@ -20,7 +20,8 @@ void quantise_rows(const FloatImage& im, bool srgb, float scale, cv::Mat& out) {
     for (int y = rows.start; y < rows.end; ++y) {
       T* dst = out.ptr<T>(y);
       for (int c = 0; c < im.channels; ++c) {
-        const float* src = im.data + c * im.channel_stride + int64_t(y) * im.width * im.pixel_stride;
+        const float* src =
+            im.data + c * im.channel_stride + int64_t(y) * im.width * im.pixel_stride;
         const int slot = im.channels == 3 ? 2 - c : c;  // OpenCV wants BGR
         for (int x = 0; x < im.width; ++x) {
           const float raw = src[int64_t(x) * im.pixel_stride];
