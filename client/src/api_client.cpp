@@ -165,11 +165,6 @@ std::vector<uint8_t> ApiClient::fetch(const std::string& path) {
   return std::vector<uint8_t>(res.body.begin(), res.body.end());
 }
 
-int ApiClient::probe(const std::string& path) {
-  auto result = http_->Get(path.c_str());
-  return result ? result->status : 0;
-}
-
 proto::CaptureResource ApiClient::wait(
     const std::string& id, std::chrono::seconds timeout,
     const std::function<void(const proto::CaptureResource&)>& on_poll) {

@@ -40,15 +40,6 @@ TEST(Srgb, ClampsOutOfRangeAndNan) {
   EXPECT_EQ(linear_to_srgb(std::nanf("")), 0.0f);
 }
 
-TEST(LogTransform, MapsUnitIntervalToPlusMinusOne) {
-  EXPECT_NEAR(log_transform(0.0f), -1.0f, 1e-6);
-  EXPECT_NEAR(log_transform(1.0f), 1.0f, 1e-6);
-  const float expected =
-      (std::log(0.1f + 0.01f) - std::log(0.01f)) / (std::log(1.01f) - std::log(0.01f)) * 2 - 1;
-  EXPECT_NEAR(log_transform(0.1f), expected, 1e-6);
-  EXPECT_TRUE(std::isfinite(log_transform(-1.0f)));
-}
-
 TEST(FocalLength, FieldOfViewAcrossTheLongerSide) {
   EXPECT_NEAR(fov_from_focal_length_35mm(18.0), 90.0, 1e-9);
   EXPECT_NEAR(fov_from_focal_length_35mm(26.0), 2 * std::atan(18.0 / 26.0) * 180 / M_PI, 1e-9);

@@ -22,13 +22,6 @@ float linear_to_srgb(float v) {
   return c <= 0.0031308f ? c * 12.92f : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
 }
 
-float log_transform(float linear) {
-  static const float kLogMin = std::log(0.01f);
-  static const float kLogRange = std::log(1.01f) - std::log(0.01f);
-  const float x = std::isnan(linear) ? 0.0f : std::max(linear, 0.0f);
-  return (std::log(x + 0.01f) - kLogMin) / kLogRange * 2.0f - 1.0f;
-}
-
 double fov_from_focal_length_35mm(double focal_mm) {
   if (!(focal_mm > 0) || !std::isfinite(focal_mm)) {
     throw Error(ErrorCode::kInvalidArgument,

@@ -76,8 +76,6 @@ class ApiClient {
   proto::Readiness ready();
   // Any GET below the server (a path from proto's *_path functions): the body bytes.
   std::vector<uint8_t> fetch(const std::string& path);
-  // Status of a GET without throwing on HTTP errors (for load tests); 0 on network failure.
-  int probe(const std::string& path);
 
   // Polls until the capture is done or failed; network blips and 503s are retried. Throws
   // ClientError (status 0) on timeout.

@@ -84,8 +84,4 @@ double fov_from_focal_length_35mm(double focal_mm);
 float srgb_to_linear(float v);
 float linear_to_srgb(float v);
 
-// The paper's log transform of a linear value in [0,1], mapped to [-1,1]:
-// ((log(x+0.01) - log(0.01)) / (log(1.01) - log(0.01))) * 2 - 1.
-float log_transform(float linear);
-
 }  // namespace flashmat
