@@ -14,6 +14,7 @@
 
 #include "crypto.h"  // server/src: the `keys` subcommands work on the store directly
 #include "flashmat/base/error.h"
+#include "flashmat/base/file_io.h"
 #include "flashmat/server/fake_engine.h"
 #include "flashmat/server/options.h"
 #include "flashmat/server/service.h"
@@ -126,10 +127,8 @@ int main(int argc, char** argv) {
     fs::Service service(o.service, std::move(engine));
     int port = service.bind();
     if (!o.port_file.empty()) {
-      // Written then renamed, so a reader never sees a partial number.
-      std::string tmp = o.port_file + ".tmp";
-      std::ofstream(tmp) << port << "\n";
-      std::rename(tmp.c_str(), o.port_file.c_str());
+      // A reader never sees a partial number.
+      flashmat::write_file_atomic(o.port_file, std::to_string(port) + "\n");
     }
 
     std::thread watcher([&service, signals] {

@@ -8,15 +8,16 @@
 #include <iostream>
 #include <thread>
 
+#include "flashmat/base/error.h"
+#include "flashmat/base/file_io.h"
 #include "flashmat/capture/capture.h"
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/cli.h"
-#include "flashmat/base/error.h"
 #include "flashmat/export/export.h"
-#include "flashmat/model/inference.h"
-#include "flashmat/maps/map_io.h"
 #include "flashmat/export/relief.h"
+#include "flashmat/maps/map_io.h"
 #include "flashmat/maps/svbrdf.h"  // to_unit_interval
+#include "flashmat/model/inference.h"
 
 namespace flashmat::client {
 namespace {

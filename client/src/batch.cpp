@@ -6,6 +6,7 @@
 #include <mutex>
 #include <thread>
 
+#include "flashmat/base/file_io.h"
 #include "flashmat/base/progress.h"
 
 namespace flashmat::client {

@@ -13,6 +13,7 @@
 #include <system_error>
 
 #include "flashmat/base/error.h"
+#include "flashmat/base/file_io.h"
 #include "flashmat/photo/png_encode.h"
 
 namespace flashmat {
@@ -46,10 +47,7 @@ std::vector<uint8_t> read_file(const fs::path& path) {
 }
 
 void write_file(const fs::path& path, const std::vector<uint8_t>& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (out) out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
-  out.close();
-  if (!out) throw Error(ErrorCode::kIoError, "cannot write " + path.string());
+  write_file_atomic(path.string(), bytes);
 }
 
 // Runs `f`, prefixing any flashmat::Error message with the file it concerns.

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "flashmat/base/error.h"
+#include "flashmat/base/file_io.h"
 
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
               "safetensors data is little-endian; this code copies host bytes");
@@ -96,21 +97,7 @@ WeightsFile decode_safetensors(const std::string& bytes, const std::string& orig
 
 void write_safetensors(const std::string& path, const NamedTensors& tensors,
                        const std::map<std::string, std::string>& metadata, WeightsDtype storage) {
-  const std::string bytes = encode_safetensors(tensors, metadata, storage);
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      throw Error(ErrorCode::kIoError, "cannot write " + tmp);
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw Error(ErrorCode::kIoError, "cannot rename " + tmp + " to " + path);
-  }
+  write_file_atomic(path, encode_safetensors(tensors, metadata, storage));
 }
 
 WeightsFile read_safetensors(const std::string& path) {

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "flashmat/base/error.h"
+#include "flashmat/base/file_io.h"
 #include "flashmat/base/progress.h"
 #include "flashmat/model/weights.h"
 #include "train_internal.h"
@@ -79,21 +80,16 @@ std::vector<CsvRow> read_log(const fs::path& path, int64_t up_to_step) {
 }
 
 void write_log(const fs::path& path, const std::vector<CsvRow>& rows) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << "step,train_loss,val_loss,samples_per_second,elapsed_seconds\n";
-    char buf[160];
-    for (const auto& r : rows) {
-      std::string train = r.train >= 0 ? std::to_string(r.train) : "";
-      std::string val = r.val >= 0 ? std::to_string(r.val) : "";
-      std::snprintf(buf, sizeof buf, "%lld,%s,%s,%.3f,%.1f\n", static_cast<long long>(r.step),
-                    train.c_str(), val.c_str(), r.rate, r.elapsed);
-      out << buf;
-    }
-    if (!out) throw Error(ErrorCode::kIoError, "cannot write " + tmp.string());
+  std::string text = "step,train_loss,val_loss,samples_per_second,elapsed_seconds\n";
+  char buf[160];
+  for (const auto& r : rows) {
+    std::string train = r.train >= 0 ? std::to_string(r.train) : "";
+    std::string val = r.val >= 0 ? std::to_string(r.val) : "";
+    std::snprintf(buf, sizeof buf, "%lld,%s,%s,%.3f,%.1f\n", static_cast<long long>(r.step),
+                  train.c_str(), val.c_str(), r.rate, r.elapsed);
+    text += buf;
   }
-  fs::rename(tmp, path);
+  write_file_atomic(path.string(), text);
 }
 
 void plot_log(const fs::path& path, const std::vector<CsvRow>& rows) {

@@ -109,7 +109,5 @@ std::string sniff_content_type(const std::vector<uint8_t>& bytes);
 std::string describe(const ClientError& error);
 
 std::vector<uint8_t> read_file(const std::string& path);  // throws std::runtime_error
-// Writes through a temporary file and a rename, so a reader never sees half a file.
-void write_file_atomic(const std::string& path, const void* data, size_t size);
 
 }  // namespace flashmat::client
