@@ -10,6 +10,6 @@ function(flashmat_add_bench name)
   flashmat_use_torch_pch(bench_${name})
 endfunction()
 
-flashmat_add_bench(render flashmat::render flashmat::nn)  # nn: keep_freed_memory, as training
+flashmat_add_bench(render flashmat::render)
 flashmat_add_bench(synth flashmat::synth)
 flashmat_add_bench(nn flashmat::core)

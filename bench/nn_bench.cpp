@@ -13,10 +13,11 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include "flashmat/base/memory.h"
 #include "flashmat/model/inference.h"
-#include "flashmat/train/loss.h"
 #include "flashmat/model/network.h"
 #include "flashmat/synth/synth.h"
+#include "flashmat/train/loss.h"
 
 namespace flashmat {
 namespace {

@@ -6,6 +6,7 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include "flashmat/base/memory.h"
 #include "flashmat/model/network.h"
 #include "flashmat/render/render.h"
 

@@ -12,6 +12,7 @@
 #include <thread>
 #include <vector>
 
+#include "flashmat/base/memory.h"
 #include "flashmat/synth/materials.h"
 #include "flashmat/synth/synth.h"
 
@@ -109,7 +110,7 @@ BENCHMARK(BM_FlashPhoto)->Unit(benchmark::kMillisecond)->UseRealTime();
 }  // namespace
 
 int main(int argc, char** argv) {
-  flashmat::keep_freed_memory_in_process();
+  flashmat::keep_freed_memory(flashmat::FreedMemory::kKeepInOneArena);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

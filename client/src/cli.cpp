@@ -9,10 +9,10 @@
 #include <iostream>
 #include <sstream>
 
+#include "flashmat/base/error.h"
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/batch.h"
 #include "flashmat/client/loadtest.h"
-#include "flashmat/base/error.h"
 
 namespace flashmat::client {
 namespace {

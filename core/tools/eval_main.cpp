@@ -13,9 +13,10 @@
 #include "cli_args.h"
 #include "flashmat/base/capture_geometry.h"
 #include "flashmat/base/error.h"
+#include "flashmat/base/memory.h"
+#include "flashmat/model/weights.h"
 #include "flashmat/train/eval.h"
 #include "flashmat/train/train.h"
-#include "flashmat/model/weights.h"
 
 using namespace flashmat;
 

@@ -21,9 +21,10 @@
 
 #include "cli_args.h"
 #include "flashmat/base/error.h"
+#include "flashmat/base/memory.h"
+#include "flashmat/base/progress.h"
 #include "flashmat/maps/map_io.h"
 #include "flashmat/synth/materials.h"
-#include "flashmat/base/progress.h"
 #include "flashmat/synth/synth.h"
 
 namespace fs = std::filesystem;
@@ -336,7 +337,7 @@ void list_parameters() {
 
 int main(int argc, char** argv) {
   const Args args = parse(argc, argv);
-  keep_freed_memory_in_process();
+  keep_freed_memory(FreedMemory::kKeepInOneArena);
   try {
     torch::NoGradGuard no_grad;
     at::set_num_threads(int(args.threads));

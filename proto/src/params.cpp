@@ -7,8 +7,8 @@
 
 #include "flashmat/base/capture_geometry.h"
 #include "flashmat/base/error.h"
-#include "flashmat/proto/api.h"
 #include "flashmat/base/symmetries.h"
+#include "flashmat/proto/api.h"
 
 namespace flashmat::proto {
 namespace {

@@ -6,11 +6,11 @@
 #include <chrono>
 #include <cstring>
 
-#include "flashmat/base/error.h"
-#include "flashmat/model/inference.h"
-#include "flashmat/maps/map_io.h"
-#include "flashmat/render/render.h"
 #include "engine/map_planes.h"
+#include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"
+#include "flashmat/model/inference.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat::server {
 namespace {

@@ -9,8 +9,8 @@
 
 #include "flashmat/base/error.h"
 #include "flashmat/model/inference.h"
-#include "flashmat/synth/synth.h"
 #include "flashmat/model/weights.h"
+#include "flashmat/synth/synth.h"
 
 namespace flashmat {
 namespace {

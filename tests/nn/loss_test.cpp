@@ -5,8 +5,8 @@
 #include <torch/torch.h>
 
 #include "flashmat/base/error.h"
-#include "flashmat/train/loss.h"
 #include "flashmat/synth/synth.h"
+#include "flashmat/train/loss.h"
 
 namespace flashmat {
 namespace {

@@ -2,10 +2,10 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "flashmat/train/loss.h"
 #include "flashmat/model/network.h"
 #include "flashmat/render/render.h"
 #include "flashmat/synth/synth.h"
+#include "flashmat/train/loss.h"
 
 namespace flashmat {
 namespace {

@@ -10,8 +10,8 @@
 
 #include "flashmat/base/error.h"
 #include "flashmat/maps/map_io.h"
-#include "flashmat/train/train.h"
 #include "flashmat/model/weights.h"
+#include "flashmat/train/train.h"
 
 namespace flashmat {
 namespace {

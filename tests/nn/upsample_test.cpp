@@ -4,8 +4,8 @@
 #include <torch/torch.h>
 
 #include "flashmat/base/error.h"
-#include "flashmat/render/render.h"
 #include "flashmat/refine/upsample.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat {
 namespace {

@@ -4,8 +4,8 @@
 #include <memory>
 #include <set>
 
-#include "flashmat/client/cli.h"
 #include "crypto.h"
+#include "flashmat/client/cli.h"
 #include "flashmat/export/relief.h"
 #include "test_support.h"
 

@@ -4,8 +4,8 @@
 
 #include "crypto.h"
 #include "engine/map_planes.h"
-#include "metrics.h"
 #include "http/zip_writer.h"
+#include "metrics.h"
 #include "store/sqlite_store.h"
 #include "test_support.h"
 

@@ -5,11 +5,12 @@
 #include <chrono>
 #include <filesystem>
 
-#include "flashmat/maps/dihedral.h"
 #include "flashmat/base/error.h"
+#include "flashmat/base/memory.h"
+#include "flashmat/maps/dihedral.h"
 #include "flashmat/model/network.h"
-#include "flashmat/refine/upsample.h"
 #include "flashmat/model/weights.h"
+#include "flashmat/refine/upsample.h"
 
 namespace flashmat {
 namespace {

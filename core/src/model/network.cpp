@@ -1,8 +1,6 @@
 // The U-Net with a global-features track; see network.h for the layer list.
 #include "flashmat/model/network.h"
 
-#include <malloc.h>
-
 #include <cmath>
 #include <mutex>
 #include <sstream>
@@ -100,14 +98,6 @@ NetworkConfig network_config_from_json(const std::string& text) {
 at::Tensor network_input_transform(const at::Tensor& linear) {
   const double lo = std::log(0.01), hi = std::log(1.01);
   return (linear.clamp(0.0, 1.0).add(0.01).log_().sub_(lo).div_(hi - lo)).mul_(2.0).sub_(1.0);
-}
-
-void keep_freed_memory() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    mallopt(M_MMAP_MAX, 0);              // large blocks from the heap, reused across calls
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);  // and not handed back after each call
-  });
 }
 
 ScopedCpuAutocast::ScopedCpuAutocast(bool enable) : enable_(enable) {

@@ -4,7 +4,6 @@
 #include <ATen/CPUGeneratorImpl.h>
 
 #if defined(__GLIBC__)
-#include <malloc.h>
 #endif
 
 #include <algorithm>
@@ -209,19 +208,6 @@ SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generato
 
 at::Generator make_cpu_generator(uint64_t seed) {
   return at::make_generator<at::CPUGeneratorImpl>(seed);
-}
-
-bool keep_freed_memory_in_process() {
-#if defined(__GLIBC__)
-  // Blocks up to 32 MiB (glibc's maximum) come from the heap, the heap is never trimmed, and
-  // every thread shares the main heap (per-thread arenas unmap their memory when they shrink).
-  const bool mmap_ok = mallopt(M_MMAP_THRESHOLD, 32 << 20) == 1;
-  const bool trim_ok = mallopt(M_TRIM_THRESHOLD, 1 << 30) == 1;
-  const bool arena_ok = mallopt(M_ARENA_MAX, 1) == 1;
-  return mmap_ok && trim_ok && arena_ok;
-#else
-  return true;
-#endif
 }
 
 }  // namespace flashmat

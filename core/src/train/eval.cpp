@@ -14,8 +14,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "flashmat/base/error.h"
-#include "flashmat/model/inference.h"
 #include "flashmat/maps/map_io.h"
+#include "flashmat/model/inference.h"
 #include "flashmat/render/render.h"
 
 namespace flashmat {

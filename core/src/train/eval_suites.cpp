@@ -6,8 +6,8 @@
 #include <sstream>
 
 #include "flashmat/base/error.h"
-#include "flashmat/train/eval.h"
 #include "flashmat/maps/map_io.h"  // luminance
+#include "flashmat/train/eval.h"
 #include "flashmat/train/train.h"  // kTestSeed
 
 namespace flashmat {

@@ -18,6 +18,7 @@
 
 #include "flashmat/base/error.h"
 #include "flashmat/base/file_io.h"
+#include "flashmat/base/memory.h"
 #include "flashmat/base/progress.h"
 #include "flashmat/model/weights.h"
 #include "train_internal.h"

@@ -8,10 +8,10 @@
 
 #include <torch/torch.h>
 
-#include "flashmat/train/loss.h"
-#include "flashmat/model/network.h"
 #include "flashmat/maps/svbrdf.h"
+#include "flashmat/model/network.h"
 #include "flashmat/synth/synth.h"
+#include "flashmat/train/loss.h"
 
 namespace flashmat {
 

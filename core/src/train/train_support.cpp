@@ -8,8 +8,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "flashmat/base/error.h"
-#include "flashmat/train/eval.h"
 #include "flashmat/maps/map_io.h"
+#include "flashmat/train/eval.h"
 #include "flashmat/train/train.h"
 #include "train_internal.h"
 

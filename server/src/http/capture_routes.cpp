@@ -3,8 +3,8 @@
 #include <cctype>
 #include <charconv>
 
-#include "flashmat/photo/photo.h"
 #include "crypto.h"
+#include "flashmat/photo/photo.h"
 #include "http/service_impl.h"
 
 namespace flashmat::server {

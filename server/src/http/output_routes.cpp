@@ -6,12 +6,12 @@
 #include <cstdlib>
 #include <sstream>
 
-#include "flashmat/export/export.h"
-#include "flashmat/export/relief.h"
 #include "crypto.h"
 #include "engine/map_planes.h"  // svbrdf.bin, for 16-bit exports
-#include "http/zip_writer.h"
+#include "flashmat/export/export.h"
+#include "flashmat/export/relief.h"
 #include "http/service_impl.h"
+#include "http/zip_writer.h"
 
 namespace flashmat::server {
 namespace {

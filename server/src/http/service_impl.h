@@ -14,17 +14,17 @@
 #include <thread>
 #include <vector>
 
+#include "flashmat/server/engine.h"
+#include "flashmat/server/service.h"
 #include "http/connection_guard.h"
 #include "http/cors.h"
 #include "http/decode_budget.h"
-#include "flashmat/server/engine.h"
-#include "jobs/job_queue.h"
-#include "metrics.h"
-#include "http/problem.h"
-#include "flashmat/server/service.h"
-#include "store/store.h"
-#include "jobs/worker_pool.h"
 #include "http/output_cache.h"
+#include "http/problem.h"
+#include "jobs/job_queue.h"
+#include "jobs/worker_pool.h"
+#include "metrics.h"
+#include "store/store.h"
 
 namespace flashmat::server {
 

@@ -6,8 +6,8 @@
 
 #include <algorithm>
 
-#include "flashmat/base/error.h"
 #include "crypto.h"
+#include "flashmat/base/error.h"
 
 namespace flashmat::server {
 namespace {

@@ -19,8 +19,8 @@
 #include <memory>
 #include <string>
 
-#include "store/store.h"
 #include "store/pg.h"
+#include "store/store.h"
 
 namespace flashmat::server {
 

@@ -10,8 +10,8 @@
 
 #include <string>
 
-#include "store/store.h"
 #include "store/sqlite.h"
+#include "store/store.h"
 
 namespace flashmat::server {
 

@@ -9,10 +9,10 @@
 
 #include <ATen/ATen.h>
 
+#include "flashmat/base/symmetries.h"
+#include "flashmat/maps/svbrdf.h"
 #include "flashmat/model/network.h"
 #include "flashmat/photo/photo.h"
-#include "flashmat/maps/svbrdf.h"
-#include "flashmat/base/symmetries.h"
 #include "flashmat/refine/upsample.h"
 
 namespace flashmat {

@@ -118,12 +118,6 @@ class ScopedCpuAutocast {
   c10::ScalarType previous_dtype_ = c10::ScalarType::BFloat16;
 };
 
-// Keeps memory freed by torch mapped for reuse (glibc: no mmap for large blocks, no trimming).
-// Process-wide and idempotent. A 256x256 forward pass allocates ~1 GB of activations; handing
-// them back to the kernel after each pass makes the next one fault every page in again, which
-// on virtual machines costs more than the convolutions. Inference and training call it.
-// Unlike keep_freed_memory_in_process (synth.h) it leaves glibc's per-thread arenas alone.
-void keep_freed_memory();
 
 // Shape check for a network input: [B, in_channels, H, W] with H and W multiples of the
 // stride. Throws Error(kInvalidArgument) naming the offending size.

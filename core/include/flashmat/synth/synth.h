@@ -20,8 +20,8 @@
 
 #include "flashmat/base/capture_geometry.h"
 #include "flashmat/maps/dihedral.h"  // the orientation step
-#include "flashmat/synth/materials.h"
 #include "flashmat/maps/svbrdf.h"
+#include "flashmat/synth/materials.h"
 
 namespace flashmat {
 
@@ -113,14 +113,5 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& effects
 
 // A CPU generator seeded with `seed` (tools, tests, benchmarks).
 at::Generator make_cpu_generator(uint64_t seed);
-
-// Process-wide glibc malloc tuning for programs that churn through megabyte-sized CPU tensors
-// (synthesis, CPU training): by default glibc hands freed large blocks back to the kernel and
-// the next tensor faults them in again, which made synthesis 3-10x slower on the development
-// VM. Keeps freed memory in the process instead. Call once, early, from main(); a no-op
-// elsewhere than glibc. Returns false if glibc refused a setting. Not keep_freed_memory
-// (network.h): this one also pins every thread to one malloc arena, right for a
-// single-threaded generator, wrong for the server's worker threads.
-bool keep_freed_memory_in_process();
 
 }  // namespace flashmat

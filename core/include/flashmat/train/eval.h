@@ -19,12 +19,12 @@
 
 #include <ATen/ATen.h>
 
+#include "flashmat/base/symmetries.h"
+#include "flashmat/maps/svbrdf.h"
 #include "flashmat/model/network.h"
 #include "flashmat/photo/photo.h"
 #include "flashmat/refine/refine.h"
 #include "flashmat/refine/upsample.h"
-#include "flashmat/maps/svbrdf.h"
-#include "flashmat/base/symmetries.h"
 #include "flashmat/synth/synth.h"
 
 namespace flashmat {

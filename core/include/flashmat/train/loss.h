@@ -20,8 +20,8 @@
 
 #include <ATen/ATen.h>
 
-#include "flashmat/render/render.h"
 #include "flashmat/maps/svbrdf.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat {
 

@@ -22,10 +22,10 @@
 
 #include <ATen/ATen.h>
 
-#include "flashmat/train/loss.h"
 #include "flashmat/model/network.h"
-#include "flashmat/synth/synth.h"
 #include "flashmat/model/weights.h"
+#include "flashmat/synth/synth.h"
+#include "flashmat/train/loss.h"
 
 namespace flashmat {
 

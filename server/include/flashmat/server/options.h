@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "flashmat/server/service.h"
 #include "flashmat/base/symmetries.h"
+#include "flashmat/server/service.h"
 
 namespace flashmat::server {
 

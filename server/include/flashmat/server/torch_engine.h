@@ -7,8 +7,8 @@
 #include <memory>
 #include <string>
 
-#include "flashmat/server/engine.h"
 #include "flashmat/base/symmetries.h"
+#include "flashmat/server/engine.h"
 
 namespace flashmat::server {
 
