@@ -35,12 +35,10 @@ constexpr size_t kMaxFormParts = 16;
 // before routing: Content-Length is present (a chunked body was refused by run_route).
 Upload read_upload(const httplib::Request& req, httplib::Response& res,
                    const httplib::ContentReader& reader, size_t max_body) {
-  if (req.has_header("Transfer-Encoding")) refuse_chunked_upload(res, reader);
   std::string length = header(req, "Content-Length");
   if (!length.empty() && std::stoull(length) > max_body) {
     reader([](const char*, size_t) { return true; });  // cpp-httplib discards it
-    throw ApiError("payload-too-large",
-                   "the upload is " + length + " bytes; the limit is " + std::to_string(max_body));
+    throw too_large_refusal(length, max_body);
   }
 
   // The body is read through `reader`, so req.body stays empty: the access log takes the
@@ -146,11 +144,8 @@ void refuse_chunked_upload(httplib::Response& res, const httplib::ContentReader&
     seen += n;
     return seen <= kChunkedDrainBytes;
   });
-  ApiError refused("length-required",
-                   "chunked request bodies are not accepted; send the photo with a "
-                   "Content-Length header");
   if (!complete) close_after_response(res);  // the rest is still on the socket
-  throw refused;
+  throw chunked_body_refusal();
 }
 
 proto::CaptureResource Service::Impl::resource(const CaptureRecord& r) const {

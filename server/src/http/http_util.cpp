@@ -31,6 +31,17 @@ void send_json(httplib::Response& res, int status, const nlohmann::json& body) {
   res.set_content(dump_json(body), "application/json");
 }
 
+ApiError chunked_body_refusal() {
+  return ApiError("length-required",
+                  "chunked request bodies are not accepted; send the photo with a "
+                  "Content-Length header");
+}
+
+ApiError too_large_refusal(const std::string& declared_length, size_t limit) {
+  return ApiError("payload-too-large", "the upload is " + declared_length +
+                                           " bytes; the limit is " + std::to_string(limit));
+}
+
 std::string header(const httplib::Request& req, const char* name) {
   return req.get_header_value(name);
 }

@@ -404,9 +404,7 @@ std::optional<ApiError> Service::Impl::check_framing(const httplib::Request& req
     return std::nullopt;
   }
   if (has_te) {
-    ApiError chunked("length-required",
-                     "chunked request bodies are not accepted; send the photo with a "
-                     "Content-Length header");
+    ApiError chunked = chunked_body_refusal();
     // The upload route refuses a chunked body after draining a bounded amount of it, so the
     // client, still sending, reads the answer instead of a reset connection.
     if (!before_body && req.method == "POST" && req.path == proto::captures_path() &&
@@ -428,8 +426,7 @@ std::optional<ApiError> Service::Impl::check_framing(const httplib::Request& req
     return ApiError("bad-request", "Content-Length is not a number");
   uint64_t length = std::stoull(cl);
   if (length > config.max_body_bytes) {
-    ApiError too_large("payload-too-large", "the upload is " + cl + " bytes; the limit is " +
-                                                std::to_string(config.max_body_bytes));
+    ApiError too_large = too_large_refusal(cl, config.max_body_bytes);
     // Refused before the body: the client has not sent it yet, so nothing is wasted.
     if (before_body) return too_large;
     // Mid-stream, a client still sending would see its connection reset instead of our

@@ -151,6 +151,10 @@ struct Service::Impl {
 void close_after_response(httplib::Response& res);
 void send_json(httplib::Response& res, int status, const nlohmann::json& body);
 std::string dump_json(const nlohmann::json& body);  // never throws on invalid UTF-8
+// The two body refusals, built once: a chunked body (411) and a declared length over the limit
+// (413), wherever they are found (framing checks, the upload route).
+ApiError chunked_body_refusal();
+ApiError too_large_refusal(const std::string& declared_length, size_t limit);
 // Throws length-required for a chunked upload, after draining a bounded part of its body.
 [[noreturn]] void refuse_chunked_upload(httplib::Response& res,
                                         const httplib::ContentReader& reader);
