@@ -298,24 +298,25 @@ void Service::Impl::list_captures(const httplib::Request& req, httplib::Response
   send_json(res, 200, list);
 }
 
+// Paths from proto's own path functions, with the OpenAPI placeholders as their arguments.
 void Service::Impl::register_capture_routes() {
-  route_with_reader("/v1/captures", true,
+  route_with_reader(proto::captures_path(), true,
                     [this](const httplib::Request& req, httplib::Response& res, const PathParams&,
                            const httplib::ContentReader& reader) {
                       create_capture(req, res, reader);
                     });
-  route("GET", "/v1/captures", true,
+  route("GET", proto::captures_path(), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams&) {
           list_captures(req, res);
         });
-  route("GET", "/v1/captures/{id}", true,
+  route("GET", proto::capture_path("{id}"), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           check_query(req, {});
           CaptureRecord r = find_capture(p.at(0));
           res.set_header("Cache-Control", "no-store");
           send_json(res, 200, resource(r));
         });
-  route("DELETE", "/v1/captures/{id}", true,
+  route("DELETE", proto::capture_path("{id}"), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           check_query(req, {});
           find_capture(p.at(0));

@@ -273,8 +273,9 @@ void Service::Impl::serve_render(const httplib::Request& req, httplib::Response&
   res.set_content(reinterpret_cast<const char*>(png.data()), png.size(), "image/png");
 }
 
+// Paths from proto's own path functions, with the OpenAPI placeholders as their arguments.
 void Service::Impl::register_output_routes() {
-  route("GET", "/v1/captures/{id}/maps/{map}.png", true,
+  route("GET", proto::map_path("{id}", "{map}"), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           const auto& derived = proto::derived_map_names();
           if (std::find(derived.begin(), derived.end(), p.at(1)) != derived.end())
@@ -284,24 +285,24 @@ void Service::Impl::register_output_routes() {
           require_known(known, p.at(1), "map");
           serve_output(req, res, p.at(0), map_output(p.at(1)));
         });
-  route("GET", "/v1/captures/{id}/input.png", true,
+  route("GET", proto::input_path("{id}"), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           serve_output(req, res, p.at(0), kInputOutput);
         });
-  route("GET", "/v1/captures/{id}/renders/{preview}.png", true,
+  route("GET", proto::preview_path("{id}", "{preview}"), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           require_known(proto::preview_names(), p.at(1), "preview");
           serve_output(req, res, p.at(0), preview_output(p.at(1)));
         });
-  route("GET", "/v1/captures/{id}/maps.zip", true,
+  route("GET", proto::zip_path("{id}"), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           serve_maps_zip(req, res, p.at(0));
         });
-  route("GET", "/v1/captures/{id}/export", true,
+  route("GET", proto::capture_path("{id}") + "/export", true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           serve_export(req, res, p.at(0));
         });
-  route("GET", "/v1/captures/{id}/render.png", true,
+  route("GET", proto::render_path("{id}"), true,
         [this](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           serve_render(req, res, p.at(0));
         });
