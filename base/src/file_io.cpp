@@ -13,7 +13,7 @@ void write_file_atomic(const std::string& path, const void* data, size_t size) {
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     out.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
-    out.flush();
+    out.close();  // a write error may surface only here
     if (!out) {
       std::remove(tmp.c_str());
       throw Error(ErrorCode::kIoError, "cannot write " + tmp);

@@ -159,9 +159,12 @@ cv::Mat ambient_occlusion(const cv::Mat& height, double texel_size, const AoOpti
   };
   std::vector<std::vector<Sample>> dirs(size_t(o.directions));
   for (int d = 0; d < o.directions; ++d) {
-    const double cx = std::cos(kTwoPi * d / o.directions), cy = std::sin(kTwoPi * d / o.directions);
+    // In float, rounding halves up, as texel + direction * step was rounded per texel.
+    const float cx = float(std::cos(kTwoPi * d / o.directions));
+    const float cy = float(std::sin(kTwoPi * d / o.directions));
     for (int s = 1; s <= o.radius_texels; s += std::max(1, s / 4))
-      dirs[size_t(d)].push_back({int(std::lround(cx * s)), int(std::lround(cy * s)),
+      dirs[size_t(d)].push_back({int(std::floor(cx * float(s) + 0.5f)),
+                                 int(std::floor(cy * float(s) + 0.5f)),
                                  float(1.0 / (s * texel_size))});
   }
   cv::Mat ao(h, w, CV_32F);

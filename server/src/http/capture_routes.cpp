@@ -229,6 +229,7 @@ InsertResult Service::Impl::insert_capture(NewCapture n, const std::vector<uint8
     n.photo.bytes = static_cast<int64_t>(photo.size());
     n.photo.content_type = content_type;
     n.photo_bytes = &photo;
+    n.id = new_capture_id();  // can throw (no randomness): inside, so the slot goes back
     inserted = store.insert(n);
   } catch (...) {
     queue.cancel_reservation();
@@ -259,7 +260,6 @@ void Service::Impl::create_capture(const httplib::Request& req, httplib::Respons
   InsertResult r = store.find_existing(ctx.tenant, n.idempotency_key, n.content_sha256);
   if (r.outcome == InsertOutcome::kCreated) {  // nothing stored yet: new work
     admit_upload();
-    n.id = new_capture_id();
     r = insert_capture(std::move(n), photo, up.content_type);
   }
   if (r.outcome == InsertOutcome::kKeyConflict)

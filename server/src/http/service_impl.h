@@ -79,8 +79,8 @@ struct Service::Impl {
   void list_captures(const httplib::Request& req, httplib::Response& res);
   // Refuses new work while draining or when the queue is full; else reserves a queue slot.
   void admit_upload();
-  // Validates the photo (within the decode budget) and stores the capture; commits the queue
-  // reservation when it is new, cancels it otherwise or on any error.
+  // Validates the photo (within the decode budget), gives the capture its id and stores it;
+  // commits the queue reservation when it is new, cancels it otherwise or on any error.
   InsertResult insert_capture(NewCapture capture, const std::vector<uint8_t>& photo,
                               const std::string& content_type);
   void register_output_routes();   // output_routes.cpp, with its handlers:
