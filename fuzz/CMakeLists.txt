@@ -43,7 +43,7 @@ target_link_libraries(safetensors_fuzz PRIVATE nlohmann_json::nlohmann_json -fsa
 find_package(Torch REQUIRED)
 add_executable(dataset_fuzz dataset_fuzz.cpp ${root}/core/src/maps/map_io.cpp
                ${root}/core/src/maps/svbrdf.cpp ${root}/core/src/photo/srgb.cpp
-               ${root}/core/src/photo/png_encode.cpp)
+               ${root}/core/src/photo/png_encode.cpp ${root}/base/src/file_io.cpp)
 target_include_directories(dataset_fuzz SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_compile_options(dataset_fuzz PRIVATE ${TORCH_CXX_FLAGS})
 target_link_libraries(dataset_fuzz PRIVATE ${TORCH_LIBRARIES} ${OpenCV_LIBS} -fsanitize=fuzzer)

@@ -26,7 +26,8 @@ done
 [ ${#targets[@]} -gt 0 ] || targets=(photo params safetensors dataset)
 
 CXX=${CXX:-clang++} cmake -S "$root/fuzz" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
-cmake --build "$build" -j 2 > /dev/null
+# Quiet unless it fails: then the build's own output says why.
+cmake --build "$build" -j 2 > "$build/build.log" || { cat "$build/build.log" >&2; exit 1; }
 
 out=${FUZZ_OUT:-$(mktemp -d)}
 declare -A max_len=([photo]=65536 [params]=512 [safetensors]=4096 [dataset]=65536)
