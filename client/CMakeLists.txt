@@ -1,9 +1,9 @@
 # The command-line client.
-#   flashmat_client   API client, batch, load test, progress bar, CLI (torch-free; speaks only
-#                     proto/ to the server)
+#   flashmat_client   API client, batch, load test, the capture folder writer, CLI (torch-free;
+#                     speaks only proto/ to the server)
 #   flashmat          main over flashmat_client: starts in milliseconds, no torch
 #   flashmat-capture  what `flashmat capture` runs: the network offline, no server (links the
-#                     core and torch); built once a Predictor implementation exists
+#                     core and torch); built when the torch engine is
 file(GLOB client_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(flashmat_client STATIC ${client_srcs})
 add_library(flashmat::client ALIAS flashmat_client)
@@ -16,7 +16,7 @@ flashmat_stamp_version(flashmat_client)
 add_executable(flashmat ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat PRIVATE flashmat_client flashmat_warnings)
 
-if(FLASHMAT_TORCH_ENGINE_TARGET)  # set by server/ once a Predictor implementation exists
+if(FLASHMAT_TORCH_ENGINE_TARGET)  # set by server/ when it builds the torch engine
   add_executable(flashmat-capture ${CMAKE_CURRENT_SOURCE_DIR}/offline/capture_main.cpp)
   target_link_libraries(flashmat-capture PRIVATE flashmat_client flashmat::capture flashmat::model
                         flashmat::export

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "crypto.h"  // server/src: the `keys` subcommands work on the store directly
+#include "flashmat/base/args.h"
 #include "flashmat/base/error.h"
 #include "flashmat/base/file_io.h"
 #include "flashmat/server/fake_engine.h"
@@ -29,17 +30,11 @@ const char* env(const char* name) { return std::getenv(name); }
 
 int keys_command(const std::vector<std::string>& args) {
   // keys create NAME [--tenant T] | keys list | keys revoke NAME; --db anywhere.
-  std::string db = env("FLASHMAT_DB") ? env("FLASHMAT_DB") : "flashmat.db";
-  std::string tenant;
-  std::vector<std::string> rest;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if ((args[i] == "--db" || args[i] == "--tenant") && i + 1 < args.size()) {
-      (args[i] == "--db" ? db : tenant) = args[i + 1];
-      ++i;
-    } else {
-      rest.push_back(args[i]);
-    }
-  }
+  const auto parsed = flashmat::args::parse_args(args, {{"--db", "--tenant"}, {}, {}, true});
+  const std::string db =
+      parsed.value("--db", env("FLASHMAT_DB") ? env("FLASHMAT_DB") : "flashmat.db");
+  const std::string tenant = parsed.value("--tenant");
+  const std::vector<std::string>& rest = parsed.positional;
   auto owned = fs::open_store({db});
   fs::Store& store = *owned;
   if (rest.size() == 2 && rest[0] == "create") {
@@ -145,6 +140,9 @@ int main(int argc, char** argv) {
     bool ok = service.serve();
     service.drain();
     return ok ? 0 : 1;
+  } catch (const flashmat::args::UsageError& e) {
+    std::cerr << "flashmat-server: " << e.what() << " (see --help)\n";
+    return 2;
   } catch (const std::exception& e) {
     std::cerr << "flashmat-server: " << e.what() << "\n";
     return 1;

@@ -155,7 +155,7 @@ void ApiClient::remove(const std::string& id) {
 }
 
 proto::Readiness ApiClient::ready() {
-  auto result = http_->Get("/readyz");
+  auto result = http_->Get(proto::readiness_path());
   return parse_body<proto::Readiness>(check(result, "readyz", config_), "readyz");
 }
 

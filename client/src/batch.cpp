@@ -8,6 +8,7 @@
 
 #include "flashmat/base/file_io.h"
 #include "flashmat/base/progress.h"
+#include "flashmat/client/capture_folder.h"
 
 namespace flashmat::client {
 namespace {
@@ -77,26 +78,20 @@ std::vector<std::string> list_photos(const std::string& dir) {
 
 void download_capture(ApiClient& api, const proto::CaptureResource& c, const std::string& dir,
                       const RetryPolicy& retry, const Exports& exports) {
-  fsys::create_directories(dir);
-  auto save = [&](const std::string& path, const std::string& name) {
+  CaptureFolder folder(dir);
+  auto fetch = [&](const std::string& path) {
     std::vector<uint8_t> bytes;
     with_retries([&] { bytes = api.fetch(path); }, retry);
-    write_file_atomic((fsys::path(dir) / name).string(), bytes.data(), bytes.size());
-    return std::string(bytes.begin(), bytes.end());
+    return bytes;
   };
-  for (const auto& m : proto::map_names()) save(proto::map_path(c.id, m), m + ".png");
-  std::optional<std::array<double, 2>> height_range;
-  for (const auto& m : proto::derived_map_names()) {
-    const std::string png = save(proto::map_path(c.id, m), m + ".png");
-    if (m == "height") height_range = proto::height_range_of_png(png);
-  }
-  save(proto::input_path(c.id), "input.png");
+  for (const auto& m : proto::map_names()) folder.write_map(m, fetch(proto::map_path(c.id, m)));
+  for (const auto& m : proto::derived_map_names())
+    folder.write_map(m, fetch(proto::map_path(c.id, m)));
+  folder.write_input(fetch(proto::input_path(c.id)));
   for (const auto& f : exports.formats)
-    save(proto::export_path(c.id, f, exports.bits_for(f)),
-         proto::export_file_name(c.id, f, exports.bits_for(f)));
-  std::string text = proto::capture_json(c, height_range).dump(2);
-  // capture.json last: its presence means the folder is complete.
-  write_file_atomic((fsys::path(dir) / "capture.json").string(), text.data(), text.size());
+    folder.write_file(proto::export_file_name(c.id, f, exports.bits_for(f)),
+                      fetch(proto::export_path(c.id, f, exports.bits_for(f))));
+  folder.finish(c);
 }
 
 namespace {

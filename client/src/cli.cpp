@@ -9,6 +9,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "flashmat/base/args.h"
 #include "flashmat/base/error.h"
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/batch.h"
@@ -22,22 +23,28 @@ namespace fsys = std::filesystem;
 const std::set<std::string> kConnection = {"--url", "--api-key", "--timeout"};
 const std::set<std::string> kParams = {"--fov", "--focal-length", "--resolution", "--symmetries"};
 
-std::set<std::string> join(std::initializer_list<std::set<std::string>> sets) {
-  std::set<std::string> out;
-  for (const auto& s : sets) out.insert(s.begin(), s.end());
-  return out;
+using args::join;
+
+// A command's options; "-o" is "--output" everywhere.
+args::ArgSpec spec(std::set<std::string> values, std::set<std::string> switches) {
+  return {std::move(values), std::move(switches), {{"-o", "--output"}}, true};
+}
+
+ParsedArgs parse(const std::vector<std::string>& rest, std::set<std::string> values,
+                 std::set<std::string> switches) {
+  return args::parse_args(rest, spec(std::move(values), std::move(switches)));
 }
 
 ClientConfig connection(const ParsedArgs& a) {
   ClientConfig c = config_from_env();
   c.url = a.value("--url", c.url);
   c.api_key = a.value("--api-key", c.api_key);
-  c.timeout_s = to_int(a, "--timeout", c.timeout_s, 1, 86400);
+  c.timeout_s = a.number("--timeout", c.timeout_s, 1, 86400);
   return c;
 }
 
 // Connection options given before the command (`flashmat --url U upload ...`), in the form
-// parse_args reads; `args` keeps the command and what follows it.
+// args::parse_args reads; `args` keeps the command and what follows it.
 std::vector<std::string> take_leading_connection(std::vector<std::string>& args) {
   std::vector<std::string> taken;
   size_t i = 0;
@@ -54,18 +61,6 @@ std::vector<std::string> take_leading_connection(std::vector<std::string>& args)
   }
   args.erase(args.begin(), args.begin() + static_cast<std::ptrdiff_t>(i));
   return taken;
-}
-
-double to_double(const ParsedArgs& a, const std::string& name, double fallback) {
-  std::string v = a.value(name);
-  if (v.empty()) return fallback;
-  try {
-    size_t used = 0;
-    double d = std::stod(v, &used);
-    if (used == v.size() && d >= 0) return d;
-  } catch (const std::exception&) {
-  }
-  throw UsageError(name + " must be a non-negative number");
 }
 
 }  // namespace
@@ -86,7 +81,7 @@ Exports exports_arg(const ParsedArgs& a) {
     }
     start = end + 1;
   }
-  if (a.values.count("--bits")) {
+  if (a.has("--bits")) {
     if (formats.empty()) throw UsageError("--bits needs --format");
     try {
       exports.bits = proto::parse_export_bits(a.value("--bits"), "");
@@ -146,7 +141,7 @@ int cmd_upload(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
                    });
       proto::CaptureResource c = up.capture;
       if (wait)
-        c = api.wait(c.id, std::chrono::seconds(to_int(a, "--wait-timeout", 900, 1, 86400)));
+        c = api.wait(c.id, std::chrono::seconds(a.number("--wait-timeout", 900, 1, 86400)));
       out << path << "  ";
       print_capture(c, out);
       if (c.state == proto::CaptureState::kFailed) {
@@ -202,7 +197,7 @@ int cmd_download(const ParsedArgs& a, std::ostream& out) {
 
 int cmd_list(const ParsedArgs& a, std::ostream& out) {
   ApiClient api(connection(a));
-  int limit = to_int(a, "--limit", 20, 1, 100);
+  int limit = a.number("--limit", 20, 1, 100);
   std::string cursor;
   do {
     auto page = api.list(limit, cursor);
@@ -228,10 +223,10 @@ int cmd_batch(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
   o.input_dir = a.positional[0];
   o.output_dir = a.value("--output");
   if (o.output_dir.empty()) throw UsageError("batch needs -o OUT");
-  o.concurrency = to_int(a, "--concurrency", 4, 1, 256);
+  o.concurrency = a.number("--concurrency", 4, 1, 256);
   o.params = capture_params(a, 1 << 14);  // the server knows its own limit
   o.exports = exports_arg(a);
-  o.wait_timeout = std::chrono::seconds(to_int(a, "--wait-timeout", 900, 1, 86400));
+  o.wait_timeout = std::chrono::seconds(a.number("--wait-timeout", 900, 1, 86400));
   BatchReport r = run_batch(connection(a), o, err);
   out << r.total << " photos: " << r.done << " captured, " << r.skipped << " already done, "
       << r.failed << " failed\n";
@@ -241,11 +236,10 @@ int cmd_batch(const ParsedArgs& a, std::ostream& out, std::ostream& err) {
 
 int cmd_loadtest(const ParsedArgs& a, std::ostream& out) {
   LoadtestOptions o;
-  o.concurrency = to_int(a, "--concurrency", 4, 1, 1024);
-  o.duration_s = to_double(a, "--duration", 10);
-  if (o.duration_s <= 0 || o.duration_s > 3600) throw UsageError("--duration must be in (0, 3600]");
-  o.rate = to_double(a, "--rate", 0);
-  o.max_requests = to_int(a, "--max-requests", 100000, 1, 100000000);
+  o.concurrency = a.number("--concurrency", 4, 1, 1024);
+  o.duration_s = a.number("--duration", 10.0, 0.001, 3600.0);
+  o.rate = a.number("--rate", 0.0, 0.0, 1e9);
+  o.max_requests = a.number("--max-requests", 100000, 1, 100000000);
   o.photo_path = a.value("--photo");
   o.capture_id = a.value("--capture");
   std::stringstream routes(a.value("--routes"));
@@ -264,65 +258,11 @@ int cmd_loadtest(const ParsedArgs& a, std::ostream& out) {
 
 }  // namespace
 
-int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi) {
-  std::string v = a.value(name);
-  if (v.empty()) return fallback;
-  try {
-    size_t used = 0;
-    int n = std::stoi(v, &used);
-    if (used == v.size() && n >= lo && n <= hi) return n;
-  } catch (const std::exception&) {
-  }
-  throw UsageError(name + " must be an integer from " + std::to_string(lo) + " to " +
-                   std::to_string(hi));
-}
-
-const std::set<std::string>& capture_values() {
-  static const std::set<std::string> v =
-      join({kParams, {"--output", "--model", "--threads", "--format", "--bits"}});
-  return v;
-}
-
-const std::set<std::string>& capture_flags() {
-  static const std::set<std::string> f = {"--linear", "--tileable", "--allow-untrained"};
-  return f;
-}
-
-std::string ParsedArgs::value(const std::string& name, const std::string& fallback) const {
-  auto it = values.find(name);
-  return it == values.end() ? fallback : it->second;
-}
-
-ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::string>& values,
-                      const std::set<std::string>& flags) {
-  ParsedArgs p;
-  for (size_t i = 0; i < args.size(); ++i) {
-    std::string a = args[i];
-    if (a == "-o") a = "--output";
-    if (a.size() < 2 || a[0] != '-') {
-      p.positional.push_back(a);
-      continue;
-    }
-    std::string name = a, value;
-    bool has_value = false;
-    if (auto eq = a.find('='); eq != std::string::npos) {
-      name = a.substr(0, eq);
-      value = a.substr(eq + 1);
-      has_value = true;
-    }
-    if (flags.count(name) && !has_value) {
-      p.flags.insert(name);
-    } else if (values.count(name)) {
-      if (!has_value) {
-        if (i + 1 >= args.size()) throw UsageError(name + " needs a value");
-        value = args[++i];
-      }
-      p.values[name] = value;
-    } else {
-      throw UsageError("unknown option " + a);
-    }
-  }
-  return p;
+const args::ArgSpec& capture_spec() {
+  static const args::ArgSpec s =
+      spec(join({kParams, {"--output", "--model", "--threads", "--format", "--bits"}}),
+           {"--linear", "--tileable", "--allow-untrained"});
+  return s;
 }
 
 namespace {
@@ -466,34 +406,34 @@ int run_cli(const std::vector<std::string>& all_args, std::ostream& out, std::os
     if (cmd != "capture") rest.insert(rest.begin(), global.begin(), global.end());
     if (cmd == "upload")
       return cmd_upload(
-          parse_args(rest,
+          parse(rest,
                      join({kConnection, kParams, {"--output", "--wait-timeout", "--format", "--bits"}}),
                      {"--wait", "--linear", "--tileable"}),
           out, err);
     if (cmd == "status")
-      return cmd_status(parse_args(rest, kConnection, {"--wait", "--json"}), out);
+      return cmd_status(parse(rest, kConnection, {"--wait", "--json"}), out);
     if (cmd == "download")
       return cmd_download(
-          parse_args(rest, join({kConnection, {"--output", "--format", "--bits"}}), {}), out);
+          parse(rest, join({kConnection, {"--output", "--format", "--bits"}}), {}), out);
     if (cmd == "list")
-      return cmd_list(parse_args(rest, join({kConnection, {"--limit"}}), {"--all"}), out);
-    if (cmd == "delete") return cmd_delete(parse_args(rest, kConnection, {}), out);
+      return cmd_list(parse(rest, join({kConnection, {"--limit"}}), {"--all"}), out);
+    if (cmd == "delete") return cmd_delete(parse(rest, kConnection, {}), out);
     if (cmd == "batch")
       return cmd_batch(
-          parse_args(rest,
+          parse(rest,
                      join({kConnection, kParams,
                            {"--output", "--concurrency", "--wait-timeout", "--format", "--bits"}}),
                      {"--linear", "--tileable"}),
           out, err);
     if (cmd == "loadtest")
-      return cmd_loadtest(parse_args(rest,
+      return cmd_loadtest(parse(rest,
                                      join({kConnection,
                                            {"--concurrency", "--duration", "--rate",
                                             "--max-requests", "--photo", "--capture", "--routes"}}),
                                      {"--unique"}),
                           out);
     if (cmd == "capture") {
-      auto a = parse_args(rest, capture_values(), capture_flags());  // usage errors here
+      auto a = args::parse_args(rest, capture_spec());  // usage errors here
       if (a.positional.size() != 1 || a.value("--output").empty())
         throw UsageError("capture needs PHOTO and -o DIR");
       return exec_capture_helper(rest, err);

@@ -49,7 +49,7 @@ std::vector<Route> pick_routes(const LoadtestOptions& o, bool have_photo) {
   std::vector<Route> routes;
   for (const auto& n : names) {
     if (n == "health") {
-      routes.push_back({"GET /healthz", Kind::kGet, "/healthz"});
+      routes.push_back({"GET /healthz", Kind::kGet, proto::health_path()});
     } else if (n == "list") {
       routes.push_back({"GET /v1/captures", Kind::kGet, "/v1/captures?limit=10"});
     } else if (n == "status") {

@@ -65,66 +65,40 @@ struct Args {
   EvalSuite suite = EvalSuite::kTest;
 };
 
+const args::ArgSpec kSpec{
+    {"--model", "--dataset", "--samples", "--suite", "--seed", "--resolution", "--mean-samples",
+     "--batch", "--threads", "--symmetries", "--rows", "--out", "--photos", "--fov"},
+    {"--no-model", "--bf16", "--attribution", "--refine", "--sheet-model-only", "--linear"},
+    {},
+    false};
+
 Args parse(int argc, char** argv) {
-  Args a;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) kTool.fail(flag + " needs a value");
-      return argv[++i];
-    };
-    if (flag == "--model")
-      a.model = value();
-    else if (flag == "--no-model")
-      a.no_model = true;
-    else if (flag == "--dataset")
-      a.dataset = value();
-    else if (flag == "--samples")
-      a.samples = kTool.number<int64_t>(flag, value(), 0, 1'000'000);
-    else if (flag == "--suite") {
-      try {
-        a.suite = parse_eval_suite(value());
-      } catch (const Error& e) {
-        kTool.fail(e.what());
-      }
-    } else if (flag == "--seed")
-      a.seed = kTool.number<uint64_t>(flag, value(), 0, UINT64_MAX);
-    else if (flag == "--resolution")
-      a.resolution = kTool.number<int64_t>(flag, value(), 16, 2048);
-    else if (flag == "--mean-samples")
-      a.mean_samples = kTool.number<int64_t>(flag, value(), 1, 100000);
-    else if (flag == "--batch")
-      a.batch = kTool.number<int64_t>(flag, value(), 1, 1024);
-    else if (flag == "--threads")
-      a.threads = kTool.number(flag, value(), 1, 256);
-    else if (flag == "--bf16")
-      a.bf16 = true;
-    else if (flag == "--symmetries")
-      a.symmetries = kTool.number(flag, value(), 1, 8);
-    else if (flag == "--attribution")
-      a.attribution = true;
-    else if (flag == "--refine")
-      a.refine = true;
-    else if (flag == "--rows")
-      a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
-    else if (flag == "--out")
-      a.out = value();
-    else if (flag == "--sheet-model-only")
-      a.sheet_model_only = true;
-    else if (flag == "--photos")
-      a.photos = value();
-    else if (flag == "--fov")
-      a.fov = kTool.number(flag, value(), kMinFovDegrees, kMaxFovDegrees);
-    else if (flag == "--linear")
-      a.linear = true;
-    else if (cli::Tool::is_informational(flag)) {
-      kTool.inform(flag);
-    } else {
-      kTool.fail("unknown argument '" + flag + "'");
-    }
-  }
-  if (a.dataset.empty() && a.samples == 0) kTool.fail("--samples must be >= 1 for procedural data");
-  return a;
+  return kTool.parse(argc, argv, kSpec, [](const args::ParsedArgs& p) {
+    Args a;
+    a.model = p.value("--model", a.model);
+    a.no_model = p.flag("--no-model");
+    a.dataset = p.value("--dataset");
+    a.samples = p.number<int64_t>("--samples", a.samples, 0, 1'000'000);
+    if (p.has("--suite")) a.suite = parse_eval_suite(p.value("--suite"));
+    a.seed = p.number<uint64_t>("--seed", a.seed, 0, UINT64_MAX);
+    a.resolution = p.number<int64_t>("--resolution", a.resolution, 16, 2048);
+    a.mean_samples = p.number<int64_t>("--mean-samples", a.mean_samples, 1, 100000);
+    a.batch = p.number<int64_t>("--batch", a.batch, 1, 1024);
+    a.threads = p.number("--threads", a.threads, 1, 256);
+    a.bf16 = p.flag("--bf16");
+    a.symmetries = p.number("--symmetries", a.symmetries, 1, 8);
+    a.attribution = p.flag("--attribution");
+    a.refine = p.flag("--refine");
+    a.rows = p.number<int64_t>("--rows", a.rows, 1, 64);
+    a.out = p.value("--out", a.out);
+    a.sheet_model_only = p.flag("--sheet-model-only");
+    a.photos = p.value("--photos");
+    a.fov = p.number("--fov", a.fov, kMinFovDegrees, kMaxFovDegrees);
+    a.linear = p.flag("--linear");
+    if (a.dataset.empty() && a.samples == 0)
+      throw args::UsageError("--samples must be >= 1 for procedural data");
+    return a;
+  });
 }
 
 // --photos: the model and the naive baseline on real photos, as a contact sheet.

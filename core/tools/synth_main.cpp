@@ -64,60 +64,44 @@ struct Args {
   double jpeg_prob = CameraEffects{}.jpeg_probability, mix_prob = 0.3;
 };
 
-Args parse(int argc, char** argv) {
+const args::ArgSpec kSpec{{"--count", "--out", "--seed", "--size", "--threads", "--jpeg-prob",
+                            "--mix-prob", "--contact-sheet", "--rows", "--tile", "--classes"},
+                           {"--list-parameters", "--stats", "--quiet", "--photos"},
+                           {},
+                           false};
+
+Args read(const args::ParsedArgs& p) {
   Args a;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) kTool.fail(flag + " needs a value");
-      return argv[++i];
-    };
-    if (flag == "--count")
-      a.count = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
-    else if (flag == "--out")
-      a.out = value();
-    else if (flag == "--seed")
-      a.seed = uint64_t(kTool.number<int64_t>(flag, value(), 0, INT64_MAX));
-    else if (flag == "--size")
-      a.size = kTool.number<int64_t>(flag, value(), 16, 4096);
-    else if (flag == "--threads")
-      a.threads = kTool.number<int64_t>(flag, value(), 1, 256);
-    else if (flag == "--jpeg-prob")
-      a.jpeg_prob = kTool.number<double>(flag, value(), 0, 1);
-    else if (flag == "--mix-prob")
-      a.mix_prob = kTool.number<double>(flag, value(), 0, 1);
-    else if (flag == "--contact-sheet")
-      a.contact_sheet = value();
-    else if (flag == "--rows")
-      a.rows = kTool.number<int64_t>(flag, value(), 1, 64);
-    else if (flag == "--tile")
-      a.tile = kTool.number<int64_t>(flag, value(), 16, 1024);
-    else if (flag == "--list-parameters")
-      a.list_parameters = true;
-    else if (flag == "--stats")
-      a.stats = true;
-    else if (flag == "--quiet")
-      a.quiet = true;
-    else if (flag == "--photos")
-      a.photos = true;
-    else if (flag == "--classes") {
-      std::stringstream ss(value());
-      for (std::string name; std::getline(ss, name, ',');) {
-        if (name.empty()) continue;
-        try {
-          material_class_id(name);
-        } catch (const Error& e) {
-          kTool.fail(std::string("--classes: ") + e.what());
-        }
-        a.classes.push_back(name);
+  a.count = p.number<int64_t>("--count", a.count, 1, 100'000'000);
+  a.out = p.value("--out");
+  a.seed = p.number<uint64_t>("--seed", a.seed, 0, INT64_MAX);
+  a.size = p.number<int64_t>("--size", a.size, 16, 4096);
+  a.threads = p.number<int64_t>("--threads", a.threads, 1, 256);
+  a.jpeg_prob = p.number("--jpeg-prob", a.jpeg_prob, 0.0, 1.0);
+  a.mix_prob = p.number("--mix-prob", a.mix_prob, 0.0, 1.0);
+  a.contact_sheet = p.value("--contact-sheet");
+  a.rows = p.number<int64_t>("--rows", a.rows, 1, 64);
+  a.tile = p.number<int64_t>("--tile", a.tile, 16, 1024);
+  a.list_parameters = p.flag("--list-parameters");
+  a.stats = p.flag("--stats");
+  a.quiet = p.flag("--quiet");
+  a.photos = p.flag("--photos");
+  if (p.has("--classes")) {
+    for (const auto& name : cli::comma_list(p.value("--classes"))) {
+      try {
+        material_class_id(name);
+      } catch (const Error& e) {
+        throw args::UsageError(std::string("--classes: ") + e.what());
       }
-      if (a.classes.empty()) kTool.fail("--classes needs at least one class name");
-    } else if (cli::Tool::is_informational(flag)) {
-      kTool.inform(flag);
-    } else {
-      kTool.fail("unknown argument '" + flag + "'");
+      a.classes.push_back(name);
     }
+    if (a.classes.empty()) throw args::UsageError("--classes needs at least one class name");
   }
+  return a;
+}
+
+Args parse(int argc, char** argv) {
+  Args a = kTool.parse(argc, argv, kSpec, read);
   const int modes =
       (a.count > 0 || !a.out.empty()) + !a.contact_sheet.empty() + a.list_parameters + a.stats;
   if (modes != 1) {

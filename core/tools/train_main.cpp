@@ -58,91 +58,49 @@ extern "C" void on_signal(int sig) {
   std::signal(sig, SIG_DFL);
 }
 
-TrainLoss loss_flag(const std::string& name) {
-  try {
-    return parse_train_loss(name);
-  } catch (const Error& e) {
-    kTool.fail(e.what());
-  }
-}
+const args::ArgSpec kSpec{
+    {"--out", "--dataset", "--classes", "--width", "--depth", "--resolution", "--steps",
+     "--max-minutes", "--batch", "--lr", "--lr-final", "--lr-decay-steps", "--init", "--beta1",
+     "--loss", "--normal-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
+     "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
+    {"--bf16", "--no-resume"},
+    {},
+    false};
 
 TrainOptions parse(int argc, char** argv) {
-  TrainOptions o;
-  std::ostringstream command;
-  for (int i = 0; i < argc; ++i) command << (i ? " " : "") << argv[i];
-  o.description = command.str();
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) kTool.fail(flag + " needs a value");
-      return argv[++i];
-    };
-    if (flag == "--out")
-      o.output_dir = value();
-    else if (flag == "--dataset")
-      o.dataset_dir = value();
-    else if (flag == "--width")
-      o.network.width = kTool.number(flag, value(), 0.01, 4.0);
-    else if (flag == "--depth")
-      o.network.depth = kTool.number(flag, value(), 2, 8);
-    else if (flag == "--resolution")
-      o.resolution = kTool.number<int64_t>(flag, value(), 16, 2048);
-    else if (flag == "--steps")
-      o.steps = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
-    else if (flag == "--max-minutes")
-      o.max_minutes = kTool.number(flag, value(), 0.0, 1e6);
-    else if (flag == "--batch")
-      o.batch = kTool.number<int64_t>(flag, value(), 1, 1024);
-    else if (flag == "--lr")
-      o.learning_rate = kTool.number(flag, value(), 1e-9, 1.0);
-    else if (flag == "--lr-final")
-      o.final_learning_rate = kTool.number(flag, value(), 0.0, 1.0);
-    else if (flag == "--lr-decay-steps")
-      o.decay_steps = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
-    else if (flag == "--init")
-      o.init_weights = value();
-    else if (flag == "--beta1")
-      o.beta1 = kTool.number(flag, value(), 0.0, 0.9999);
-    else if (flag == "--loss")
-      o.loss = loss_flag(value());
-    else if (flag == "--normal-weight")
-      o.normal_weight = kTool.number(flag, value(), 0.0, 100.0);
-    else if (flag == "--bf16")
-      o.bf16 = true;
-    else if (flag == "--device")
-      o.device = value();
-    else if (flag == "--threads")
-      o.threads = kTool.number(flag, value(), 1, 256);
-    else if (flag == "--seed")
-      o.seed = kTool.number<uint64_t>(flag, value(), 0, UINT64_MAX);
-    else if (flag == "--checkpoint-minutes")
-      o.checkpoint_minutes = kTool.number(flag, value(), 0.01, 1e6);
-    else if (flag == "--log-every")
-      o.log_every = kTool.number<int64_t>(flag, value(), 1, 1'000'000);
-    else if (flag == "--eval-every")
-      o.eval_every = kTool.number<int64_t>(flag, value(), 1, 100'000'000);
-    else if (flag == "--eval-samples")
-      o.eval_samples = kTool.number<int64_t>(flag, value(), 0, 10000);
-    else if (flag == "--no-resume")
-      o.resume = false;
-    else if (flag == "--export-dtype") {
-      try {
-        o.export_dtype = parse_weights_dtype(value());
-      } catch (const Error& e) {
-        kTool.fail(e.what());
-      }
-    } else if (flag == "--classes") {
-      std::stringstream ss(value());
-      for (std::string name; std::getline(ss, name, ',');) {
-        if (!name.empty()) o.synth.classes.push_back(name);
-      }
-    } else if (cli::Tool::is_informational(flag)) {
-      kTool.inform(flag);
-    } else {
-      kTool.fail("unknown argument '" + flag + "'");
-    }
-  }
-  return o;
+  return kTool.parse(argc, argv, kSpec, [&](const args::ParsedArgs& a) {
+    TrainOptions o;
+    std::ostringstream command;
+    for (int i = 0; i < argc; ++i) command << (i ? " " : "") << argv[i];
+    o.description = command.str();
+    o.output_dir = a.value("--out", o.output_dir);
+    o.dataset_dir = a.value("--dataset", o.dataset_dir);
+    o.synth.classes = cli::comma_list(a.value("--classes"));
+    o.network.width = a.number("--width", o.network.width, 0.01, 4.0);
+    o.network.depth = a.number("--depth", o.network.depth, 2, 8);
+    o.resolution = a.number<int64_t>("--resolution", o.resolution, 16, 2048);
+    o.steps = a.number<int64_t>("--steps", o.steps, 1, 100'000'000);
+    o.max_minutes = a.number("--max-minutes", o.max_minutes, 0.0, 1e6);
+    o.batch = a.number<int64_t>("--batch", o.batch, 1, 1024);
+    o.learning_rate = a.number("--lr", o.learning_rate, 1e-9, 1.0);
+    o.final_learning_rate = a.number("--lr-final", o.final_learning_rate, 0.0, 1.0);
+    o.decay_steps = a.number<int64_t>("--lr-decay-steps", o.decay_steps, 1, 100'000'000);
+    o.init_weights = a.value("--init", o.init_weights);
+    o.beta1 = a.number("--beta1", o.beta1, 0.0, 0.9999);
+    if (a.has("--loss")) o.loss = parse_train_loss(a.value("--loss"));
+    o.normal_weight = a.number("--normal-weight", o.normal_weight, 0.0, 100.0);
+    o.bf16 = a.flag("--bf16");
+    o.device = a.value("--device", o.device);
+    o.threads = a.number("--threads", o.threads, 1, 256);
+    o.seed = a.number<uint64_t>("--seed", o.seed, 0, UINT64_MAX);
+    o.checkpoint_minutes = a.number("--checkpoint-minutes", o.checkpoint_minutes, 0.01, 1e6);
+    o.log_every = a.number<int64_t>("--log-every", o.log_every, 1, 1'000'000);
+    o.eval_every = a.number<int64_t>("--eval-every", o.eval_every, 1, 100'000'000);
+    o.eval_samples = a.number<int64_t>("--eval-samples", o.eval_samples, 0, 10000);
+    o.resume = !a.flag("--no-resume");
+    if (a.has("--export-dtype")) o.export_dtype = parse_weights_dtype(a.value("--export-dtype"));
+    return o;
+  });
 }
 
 }  // namespace

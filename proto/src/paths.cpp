@@ -75,6 +75,11 @@ std::string preview_path(const std::string& id, const std::string& preview) {
   return capture_path(id) + "/renders/" + preview + ".png";
 }
 
+std::string openapi_path() { return std::string(kApiPrefix) + "/openapi.yaml"; }
+std::string health_path() { return "/healthz"; }
+std::string readiness_path() { return "/readyz"; }
+std::string metrics_path() { return "/metrics"; }
+
 std::map<std::string, std::string> capture_links(const std::string& id, CaptureState state) {
   std::map<std::string, std::string> links = {{"self", capture_path(id)}};
   if (state == CaptureState::kDone) {

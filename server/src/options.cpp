@@ -1,9 +1,9 @@
 #include "flashmat/server/options.h"
 
 #include <algorithm>
-#include <cerrno>
-#include <cstdlib>
 #include <stdexcept>
+
+#include "flashmat/base/args.h"
 
 #include "http/cors.h"
 
@@ -21,19 +21,20 @@ struct Option {
 };
 
 int64_t to_int(const std::string& what, const std::string& text, int64_t lo, int64_t hi) {
-  char* end = nullptr;
-  errno = 0;
-  long long v = std::strtoll(text.c_str(), &end, 10);
-  if (text.empty() || errno != 0 || *end != '\0' || v < lo || v > hi)
-    throw std::invalid_argument(what + " must be an integer from " + std::to_string(lo) + " to " +
-                                std::to_string(hi) + ", got '" + text + "'");
-  return v;
+  return args::parse_number<int64_t>(what, text, lo, hi);
 }
 
 bool to_bool(const std::string& what, const std::string& text) {
-  if (text == "1" || text == "true" || text == "yes" || text.empty()) return true;
-  if (text == "0" || text == "false" || text == "no") return false;
-  throw std::invalid_argument(what + " must be true or false, got '" + text + "'");
+  return args::parse_switch(what, text);
+}
+
+// Runs an option's setter; the setters' own refusals become usage errors.
+void apply(const Option& opt, ServerOptions& o, const std::string& value) {
+  try {
+    opt.set(o, value);
+  } catch (const std::invalid_argument& e) {
+    throw args::UsageError(e.what());
+  }
 }
 
 const std::vector<Option>& options() {
@@ -187,30 +188,24 @@ AuthMode parse_auth_mode(const std::string& text) {
 
 ServerOptions parse_server_options(const std::vector<std::string>& args, const GetEnv& getenv) {
   ServerOptions o;
-  for (const auto& opt : options())
-    if (const char* v = getenv(opt.env)) opt.set(o, v);
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    if (a == "-h" || a == "--help") {
-      o.help = true;
-      continue;
+  args::ArgSpec spec{{}, {"--help"}, {{"-h", "--help"}}, false};
+  for (const auto& opt : options()) {
+    (opt.kind == Kind::kFlag ? spec.switches : spec.values).insert(opt.flag);
+    const char* v = getenv(opt.env);
+    if (!v) continue;
+    try {
+      apply(opt, o, v);
+    } catch (const args::UsageError& e) {
+      throw args::UsageError(std::string(opt.env) + " (the environment's " + opt.flag +
+                             "): " + e.what());
     }
-    std::string name = a, value;
-    bool inline_value = false;
-    if (auto eq = a.find('='); eq != std::string::npos && a.rfind("--", 0) == 0) {
-      name = a.substr(0, eq);
-      value = a.substr(eq + 1);
-      inline_value = true;
-    }
-    const Option* found = nullptr;
-    for (const auto& opt : options())
-      if (name == opt.flag) found = &opt;
-    if (!found) throw std::invalid_argument("unknown option '" + a + "' (see --help)");
-    if (found->kind != Kind::kFlag && !inline_value) {
-      if (i + 1 >= args.size()) throw std::invalid_argument(name + " needs a value");
-      value = args[++i];
-    }
-    found->set(o, value);
+  }
+  const args::ParsedArgs parsed = args::parse_args(args, spec);
+  o.help = parsed.flag("--help");
+  for (const auto& opt : options()) {
+    if (auto v = parsed.values.find(opt.flag); v != parsed.values.end()) apply(opt, o, v->second);
+    if (auto v = parsed.switches.find(opt.flag); v != parsed.switches.end())
+      apply(opt, o, v->second ? "true" : "false");
   }
   return o;
 }

@@ -105,12 +105,26 @@ TEST(ServerProcess, DrainTimeoutRequeuesWhatIsStillRunning) {
 
 TEST(ServerProcess, RefusesBadFlagsAndInsecureBinds) {
   TempDir dir;
+  // Usage errors exit 2, naming the flag; the server never starts.
   auto r = run_process({binary("server/flashmat-server"), "--port", "banana"}, dir);
-  EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("--port"), std::string::npos);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--port expects a number in [0, 65535], got 'banana'"), std::string::npos)
+      << r.err;
   r = run_process({binary("server/flashmat-server"), "--symmetries", "3"}, dir);
-  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--symmetries must be 1, 2, 4 or 8"), std::string::npos) << r.err;
+  r = run_process({binary("server/flashmat-server"), "--colour", "blue"}, dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("unknown option '--colour'"), std::string::npos) << r.err;
+  r = run_process({binary("server/flashmat-server"), "--workers"}, dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--workers needs a value"), std::string::npos) << r.err;
+  r = run_process({binary("server/flashmat-server"), "--no-bf16=maybe"}, dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--no-bf16 must be true or false"), std::string::npos) << r.err;
+  r = run_process({binary("server/flashmat-server"), "keys", "list", "--tenant"}, dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--tenant needs a value"), std::string::npos) << r.err;
   r = run_process({binary("server/flashmat-server"), "--host", "0.0.0.0", "--port", "0", "--engine",
                    "fake", "--db", dir / "x.db"},
                   dir);

@@ -31,13 +31,13 @@ proto::Readiness Service::Impl::readiness() {
 }
 
 void Service::Impl::register_health_routes() {
-  route("GET", "/healthz", false,
+  route("GET", proto::health_path(), false,
         [](const httplib::Request&, httplib::Response& res, const PathParams&) {
           res.set_header("Cache-Control", "no-store");
           send_json(res, 200, {{"status", "ok"}});
         });
 
-  route("GET", "/readyz", false,
+  route("GET", proto::readiness_path(), false,
         [this](const httplib::Request&, httplib::Response& res, const PathParams&) {
           proto::Readiness r = readiness();
           res.set_header("Cache-Control", "no-store");
@@ -51,7 +51,7 @@ void Service::Impl::register_health_routes() {
                                  {"title", problem_def("not-ready").title},
                                  {"status", 503},
                                  {"detail", why},
-                                 {"instance", "/readyz"},
+                                 {"instance", proto::readiness_path()},
                                  {"request_id", request_context().request_id},
                                  {"readiness", r}};
           res.status = 503;
@@ -59,7 +59,7 @@ void Service::Impl::register_health_routes() {
           res.set_content(dump_json(body), "application/problem+json");
         });
 
-  route("GET", "/metrics", false,
+  route("GET", proto::metrics_path(), false,
         [this](const httplib::Request&, httplib::Response& res, const PathParams&) {
           std::vector<Gauge> gauges;
           auto by_state_counts = store.count_by_state();
@@ -89,7 +89,7 @@ void Service::Impl::register_health_routes() {
           res.set_content(metrics.render(gauges), "text/plain; version=0.0.4; charset=utf-8");
         });
 
-  route("GET", "/v1/openapi.yaml", false,
+  route("GET", proto::openapi_path(), false,
         [](const httplib::Request&, httplib::Response& res, const PathParams&) {
           res.status = 200;
           res.set_content(proto::openapi_yaml(), "application/yaml");

@@ -23,6 +23,13 @@ bool valid_request_id(const std::string& id) {
   return true;
 }
 
+// The bytes a response sends: its body, or what its content provider (a streamed download)
+// declared. cpp-httplib 0.11 keeps the latter only in a private-by-convention member; this
+// file is the one that reads it.
+size_t response_bytes(const httplib::Response& res) {
+  return res.body.empty() ? res.content_length_ : res.body.size();
+}
+
 bool expects_body(const std::string& method) {
   return method == "POST" || method == "PUT" || method == "PATCH" || method == "DELETE";
 }
@@ -134,6 +141,49 @@ Service::Impl::Impl(ServiceConfig c, std::unique_ptr<CaptureEngine> e, LogSink l
   configure_http();
 }
 
+httplib::Server::HandlerResponse Service::Impl::answer_library_error(const httplib::Request& req,
+                                                                    httplib::Response& res) {
+  // Errors raised inside cpp-httplib (no route, bad framing, body over the limit) come
+  // without a body; ours already carry a problem.
+  if (response_bytes(res) > 0)  // ours (a body, or close_after_response: a provider)
+    return httplib::Server::HandlerResponse::Unhandled;
+  begin_request(req, res);
+  // A real path asked with a method it does not take: 405 with Allow (RFC 9110 15.5.6).
+  std::vector<std::string> allowed;
+  if (res.status == 404) allowed = allowed_methods(req.path);
+  if (!allowed.empty()) {
+    std::string allow;
+    for (const auto& m : allowed) allow += (allow.empty() ? "" : ", ") + m;
+    res.set_header("Allow", allow);
+    res.status = 405;
+  }
+  std::string slug = slug_for_status(res.status);
+  std::string detail = problem_def(slug).title;
+  if (res.status == 404) detail = "no route for " + req.method + " " + printable(req.path);
+  if (res.status == 405)
+    detail = printable(req.path) + " takes " + res.get_header_value("Allow") + ", not " +
+             printable(req.method);
+  if (res.status == 413)
+    detail = "the upload exceeds " + std::to_string(config.max_body_bytes) + " bytes";
+  int status = res.status;
+  write_problem(res, ApiError(slug, detail), req.path);
+  res.status = status;  // keep cpp-httplib's status (e.g. 405 vs. our table)
+  return httplib::Server::HandlerResponse::Handled;
+}
+
+void Service::Impl::answer_exception(const httplib::Request& req, httplib::Response& res,
+                                     std::exception_ptr ep) {
+  std::string what = "unknown";
+  try {
+    if (ep) std::rethrow_exception(ep);
+  } catch (const std::exception& e) {
+    what = e.what();
+  } catch (...) {
+  }
+  log({{"event", "internal_error"}, {"request_id", request_context().request_id}, {"error", what}});
+  write_problem(res, ApiError("internal", "the server failed to process the request"), req.path);
+}
+
 void Service::Impl::configure_http() {
   http.new_task_queue = [this] {
     return new AdmissionTaskQueue(connections, static_cast<size_t>(std::max(1, config.http_threads)),
@@ -178,47 +228,12 @@ void Service::Impl::configure_http() {
   });
   http.set_error_handler(httplib::Server::HandlerWithResponse(
       [this](const httplib::Request& req, httplib::Response& res) {
-        // Errors raised inside cpp-httplib (no route, bad framing, body over the limit) come
-        // without a body; ours already carry a problem.
-        if (!res.body.empty() || res.content_length_ > 0)  // ours (close_after_response: provider)
-          return httplib::Server::HandlerResponse::Unhandled;
-        begin_request(req, res);
-        // A real path asked with a method it does not take: 405 with Allow (RFC 9110 15.5.6).
-        std::vector<std::string> allowed;
-        if (res.status == 404) allowed = allowed_methods(req.path);
-        if (!allowed.empty()) {
-          std::string allow;
-          for (const auto& m : allowed) allow += (allow.empty() ? "" : ", ") + m;
-          res.set_header("Allow", allow);
-          res.status = 405;
-        }
-        std::string slug = slug_for_status(res.status);
-        std::string detail = problem_def(slug).title;
-        if (res.status == 404) detail = "no route for " + req.method + " " + printable(req.path);
-        if (res.status == 405)
-          detail = printable(req.path) + " takes " + res.get_header_value("Allow") + ", not " +
-                   printable(req.method);
-        if (res.status == 413)
-          detail = "the upload exceeds " + std::to_string(config.max_body_bytes) + " bytes";
-        int status = res.status;
-        write_problem(res, ApiError(slug, detail), req.path);
-        res.status = status;  // keep cpp-httplib's status (e.g. 405 vs. our table)
-        return httplib::Server::HandlerResponse::Handled;
+        return answer_library_error(req, res);
       }));
-  http.set_exception_handler([this](const httplib::Request& req, httplib::Response& res,
-                                    std::exception_ptr ep) {
-    std::string what = "unknown";
-    try {
-      if (ep) std::rethrow_exception(ep);
-    } catch (const std::exception& e) {
-      what = e.what();
-    } catch (...) {
-    }
-    log({{"event", "internal_error"},
-         {"request_id", request_context().request_id},
-         {"error", what}});
-    write_problem(res, ApiError("internal", "the server failed to process the request"), req.path);
-  });
+  http.set_exception_handler(
+      [this](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+        answer_exception(req, res, ep);
+      });
   http.set_logger(
       [this](const httplib::Request& req, const httplib::Response& res) { log_request(req, res); });
 
@@ -480,7 +495,7 @@ void Service::Impl::log_request(const httplib::Request& req, const httplib::Resp
                          {"status", res.status},
                          {"duration_ms", seconds * 1000.0},
                          {"bytes_in", ctx.bytes_in >= 0 ? uint64_t(ctx.bytes_in) : req.body.size()},
-                         {"bytes_out", res.body.empty() ? res.content_length_ : res.body.size()},
+                         {"bytes_out", response_bytes(res)},
                          {"remote", req.remote_addr}};
   if (!ctx.tenant.empty()) line["tenant"] = ctx.tenant;
   if (!ctx.capture.empty()) line["capture"] = ctx.capture;

@@ -71,6 +71,11 @@ struct Service::Impl {
 
   // Setup (service.cpp).
   void configure_http();
+  // cpp-httplib's own refusals (no route, bad framing, too large) as problems, 405 with Allow.
+  httplib::Server::HandlerResponse answer_library_error(const httplib::Request& req,
+                                                        httplib::Response& res);
+  // An exception out of a handler: logged, answered 500 "internal".
+  void answer_exception(const httplib::Request& req, httplib::Response& res, std::exception_ptr ep);
   void route(const std::string& method, const std::string& path, bool authenticated, Handler h);
   void route_with_reader(const std::string& path, bool authenticated, ReaderHandler h);  // POST
   void register_capture_routes();  // capture_routes.cpp, with its handlers:

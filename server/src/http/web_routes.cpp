@@ -56,17 +56,20 @@ void serve_asset(const httplib::Request& req, httplib::Response& res, const std:
 
 }  // namespace
 
+// The web app's pages are not API paths (proto/api.h): only the server knows them.
+constexpr const char* kAppPath = "/app";
+
 void Service::Impl::register_web_routes() {
   route("GET", "/", false, [](const httplib::Request&, httplib::Response& res, const PathParams&) {
     res.status = 302;
-    res.set_header("Location", "/app");
+    res.set_header("Location", kAppPath);
     res.set_header("Cache-Control", "no-cache");
   });
-  route("GET", "/app", false,
+  route("GET", kAppPath, false,
         [](const httplib::Request& req, httplib::Response& res, const PathParams&) {
           serve_asset(req, res, "index.html");
         });
-  route("GET", "/app/{file}", false,
+  route("GET", std::string(kAppPath) + "/{file}", false,
         [](const httplib::Request& req, httplib::Response& res, const PathParams& p) {
           serve_asset(req, res, p.at(0));
         });

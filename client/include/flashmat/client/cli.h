@@ -9,33 +9,14 @@
 #include <string>
 #include <vector>
 
+#include "flashmat/base/args.h"
 #include "flashmat/client/batch.h"  // Exports
 #include "flashmat/proto/api.h"
 
 namespace flashmat::client {
 
-struct ParsedArgs {
-  std::vector<std::string> positional;
-  std::map<std::string, std::string> values;  // "--url" -> "http://..."
-  std::set<std::string> flags;                // "--wait"
-
-  std::string value(const std::string& name, const std::string& fallback = "") const;
-  bool flag(const std::string& name) const { return flags.count(name) > 0; }
-};
-
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-// Options may come anywhere; "--name=value" and "--name value" both work; "-o" is
-// "--output". Throws UsageError for unknown options or missing values.
-ParsedArgs parse_args(const std::vector<std::string>& args, const std::set<std::string>& values,
-                      const std::set<std::string>& flags);
-
-// The integer value of option `name` in [lo, hi], or `fallback` when absent; throws UsageError
-// naming the option otherwise.
-int to_int(const ParsedArgs& a, const std::string& name, int fallback, int lo, int hi);
+using args::ParsedArgs;
+using args::UsageError;
 
 // `flashmat capture` runs the network offline, without a server, in the flashmat-capture
 // helper next to this executable (which links the core and torch), so that every other
@@ -55,8 +36,7 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
 proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution);
 
 // The options `flashmat capture` takes (shared with flashmat-capture).
-const std::set<std::string>& capture_values();
-const std::set<std::string>& capture_flags();
+const args::ArgSpec& capture_spec();
 
 // --format F,... (proto::export_formats()) and --bits 8|16 (for the PNG sets; it needs
 // --format); UsageError for unknown formats and other depths.

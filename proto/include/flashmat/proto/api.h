@@ -182,6 +182,10 @@ std::string render_path(const std::string& id);                               //
 std::string export_path(const std::string& id, const std::string& format,     // .../export?format=
                         int bits = kDefaultExportBits);                       //    [&bits=16]
 std::string preview_path(const std::string& id, const std::string& preview);  // .../renders/x.png
+std::string openapi_path();    // /v1/openapi.yaml
+std::string health_path();     // /healthz: the process answers
+std::string readiness_path();  // /readyz: it can take captures (Readiness)
+std::string metrics_path();    // /metrics: Prometheus text
 std::map<std::string, std::string> capture_links(const std::string& id, CaptureState state);
 
 // A capture id: "cap_" then 26 lowercase base32 characters. Anything else is not an id.

@@ -27,7 +27,8 @@ struct ServerOptions {
 
 using GetEnv = std::function<const char*(const char*)>;
 
-// Throws std::invalid_argument with a message naming the flag or variable.
+// Throws args::UsageError (base/args.h) with a message naming the flag or variable; an
+// environment variable's bad value is refused too, not ignored.
 ServerOptions parse_server_options(const std::vector<std::string>& args, const GetEnv& getenv);
 std::string server_usage();
 
