@@ -16,6 +16,7 @@
 #include "flashmat/base/memory.h"
 #include "flashmat/model/weights.h"
 #include "flashmat/train/eval.h"
+#include "flashmat/train/photo_finetune.h"
 #include "flashmat/train/train.h"
 
 using namespace flashmat;
@@ -41,7 +42,10 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       (default 2)
   --attribution       also attribution.md: the network's errors with each of its maps replaced
                       by the truth in turn (eval.h error_attribution)
-  --refine            also the network refined against each photo (refine.h), as captures do
+  --refine            also the network refined against each photo (refine.h; experimental)
+  --finetune N        also the network fine-tuned for N steps on each photo (photo_finetune.h;
+                      experimental), with --finetune-lr X (default 2e-5) and
+                      --finetune-prior W (the maps' pull to the network's, default 1)
   --rows R            contact sheet rows (default 4)
   --sheet-model-only  contact sheet without the baselines (input, ground truth, model)
   --out DIR           output folder (default eval)
@@ -58,7 +62,8 @@ struct Args {
   std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval", photos;
   bool no_model = false, bf16 = false, linear = false, sheet_model_only = false, refine = false,
        attribution = false;
-  double fov = 0;
+  double fov = 0, finetune_lr = 2e-5, finetune_prior = 1.0;
+  int finetune_steps = 0;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2, symmetries = kDefaultSymmetries;
   uint64_t seed = 0;  // 0: the suite's own
@@ -67,7 +72,8 @@ struct Args {
 
 const args::ArgSpec kSpec{
     {"--model", "--dataset", "--samples", "--suite", "--seed", "--resolution", "--mean-samples",
-     "--batch", "--threads", "--symmetries", "--rows", "--out", "--photos", "--fov"},
+     "--batch", "--threads", "--symmetries", "--rows", "--out", "--photos", "--fov", "--finetune",
+     "--finetune-lr", "--finetune-prior"},
     {"--no-model", "--bf16", "--attribution", "--refine", "--sheet-model-only", "--linear"},
     {},
     false};
@@ -95,10 +101,27 @@ Args parse(int argc, char** argv) {
     a.photos = p.value("--photos");
     a.fov = p.number("--fov", a.fov, kMinFovDegrees, kMaxFovDegrees);
     a.linear = p.flag("--linear");
+    a.finetune_steps = p.number("--finetune", a.finetune_steps, 0, 1000);
+    a.finetune_lr = p.number("--finetune-lr", a.finetune_lr, 1e-9, 1.0);
+    a.finetune_prior = p.number("--finetune-prior", a.finetune_prior, 0.0, 1e6);
     if (a.dataset.empty() && a.samples == 0)
       throw args::UsageError("--samples must be >= 1 for procedural data");
     return a;
   });
+}
+
+// The network fine-tuned on each photo (photo_finetune.h), as --finetune asks.
+MapPredictor finetuned_method(const UNet& net, const Args& a) {
+  FinetuneOptions fo;
+  fo.steps = a.finetune_steps;
+  fo.learning_rate = a.finetune_lr;
+  fo.prior_weight = a.finetune_prior;
+  fo.bf16 = a.bf16;
+  fo.symmetries = a.symmetries;
+  return [net, fo](const at::Tensor& photos) {
+    UNet tuned = net;
+    return finetune_on_photos(tuned, photos, fo);
+  };
 }
 
 // --photos: the model and the naive baseline on real photos, as a contact sheet.
@@ -115,6 +138,7 @@ int photo_sheet(const Args& a) {
                          upsampled_method(network_method(net, a.bf16, a.symmetries), true));
     if (a.refine)
       methods.emplace_back("refined", refined_method(network_method(net, a.bf16, a.symmetries), {}));
+    if (a.finetune_steps > 0) methods.emplace_back("fine-tuned", finetuned_method(net, a));
   }
   methods.emplace_back("naive", naive_baseline());
   std::filesystem::create_directories(a.out);
@@ -161,6 +185,7 @@ int main(int argc, char** argv) {
         methods.emplace_back("refined",
                              refined_method(network_method(net, a.bf16, a.symmetries), {}));
       }
+      if (a.finetune_steps > 0) methods.emplace_back("fine-tuned", finetuned_method(net, a));
     }
     methods.emplace_back("naive", naive_baseline());
     // The training distribution's mean, from its own fixed seed (not the test seed).

@@ -11,13 +11,14 @@
 #include <stdexcept>
 #include <string>
 
+#include "flashmat/base/capture_geometry.h"  // kPi
 #include "flashmat/base/error.h"
 #include "metal_rough.h"
 
 namespace flashmat {
 namespace {
 
-constexpr double kTwoPi = 6.283185307179586;
+constexpr double kTwoPi = 2 * kPi;
 constexpr float kMinNormalZ = 0.1f;  // steeper than ~84 degrees is treated as 84 degrees
 
 void require(bool ok, const char* what) {

@@ -17,7 +17,9 @@ namespace {
 void check_fov(double degrees, const char* what) {
   if (!valid_fov_degrees(degrees)) {
     throw Error(ErrorCode::kInvalidArgument,
-                std::string(what) + " must be in [1, 179] degrees, got " + std::to_string(degrees));
+                std::string(what) + " must be in [" + std::to_string(int(kMinFovDegrees)) + ", " +
+                    std::to_string(int(kMaxFovDegrees)) + "] degrees, got " +
+                    std::to_string(degrees));
   }
 }
 

@@ -217,12 +217,7 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
   at::Tensor mask = (photo.amax(1, true) < o.clip_level).to(at::kFloat);
   report.masked_share = 1.0 - mask.mean().item<double>();
 
-  FlashGeometry geometry;
-  if (o.estimate_flash) {
-    const auto c = highlight_centre(photo, 0.5 * kMaxFlashOffset + 1.0 / double(photo.size(3)));
-    geometry.flash_x = 2 * c[0];
-    geometry.flash_y = 2 * c[1];
-  }
+  const FlashGeometry geometry = o.estimate_flash ? flash_geometry_of(photo) : FlashGeometry{};
   report.flash_x = geometry.flash_x;
   report.flash_y = geometry.flash_y;
   const at::Tensor radius =
@@ -314,6 +309,14 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
 }
 
 }  // namespace
+
+FlashGeometry flash_geometry_of(const at::Tensor& photo) {
+  FlashGeometry geometry;
+  const auto c = highlight_centre(photo, 0.5 * kMaxFlashOffset + 1.0 / double(photo.size(3)));
+  geometry.flash_x = 2 * c[0];
+  geometry.flash_y = 2 * c[1];
+  return geometry;
+}
 
 Svbrdf refine_maps(const Svbrdf& predicted, const at::Tensor& photos, const RefineOptions& options,
                    std::vector<RefineReport>* reports) {

@@ -34,6 +34,7 @@
 #include <ATen/ATen.h>
 
 #include "flashmat/maps/svbrdf.h"
+#include "flashmat/render/render.h"
 
 namespace flashmat {
 
@@ -68,6 +69,11 @@ struct RefineReport {
   double masked_share = 0;        // share of pixels masked as clipped
   double milliseconds = 0;
 };
+
+// The capture scene of a photo [1,3,H,W] (linear): the flash placed at its highlight's centre
+// (a phone's flash sits up to kMaxFlashOffset from the lens), or at the lens when the photo
+// shows no clear highlight.
+FlashGeometry flash_geometry_of(const at::Tensor& photo);
 
 // Refined maps for photos [B,3,H,W] (linear, what the network saw) and the network's maps for
 // them (same B, H, W). Reports one RefineReport per photo through `reports` when non-null.
