@@ -148,6 +148,38 @@ int photo_sheet(const Args& a) {
   return 0;
 }
 
+// The methods compared: the model as captures run it (and the variants asked for), then
+// the baselines.
+std::vector<std::pair<std::string, MapPredictor>> methods_for(const Args& a,
+                                                              const SynthConfig& synth) {
+  std::vector<std::pair<std::string, MapPredictor>> methods;
+  if (!a.no_model) {
+    ModelInfo info;
+    UNet net = load_model(a.model, &info);
+    std::cerr << "model " << a.model << " (" << info.total_steps() << " steps)\n";
+    if (a.resolution > kNetworkResolution) {
+      // What captures do above the network's side, against bicubic upsampling and against
+      // the network run at the photo's side.
+      const MapPredictor at_network_side = network_method(net, a.bf16, a.symmetries);
+      methods.emplace_back("network", upsampled_method(at_network_side, true));
+      methods.emplace_back("bicubic", upsampled_method(at_network_side, false));
+      methods.emplace_back("network at full side", at_network_side);
+    } else {
+      methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
+    }
+    if (a.refine) {
+      methods.emplace_back("refined",
+                           refined_method(network_method(net, a.bf16, a.symmetries), {}));
+    }
+    if (a.finetune_steps > 0) methods.emplace_back("fine-tuned", finetuned_method(net, a));
+  }
+  methods.emplace_back("naive", naive_baseline());
+  // The training distribution's mean, from its own fixed seed (not the test seed).
+  methods.emplace_back("mean maps", constant_maps_baseline(training_mean_maps(
+                                        synth, a.mean_samples, kValidationSeed + 7)));
+  return methods;
+}
+
 void write_text(const std::filesystem::path& path, const std::string& text) {
   std::ofstream out(path);
   out << text;
@@ -166,31 +198,7 @@ int main(int argc, char** argv) {
     synth.size = a.resolution;
     const EvalSet set = a.dataset.empty() ? suite_eval_set(a.suite, synth, a.samples, a.seed)
                                           : dataset_eval_set(a.dataset, a.resolution, a.samples);
-    std::vector<std::pair<std::string, MapPredictor>> methods;
-    if (!a.no_model) {
-      ModelInfo info;
-      UNet net = load_model(a.model, &info);
-      std::cerr << "model " << a.model << " (" << info.total_steps() << " steps)\n";
-      if (a.resolution > kNetworkResolution) {
-        // What captures do above the network's side, against bicubic upsampling and against
-        // the network run at the photo's side.
-        const MapPredictor at_network_side = network_method(net, a.bf16, a.symmetries);
-        methods.emplace_back("network", upsampled_method(at_network_side, true));
-        methods.emplace_back("bicubic", upsampled_method(at_network_side, false));
-        methods.emplace_back("network at full side", at_network_side);
-      } else {
-        methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
-      }
-      if (a.refine) {
-        methods.emplace_back("refined",
-                             refined_method(network_method(net, a.bf16, a.symmetries), {}));
-      }
-      if (a.finetune_steps > 0) methods.emplace_back("fine-tuned", finetuned_method(net, a));
-    }
-    methods.emplace_back("naive", naive_baseline());
-    // The training distribution's mean, from its own fixed seed (not the test seed).
-    methods.emplace_back("mean maps", constant_maps_baseline(training_mean_maps(
-                                          synth, a.mean_samples, kValidationSeed + 7)));
+    const auto methods = methods_for(a, synth);
     NamedMetrics results;
     std::vector<std::pair<std::string, NamedMetrics>> by_class;
     for (const auto& [name, method] : methods) {

@@ -169,6 +169,26 @@ void WorkerPool::renew_leases() {
   }
 }
 
+void WorkerPool::take_large_slot(const CaptureRecord& record) {
+  std::unique_lock<std::mutex> lock(large_mutex_);
+  const int slots = std::max(1, options_.max_large_captures);
+  if (large_running_ >= slots)
+    log_({{"event", "large_capture_waiting"}, {"capture", record.id},
+          {"resolution", record.params.resolution}, {"running", large_running_}});
+  while (large_running_ >= slots && !cancel_.load())
+    large_done_.wait_for(lock, std::chrono::milliseconds(100));
+  if (cancel_.load()) throw Cancelled();
+  ++large_running_;
+}
+
+void WorkerPool::release_large_slot() {
+  {
+    std::lock_guard<std::mutex> lock(large_mutex_);
+    --large_running_;
+  }
+  large_done_.notify_one();
+}
+
 void WorkerPool::process(const CaptureRecord& record, const std::string& worker) {
   const std::string& id = record.id;
   auto photo = with_store_retries(id, "read", [&] { return store_.photo(id); });
@@ -186,28 +206,13 @@ void WorkerPool::process(const CaptureRecord& record, const std::string& worker)
   try {
     // A large capture waits for a slot (renewing its lease meanwhile, as it is held).
     const bool large = record.params.resolution >= kLargeResolution;
-    if (large) {
-      std::unique_lock<std::mutex> lock(large_mutex_);
-      if (large_running_ >= std::max(1, options_.max_large_captures))
-        log_({{"event", "large_capture_waiting"}, {"capture", id},
-              {"resolution", record.params.resolution}, {"running", large_running_}});
-      while (large_running_ >= std::max(1, options_.max_large_captures) && !cancel_.load())
-        large_done_.wait_for(lock, std::chrono::milliseconds(100));
-      if (cancel_.load()) throw Cancelled();
-      ++large_running_;
-    }
-    struct LargeSlot {
+    if (large) take_large_slot(record);
+    struct SlotGuard {
       WorkerPool* pool;
-      bool held;
-      ~LargeSlot() {
-        if (!held) return;
-        {
-          std::lock_guard<std::mutex> lock(pool->large_mutex_);
-          --pool->large_running_;
-        }
-        pool->large_done_.notify_one();
+      ~SlotGuard() {
+        if (pool) pool->release_large_slot();
       }
-    } slot{this, large};
+    } slot{large ? this : nullptr};
     EngineResult result = engine_.run(*photo, record.params, cancel_);
     EngineStatus status = engine_.status();
     auto t = finish_timings(result.timings);

@@ -63,6 +63,10 @@ class WorkerPool {
   void loop(const std::string& worker);
   void renew_leases();
   void process(const CaptureRecord& record, const std::string& worker);
+  // A capture of kLargeResolution and more waits here for one of the max_large_captures slots
+  // (throws Cancelled when the pool drains meanwhile); release_large_slot gives it back.
+  void take_large_slot(const CaptureRecord& record);
+  void release_large_slot();
   // Runs a store call, retrying DbError (busy, disk full) with backoff until a drain.
   template <typename F>
   auto with_store_retries(const std::string& id, const char* what, F&& call);
