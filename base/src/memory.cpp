@@ -4,6 +4,11 @@
 #if defined(__GLIBC__)
 #include <malloc.h>
 #endif
+#include <unistd.h>
+
+#include <cstring>
+
+extern char** environ;
 
 namespace flashmat {
 
@@ -18,6 +23,44 @@ bool keep_freed_memory(FreedMemory policy) {
   (void)policy;
   return true;
 #endif
+}
+
+namespace {
+constexpr const char* kTunables = "GLIBC_TUNABLES=";
+constexpr const char* kHugePages = "glibc.malloc.hugetlb=1";
+}  // namespace
+
+bool sets_huge_pages(char** environment) {
+  for (char** e = environment; e && *e; ++e)
+    if (std::strncmp(*e, kTunables, std::strlen(kTunables)) == 0 &&
+        std::strstr(*e, "glibc.malloc.hugetlb=") != nullptr)
+      return true;
+  return false;
+}
+
+std::vector<std::string> huge_page_environment(char** environment) {
+  std::vector<std::string> out;
+  bool found = false;
+  for (char** e = environment; e && *e; ++e) {
+    std::string entry = *e;
+    if (entry.rfind(kTunables, 0) == 0) {
+      found = true;
+      if (entry.find("glibc.malloc.hugetlb=") == std::string::npos)
+        entry += (entry.size() > std::strlen(kTunables) ? ":" : "") + std::string(kHugePages);
+    }
+    out.push_back(entry);
+  }
+  if (!found) out.push_back(kTunables + std::string(kHugePages));
+  return out;
+}
+
+void reexec_with_huge_pages(char** argv) {
+  if (sets_huge_pages(environ)) return;
+  std::vector<std::string> env = huge_page_environment(environ);
+  std::vector<char*> envp;
+  for (auto& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  execve("/proc/self/exe", argv, envp.data());  // returns only on failure
 }
 
 }  // namespace flashmat

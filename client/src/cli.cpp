@@ -11,6 +11,7 @@
 
 #include "flashmat/base/args.h"
 #include "flashmat/base/error.h"
+#include "flashmat/base/memory.h"
 #include "flashmat/client/api_client.h"
 #include "flashmat/client/batch.h"
 #include "flashmat/client/loadtest.h"
@@ -333,28 +334,6 @@ std::string command_usage(const std::string& command) {
   return cli_usage();
 }
 
-std::vector<std::string> capture_helper_environment(char** environment) {
-  // Transparent huge pages for glibc's large blocks (this machine's kernel: madvise mode): a
-  // 2048 px capture allocates gigabytes once, and faulting them in 4 KiB pages is a large
-  // share of its time (docs/benchmarks.md). glibc reads the setting only at startup, so the
-  // helper gets it in its environment. An existing GLIBC_TUNABLES is kept and extended.
-  constexpr const char* kName = "GLIBC_TUNABLES=";
-  constexpr const char* kHugePages = "glibc.malloc.hugetlb=1";
-  std::vector<std::string> out;
-  bool found = false;
-  for (char** e = environment; e && *e; ++e) {
-    std::string entry = *e;
-    if (entry.rfind(kName, 0) == 0) {
-      found = true;
-      if (entry.find("glibc.malloc.hugetlb=") == std::string::npos)
-        entry += (entry.size() > std::strlen(kName) ? ":" : "") + std::string(kHugePages);
-    }
-    out.push_back(entry);
-  }
-  if (!found) out.push_back(kName + std::string(kHugePages));
-  return out;
-}
-
 int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err) {
   std::string self(4096, '\0');
   ssize_t n = readlink("/proc/self/exe", self.data(), self.size() - 1);
@@ -371,7 +350,8 @@ int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err)
   std::vector<std::string> copy = args;
   for (auto& a : copy) argv.push_back(a.data());
   argv.push_back(nullptr);
-  std::vector<std::string> env = capture_helper_environment(environ);
+  // Huge pages: a 2048 px capture allocates gigabytes once (docs/benchmarks.md).
+  std::vector<std::string> env = huge_page_environment(environ);
   std::vector<char*> envp;
   for (auto& e : env) envp.push_back(e.data());
   envp.push_back(nullptr);

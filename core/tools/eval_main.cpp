@@ -189,6 +189,7 @@ void write_text(const std::filesystem::path& path, const std::string& text) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  reexec_with_huge_pages(argv);  // before any thread: glibc reads it at startup only
   const Args a = parse(argc, argv);
   try {
     at::set_num_threads(a.threads);

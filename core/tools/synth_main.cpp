@@ -320,6 +320,7 @@ void list_parameters() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  reexec_with_huge_pages(argv);  // before any thread: glibc reads it at startup only
   const Args args = parse(argc, argv);
   keep_freed_memory(FreedMemory::kKeepInOneArena);
   try {

@@ -9,6 +9,7 @@
 
 #include "cli_args.h"
 #include "flashmat/base/error.h"
+#include "flashmat/base/memory.h"
 #include "flashmat/synth/materials.h"
 #include "flashmat/train/train.h"
 
@@ -106,6 +107,7 @@ TrainOptions parse(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  reexec_with_huge_pages(argv);  // before any thread: glibc reads it at startup only
   const TrainOptions options = parse(argc, argv);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);

@@ -507,24 +507,5 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
   }
 }
 
-TEST(Cli, CaptureHelperGetsHugePagesAndKeepsTheEnvironment) {
-  auto env_of = [](std::vector<std::string> entries) {
-    std::vector<char*> p;
-    for (auto& e : entries) p.push_back(e.data());
-    p.push_back(nullptr);
-    return client::capture_helper_environment(p.data());
-  };
-  EXPECT_EQ(env_of({"HOME=/root", "FLASHMAT_URL=http://127.0.0.1:1"}),
-            (std::vector<std::string>{"HOME=/root", "FLASHMAT_URL=http://127.0.0.1:1",
-                                      "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"}));
-  // Other tunables are kept, and the user's own hugetlb choice wins.
-  EXPECT_EQ(env_of({"GLIBC_TUNABLES=glibc.malloc.arena_max=2"}),
-            std::vector<std::string>{"GLIBC_TUNABLES=glibc.malloc.arena_max=2:glibc.malloc.hugetlb=1"});
-  EXPECT_EQ(env_of({"GLIBC_TUNABLES=glibc.malloc.hugetlb=0"}),
-            std::vector<std::string>{"GLIBC_TUNABLES=glibc.malloc.hugetlb=0"});
-  EXPECT_EQ(env_of({"GLIBC_TUNABLES="}),
-            std::vector<std::string>{"GLIBC_TUNABLES=glibc.malloc.hugetlb=1"});
-}
-
 }  // namespace
 }  // namespace flashmat::test

@@ -8,6 +8,9 @@
 // refused a setting.
 #pragma once
 
+#include <string>
+#include <vector>
+
 namespace flashmat {
 
 enum class FreedMemory {
@@ -21,5 +24,23 @@ enum class FreedMemory {
 };
 
 bool keep_freed_memory(FreedMemory policy = FreedMemory::kKeep);
+
+// Transparent huge pages for glibc's large blocks (GLIBC_TUNABLES glibc.malloc.hugetlb=1): a
+// tensor-heavy process then faults its memory in 2 MiB at a time instead of 4 KiB, which on
+// this project's virtual machines is the difference between a training step spent in the
+// kernel and one spent computing (docs/benchmarks.md). glibc reads tunables only at startup,
+// so the setting has to be in a program's environment before it runs.
+//
+// `environment` (null-terminated, as `environ`) with the setting added: an existing
+// GLIBC_TUNABLES is kept and extended, and one that already sets glibc.malloc.hugetlb (the
+// user's choice, 0 included) is left as it is.
+std::vector<std::string> huge_page_environment(char** environment);
+// Whether `environment` already says glibc.malloc.hugetlb (either way).
+bool sets_huge_pages(char** environment);
+// Replaces the running program by itself (/proc/self/exe, the same `argv`) with
+// huge_page_environment(environ), unless the environment already sets glibc.malloc.hugetlb.
+// Call first in main(), before any thread exists. Returns only when it did not re-execute
+// (already set, or exec failed: the program then goes on without huge pages).
+void reexec_with_huge_pages(char** argv);
 
 }  // namespace flashmat

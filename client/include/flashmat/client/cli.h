@@ -23,10 +23,8 @@ using args::UsageError;
 // command starts in milliseconds instead of loading torch. Replaces the process; returns only
 // on failure.
 int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err);
-// The helper's environment: `environment` (a null-terminated array, as `environ`) with glibc's
-// transparent huge pages for large blocks switched on in GLIBC_TUNABLES, unless it already
-// sets glibc.malloc.hugetlb.
-std::vector<std::string> capture_helper_environment(char** environment);
+// The helper runs with glibc's huge pages for large blocks (base/memory.h
+// huge_page_environment).
 
 int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
