@@ -30,7 +30,12 @@ const char* env(const char* name) { return std::getenv(name); }
 
 int keys_command(const std::vector<std::string>& args) {
   // keys create NAME [--tenant T] | keys list | keys revoke NAME; --db anywhere.
-  const auto parsed = flashmat::args::parse_args(args, {{"--db", "--tenant"}, {}, {}, true});
+  const auto parsed =
+      flashmat::args::parse_args(args, {{"--db", "--tenant"}, {"--help"}, {{"-h", "--help"}}, true});
+  if (parsed.flag("--help")) {
+    std::cout << fs::server_usage();
+    return 0;
+  }
   const std::string db =
       parsed.value("--db", env("FLASHMAT_DB") ? env("FLASHMAT_DB") : "flashmat.db");
   const std::string tenant = parsed.value("--tenant");

@@ -4,6 +4,7 @@
 #if defined(__GLIBC__)
 #include <malloc.h>
 #endif
+#include <sys/auxv.h>
 #include <unistd.h>
 
 #include <cstring>
@@ -56,7 +57,17 @@ std::vector<std::string> huge_page_environment(char** environment) {
 
 void reexec_with_huge_pages(char** argv) {
   if (sets_huge_pages(environ)) return;
+#if defined(__GLIBC__)
+  // A setuid or capability-carrying program gets GLIBC_TUNABLES filtered out by the loader:
+  // it would re-execute forever.
+  if (getauxval(AT_SECURE) != 0) return;
+#endif
+  // Once only, whatever the loader does with the environment.
+  constexpr const char* kMarker = "FLASHMAT_REEXECUTED=1";
+  for (char** e = environ; e && *e; ++e)
+    if (std::strcmp(*e, kMarker) == 0) return;
   std::vector<std::string> env = huge_page_environment(environ);
+  env.push_back(kMarker);
   std::vector<char*> envp;
   for (auto& e : env) envp.push_back(e.data());
   envp.push_back(nullptr);

@@ -131,6 +131,9 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
         << (predictor->trained() ? "" : "  (untrained model)") << "  saved to " << folder.dir()
         << "\n";
     return 0;
+  } catch (const UsageError& e) {
+    err << "flashmat capture: " << e.what() << "\n" << command_usage("capture");
+    return 2;
   } catch (const Error& e) {
     err << "flashmat: error: " << e.what() << " (" << error_code_name(e.code()) << ")\n";
     return 1;

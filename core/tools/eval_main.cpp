@@ -111,17 +111,15 @@ Args parse(int argc, char** argv) {
 }
 
 // The network fine-tuned on each photo (photo_finetune.h), as --finetune asks.
-MapPredictor finetuned_method(const UNet& net, const Args& a) {
+MapPredictor finetuned_method(UNet net, const Args& a) {
   FinetuneOptions fo;
   fo.steps = a.finetune_steps;
   fo.learning_rate = a.finetune_lr;
   fo.prior_weight = a.finetune_prior;
   fo.bf16 = a.bf16;
   fo.symmetries = a.symmetries;
-  return [net, fo](const at::Tensor& photos) {
-    UNet tuned = net;
-    return finetune_on_photos(tuned, photos, fo);
-  };
+  // The one network, tuned and restored photo by photo (evaluate() calls it in turn).
+  return [net, fo](const at::Tensor& photos) mutable { return finetune_on_photos(net, photos, fo); };
 }
 
 // --photos: the model and the naive baseline on real photos, as a contact sheet.

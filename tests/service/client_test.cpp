@@ -496,13 +496,15 @@ TEST(Cli, OfflineCaptureWritesTheSameFiles) {
         .convertTo(texels, CV_32F, 1.0 / 255);
     EXPECT_LE(seam_ratio(texels), 1.2) << m;
   }
-  for (const char* count : {"3", "two"}) {
+  // Bad parameters are usage errors (exit 2, the line names them), as in every command.
+  for (const auto& [flag, value] : std::vector<std::pair<std::string, std::string>>{
+           {"--symmetries", "3"}, {"--symmetries", "two"}, {"--threads", "999"}}) {
     auto refused = run_process(
         {binary("client/flashmat"), "capture", dir / "tile.jpg", "-o", dir / "out5",
-         "--allow-untrained", "--model", dir / "missing.safetensors", "--symmetries", count},
+         "--allow-untrained", "--model", dir / "missing.safetensors", flag, value},
         dir, {}, std::chrono::seconds(180));
-    EXPECT_EQ(refused.code, 1) << count;
-    EXPECT_NE(refused.err.find("symmetries"), std::string::npos) << refused.err;
+    EXPECT_EQ(refused.code, 2) << flag << " " << value;
+    EXPECT_NE(refused.err.find(flag.substr(2)), std::string::npos) << refused.err;
     EXPECT_FALSE(fsys::exists(dir.path() / "out5" / "normal.png"));
   }
 }

@@ -122,6 +122,9 @@ TEST(ServerProcess, RefusesBadFlagsAndInsecureBinds) {
   r = run_process({binary("server/flashmat-server"), "--no-bf16=maybe"}, dir);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--no-bf16 must be true or false"), std::string::npos) << r.err;
+  r = run_process({binary("server/flashmat-server"), "keys", "--help"}, dir);
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("keys create NAME"), std::string::npos) << r.out;
   r = run_process({binary("server/flashmat-server"), "keys", "list", "--tenant"}, dir);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--tenant needs a value"), std::string::npos) << r.err;

@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include "flashmat/base/error.h"
 #include "flashmat/model/inference.h"
 #include "flashmat/refine/refine.h"
 #include "flashmat/render/render.h"
@@ -46,8 +47,13 @@ Svbrdf finetune_on_photos(UNet& net, const at::Tensor& photos, const FinetuneOpt
   auto restore = [&] {
     at::NoGradGuard no_grad;
     const auto params = net->parameters();
-    for (size_t i = 0; i < params.size(); ++i) params[i].copy_(saved[i]);
+    for (size_t i = 0; i < params.size(); ++i) {
+      params[i].copy_(saved[i]);
+      params[i].mutable_grad() = at::Tensor();  // no gradients left on the caller's network
+    }
   };
+  if (photos.size(0) == 0)
+    throw Error(ErrorCode::kInvalidArgument, "finetune_on_photos: no photos");
   net->eval();
   std::vector<Svbrdf> out;
   try {

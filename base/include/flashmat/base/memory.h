@@ -38,9 +38,12 @@ std::vector<std::string> huge_page_environment(char** environment);
 // Whether `environment` already says glibc.malloc.hugetlb (either way).
 bool sets_huge_pages(char** environment);
 // Replaces the running program by itself (/proc/self/exe, the same `argv`) with
-// huge_page_environment(environ), unless the environment already sets glibc.malloc.hugetlb.
-// Call first in main(), before any thread exists. Returns only when it did not re-execute
-// (already set, or exec failed: the program then goes on without huge pages).
+// huge_page_environment(environ), unless the environment already sets glibc.malloc.hugetlb
+// (GLIBC_TUNABLES=glibc.malloc.hugetlb=0 is the way to run without), the program is a secure
+// (setuid or capability) one, or it was re-executed once already. Call first in main(),
+// before any thread exists. Returns only when it did not re-execute (or exec failed: the
+// program then goes on without huge pages). Tools that watch only the first image, such as
+// valgrind without --trace-children=yes, then see the re-execution exit, not the work.
 void reexec_with_huge_pages(char** argv);
 
 }  // namespace flashmat

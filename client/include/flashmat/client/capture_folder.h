@@ -1,7 +1,9 @@
 // A capture's folder on disk, as both `flashmat download`/`batch` (from a server) and
 // `flashmat capture` (offline) write it: the four maps, height and AO (proto's names plus
 // ".png"), input.png, any exports, and last capture.json, whose presence means the folder is
-// complete. One writer, so the two ways of capturing leave the same folder.
+// complete. One writer, so the two ways of capturing leave the same maps and capture.json
+// (exports differ by design: a download saves the server's ID.glb and ID-FORMAT.zip files,
+// an offline capture STEM.glb and each PNG set unpacked in FORMAT/).
 //
 // Contract: not thread-safe (one writer per folder); every write is atomic (base/file_io.h),
 // so a reader sees a file whole or not at all. Throws flashmat::Error (kIoError) when a
