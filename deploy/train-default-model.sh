@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in four parts (a rerun trains every part on generator version 4,
+# seeds in models/README.md, in five parts (a rerun trains every part on generator version 4,
 # the only one this tree has):
 #
 # 1. Schedule D (sessions 5-6), from scratch: one run with the mixed loss (rendering + 0.1 map
@@ -22,6 +22,8 @@
 # 4. Schedule G (sessions 9-10), on generator version 4 (near-black glossy finishes): from F,
 #    same loss, data seed 6, cosine 5e-5 -> 1e-6 planned over 4,000 steps, G_STEPS steps (the
 #    shipped G was stopped and exported at 3,186).
+# 5. Schedule H (sessions 13-14), on generator version 4: from G, the same loss with the
+#    normal L1 weighted 3 (G: 1), data seed 7, cosine 5e-5 -> 1e-6 over 4,000 steps.
 #
 # Step counts bound the stages, so a rerun repeats the shipped run's batches; the minute
 # limits only guard a slower machine.
@@ -84,5 +86,9 @@ e_common=(--width 0.25 --depth 7 --loss mixed --normal-weight 1.0 --bf16 --log-e
 "$build/core/flashmat-train" "${e_common[@]}" --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 4000 \
   --threads "$threads" --seed 6 --eval-every 1000 --init "$run/f/model.safetensors" \
   --steps "$G_STEPS" --max-minutes 240 --out "$run/g"
-echo "== trained: $run/g/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/g/model.safetensors)"
+"$build/core/flashmat-train" --width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 \
+  --log-every 50 --eval-samples 32 --resolution 256 --lr 5e-5 --lr-final 1e-6 \
+  --lr-decay-steps 4000 --threads "$threads" --seed 7 --eval-every 1000 \
+  --init "$run/g/model.safetensors" --steps 4000 --max-minutes 330 --out "$run/h"
+echo "== trained: $run/h/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/h/model.safetensors)"
