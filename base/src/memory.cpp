@@ -28,13 +28,14 @@ bool keep_freed_memory(FreedMemory policy) {
 
 namespace {
 constexpr const char* kTunables = "GLIBC_TUNABLES=";
+constexpr const char* kHugePagesKey = "glibc.malloc.hugetlb=";
 constexpr const char* kHugePages = "glibc.malloc.hugetlb=1";
 }  // namespace
 
 bool sets_huge_pages(char** environment) {
   for (char** e = environment; e && *e; ++e)
     if (std::strncmp(*e, kTunables, std::strlen(kTunables)) == 0 &&
-        std::strstr(*e, "glibc.malloc.hugetlb=") != nullptr)
+        std::strstr(*e, kHugePagesKey) != nullptr)
       return true;
   return false;
 }
@@ -46,7 +47,7 @@ std::vector<std::string> huge_page_environment(char** environment) {
     std::string entry = *e;
     if (entry.rfind(kTunables, 0) == 0) {
       found = true;
-      if (entry.find("glibc.malloc.hugetlb=") == std::string::npos)
+      if (entry.find(kHugePagesKey) == std::string::npos)
         entry += (entry.size() > std::strlen(kTunables) ? ":" : "") + std::string(kHugePages);
     }
     out.push_back(entry);

@@ -310,6 +310,11 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
 
 }  // namespace
 
+at::Tensor photo_exposure(const at::Tensor& photo, const at::Tensor& render, const at::Tensor& mask) {
+  at::NoGradGuard no_grad;
+  return channel_scale(exposure(photo, render.detach(), mask), photo.options());
+}
+
 FlashGeometry flash_geometry_of(const at::Tensor& photo) {
   FlashGeometry geometry;
   const auto c = highlight_centre(photo, 0.5 * kMaxFlashOffset + 1.0 / double(photo.size(3)));

@@ -12,23 +12,10 @@ namespace {
 
 constexpr double kLogEpsilon = 0.01;
 
-// Per-channel exposure [1,3,1,1]: the median of log(photo / render) over unmasked pixels
-// that are neither black in the photo nor in the render. No gradient.
-at::Tensor log_exposure(const at::Tensor& photo, const at::Tensor& render, const at::Tensor& mask) {
-  at::NoGradGuard no_grad;
-  std::vector<float> e(3, 0.f);
-  for (int c = 0; c < 3; ++c) {
-    const at::Tensor p = photo.select(1, c), r = render.select(1, c);
-    const at::Tensor valid = (mask.select(1, 0) > 0.5) & (p > 0.01) & (r > 0.005);
-    if (valid.sum().item<int64_t>() < 16) continue;
-    e[c] = (p.index({valid}).log() - r.index({valid}).log()).median().item<float>();
-  }
-  return at::tensor(e, photo.options()).view({1, 3, 1, 1});
-}
-
-// Masked log-space L1 of the render, exposed, to the photo.
+// Masked log-space L1 of the render, exposed as the photo (refine.h photo_exposure), to the
+// photo.
 at::Tensor photo_error(const at::Tensor& photo, const at::Tensor& render, const at::Tensor& mask) {
-  const at::Tensor exposed = render.clamp_min(0) * log_exposure(photo, render, mask).exp();
+  const at::Tensor exposed = render.clamp_min(0) * photo_exposure(photo, render, mask);
   const at::Tensor d = ((exposed + kLogEpsilon).log() - (photo + kLogEpsilon).log()).abs() * mask;
   return d.sum() / (3 * mask.sum() + 1e-6);
 }

@@ -75,6 +75,11 @@ struct RefineReport {
 // shows no clear highlight.
 FlashGeometry flash_geometry_of(const at::Tensor& photo);
 
+// Per-channel exposure [1,3,1,1] of a photo [1,3,H,W] over a render of the same scene: the
+// median ratio over the pixels where `mask` [1,1,H,W] is set and neither image is black (1
+// for a channel with fewer than 16 such pixels). No gradient flows through it.
+at::Tensor photo_exposure(const at::Tensor& photo, const at::Tensor& render, const at::Tensor& mask);
+
 // Refined maps for photos [B,3,H,W] (linear, what the network saw) and the network's maps for
 // them (same B, H, W). Reports one RefineReport per photo through `reports` when non-null.
 Svbrdf refine_maps(const Svbrdf& predicted, const at::Tensor& photos,
