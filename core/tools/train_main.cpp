@@ -32,7 +32,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --lr X                 Adam learning rate (default 2e-5)
   --lr-final X           cosine decay of the rate to X at the last step (default: constant)
   --lr-decay-steps N     length of that decay in steps (default: --steps)
-  --init FILE            start from these weights (fine-tuning; ignored when resuming)
+  --init FILE            start from these weights (fine-tuning; ignored when resuming);
+                         a narrower network's weights are widened to --width
   --beta1 X              Adam beta1 (default 0.5)
   --loss paper|mixed|relit   rendering loss; + 0.1 map L1; or mixed + 1.0 normal L1 + linear
                          relighting from the capture camera (default paper)

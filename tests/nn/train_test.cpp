@@ -172,12 +172,28 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
     change += (item.value() - pa[item.key()]).abs().sum().item<double>();
   }
   EXPECT_GT(change, 0.0);
-  // Weights for another network, a missing file and a rising "decay" are
-  // refused.
+  // Weights for a narrower network are widened; those for another depth or a wider network,
+  // a missing file and a rising "decay" are refused.
   TrainOptions wide = tiny("wide", 1);
   wide.network.width = 0.25;
   wide.init_weights = base;
-  EXPECT_THROW(train(wide, log_), Error);
+  wide.learning_rate = 1e-9;
+  wide.final_learning_rate = 0.0;
+  ModelInfo wide_info;
+  UNet widened = load_model(train(wide, log_).model_path, &wide_info);
+  EXPECT_NE(log_.str().find("widened flashmat-unet width 0.125 depth 4 -> flashmat-unet width "
+                            "0.25 depth 4"),
+            std::string::npos);
+  EXPECT_EQ(widened->config().width, 0.25);
+  EXPECT_EQ(wide_info.total_steps(), 3);
+  TrainOptions deeper = tiny("deeper", 1);
+  deeper.network.depth = 5;
+  deeper.init_weights = base;
+  EXPECT_THROW(train(deeper, log_), Error);
+  TrainOptions narrower = tiny("narrower", 1);
+  narrower.network.width = 0.0625;
+  narrower.init_weights = base;
+  EXPECT_THROW(train(narrower, log_), Error);
   TrainOptions missing = tiny("missing", 1);
   missing.init_weights = (dir_ / "none.safetensors").string();
   EXPECT_THROW(train(missing, log_), Error);

@@ -21,6 +21,7 @@
 #include "flashmat/base/memory.h"
 #include "flashmat/base/progress.h"
 #include "flashmat/model/weights.h"
+#include "flashmat/train/widen.h"
 #include "train_internal.h"
 
 namespace flashmat {
@@ -323,15 +324,25 @@ class TrainingRun {
     }
     const WeightsFile file = read_safetensors(o_.init_weights);
     const ModelInfo init_info = model_info(file, o_.init_weights);
-    if (network_config_to_json(init_info.config) != network_config_to_json(o_.network)) {
+    init_steps_ = init_info.total_steps();
+    if (network_config_to_json(init_info.config) == network_config_to_json(o_.network)) {
+      load_module_tensors(*net_, file, o_.init_weights);
+      log_ << "starting from " << o_.init_weights << " (" << init_steps_ << " steps)\n";
+      return;
+    }
+    if (!can_widen(init_info.config, o_.network)) {
       throw Error(ErrorCode::kInvalidArgument,
                   "init weights " + o_.init_weights + " are for network " +
                       network_config_to_json(init_info.config) + ", not " +
-                      network_config_to_json(o_.network));
+                      network_config_to_json(o_.network) +
+                      " (only a larger --width may differ: the weights are then widened)");
     }
-    load_module_tensors(*net_, file, o_.init_weights);
-    init_steps_ = init_info.total_steps();
-    log_ << "starting from " << o_.init_weights << " (" << init_steps_ << " steps)\n";
+    UNet narrow(init_info.config);
+    load_module_tensors(*narrow, file, o_.init_weights);
+    widen_network(*narrow, *net_, stream_seed(o_.seed, 4));
+    log_ << "starting from " << o_.init_weights << " (" << init_steps_ << " steps), widened "
+         << describe_network(init_info.config) << " -> " << describe_network(o_.network)
+         << " (same function)\n";
   }
 
   void resume() {

@@ -57,7 +57,8 @@ struct TrainOptions {
   double final_learning_rate = -1;
   int64_t decay_steps = 0;  // length of that decay; 0 = `steps`
   // Start from these weights (a fine-tuning stage) instead of a fresh initialisation; ignored
-  // when a checkpoint is resumed. The network config must match.
+  // when a checkpoint is resumed. The network config must match, or differ only by a larger
+  // width: the weights are then widened into the same function (widen.h).
   std::string init_weights;
   double beta1 = 0.5;
   int64_t steps = 400000;      // total steps, including those of a resumed run

@@ -1,0 +1,98 @@
+// Widening a network (widen.h): the wide network computes what the narrow one did, its extra
+// channels are not copies that stay equal under training, and mismatched configs are refused.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "flashmat/base/error.h"
+#include "flashmat/model/network.h"
+#include "flashmat/train/widen.h"
+
+namespace flashmat {
+namespace {
+
+NetworkConfig config(double width, int depth = 5) {
+  NetworkConfig c;
+  c.width = width;
+  c.depth = depth;
+  return c;
+}
+
+// A narrow network whose parameters are all far from their initialisation, so a widening
+// that dropped or mis-indexed any of them would show in the output.
+UNet perturbed(const NetworkConfig& c, uint64_t seed) {
+  UNet net(c);
+  net->initialize(seed);
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(static_cast<int64_t>(seed));
+  for (auto& p : net->parameters()) p.add_(torch::randn_like(p) * 0.2);
+  net->eval();
+  return net;
+}
+
+TEST(Widen, WideNetworkComputesTheSameFunction) {
+  torch::NoGradGuard no_grad;
+  UNet narrow = perturbed(config(0.125), 3);
+  for (double width : {0.125, 0.1875, 0.25, 0.5}) {
+    UNet wide(config(width));
+    widen_network(*narrow, *wide, 11);
+    wide->eval();
+    EXPECT_GT(wide->parameter_count(), width > 0.125 ? narrow->parameter_count() : 0);
+    // Equal up to float rounding, which this network amplifies (instance norm over a few
+    // pixels): the bound is a few times the narrow network's own float-vs-double difference.
+    const auto x = torch::rand({2, 3, 64, 64});
+    const auto a = narrow->forward_linear(x), b = wide->forward_linear(x);
+    narrow->to(torch::kDouble);
+    const double rounding =
+        (narrow->forward_linear(x.to(torch::kDouble)) - a).abs().max().item<double>();
+    narrow->to(torch::kFloat);
+    EXPECT_LT(rounding, 2e-3);
+    EXPECT_LE((a - b).abs().max().item<double>(), 4 * rounding + 1e-6) << "width " << width;
+    // Not a trivial agreement: the output varies across the image and between the photos.
+    EXPECT_GT((a[0] - a[1]).abs().max().item<double>(), 1e-2);
+  }
+}
+
+TEST(Widen, IsDeterministicPerSeedAndBreaksSymmetry) {
+  UNet narrow = perturbed(config(0.125), 5);
+  UNet a(config(0.25)), b(config(0.25)), c(config(0.25));
+  widen_network(*narrow, *a, 1);
+  widen_network(*narrow, *b, 1);
+  widen_network(*narrow, *c, 2);
+  const auto pa = a->named_parameters(), pb = b->named_parameters(), pc = c->named_parameters();
+  bool any_differs = false;
+  for (const auto& item : pa) {
+    EXPECT_TRUE(item.value().equal(pb[item.key()])) << item.key();
+    any_differs = any_differs || !item.value().equal(pc[item.key()]);
+  }
+  EXPECT_TRUE(any_differs);
+
+  // Every wide channel of enc2 (32 of them from 16) gets its own gradient: no two rows of its
+  // conv weight receive the same one, so copies drift apart when trained.
+  a->train();
+  auto out = a->forward_linear(torch::rand({2, 3, 64, 64}), false);
+  out.pow(2).mean().backward();
+  const auto grad = a->named_parameters()["enc2.conv.weight"].grad().flatten(1);
+  ASSERT_EQ(grad.size(0), 32);
+  for (int64_t i = 0; i < grad.size(0); ++i) {
+    for (int64_t j = i + 1; j < grad.size(0); ++j) {
+      EXPECT_GT((grad[i] - grad[j]).abs().max().item<double>(), 0.0) << i << " " << j;
+    }
+  }
+}
+
+TEST(Widen, RefusesAnythingButALargerWidth) {
+  UNet narrow(config(0.25));
+  EXPECT_TRUE(can_widen(config(0.25), config(0.375)));
+  EXPECT_TRUE(can_widen(config(0.25), config(0.25)));
+  EXPECT_FALSE(can_widen(config(0.25), config(0.125)));
+  EXPECT_FALSE(can_widen(config(0.25), config(0.5, 6)));
+  NetworkConfig other_prior = config(0.5);
+  other_prior.prior_specular = 0.1;
+  EXPECT_FALSE(can_widen(config(0.25), other_prior));
+  UNet thinner(config(0.125)), deeper(config(0.5, 6));
+  EXPECT_THROW(widen_network(*narrow, *thinner, 1), Error);
+  EXPECT_THROW(widen_network(*narrow, *deeper, 1), Error);
+}
+
+}  // namespace
+}  // namespace flashmat
