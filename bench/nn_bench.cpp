@@ -5,6 +5,8 @@
 //   bench_nn --benchmark_filter='Inference' --benchmark_min_time=3
 // FLASHMAT_BENCH_NO_KEEP_MEMORY=1 runs the inference without the allocator setting of
 // PredictorOptions::keep_memory (run it in its own process: that setting is process-wide).
+// FLASHMAT_BENCH_MODEL=FILE times that weights file in place of the shipped model (a candidate
+// before it ships).
 #include <sys/resource.h>
 
 #include <chrono>
@@ -57,10 +59,11 @@ BENCHMARK(BM_Inference256)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-// The shipped model (models/default.safetensors) as the service runs it. Args: threads, bf16,
-// symmetries (forward passes averaged over turned photos).
+// The shipped model (models/default.safetensors, or FLASHMAT_BENCH_MODEL) as the service runs
+// it. Args: threads, bf16, symmetries (forward passes averaged over turned photos).
 void BM_InferenceDefaultModel(benchmark::State& state) {
   PredictorOptions o;
+  if (const char* model = std::getenv("FLASHMAT_BENCH_MODEL")) o.model_path = model;
   o.threads = static_cast<int>(state.range(0));
   o.bf16 = state.range(1) != 0;
   o.symmetries = static_cast<int>(state.range(2));

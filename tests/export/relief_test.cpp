@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <string>
 
 #include "flashmat/base/error.h"
 #include "flashmat/export/relief.h"
@@ -29,6 +30,68 @@ cv::Mat normals_of(int size, F height, cv::Mat* truth = nullptr) {
       z.at<float>(r, c) = float(height(x, y));
     }
   if (truth) *truth = z - cv::mean(z)[0];
+  return n;
+}
+
+// height_from_normals as it was before its W x H cosine-transform solve: two complex DFTs of
+// the slopes' 2W x 2H mirror extension, without the Nyquist row and column (which the old
+// solve kept, as a (-1)^y stripe pattern). The reference the present one must reproduce.
+cv::Mat reference_height_from_normals(const cv::Mat& normals) {
+  constexpr double kTwoPi = 2 * 3.14159265358979323846;
+  constexpr float kMinNormalZ = 0.1f;
+  const int w = normals.cols, h = normals.rows, w2 = 2 * w, h2 = 2 * h;
+  // Slopes per texel: along +x (columns) and along +row (down the image, i.e. -y).
+  cv::Mat p(h, w, CV_32F), q(h, w, CV_32F);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
+      const float nz = std::max(n[2], kMinNormalZ);
+      p.at<float>(y, x) = -n[0] / nz * (2.0f / w);
+      q.at<float>(y, x) = n[1] / nz * (2.0f / h);
+    }
+  // Even mirror extension of the height: p flips sign in x-mirrored copies, q in y-mirrored.
+  cv::Mat p2(h2, w2, CV_32F), q2(h2, w2, CV_32F);
+  for (int y = 0; y < h2; ++y)
+    for (int x = 0; x < w2; ++x) {
+      const bool mx = x >= w, my = y >= h;
+      const int sx = mx ? w2 - 1 - x : x, sy = my ? h2 - 1 - y : y;
+      p2.at<float>(y, x) = (mx ? -1.f : 1.f) * p.at<float>(sy, sx);
+      q2.at<float>(y, x) = (my ? -1.f : 1.f) * q.at<float>(sy, sx);
+    }
+  cv::Mat fp, fq;
+  cv::dft(p2, fp, cv::DFT_COMPLEX_OUTPUT);
+  cv::dft(q2, fq, cv::DFT_COMPLEX_OUTPUT);
+  cv::Mat fz(h2, w2, CV_32FC2);
+  for (int ky = 0; ky < h2; ++ky) {
+    const double wy = kTwoPi * (ky < h2 / 2 ? ky : ky - h2) / h2;
+    for (int kx = 0; kx < w2; ++kx) {
+      const double wx = kTwoPi * (kx < w2 / 2 ? kx : kx - w2) / w2;
+      const double d = wx * wx + wy * wy;
+      const cv::Vec2f a = fp.at<cv::Vec2f>(ky, kx), b = fq.at<cv::Vec2f>(ky, kx);
+      // P = j wx Z, Q = j wy Z  =>  least squares Z = -j (wx P + wy Q) / (wx^2 + wy^2).
+      const double re = wx * a[0] + wy * b[0], im = wx * a[1] + wy * b[1];
+      const bool nyquist = kx == w || ky == h;
+      fz.at<cv::Vec2f>(ky, kx) =
+          d > 0 && !nyquist ? cv::Vec2f(float(im / d), float(-re / d)) : cv::Vec2f(0, 0);
+    }
+  }
+  cv::Mat z2;
+  cv::idft(fz, z2, cv::DFT_REAL_OUTPUT | cv::DFT_SCALE);
+  cv::Mat z = z2(cv::Rect(0, 0, w, h)).clone();
+  z -= cv::mean(z)[0];
+  return z;
+}
+
+// Unit normals tilted at random, some beyond the steepest slope height_from_normals takes.
+cv::Mat random_normals(int width, int height, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> tilt(0.f, 0.6f);
+  cv::Mat n(height, width, CV_32FC3);
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      const cv::Vec3f v(tilt(rng), tilt(rng), 1.f);
+      n.at<cv::Vec3f>(y, x) = v / float(cv::norm(v));
+    }
   return n;
 }
 
@@ -57,6 +120,31 @@ TEST(Relief, HeightRecoversAKnownSurface) {
   EXPECT_LT(error, 0.05 * amplitude) << "height error " << error << " vs amplitude " << amplitude;
   // The bump is up, in plane units: its top stands ~0.08 above its surroundings.
   EXPECT_GT(z.at<float>(64, 64) - z.at<float>(64, 20), 0.05);
+}
+
+TEST(Relief, HeightMatchesTheMirroredDftSolveToFloatRounding) {
+  // Even sides take the cosine-transform path, odd ones the mirrored DFT.
+  auto expect_same = [](const cv::Mat& normals, const std::string& what) {
+    const cv::Mat z = height_from_normals(normals), ref = reference_height_from_normals(normals);
+    ASSERT_EQ(z.size(), ref.size()) << what;
+    double lo, hi;
+    cv::minMaxLoc(ref, &lo, &hi);
+    EXPECT_LE(cv::norm(z, ref, cv::NORM_INF), 1e-5 * (hi - lo)) << what << ", range " << hi - lo;
+  };
+  const int sizes[][2] = {{2, 2},   {7, 5},   {8, 6},    {6, 7},
+                          {64, 48}, {48, 64}, {100, 50}, {256, 256}};
+  for (const auto& s : sizes)
+    expect_same(random_normals(s[0], s[1], unsigned(s[0] * 1000 + s[1])),
+                std::to_string(s[0]) + "x" + std::to_string(s[1]));
+  auto bumps = [](double x, double y) {
+    const double u = x - 0.5;
+    return 0.08 * std::exp(-(x * x + y * y) / 0.1) - 0.05 * std::exp(-(u * u + y * y) / 0.02) +
+           0.03 * x;
+  };
+  expect_same(normals_of(128, bumps), "bumps 128");
+  expect_same(normals_of(75, bumps), "bumps 75");
+  // Wider than tall, from a crop (not continuous).
+  expect_same(normals_of(96, bumps)(cv::Rect(0, 16, 96, 64)), "bumps 96x64 crop");
 }
 
 TEST(Relief, FlatNormalsAreFlatAndUnoccluded) {

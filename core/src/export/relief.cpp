@@ -101,21 +101,30 @@ std::vector<uint8_t> encode(const cv::Mat& m) {
   return out;
 }
 
-}  // namespace
-
-cv::Mat height_from_normals(const cv::Mat& normals) {
-  require(normals.type() == CV_32FC3 && normals.rows >= 2 && normals.cols >= 2,
-          "height_from_normals: normals must be CV_32FC3, at least 2x2");
-  const int w = normals.cols, h = normals.rows, w2 = 2 * w, h2 = 2 * h;
-  // Slopes per texel: along +x (columns) and along +row (down the image, i.e. -y).
-  cv::Mat p(h, w, CV_32F), q(h, w, CV_32F);
-  for (int y = 0; y < h; ++y)
+// Slopes per texel of unit normals, in plane units: p along +x (columns), q along +row (down
+// the image, i.e. -y).
+void slopes_of(const cv::Mat& normals, cv::Mat& p, cv::Mat& q) {
+  const int w = normals.cols, h = normals.rows;
+  p.create(h, w, CV_32F);
+  q.create(h, w, CV_32F);
+  for (int y = 0; y < h; ++y) {
+    const cv::Vec3f* n = normals.ptr<cv::Vec3f>(y);
+    float* py = p.ptr<float>(y);
+    float* qy = q.ptr<float>(y);
     for (int x = 0; x < w; ++x) {
-      const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
-      const float nz = std::max(n[2], kMinNormalZ);
-      p.at<float>(y, x) = -n[0] / nz * (2.0f / w);
-      q.at<float>(y, x) = n[1] / nz * (2.0f / h);
+      const float nz = std::max(n[x][2], kMinNormalZ);
+      py[x] = -n[x][0] / nz * (2.0f / w);
+      qy[x] = n[x][1] / nz * (2.0f / h);
     }
+  }
+}
+
+// Frankot-Chellappa on the slopes' even mirror extension to 2W x 2H, by two complex DFTs of
+// that size; any W and H. Not mean-free. The Nyquist row and column (kx = W, ky = H) are left
+// out: a derivative there is undefined, and cv::idft's real output would turn the row into a
+// (-1)^y stripe pattern. The cosine-transform path has no such terms, so both agree.
+cv::Mat integrate_by_mirrored_dft(const cv::Mat& p, const cv::Mat& q) {
+  const int w = p.cols, h = p.rows, w2 = 2 * w, h2 = 2 * h;
   // Even mirror extension of the height: p flips sign in x-mirrored copies, q in y-mirrored.
   cv::Mat p2(h2, w2, CV_32F), q2(h2, w2, CV_32F);
   for (int y = 0; y < h2; ++y)
@@ -137,12 +146,72 @@ cv::Mat height_from_normals(const cv::Mat& normals) {
       const cv::Vec2f a = fp.at<cv::Vec2f>(ky, kx), b = fq.at<cv::Vec2f>(ky, kx);
       // P = j wx Z, Q = j wy Z  =>  least squares Z = -j (wx P + wy Q) / (wx^2 + wy^2).
       const double re = wx * a[0] + wy * b[0], im = wx * a[1] + wy * b[1];
-      fz.at<cv::Vec2f>(ky, kx) = d > 0 ? cv::Vec2f(float(im / d), float(-re / d)) : cv::Vec2f(0, 0);
+      const bool nyquist = kx == w || ky == h;
+      fz.at<cv::Vec2f>(ky, kx) =
+          d > 0 && !nyquist ? cv::Vec2f(float(im / d), float(-re / d)) : cv::Vec2f(0, 0);
     }
   }
   cv::Mat z2;
   cv::idft(fz, z2, cv::DFT_REAL_OUTPUT | cv::DFT_SCALE);
-  cv::Mat z = z2(cv::Rect(0, 0, w, h)).clone();
+  return z2(cv::Rect(0, 0, w, h)).clone();
+}
+
+// The orthonormal 2-D DCT-II of `m` (even sides; overwritten), or with DCT_INVERSE its inverse,
+// transposed, in the memory of `storage` (another buffer of as many elements). Two row passes
+// with a transpose between, because cv::dct's own column pass is strided and slow; into memory
+// already touched, because a fresh buffer's page faults cost about as much as a row pass.
+cv::Mat dct_transposed(cv::Mat& m, cv::Mat& storage, int flags = 0) {
+  cv::dct(m, m, cv::DCT_ROWS | flags);
+  cv::Mat t = storage.reshape(1, m.cols);
+  cv::transpose(m, t);  // t has the transpose's shape already: no new buffer
+  cv::dct(t, t, cv::DCT_ROWS | flags);
+  return t;
+}
+
+// What integrate_by_mirrored_dft gives, by W x H real transforms (even W and H). The extension
+// is half-sample symmetric, so its DFT along an axis is a phase times a DCT-II where it is even
+// and -j times that phase times a DST-II where it is odd (p along x, q along y). The phases
+// cancel in the solve, which leaves, for kx < W and ky < H (wx = pi kx / W, wy = pi ky / H),
+//   DCT(z) = -(wx DST_x DCT_y(p) + wy DCT_x DST_y(q)) / (wx^2 + wy^2).
+// A DST-II is the DCT-II of the input with every other sign flipped, read at the reversed
+// index: DST(f)(k) = DCT((-1)^x f)(N - k) for 0 < k < N, in the orthonormal scale too.
+// p and q are overwritten. Not mean-free.
+cv::Mat integrate_by_dct(cv::Mat& p, cv::Mat& q) {
+  const int w = p.cols, h = p.rows;
+  for (int y = 0; y < h; ++y) {
+    float* py = p.ptr<float>(y);
+    for (int x = 1; x < w; x += 2) py[x] = -py[x];
+    if (y % 2) q.row(y) *= -1;
+  }
+  // Three buffers in turn: sp is in spare, sq in p, sz in q, and z then in spare. Spectra are
+  // transposed, (kx, ky).
+  cv::Mat spare(h, w, CV_32F);
+  const cv::Mat sp = dct_transposed(p, spare), sq = dct_transposed(q, p);
+  cv::Mat sz = q.reshape(1, w);
+  for (int kx = 0; kx < w; ++kx) {
+    const double wx = kTwoPi * kx / (2 * w);
+    const float* dst_x = sp.ptr<float>(kx > 0 ? w - kx : 0);  // DST_x DCT_y(p)(kx, ky) at [ky]
+    const float* dst_y = sq.ptr<float>(kx);                   // DCT_x DST_y(q)(kx, ky) at [h - ky]
+    float* out = sz.ptr<float>(kx);
+    for (int ky = 0; ky < h; ++ky) {
+      const double wy = kTwoPi * ky / (2 * h), d = wx * wx + wy * wy;
+      const double a = kx > 0 ? dst_x[ky] : 0.0, b = ky > 0 ? dst_y[h - ky] : 0.0;
+      out[ky] = d > 0 ? float(-(wx * a + wy * b) / d) : 0.f;
+    }
+  }
+  return dct_transposed(sz, spare, cv::DCT_INVERSE);
+}
+
+}  // namespace
+
+cv::Mat height_from_normals(const cv::Mat& normals) {
+  require(normals.type() == CV_32FC3 && normals.rows >= 2 && normals.cols >= 2,
+          "height_from_normals: normals must be CV_32FC3, at least 2x2");
+  cv::Mat p, q;
+  slopes_of(normals, p, q);
+  // cv::dct takes even lengths only.
+  cv::Mat z = normals.cols % 2 == 0 && normals.rows % 2 == 0 ? integrate_by_dct(p, q)
+                                                             : integrate_by_mirrored_dft(p, q);
   z -= cv::mean(z)[0];
   return z;
 }

@@ -58,14 +58,19 @@ double network_blur(const at::Tensor& diffuse, const at::Tensor& photo, const at
   return best;
 }
 
+// Every map but the diffuse, bicubic (the guided upsampling makes its own diffuse).
+Svbrdf upsample_bicubic_except_diffuse(const Svbrdf& maps, int64_t height, int64_t width) {
+  return {unit_length(bicubic(maps.normal, height, width), 1e-6), at::Tensor(),
+          bicubic(maps.roughness, height, width).clamp(0, 1),
+          bicubic(maps.specular, height, width).clamp(0, 1)};
+}
+
 }  // namespace
 
 Svbrdf upsample_bicubic(const Svbrdf& maps, int64_t height, int64_t width) {
-  at::Tensor normal = bicubic(maps.normal, height, width);
-  normal = unit_length(normal, 1e-6);
-  return {normal, bicubic(maps.diffuse, height, width).clamp(0, 1),
-          bicubic(maps.roughness, height, width).clamp(0, 1),
-          bicubic(maps.specular, height, width).clamp(0, 1)};
+  Svbrdf out = upsample_bicubic_except_diffuse(maps, height, width);
+  out.diffuse = bicubic(maps.diffuse, height, width).clamp(0, 1);
+  return out;
 }
 
 at::Tensor reduce_photo(const at::Tensor& photo, int64_t height, int64_t width) {
@@ -86,7 +91,7 @@ Svbrdf upsample_maps(const Svbrdf& maps, const at::Tensor& photo, const Upsample
   if (height == maps.height()) return maps;
   at::NoGradGuard no_grad;
   const Svbrdf low = maps.to(at::kFloat);
-  Svbrdf out = upsample_bicubic(low, height, width);
+  Svbrdf out = upsample_bicubic_except_diffuse(low, height, width);
 
   // The diffuse's share of each pixel's radiance under the flash, at the network's resolution
   // (it varies slowly), then upsampled.
