@@ -381,13 +381,19 @@ async function materialPage(main, route, id) {
   const downloads = h('div', { class: 'status', id: 'download-status' });
   const maps = h('div', { class: 'maps' });
   const links = c.links;
+  // The PNG-set exports at 16 bits per channel (the API's bits=16; glb stays 8-bit).
+  const deep = h('input', { type: 'checkbox', id: 'export-16bit' });
+  const pngSet = (f) => deep.checked
+    ? [links['export_' + f] + '&bits=16', id + '-' + f + '-16bit.zip']
+    : [links['export_' + f], id + '-' + f + '.zip'];
   const actions = h('div', { class: 'actions' },
     h('button', { type: 'button', onclick: () => download(links.zip, id + '-maps.zip', downloads) }, 'Maps (zip)'),
     links.export_glb ? h('button', { type: 'button', onclick: () => download(links.export_glb, id + '.glb', downloads) }, 'glTF (glb)') : null,
     ...[['mtlx', 'MaterialX'], ['unreal', 'Unreal'], ['unity', 'Unity'], ['blender', 'Blender']]
       .filter(([f]) => links['export_' + f])
       .map(([f, label]) => h('button', { type: 'button', 'data-export': f,
-        onclick: () => download(links['export_' + f], id + '-' + f + '.zip', downloads) }, label + ' (zip)')),
+        onclick: () => download(...pngSet(f), downloads) }, label + ' (zip)')),
+    h('label', { class: 'check' }, deep, ' 16-bit PNGs'),
     h('button', { type: 'button', class: 'danger', onclick: () => remove(id, downloads) }, 'Delete'));
 
   main.replaceChildren(h('section', { class: 'material' },

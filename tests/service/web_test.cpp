@@ -110,6 +110,17 @@ TEST(WebApp, CaptureGalleryAndRelightInChromium) {
   EXPECT_GT(f["phone"]["tap_change"].get<double>(), 0.005);
   EXPECT_GT(f["phone"]["tap_light"][0].get<double>(), 0.3);  // tapped right of centre
   EXPECT_EQ(f["tiles"], 3);
+  // The PNG-set exports at 8 bits, then at 16 with the box ticked: the API's query and the
+  // file name export_file_name gives.
+  EXPECT_EQ(f["exports"]["saved_as"], json({jpeg_id + "-unreal.zip", jpeg_id + "-unreal-16bit.zip"}))
+      << f["exports"].dump();
+  ASSERT_EQ(f["exports"]["requests"].size(), 2u) << f["exports"].dump();
+  EXPECT_EQ(f["exports"]["requests"][0]["query"], "?format=unreal");
+  EXPECT_EQ(f["exports"]["requests"][1]["query"], "?format=unreal&bits=16");
+  for (const auto& r : f["exports"]["requests"]) {
+    EXPECT_EQ(r["status"], 200) << r.dump();
+    EXPECT_EQ(r["type"], "application/zip") << r.dump();
+  }
   // Phones: the camera can be chosen, and nothing is wider than the screen.
   EXPECT_EQ(f["phone"]["capture_input"]["capture"], "environment");
   EXPECT_FALSE(f["phone"]["horizontal_overflow"].get<bool>());

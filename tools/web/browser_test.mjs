@@ -161,6 +161,27 @@ try {
 
   for (const light of LIGHTS) findings.rmse.push(await compareWithServer(desk, light));
 
+  // Exports: what each button asks the API for and the name it saves under, 8 and 16 bits.
+  // Saving is stubbed (anchor clicks recorded), the requests are real.
+  await desk.evaluate(() => {
+    window.savedAs = [];
+    HTMLAnchorElement.prototype.click = function () { window.savedAs.push(this.download); };
+  });
+  const exportRequests = [];
+  const onExport = (r) => { if (r.url().includes('/export?')) exportRequests.push({ url: r.url(), status: r.status(), type: r.headers()['content-type'] }); };
+  desk.on('response', onExport);
+  const saveOne = async () => {
+    const count = await desk.evaluate(() => window.savedAs.length);
+    await desk.click('button[data-export="unreal"]');
+    await desk.waitForFunction((n) => window.savedAs.length > n, { timeout: 60000 }, count);
+  };
+  await saveOne();
+  await desk.click('#export-16bit');
+  await saveOne();
+  desk.off('response', onExport);
+  findings.exports = { saved_as: await desk.evaluate(() => window.savedAs),
+    requests: exportRequests.map((r) => ({ query: new URL(r.url).search, status: r.status, type: r.type })) };
+
   // Tiled plane.
   await desk.select('#tiles', '3');
   await desk.evaluate(() => new Promise(requestAnimationFrame));
