@@ -152,6 +152,7 @@ TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
   Svbrdf dark = constant_svbrdf(1, 32, 32, 0.03, 0.8, 0.04);
   Svbrdf bright = constant_svbrdf(1, 32, 32, 0.7, 0.8, 0.04);
   Svbrdf grey = constant_svbrdf(1, 32, 32, 0.18, 0.6, 0.04);
+  Svbrdf black = constant_svbrdf(1, 32, 32, 0.004, 0.8, 0.04);
   for (uint64_t seed : {1, 2, 3}) {
     SCOPED_TRACE(seed);
     auto photo = [&](const Svbrdf& m, const CameraEffects& fx) {
@@ -162,8 +163,9 @@ TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
     EXPECT_LE(photo(bright, metered), photo(bright, fixed));
     // Mid-grey is what metering aims at: left (nearly) alone.
     EXPECT_NEAR(photo(grey, metered), photo(grey, fixed), 0.01 * photo(grey, fixed));
-    // Bounded: never more than the gain limit of 4.
-    EXPECT_LE(photo(dark, metered), 4.0 * photo(dark, fixed) + 1e-6);
+    // Bounded: never more than the gain limit of 8, also where full metering would need 45.
+    EXPECT_LE(photo(dark, metered), 8.0 * photo(dark, fixed) + 1e-6);
+    EXPECT_LE(photo(black, metered), 8.0 * photo(black, fixed) + 1e-6);
   }
   // Across a batch the spread of photo means shrinks.
   at::Generator a = make_cpu_generator(7), b = make_cpu_generator(7);
@@ -264,13 +266,13 @@ TEST_F(SynthTest, GlossyFinishesAreLowRoughnessDielectricsAndSkipMetalsAndFabric
   EXPECT_LT(spec.max().item<double>(), 0.08);
   // A glossy dark sample photographs with a clipped highlight somewhere in the batch.
   EXPECT_GT((g.photo >= 0.999).sum().item<int64_t>(), 0);
-  // Near-black finishes: a diffuse mean of 0.01-0.05 under a broad lobe, still dielectric.
+  // Near-black finishes: a diffuse mean of 0.003-0.05 under a broad lobe, still dielectric.
   SynthConfig black = glossy;
   black.gloss_black_share = 1;
   at::Generator k = make_cpu_generator(4);
   SynthesisBatch n = Synthesizer(black).next(8, k);
   at::Tensor level = n.maps.diffuse.mean({1, 2, 3});
-  EXPECT_GT(level.min().item<double>(), 0.01 - 1e-3);
+  EXPECT_GT(level.min().item<double>(), 0.003 - 1e-3);
   EXPECT_LT(level.max().item<double>(), 0.05 + 1e-3);
   EXPECT_GT(at::median(n.maps.roughness.mean({1, 2, 3})).item<double>(), 0.12);
   EXPECT_LT(n.maps.specular.mean({1, 2, 3}).max().item<double>(), 0.08);

@@ -66,7 +66,7 @@ const at::Tensor& quantised_table() {
   return table;
 }
 
-constexpr double kMaxMeteringGain = 4.0;
+constexpr double kMaxMeteringGain = 8.0;  // 3 stops either way (version 5; 4 before)
 
 // What metering aims at: the mean photo of a mid-grey (0.18) matte plane under the flash.
 double metering_reference() {

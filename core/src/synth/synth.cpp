@@ -158,7 +158,7 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
       gloss_roughness.push_back(black ? log_uniform(acc[b][7], 0.15, 0.5)
                                       : log_uniform(acc[b][7], 0.05, 0.45));
       dark_gain.push_back(dark && !black ? float(0.1 + 0.4 * acc[b][8]) : 1.f);
-      black_mean.push_back(black ? log_uniform(acc[b][8], 0.01, 0.05) : 0.f);
+      black_mean.push_back(black ? log_uniform(acc[b][8], 0.003, 0.05) : 0.f);
     }
   }
 

@@ -35,9 +35,12 @@ struct CameraEffects {
   double shot_noise_max = 2e-3;   // shot-noise variance per unit signal, log-uniform up to this
   double read_noise_max = 4e-3;   // read-noise std, log-uniform up to this
   // Metering: a phone exposes dark materials longer and bright ones shorter. Each photo's gain
-  // is (reference / its mean)^a with a ~ U(0, auto_exposure): 0 is a fixed exposure, 1 would
-  // normalise every photo to the same mean (and lose the albedo's absolute level).
-  double auto_exposure = 0.5;
+  // is (reference / its mean)^a with a ~ U(0, auto_exposure), bounded to [1/8, 8]: 0 is a fixed
+  // exposure, 1 normalises the photo's mean (and loses the albedo's absolute level). Version 5
+  // draws up to 1 (was 0.5): a flash photo's exposure is set by a pre-flash that nearly
+  // normalises, which is what makes a dark varnish's highlight bright and broad in a phone
+  // photo (a single dielectric lobe fits those photos only at gains near 4).
+  double auto_exposure = 1.0;
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -66,7 +69,8 @@ struct SynthConfig {
   // dark varnished wood, granite, dark paint, where the flash highlight outshines the diffuse.
   double gloss_dark_share = 0.5;
   // Share of the darkened ones that are near-black instead (version 4): diffuse rescaled to a
-  // mean log-uniform in [0.01, 0.05] under a broad finish, roughness log-uniform in
+  // mean log-uniform in [0.003, 0.05] (version 5; 0.01 before) under a broad finish, roughness
+  // log-uniform in
   // [0.15, 0.5], so the specular lobe outshines the diffuse over most of the photo, as on
   // dark varnished wood and black leather (a metal explains such a photo at the capture view
   // as well; only the grey 0.04 specular and the training data tell them apart).

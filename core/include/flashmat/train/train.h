@@ -47,7 +47,7 @@ struct TrainOptions {
   std::string dataset_dir;   // paper-format PNG folder; empty = on-the-fly procedural data
   SynthConfig synth;         // generator settings (its size is set to `resolution`)
   int64_t resolution = 256;  // training crop side; a multiple of the network's stride
-  std::string generator_version = "flashmat-synth/4";  // recorded in the weights metadata
+  std::string generator_version = "flashmat-synth/5";  // recorded in the weights metadata
   // Model and optimisation
   NetworkConfig network;
   int64_t batch = 8;
