@@ -206,6 +206,11 @@ TEST_F(PredictorTest, Bf16StaysCloseToFp32) {
   auto bf16 = Predictor::load(options(true));
   auto x = torch::rand({1, 3, 128, 128});
   auto a = to_unit_interval(fp32->predict(x).maps), b = to_unit_interval(bf16->predict(x).maps);
+  if (!cpu_has_native_bf16()) {
+    // Emulated bf16 is many times slower than float32: the predictor runs float32 instead.
+    EXPECT_TRUE(a.equal(b));
+    return;
+  }
   EXPECT_LT((a - b).abs().max().item<double>(), 0.02);
   EXPECT_LT((a - b).abs().mean().item<double>(), 0.003);
 }

@@ -100,7 +100,19 @@ at::Tensor network_input_transform(const at::Tensor& linear) {
   return (linear.clamp(0.0, 1.0).add(0.01).log_().sub_(lo).div_(hi - lo)).mul_(2.0).sub_(1.0);
 }
 
-ScopedCpuAutocast::ScopedCpuAutocast(bool enable) : enable_(enable) {
+bool cpu_has_native_bf16() {
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool native = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512bf16") != 0;
+  }();
+  return native;
+#else
+  return false;  // no fast path known to this build (aarch64 BF16 is not probed)
+#endif
+}
+
+ScopedCpuAutocast::ScopedCpuAutocast(bool enable) : enable_(enable && cpu_has_native_bf16()) {
   if (!enable_) return;
   previous_ = at::autocast::is_cpu_enabled();
   previous_dtype_ = at::autocast::get_autocast_cpu_dtype();

@@ -209,7 +209,11 @@ class TrainingRun {
     step_ = result_.start_step;
     log_ << "training " << describe_network(o_.network) << " on " << source_->describe()
          << ", batch " << o_.batch << ", " << o_.steps << " steps, " << o_.device
-         << (o_.bf16 ? " bf16" : "") << "\n";
+         << (o_.bf16 ? (device_.is_cpu() && !cpu_has_native_bf16()
+                            ? " float32 (bf16 asked for, but this CPU has no native bf16)"
+                            : " bf16")
+                     : "")
+         << "\n";
     interactive_ = &log_ == &std::cerr && isatty(STDERR_FILENO);
     ProgressBar::Options bar{"train", "samples"};
     bar.interactive = interactive_ ? 1 : 0;

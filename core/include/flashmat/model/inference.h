@@ -21,7 +21,7 @@ struct PredictorOptions {
   std::string model_path;        // safetensors file; empty = the default model (models/)
   bool allow_untrained = false;  // no weights file found: run a seeded untrained network
   int threads = 0;               // intra-op threads (process-wide); 0 = leave as is
-  bool bf16 = true;              // bf16 autocast on CPU where it keeps accuracy
+  bool bf16 = true;              // bf16 autocast on CPU, where native (cpu_has_native_bf16)
   std::string device = "cpu";    // "cpu" or "cuda"
   // Width of the untrained fallback network: it only exercises the pipeline, so keep it cheap.
   double untrained_width = 0.25;

@@ -101,10 +101,16 @@ class UNetImpl : public torch::nn::Module {
 };
 TORCH_MODULE(UNet);
 
+// Whether the CPU does bf16 arithmetic natively (AVX512-BF16; every AMX CPU has it too).
+// Without it oneDNN runs bf16 convolutions in a reference implementation, about 10x slower
+// than float32, so bf16 autocast is then a loss, never a gain: ScopedCpuAutocast leaves it off.
+bool cpu_has_native_bf16();
+
 // Runs the enclosed torch calls with CPU bf16 autocast on the calling thread only (autocast
-// state is thread-local) when `enable`; restores the previous state and clears the autocast
-// weight cache on exit. Convolutions and linear layers then run in bf16 (oneDNN, AVX512-BF16
-// where the CPU has it); the network keeps its statistics and output in float32.
+// state is thread-local) when `enable` and the CPU has native bf16 (cpu_has_native_bf16; else
+// it does nothing and the calls run in float32); restores the previous state and clears the
+// autocast weight cache on exit. Convolutions and linear layers then run in bf16 (oneDNN); the
+// network keeps its statistics and output in float32.
 class ScopedCpuAutocast {
  public:
   explicit ScopedCpuAutocast(bool enable);
