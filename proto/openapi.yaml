@@ -114,6 +114,7 @@ paths:
         - $ref: '#/components/parameters/Symmetries'
         - $ref: '#/components/parameters/CaptureName'
         - $ref: '#/components/parameters/Tileable'
+        - $ref: '#/components/parameters/Refine'
         - name: Idempotency-Key
           in: header
           required: false
@@ -142,6 +143,7 @@ paths:
                 symmetries: {type: integer, enum: [1, 2, 4, 8]}
                 name: {type: string, minLength: 1, maxLength: 200}
                 tileable: {type: boolean}
+                refine: {type: integer, minimum: 0, maximum: 64}
       responses:
         '202':
           description: Accepted and stored; processing is queued.
@@ -561,6 +563,19 @@ components:
         where the material changes least (the blend softens a band along the edges). The tiled
         preview (renders/tiled.png) shows 2 x 2 copies.
       schema: {type: boolean, default: false}
+    Refine:
+      name: refine
+      in: query
+      description: >-
+        Capture-time refinement (experimental): the most renders of the capture scene it may
+        spend checking the network's maps against the photo. Only a read that looks like the
+        network's failure on glossy dielectrics (a metal with a dark hole in the diffuse under
+        the flash highlight) is questioned: a uniform dielectric finish (grey specular 0.04,
+        one roughness searched over a log grid of up to 16 values, then golden-section steps
+        of 2 renders) is tried against it and kept when the diffuse it implies is more
+        uniform. 0 (the default) turns it off; otherwise 3-64. The capture's `refinement`
+        says what it did.
+      schema: {type: integer, default: 0, minimum: 0, maximum: 64}
     CaptureName:
       name: name
       in: query
@@ -615,6 +630,28 @@ components:
         symmetries: {type: integer, description: Only when the upload asked for a count.}
         name: {type: string, description: Only when the upload gave one.}
         tileable: {type: boolean}
+        refine: {type: integer}
+    Refinement:
+      type: object
+      description: What the capture-time refinement did (present when refine was not 0).
+      properties:
+        budget: {type: integer, description: The refine parameter it ran with.}
+        renders: {type: integer, description: 'Hypotheses rendered; 0 when the network''s read was not questioned.'}
+        questioned: {type: boolean, description: 'The network''s read looked like its glossy-dielectric failure.'}
+        dielectric: {type: boolean, description: 'A uniform dielectric finish replaced the network''s specular and roughness.'}
+        finish_roughness: {type: number, description: 'That finish''s roughness, when it did.'}
+        exposure:
+          type: array
+          items: {type: number}
+          minItems: 3
+          maxItems: 3
+          description: The photo over the stored maps' render under the capture flash, per channel.
+        photo_error_before: {type: number, description: "Log-space L1 of the network's maps' render to the photo, clipped pixels left out."}
+        photo_error_after: {type: number, description: The same for the stored maps.}
+        clipped_share: {type: number}
+        network_specular: {type: number, description: "The network's mean specular luminance."}
+        network_hole: {type: number, description: "The network's diffuse, centre over ring around the highlight."}
+        milliseconds: {type: number}
     Photo:
       type: object
       properties:
@@ -642,12 +679,13 @@ components:
         photo: {$ref: '#/components/schemas/Photo'}
         timings_ms:
           type: object
-          description: Milliseconds per stage (queued, prepare, inference, decode, encode, total).
+          description: Milliseconds per stage (queued, prepare, inference, decode, refine, upsample, encode, total).
           additionalProperties: {type: number}
         attempts: {type: integer, description: Worker starts; above 1 after a crash.}
         content_sha256: {type: string}
         model: {type: string}
         model_trained: {type: boolean}
+        refinement: {$ref: '#/components/schemas/Refinement'}
         error: {$ref: '#/components/schemas/Problem'}
         links:
           type: object

@@ -28,4 +28,21 @@ proto::PhotoSummary summarize(const PhotoInfo& info) {
   return s;
 }
 
+proto::RefinementReport summarize(const RefineReport& report, int budget) {
+  proto::RefinementReport r;
+  r.budget = budget;
+  r.renders = report.renders;
+  r.questioned = report.renders > 0;
+  r.dielectric = report.dielectric;
+  if (report.dielectric) r.finish_roughness = report.finish_roughness;
+  r.exposure = report.exposure;
+  r.photo_error_before = report.photo_error_before;
+  r.photo_error_after = report.photo_error_after;
+  r.clipped_share = report.masked_share;
+  r.network_specular = report.network_specular;
+  r.network_hole = report.network_hole;
+  r.milliseconds = report.milliseconds;
+  return r;
+}
+
 }  // namespace flashmat::capture

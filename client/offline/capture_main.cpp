@@ -94,6 +94,10 @@ proto::CaptureResource describe(const proto::CaptureParams& params, const std::s
                       {"decode", p.timings.decode_ms},
                       {"total", p.timings.total_ms}};
   if (p.timings.upsample_ms > 0) resource.timings["upsample"] = p.timings.upsample_ms;
+  if (p.refinement) {
+    resource.timings["refine"] = p.timings.refine_ms;
+    resource.refinement = capture::summarize(*p.refinement, params.refine);
+  }
   resource.attempts = 1;
   resource.content_sha256 = proto::content_sha256(photo_bytes, params);
   resource.model = predictor.description();
@@ -117,7 +121,8 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     auto predictor = Predictor::load(po);
 
     const std::vector<uint8_t> photo_bytes = read_file(photo_path);
-    Prediction p = predictor->predict_photo(photo_bytes, capture::photo_options(params));
+    Prediction p =
+        predictor->predict_photo(photo_bytes, capture::photo_options(params), 0, params.refine);
     if (params.tileable) p.maps = tileable(p.maps);
 
     CaptureFolder folder(args.value("--output"));
@@ -128,7 +133,10 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     folder.write_input(encode_png(p.input[0].clamp(0, 1), srgb));
     folder.finish(describe(params, photo_path, photo_bytes, p, *predictor, started_ms));
     out << photo_path << "  done  " << static_cast<int>(p.timings.total_ms) << " ms"
-        << (predictor->trained() ? "" : "  (untrained model)") << "  saved to " << folder.dir()
+        << (predictor->trained() ? "" : "  (untrained model)")
+        << (p.refinement ? "  " + refinement_text(capture::summarize(*p.refinement, params.refine))
+                         : "")
+        << "  saved to " << folder.dir()
         << "\n";
     return 0;
   } catch (const UsageError& e) {

@@ -22,7 +22,8 @@ namespace {
 namespace fsys = std::filesystem;
 
 const std::set<std::string> kConnection = {"--url", "--api-key", "--timeout"};
-const std::set<std::string> kParams = {"--fov", "--focal-length", "--resolution", "--symmetries"};
+const std::set<std::string> kParams = {"--fov", "--focal-length", "--resolution", "--symmetries",
+                                       "--refine"};
 
 using args::join;
 
@@ -102,11 +103,22 @@ proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution) {
   if (a.flag("--tileable")) fields.emplace_back("tileable", "true");
   if (!a.value("--resolution").empty()) fields.emplace_back("resolution", a.value("--resolution"));
   if (!a.value("--symmetries").empty()) fields.emplace_back("symmetries", a.value("--symmetries"));
+  if (!a.value("--refine").empty()) fields.emplace_back("refine", a.value("--refine"));
   try {
     return proto::parse_capture_params(fields, max_resolution);
   } catch (const Error& e) {
     throw UsageError(e.what());
   }
+}
+
+std::string refinement_text(const proto::RefinementReport& r) {
+  std::ostringstream s;
+  s << "refined: ";
+  if (r.dielectric && r.finish_roughness)
+    s << "dielectric, roughness " << std::fixed << std::setprecision(2) << *r.finish_roughness;
+  else
+    s << "kept the network's maps";
+  return s.str();
 }
 
 namespace {
@@ -117,6 +129,7 @@ void print_capture(const proto::CaptureResource& c, std::ostream& out) {
   if (c.timings.count("total"))
     out << "  " << std::fixed << std::setprecision(0) << c.timings.at("total") << " ms";
   if (c.model_trained && !*c.model_trained) out << "  (untrained model)";
+  if (c.refinement) out << "  " << refinement_text(*c.refinement);
   if (c.error) out << "  " << proto::problem_slug(c.error->type) << ": " << c.error->detail;
   out << "\n";
 }
@@ -280,6 +293,7 @@ const std::vector<CommandUsage>& command_usages() {
        "  upload PHOTO... [--wait] [-o DIR [--format F,... [--bits 16]]] [--wait-timeout S]\n"
        "                  [--fov DEG | --focal-length MM]\n"
        "                  [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
+       "                  [--refine N]\n"
        "                                       upload (named by file); with -o wait, download\n"},
       {"status", "  status ID [--wait] [--json]          a capture's state\n"},
       {"download",
@@ -294,12 +308,16 @@ const std::vector<CommandUsage>& command_usages() {
        "  batch DIR -o OUT [--format F,... [--bits 16]] [--concurrency N] [--wait-timeout S]\n"
        "                   [--fov DEG | --focal-length MM]\n"
        "                   [--linear] [--tileable] [--resolution N] [--symmetries 1|2|4|8]\n"
+       "                   [--refine N]\n"
        "                                       capture a folder; resumable (OUT/manifest.json)\n"},
       {"capture",
        "  capture PHOTO -o DIR [--format F,... [--bits 16]] [--model FILE] [--allow-untrained]\n"
        "                [--threads N]\n"
        "                [--fov DEG | --focal-length MM] [--linear] [--tileable]\n"
-       "                [--resolution N] [--symmetries 1|2|4|8]  offline, no server\n"},
+       "                [--resolution N] [--symmetries 1|2|4|8] [--refine N]\n"
+       "                                       offline, no server; --refine N: up to N renders\n"
+       "                                       (3-64) checking a metal read against a glossy\n"
+       "                                       dielectric (experimental, docs/refinement.md)\n"},
       {"loadtest",
        "  loadtest [--concurrency C] [--duration S] [--rate R] [--max-requests N]\n"
        "           [--photo FILE [--unique]] [--capture ID]\n"

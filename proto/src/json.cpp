@@ -73,6 +73,26 @@ struct Fields<CaptureParams> {
     f("symmetries", v.symmetries);
     f("name", v.name);
     f("tileable", v.tileable);
+    f("refine", v.refine);
+  }
+};
+
+template <>
+struct Fields<RefinementReport> {
+  template <typename V, typename F>
+  static void each(V& v, F&& f) {
+    f("budget", v.budget);
+    f("renders", v.renders);
+    f("questioned", v.questioned);
+    f("dielectric", v.dielectric);
+    f("finish_roughness", v.finish_roughness);
+    f("exposure", v.exposure);
+    f("photo_error_before", v.photo_error_before);
+    f("photo_error_after", v.photo_error_after);
+    f("clipped_share", v.clipped_share);
+    f("network_specular", v.network_specular);
+    f("network_hole", v.network_hole);
+    f("milliseconds", v.milliseconds);
   }
 };
 
@@ -124,6 +144,7 @@ struct Fields<CaptureResource> {
     f("content_sha256", v.content_sha256);
     f("model", v.model);
     f("model_trained", v.model_trained);
+    f("refinement", v.refinement);
     f("error", v.error);
     f("links", v.links);
   }
@@ -159,6 +180,8 @@ struct Fields<Readiness> {
 
 void to_json(json& j, const CaptureParams& v) { write_fields(j, v); }
 void from_json(const json& j, CaptureParams& v) { read_fields(j, v); }
+void to_json(json& j, const RefinementReport& v) { write_fields(j, v); }
+void from_json(const json& j, RefinementReport& v) { read_fields(j, v); }
 void to_json(json& j, const PhotoSummary& v) { write_fields(j, v); }
 void from_json(const json& j, PhotoSummary& v) { read_fields(j, v); }
 void from_json(const json& j, Problem& v) { read_fields(j, v); }

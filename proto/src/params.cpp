@@ -97,7 +97,16 @@ bool is_printable_utf8(const std::string& text) {
 bool CaptureParams::operator==(const CaptureParams& o) const {
   return fov_degrees == o.fov_degrees && focal_length_35mm == o.focal_length_35mm &&
          linear == o.linear && resolution == o.resolution && symmetries == o.symmetries &&
-         name == o.name && tileable == o.tileable;
+         name == o.name && tileable == o.tileable && refine == o.refine;
+}
+
+bool RefinementReport::operator==(const RefinementReport& o) const {
+  return budget == o.budget && renders == o.renders && questioned == o.questioned &&
+         dielectric == o.dielectric && finish_roughness == o.finish_roughness &&
+         exposure == o.exposure && photo_error_before == o.photo_error_before &&
+         photo_error_after == o.photo_error_after && clipped_share == o.clipped_share &&
+         network_specular == o.network_specular && network_hole == o.network_hole &&
+         milliseconds == o.milliseconds;
 }
 
 std::optional<std::string> capture_name_from(const std::string& text) {
@@ -121,7 +130,7 @@ std::optional<std::string> capture_name_from(const std::string& text) {
 const std::vector<std::string>& capture_param_names() {
   static const std::vector<std::string> names = {"fov_degrees", "focal_length_35mm", "linear",
                                                  "resolution", "symmetries", "name",
-                                                 "tileable"};
+                                                 "tileable", "refine"};
   return names;
 }
 
@@ -155,6 +164,12 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
       if (n != std::floor(n) || !valid_symmetries(static_cast<int>(n)))
         bad(name, "must be 1, 2, 4 or 8, got '" + printable(value) + "'");
       p.symmetries = static_cast<int>(n);
+    } else if (name == "refine") {
+      const double n = parse_number(name, value, 0, kMaxRefine, true);
+      if (n != 0 && n < kMinRefine)
+        bad(name, "must be 0 (off) or " + std::to_string(kMinRefine) + " to " +
+                      std::to_string(kMaxRefine) + " renders, got '" + printable(value) + "'");
+      p.refine = static_cast<int>(n);
     } else if (name == "name") {
       if (value.empty() || value.size() > kMaxCaptureNameBytes)
         bad(name, "must be 1 to " + std::to_string(kMaxCaptureNameBytes) + " bytes long");
@@ -185,6 +200,7 @@ std::vector<std::pair<std::string, std::string>> capture_param_fields(const Capt
   if (p.symmetries) out.emplace_back("symmetries", std::to_string(*p.symmetries));
   if (p.name) out.emplace_back("name", *p.name);
   if (p.tileable) out.emplace_back("tileable", "true");
+  if (p.refine) out.emplace_back("refine", std::to_string(p.refine));
   return out;
 }
 
@@ -199,6 +215,7 @@ std::string canonical_params(const CaptureParams& p) {
   if (p.symmetries) j["symmetries"] = *p.symmetries;
   // Only when asked for, as symmetries. No name: a label, not an input of the capture.
   if (p.tileable) j["tileable"] = true;
+  if (p.refine) j["refine"] = p.refine;  // only when asked for, as symmetries
   return j.dump();  // nlohmann's object keys are sorted
 }
 

@@ -84,11 +84,15 @@ class TorchEngine : public CaptureEngine {
     if (cancel.load()) throw Cancelled();
     at::NoGradGuard no_grad;
     Prediction pr = predictor_->predict_photo(photo, capture::photo_options(params, o_.max_pixels),
-                                              params.symmetries.value_or(0));
+                                              params.symmetries.value_or(0), params.refine);
     EngineResult result;
     result.timings["prepare"] = pr.timings.prepare_ms;
     result.timings["inference"] = pr.timings.inference_ms;
     result.timings["decode"] = pr.timings.decode_ms;
+    if (pr.refinement) {
+      result.timings["refine"] = pr.timings.refine_ms;
+      result.refinement = capture::summarize(*pr.refinement, params.refine);
+    }
     if (pr.timings.upsample_ms > 0) result.timings["upsample"] = pr.timings.upsample_ms;
 
     // Past the forward pass the rest takes milliseconds: finish rather than cancel.

@@ -215,6 +215,33 @@ TEST_F(PredictorTest, Bf16StaysCloseToFp32) {
   EXPECT_LT((a - b).abs().mean().item<double>(), 0.003);
 }
 
+// `refine` runs the refinement on the network's maps against the photo the network saw, at
+// the network's resolution, and reports it; 0 leaves the prediction as it was.
+TEST_F(PredictorTest, RefinesOnlyWhenAskedAndReportsIt) {
+  auto p = Predictor::load(options());
+  at::manual_seed(5);
+  const auto x = torch::rand({1, 3, 256, 256});
+  const Prediction plain = p->predict(x, 1);
+  EXPECT_FALSE(plain.refinement);
+  EXPECT_EQ(plain.timings.refine_ms, 0);
+  const Prediction refined = p->predict(x, 1, 28);
+  ASSERT_TRUE(refined.refinement);
+  EXPECT_GE(refined.timings.refine_ms, 0);
+  EXPECT_LE(refined.refinement->renders, 28);
+  if (!refined.refinement->dielectric) {
+    EXPECT_TRUE(refined.maps.diffuse.equal(plain.maps.diffuse));
+  }
+  EXPECT_TRUE(refined.maps.normal.equal(plain.maps.normal));  // the refinement keeps normals
+  // A high-resolution photo is refined at the network's side, then upsampled.
+  const auto big = at::upsample_bilinear2d(x, {512, 512}, false);
+  const Prediction large = p->predict(big, 1, 3);
+  ASSERT_TRUE(large.refinement);
+  EXPECT_EQ(large.maps.width(), 512);
+  EXPECT_THROW(p->predict(x, 1, 2), Error);
+  EXPECT_THROW(p->predict(x, 1, -1), Error);
+  EXPECT_THROW(p->predict(torch::rand({2, 3, 256, 256}), 1, 3), Error);
+}
+
 TEST_F(PredictorTest, PredictsFromPhotoBytes) {
   auto p = Predictor::load(options());
   cv::Mat bgr(300, 400, CV_8UC3, cv::Scalar(60, 120, 200));

@@ -71,6 +71,39 @@ TEST(Refine, ADarkGlossyDielectricReadAsMetalWithAHoleIsExplainedAsADielectric) 
   EXPECT_NEAR(out.roughness.mean().item<double>(), 0.3, 0.08);
   EXPECT_NEAR(centre_over_ring(out.diffuse), centre_over_ring(truth.diffuse), 0.15);
   EXPECT_LT(reports[0].photo_error_after, reports[0].photo_error_before);
+  EXPECT_EQ(reports[0].renders, 28);  // the default options' budget
+
+  // A smaller budget renders no more than it allows and still finds the finish, coarser.
+  for (int budget : {3, 10, 21}) {
+    SCOPED_TRACE(budget);
+    std::vector<RefineReport> small;
+    const Svbrdf coarse = refine_maps(wrong, photo, refine_options_for_renders(budget), &small);
+    EXPECT_LE(small[0].renders, budget);
+    EXPECT_GE(small[0].renders, budget - 1);  // golden-section steps come in pairs
+    if (budget >= 10) EXPECT_TRUE(small[0].dielectric);
+    if (small[0].dielectric) EXPECT_NEAR(coarse.specular.mean().item<double>(), 0.04, 1e-6);
+  }
+}
+
+TEST(Refine, BudgetsMapToTheSearch) {
+  EXPECT_THROW(refine_options_for_renders(2), Error);
+  EXPECT_THROW(refine_options_for_renders(0), Error);
+  const RefineOptions three = refine_options_for_renders(3);
+  EXPECT_EQ(three.roughness_candidates, 3);
+  EXPECT_EQ(three.roughness_search_steps, 0);
+  const RefineOptions full = refine_options_for_renders(28);
+  EXPECT_EQ(full.roughness_candidates, RefineOptions{}.roughness_candidates);
+  EXPECT_EQ(full.roughness_search_steps, RefineOptions{}.roughness_search_steps);
+  EXPECT_EQ(refine_options_for_renders(64).roughness_search_steps, 24);
+}
+
+TEST(Refine, MapsNotQuestionedRenderNothing) {
+  const Svbrdf truth = material(0.5, 0.7, 0.04, 3);
+  std::vector<RefineReport> reports;
+  refine_maps(truth, photo_of(truth, 1.0), refine_options_for_renders(64), &reports);
+  EXPECT_EQ(reports[0].renders, 0);
+  EXPECT_FALSE(reports[0].dielectric);
+  EXPECT_DOUBLE_EQ(reports[0].photo_error_after, reports[0].photo_error_before);
 }
 
 TEST(Refine, RefusesPhotosThatDoNotMatchTheMaps) {

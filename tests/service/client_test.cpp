@@ -134,10 +134,11 @@ TEST(Cli, HelpPerCommandAndVersion) {
   // Every flag a command takes is in its usage line.
   auto upload = run_process({flashmat, "upload", "-h"}, dir).out;
   for (const char* flag : {"--wait", "-o", "--wait-timeout", "--fov", "--focal-length", "--linear",
-                           "--tileable", "--resolution", "--symmetries"})
+                           "--tileable", "--resolution", "--symmetries", "--refine"})
     EXPECT_NE(upload.find(flag), std::string::npos) << flag;
   auto batch = run_process({flashmat, "batch", "--help"}, dir).out;
-  for (const char* flag : {"--concurrency", "--wait-timeout", "--fov", "--resolution", "--symmetries"})
+  for (const char* flag : {"--concurrency", "--wait-timeout", "--fov", "--resolution", "--symmetries",
+                           "--refine"})
     EXPECT_NE(batch.find(flag), std::string::npos) << flag;
   auto version = run_process({flashmat, "--version"}, dir);
   EXPECT_EQ(version.code, 0);
@@ -155,7 +156,8 @@ TEST(Cli, HelpPerCommandAndVersion) {
   }
   auto capture_help = run_process({binary("client/flashmat-capture"), "-h"}, dir).out;
   for (const char* flag : {"--format", "--model", "--allow-untrained", "--threads", "--fov",
-                           "--focal-length", "--linear", "--tileable", "--resolution", "--symmetries"})
+                           "--focal-length", "--linear", "--tileable", "--resolution", "--symmetries",
+                           "--refine"})
     EXPECT_NE(capture_help.find(flag), std::string::npos) << flag;
   auto unknown = run_process({flashmat, "frobnicate", "--help"}, dir);
   EXPECT_EQ(unknown.code, 2);
@@ -448,6 +450,41 @@ TEST(Cli, OfflineAndServerCapturesAgree) {
     EXPECT_EQ(read_file(dir / ("server-tiled/board/" + std::string(m) + ".png")),
               read_file(dir / ("offline-tiled/" + std::string(m) + ".png")))
         << m;
+  // Refined too: the same maps and the same report in capture.json, but for its timing.
+  auto up_refined = run_process({binary("client/flashmat"), "--url", server->url(), "upload",
+                                 dir / "board.jpg", "-o", dir / "server-refined", "--symmetries",
+                                 "2", "--refine", "28"},
+                                dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(up_refined.code, 0) << up_refined.err;
+  EXPECT_NE(up_refined.out.find("refined: "), std::string::npos) << up_refined.out;
+  auto off_refined = run_process({binary("client/flashmat"), "capture", dir / "board.jpg", "-o",
+                                  dir / "offline-refined", "--model", model, "--threads", "2",
+                                  "--symmetries", "2", "--refine", "28"},
+                                 dir, {}, std::chrono::seconds(180));
+  ASSERT_EQ(off_refined.code, 0) << off_refined.err;
+  EXPECT_NE(off_refined.out.find("refined: "), std::string::npos) << off_refined.out;
+  for (const char* m : {"normal", "diffuse", "roughness", "specular"})
+    EXPECT_EQ(read_file(dir / ("server-refined/board/" + std::string(m) + ".png")),
+              read_file(dir / ("offline-refined/" + std::string(m) + ".png")))
+        << m;
+  json sr = json::parse(read_file(dir / "server-refined/board/capture.json"));
+  json orf = json::parse(read_file(dir / "offline-refined/capture.json"));
+  ASSERT_TRUE(sr.contains("refinement")) << sr.dump(2);
+  ASSERT_TRUE(orf.contains("refinement")) << orf.dump(2);
+  EXPECT_EQ(sr["refinement"]["budget"], 28);
+  EXPECT_EQ(sr["params"]["refine"], 28);
+  EXPECT_TRUE(sr["timings_ms"].contains("refine"));
+  sr["refinement"].erase("milliseconds");
+  orf["refinement"].erase("milliseconds");
+  EXPECT_EQ(sr["refinement"], orf["refinement"]);
+  EXPECT_NE(sr["content_sha256"], s["content_sha256"]);  // a different capture from the plain one
+  EXPECT_FALSE(s.contains("refinement"));
+  // The CLI refuses a budget the server would refuse, before any upload.
+  auto bad = run_process({binary("client/flashmat"), "--url", server->url(), "upload",
+                          dir / "board.jpg", "--refine", "2"},
+                         dir, {}, std::chrono::seconds(60));
+  EXPECT_EQ(bad.code, 2) << bad.out << bad.err;
+  EXPECT_NE(bad.err.find("'refine'"), std::string::npos) << bad.err;
 }
 
 TEST(Cli, OfflineCaptureWritesTheSameFiles) {

@@ -226,6 +226,44 @@ TEST(Contract, ParamsParseValidateAndRoundTrip) {
   EXPECT_EQ(proto::parse_capture_params({{"fov_degrees", "45."}}).fov_degrees, 45.0);
 }
 
+TEST(Contract, RefineIsAnOptInRenderBudget) {
+  auto r = proto::parse_capture_params({{"refine", "28"}});
+  EXPECT_EQ(r.refine, 28);
+  EXPECT_EQ(proto::parse_capture_params({}).refine, 0);
+  EXPECT_EQ(proto::parse_capture_params(proto::capture_param_fields(r)), r);
+  EXPECT_EQ(json(r).get<proto::CaptureParams>(), r);
+  EXPECT_NE(proto::canonical_params(r), proto::canonical_params(proto::parse_capture_params({})));
+  // Off, the canonical form (hence every stored digest) is what it was before the parameter.
+  EXPECT_EQ(proto::canonical_params(proto::parse_capture_params({{"refine", "0"}})),
+            proto::canonical_params(proto::parse_capture_params({})));
+  EXPECT_EQ(proto::parse_capture_params({{"refine", "3"}}).refine, 3);
+  EXPECT_EQ(proto::parse_capture_params({{"refine", "64"}}).refine, 64);
+  for (const char* bad : {"1", "2", "65", "-1", "2.5", "many", "0x10"}) {
+    try {
+      proto::parse_capture_params({{"refine", bad}});
+      ADD_FAILURE() << "refine=" << bad << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("'refine'"), std::string::npos) << e.what();
+    }
+  }
+  // The report survives JSON both ways, its roughness only when a dielectric was kept.
+  proto::RefinementReport report;
+  report.budget = report.renders = 28;
+  report.questioned = true;
+  report.exposure = {0.5, 1, 2};
+  json j = report;
+  EXPECT_FALSE(j.contains("finish_roughness"));
+  EXPECT_EQ(j["exposure"], json::array({0.5, 1, 2}));
+  EXPECT_EQ(j.get<proto::RefinementReport>(), report);
+  report.dielectric = true;
+  report.finish_roughness = 0.25;
+  EXPECT_EQ(json(report).get<proto::RefinementReport>(), report);
+  proto::CaptureResource c;
+  EXPECT_FALSE(json(c).contains("refinement"));
+  c.refinement = report;
+  EXPECT_EQ(json(c).get<proto::CaptureResource>().refinement, report);
+}
+
 TEST(Contract, TileableIsAnOptInParameter) {
   auto t = proto::parse_capture_params({{"tileable", "true"}});
   EXPECT_TRUE(t.tileable);

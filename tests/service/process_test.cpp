@@ -207,6 +207,22 @@ TEST(ServerProcess, UntrainedNetworkEndToEnd) {
   EXPECT_EQ(refused->status, 400);
   EXPECT_EQ(refused->get_header_value("Content-Type"), "application/problem+json");
   EXPECT_EQ(body_json(refused)["parameter"], "symmetries") << refused->body;
+  // Refinement is asked for per capture, with its render budget, and reported in the
+  // resource; a budget too small to search is a 400 naming the parameter.
+  auto refined = upload(c, jpeg_photo(7), "image/jpeg", "?refine=5");
+  ASSERT_EQ(refined->status, 202) << refined->body;
+  json refined_done = wait_capture(c, body_json(refined)["id"], std::chrono::seconds(180));
+  ASSERT_EQ(refined_done["state"], "done") << refined_done.dump();
+  EXPECT_EQ(refined_done["params"]["refine"], 5);
+  ASSERT_TRUE(refined_done.contains("refinement")) << refined_done.dump();
+  EXPECT_EQ(refined_done["refinement"]["budget"], 5);
+  EXPECT_LE(refined_done["refinement"]["renders"].get<int>(), 5);
+  EXPECT_EQ(refined_done["refinement"]["exposure"].size(), 3u);
+  EXPECT_TRUE(refined_done["timings_ms"].contains("refine"));
+  EXPECT_FALSE(done.contains("refinement"));
+  auto too_small = upload(c, jpeg_photo(8), "image/jpeg", "?refine=1");
+  EXPECT_EQ(too_small->status, 400);
+  EXPECT_EQ(body_json(too_small)["parameter"], "refine") << too_small->body;
   // The stored maps re-render to the stored flash preview, and another light changes it.
   auto flash = c.Get(proto::preview_path(done["id"], "flash").c_str());
   auto again = c.Get(proto::render_path(done["id"]).c_str());

@@ -48,7 +48,7 @@ TEST_P(StoreSuite, StateMachineAndDeletion) {
   std::string id = r.capture->id;
   EXPECT_EQ(r.capture->state, proto::CaptureState::kQueued);
   EXPECT_EQ(store().photo(id), photo);
-  EXPECT_FALSE(store().complete(id, "w", {}, {}, "m", false));  // not running yet
+  EXPECT_FALSE(store().complete(id, "w", {}, {}, "m", false, std::nullopt));  // not running yet
   auto claimed = store().claim("w", kLease, 3);
   ASSERT_TRUE(claimed);
   EXPECT_EQ(claimed->id, id);
@@ -57,8 +57,16 @@ TEST_P(StoreSuite, StateMachineAndDeletion) {
   EXPECT_FALSE(store().claim("w2", kLease, 3));  // nothing else queued
   std::vector<uint8_t> png(70000);
   for (size_t i = 0; i < png.size(); ++i) png[i] = uint8_t(i * 31 + 7);  // every byte value
+  proto::RefinementReport refinement;
+  refinement.budget = 28;
+  refinement.renders = 28;
+  refinement.questioned = refinement.dielectric = true;
+  refinement.finish_roughness = 0.3125;
+  refinement.exposure = {1.5, 0.25, 2};
+  refinement.photo_error_before = 0.5;
+  refinement.photo_error_after = 0.125;
   EXPECT_TRUE(store().complete(id, "w", {server::make_output("normal.png", "image/png", png)},
-                               {{"total", 1.5}}, "model", true));
+                               {{"total", 1.5}}, "model", true, refinement));
   auto done = store().find("t", id);
   ASSERT_TRUE(done);
   EXPECT_EQ(done->state, proto::CaptureState::kDone);
@@ -66,6 +74,7 @@ TEST_P(StoreSuite, StateMachineAndDeletion) {
   EXPECT_EQ(done->model, "model");
   EXPECT_EQ(done->model_trained, true);
   EXPECT_DOUBLE_EQ(done->timings.at("total"), 1.5);
+  EXPECT_EQ(done->refinement, refinement);
   ASSERT_TRUE(done->finished_ms);
   auto out = store().output(id, "normal.png");
   ASSERT_TRUE(out);
@@ -94,7 +103,7 @@ TEST_P(StoreSuite, ClaimsOldestFirstAndOnlyTheLeaseHolderFinishes) {
   EXPECT_EQ(store().count_queued(), 0);
   EXPECT_EQ(store().count_by_state()[proto::CaptureState::kRunning], 2);
   // Another worker's capture: no finishing it, no renewing it.
-  EXPECT_FALSE(store().complete(a, "w2", {}, {}, "m", false));
+  EXPECT_FALSE(store().complete(a, "w2", {}, {}, "m", false, std::nullopt));
   EXPECT_FALSE(store().fail(a, "w2", "processing-failed", "x", {}));
   EXPECT_FALSE(store().requeue(a, "w2"));
   EXPECT_FALSE(store().renew(a, "w2", kLease));
@@ -110,7 +119,7 @@ TEST_P(StoreSuite, ClaimsOldestFirstAndOnlyTheLeaseHolderFinishes) {
   EXPECT_EQ(failed->state, proto::CaptureState::kFailed);
   EXPECT_EQ(failed->error_slug, "invalid-photo");
   EXPECT_EQ(failed->error_detail, "bad");
-  EXPECT_TRUE(store().complete(a, "w1", {}, {}, "m", false));
+  EXPECT_TRUE(store().complete(a, "w1", {}, {}, "m", false, std::nullopt));
   auto counts = store().count_by_state();
   EXPECT_EQ(counts[proto::CaptureState::kQueued], 0);
   EXPECT_EQ(counts[proto::CaptureState::kRunning], 0);
@@ -131,7 +140,7 @@ TEST_P(StoreSuite, ALapsedLeaseIsClaimedAgainUntilMaxAttempts) {
   auto second = store().claim("w2", short_lease, 3);
   ASSERT_TRUE(second);
   EXPECT_EQ(second->attempts, 2);
-  EXPECT_FALSE(store().complete(a, "w1", {}, {}, "m", false));  // w1 lost it
+  EXPECT_FALSE(store().complete(a, "w1", {}, {}, "m", false, std::nullopt));  // w1 lost it
   EXPECT_FALSE(store().renew(a, "w1", kLease));
   lapse();
   EXPECT_EQ(store().claim("w3", short_lease, 3)->attempts, 3);
@@ -311,7 +320,7 @@ TEST(StoreRecovery, PostgresLeavesLiveLeasesAlone) {
   EXPECT_EQ(report.requeued_running, 1);
   EXPECT_EQ(report.queued, 1);
   EXPECT_EQ(starting->find("t", live)->state, proto::CaptureState::kRunning);
-  EXPECT_TRUE(starting->complete(live, "other-server", {}, {}, "m", false));
+  EXPECT_TRUE(starting->complete(live, "other-server", {}, {}, "m", false, std::nullopt));
   EXPECT_EQ(starting->claim("w", kLease, 3)->id, dead);
 }
 

@@ -55,6 +55,12 @@ TEST(SqliteStore, MigratesAVersionOneFileForward) {
   EXPECT_EQ(claimed->id, "cap_old");
   EXPECT_EQ(claimed->attempts, 2);
   EXPECT_TRUE(store.renew("cap_old", "w", 60000));
+  // The columns later migrations added are there: the refinement report (version 3).
+  EXPECT_FALSE(store.find("t", "cap_old")->refinement);
+  proto::RefinementReport refinement;
+  refinement.budget = 3;
+  ASSERT_TRUE(store.complete("cap_old", "w", {}, {}, "m", true, refinement));
+  EXPECT_EQ(store.find("t", "cap_old")->refinement, refinement);
 }
 
 TEST(Pool, CapsOpenConnectionsAndWaitsForOneToComeBack) {

@@ -36,16 +36,30 @@ class NetworkPredictor final : public Predictor {
     net_->to(device_);
   }
 
-  Prediction predict(const at::Tensor& linear_input, int symmetries) const override {
+  Prediction predict(const at::Tensor& linear_input, int symmetries, int refine) const override {
     const int count = passes(symmetries);
-    if (!upsampled(linear_input)) return run(linear_input, /*dropout=*/false, count);
-    // A high-resolution photo: the network at its own resolution, then the maps upsampled
-    // guided by the photo (upsample.h).
+    const std::optional<RefineOptions> refinement =
+        refine > 0 ? std::optional(refine_options_for_renders(refine)) : std::nullopt;
+    if (refine < 0) {
+      throw Error(ErrorCode::kInvalidArgument,
+                  "refine must be >= 0, got " + std::to_string(refine));
+    }
+    if (refinement && (linear_input.dim() != 4 || linear_input.size(0) != 1)) {
+      throw Error(ErrorCode::kInvalidArgument, "refinement takes one photo [1,3,H,W] at a time");
+    }
+    if (!upsampled(linear_input)) {
+      Prediction p = run(linear_input, /*dropout=*/false, count);
+      if (refinement) refine_prediction(p, *refinement);
+      return p;
+    }
+    // A high-resolution photo: the network at its own resolution (refined there, against the
+    // photo it saw), then the maps upsampled guided by the full photo (upsample.h).
     const auto t0 = Clock::now();
     at::NoGradGuard no_grad;
     const at::Tensor full = linear_input.to(at::kCPU, at::kFloat).clamp(0.0, 1.0);
     Prediction p = run(reduce_photo(full, network_resolution_, network_resolution_),
                        /*dropout=*/false, count);
+    if (refinement) refine_prediction(p, *refinement);
     const auto t1 = Clock::now();
     p.maps = upsample_maps(p.maps, full);
     p.input = full;
@@ -55,12 +69,14 @@ class NetworkPredictor final : public Predictor {
   }
 
   Prediction predict_photo(const std::vector<uint8_t>& bytes, const PhotoOptions& photo_options,
-                           int symmetries) const override {
-    const int count = passes(symmetries);  // refuse a bad count before decoding the photo
+                           int symmetries, int refine) const override {
+    // Refuse bad counts before decoding the photo.
+    const int count = passes(symmetries);
+    if (refine != 0) refine_options_for_renders(refine);
     const auto t0 = Clock::now();
     PreparedPhoto prepared = prepare_photo(bytes, photo_options);
     const double prepare_ms = ms_since(t0);
-    Prediction p = predict(image_to_tensor(prepared.linear), count);
+    Prediction p = predict(image_to_tensor(prepared.linear), count, refine);
     p.photo = prepared.info;
     p.timings.prepare_ms = prepare_ms;
     p.timings.total_ms += prepare_ms;
@@ -98,6 +114,16 @@ class NetworkPredictor final : public Predictor {
     return network_resolution_ > 0 && input.dim() == 4 && input.size(0) == 1 &&
            input.size(2) == input.size(3) && input.size(2) > network_resolution_ &&
            input.size(2) % network_resolution_ == 0;
+  }
+
+  // The network's maps of `p` refined against the photo it saw (refine.h).
+  static void refine_prediction(Prediction& p, const RefineOptions& options) {
+    const auto t0 = Clock::now();
+    std::vector<RefineReport> reports;
+    p.maps = refine_maps(p.maps, p.input, options, &reports);
+    p.refinement = reports.at(0);
+    p.timings.refine_ms = ms_since(t0);
+    p.timings.total_ms += p.timings.refine_ms;
   }
 
   // The count for one call: the loaded default for 0, else checked.

@@ -183,13 +183,14 @@ struct Hypothesis {
 // highlight the lobe of a dark dielectric outshines its diffuse many times, so a small
 // roughness error already digs a hole or raises a bump in the implied diffuse).
 template <typename Finish>
-Hypothesis best_finish(const Finish& finish, const RefineOptions& o) {
+Hypothesis best_finish(const Finish& finish, const RefineOptions& o, int& renders) {
   Hypothesis best;
   const int n = std::max(3, o.roughness_candidates);
   const double step = std::log(o.max_roughness / o.min_roughness) / (n - 1);
   int best_k = 0;
   for (int k = 0; k < n; ++k) {
     Hypothesis h = finish(o.min_roughness * std::exp(step * k));
+    ++renders;
     if (h.score < best.score) {
       best = std::move(h);
       best_k = k;
@@ -201,6 +202,7 @@ Hypothesis best_finish(const Finish& finish, const RefineOptions& o) {
   for (int i = 0; i < o.roughness_search_steps; ++i) {
     const double a = hi - kGolden * (hi - lo), b = lo + kGolden * (hi - lo);
     Hypothesis ha = finish(std::exp(a)), hb = finish(std::exp(b));
+    renders += 2;
     if (ha.score < hb.score)
       hi = b;
     else
@@ -280,7 +282,7 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
     explain(h);
     return h;
   };
-  Hypothesis dielectric = best_finish(finish, o);
+  Hypothesis dielectric = best_finish(finish, o, report.renders);
   const bool use_dielectric = dielectric.score < network.score;
   report.dielectric = use_dielectric;
   report.finish_roughness = use_dielectric ? dielectric.finish_roughness : 0.0;
@@ -313,6 +315,17 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
 at::Tensor photo_exposure(const at::Tensor& photo, const at::Tensor& render, const at::Tensor& mask) {
   at::NoGradGuard no_grad;
   return channel_scale(exposure(photo, render.detach(), mask), photo.options());
+}
+
+RefineOptions refine_options_for_renders(int renders) {
+  if (renders < 3) {
+    throw Error(ErrorCode::kInvalidArgument,
+                "refinement needs at least 3 renders, got " + std::to_string(renders));
+  }
+  RefineOptions o;
+  o.roughness_candidates = std::min(renders, 16);
+  o.roughness_search_steps = (renders - o.roughness_candidates) / 2;
+  return o;
 }
 
 FlashGeometry flash_geometry_of(const at::Tensor& photo) {

@@ -163,6 +163,7 @@ proto::CaptureResource Service::Impl::resource(const CaptureRecord& r) const {
   c.content_sha256 = r.content_sha256;
   c.model = r.model;
   c.model_trained = r.model_trained;
+  c.refinement = r.refinement;
   if (r.state == proto::CaptureState::kFailed) {
     const ProblemDef& def = problem_def(r.error_slug.value_or("processing-failed"));
     proto::Problem p;

@@ -218,7 +218,8 @@ void WorkerPool::process(const CaptureRecord& record, const std::string& worker)
     auto t = finish_timings(result.timings);
     auto store_start = Clock::now();
     bool stored = with_store_retries(id, "complete", [&] {
-      return store_.complete(id, worker, result.outputs, t, status.description, status.trained);
+      return store_.complete(id, worker, result.outputs, t, status.description, status.trained,
+                             result.refinement);
     });
     // The write cannot record its own duration; metrics and the log get it.
     double store_ms = std::chrono::duration<double, std::milli>(Clock::now() - store_start).count();

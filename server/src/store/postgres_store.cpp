@@ -78,6 +78,10 @@ const std::vector<std::string>& migrations() {
         revoked_ms BIGINT
       );
       )sql",
+      // 2: what the capture-time refinement did (proto RefinementReport as JSON), when asked.
+      R"sql(
+      ALTER TABLE captures ADD COLUMN refinement TEXT;
+      )sql",
   };
   return m;
 }
@@ -111,6 +115,8 @@ CaptureRecord read_capture(const pg::Result& r, int row) {
   c.updated_ms = r.int64(row, 14);
   c.started_ms = r.opt_int64(row, 15);
   c.finished_ms = r.opt_int64(row, 16);
+  if (const auto refinement = r.opt_text(row, 17))
+    c.refinement = json::parse(*refinement).get<proto::RefinementReport>();
   return c;
 }
 
@@ -434,7 +440,8 @@ bool PostgresStore::renew(const std::string& id, const std::string& worker, int6
 
 bool PostgresStore::complete(const std::string& id, const std::string& worker,
                              const std::vector<Output>& outputs, const proto::StageTimings& timings,
-                             const std::string& model, bool trained) {
+                             const std::string& model, bool trained,
+                             const std::optional<proto::RefinementReport>& refinement) {
   auto c = pool_.acquire();
   pg::Transaction tx(*c);
   // FOR UPDATE: the lease cannot pass to another worker between this check and the commit.
@@ -457,14 +464,16 @@ bool PostgresStore::complete(const std::string& id, const std::string& worker,
             .bytes(o.bytes.data(), o.bytes.size()));
   c->exec(
       "UPDATE captures SET state = 'done', timings = $1, model = $2, model_trained = $3, "
-      "finished_ms = $4, updated_ms = $4, lease_owner = NULL, lease_expires_ms = NULL "
-      "WHERE seq = $5",
+      "finished_ms = $4, updated_ms = $4, lease_owner = NULL, lease_expires_ms = NULL, "
+      "refinement = $6 WHERE seq = $5",
       Params()
           .text(json(timings).dump())
           .text(model)
           .boolean(trained)
           .int64(db_now(*c))
-          .int64(seq));
+          .int64(seq)
+          .opt_text(refinement ? std::optional<std::string>(json(*refinement).dump())
+                               : std::nullopt));
   tx.commit();
   return true;
 }

@@ -26,7 +26,7 @@ namespace flashmat::server {
 
 class PostgresStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
   // Connects to options.db (a postgresql:// URL, as libpq takes it) and migrates. Throws
   // DbUnavailableError when the server cannot be reached, DbError for a newer schema.
@@ -51,7 +51,8 @@ class PostgresStore final : public Store {
   bool renew(const std::string& id, const std::string& worker, int64_t lease_ms) override;
   bool complete(const std::string& id, const std::string& worker,
                 const std::vector<Output>& outputs, const proto::StageTimings& timings,
-                const std::string& model, bool trained) override;
+                const std::string& model, bool trained,
+                const std::optional<proto::RefinementReport>& refinement) override;
   bool fail(const std::string& id, const std::string& worker, const std::string& slug,
             const std::string& detail, const proto::StageTimings& timings) override;
   bool requeue(const std::string& id, const std::string& worker) override;

@@ -69,6 +69,10 @@ const std::vector<std::string>& migrations() {
       ALTER TABLE captures ADD COLUMN lease_owner TEXT;
       ALTER TABLE captures ADD COLUMN lease_expires_ms INTEGER;
       )sql",
+      // 3: what the capture-time refinement did (proto RefinementReport as JSON), when asked.
+      R"sql(
+      ALTER TABLE captures ADD COLUMN refinement TEXT;
+      )sql",
   };
   return m;
 }

@@ -29,6 +29,8 @@ CaptureRecord read_capture(const Statement& st) {
   r.updated_ms = st.int64(14);
   r.started_ms = st.opt_int64(15);
   r.finished_ms = st.opt_int64(16);
+  if (const auto refinement = st.opt_text(17))
+    r.refinement = json::parse(*refinement).get<proto::RefinementReport>();
   return r;
 }
 
@@ -278,7 +280,8 @@ bool SqliteStore::renew(const std::string& id, const std::string& worker, int64_
 
 bool SqliteStore::complete(const std::string& id, const std::string& worker,
                            const std::vector<Output>& outputs, const proto::StageTimings& timings,
-                           const std::string& model, bool trained) {
+                           const std::string& model, bool trained,
+                           const std::optional<proto::RefinementReport>& refinement) {
   auto c = pool_.acquire();
   Transaction tx(*c);
   std::optional<int64_t> seq;
@@ -300,11 +303,13 @@ bool SqliteStore::complete(const std::string& id, const std::string& worker,
   {
     auto st = c->prepare(
         "UPDATE captures SET state = 'done', timings = ?, model = ?, model_trained = ?, "
-        "finished_ms = ?, updated_ms = ?, lease_owner = NULL, lease_expires_ms = NULL "
-        "WHERE seq = ?");
+        "finished_ms = ?, updated_ms = ?, lease_owner = NULL, lease_expires_ms = NULL, "
+        "refinement = ? WHERE seq = ?");
     int64_t now = now_ms();
     st.bind(1, json(timings).dump()).bind(2, model).bind(3, trained ? 1 : 0).bind(4, now);
-    st.bind(5, now).bind(6, *seq);
+    st.bind(5, now)
+        .bind(6, refinement ? std::optional<std::string>(json(*refinement).dump()) : std::nullopt)
+        .bind(7, *seq);
     st.run();
   }
   tx.commit();

@@ -17,7 +17,7 @@ namespace flashmat::server {
 
 class SqliteStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 2;
+  static constexpr int kSchemaVersion = 3;
 
   // Opens (creating if needed) and migrates. Throws DbError. At most `max_connections` are open
   // at once; more callers wait for one (see Pool). max_bytes > 0 caps the database file (a
@@ -45,7 +45,8 @@ class SqliteStore final : public Store {
   bool renew(const std::string& id, const std::string& worker, int64_t lease_ms) override;
   bool complete(const std::string& id, const std::string& worker,
                 const std::vector<Output>& outputs, const proto::StageTimings& timings,
-                const std::string& model, bool trained) override;
+                const std::string& model, bool trained,
+                const std::optional<proto::RefinementReport>& refinement) override;
   bool fail(const std::string& id, const std::string& worker, const std::string& slug,
             const std::string& detail, const proto::StageTimings& timings) override;
   bool requeue(const std::string& id, const std::string& worker) override;

@@ -68,6 +68,7 @@ struct CaptureRecord {
   std::optional<std::string> error_detail;  // user-safe text when failed
   std::optional<std::string> model;
   std::optional<bool> model_trained;
+  std::optional<proto::RefinementReport> refinement;  // when the capture asked for it
   int attempts = 0;
   int64_t created_ms = 0, updated_ms = 0;
   std::optional<int64_t> started_ms, finished_ms;
@@ -155,7 +156,8 @@ class Store {
   virtual bool renew(const std::string& id, const std::string& worker, int64_t lease_ms) = 0;
   virtual bool complete(const std::string& id, const std::string& worker,
                         const std::vector<Output>& outputs, const proto::StageTimings& timings,
-                        const std::string& model, bool trained) = 0;
+                        const std::string& model, bool trained,
+                        const std::optional<proto::RefinementReport>& refinement) = 0;
   virtual bool fail(const std::string& id, const std::string& worker, const std::string& slug,
                     const std::string& detail, const proto::StageTimings& timings) = 0;
   virtual bool requeue(const std::string& id, const std::string& worker) = 0;  // -> queued

@@ -11,7 +11,7 @@ namespace flashmat::server {
 constexpr const char* kCaptureColumns =
     "seq, id, tenant, state, params, photo_info, content_sha256, timings, error_slug, "
     "error_detail, model, model_trained, attempts, created_ms, updated_ms, started_ms, "
-    "finished_ms";
+    "finished_ms, refinement";
 
 // Idempotency keys are kept a day: long enough for any client retry loop.
 constexpr int64_t kIdempotencyTtlMs = 24LL * 3600 * 1000;

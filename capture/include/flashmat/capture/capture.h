@@ -10,6 +10,7 @@
 
 #include "flashmat/photo/photo.h"
 #include "flashmat/proto/api.h"
+#include "flashmat/refine/refine_types.h"
 
 namespace flashmat::capture {
 
@@ -20,5 +21,9 @@ PhotoOptions photo_options(const proto::CaptureParams& params,
 
 // What preparing the photo found, as the API reports it.
 proto::PhotoSummary summarize(const PhotoInfo& info);
+
+// What the capture-time refinement did, as the API reports it; `budget` is the capture's
+// refine parameter.
+proto::RefinementReport summarize(const RefineReport& report, int budget);
 
 }  // namespace flashmat::capture

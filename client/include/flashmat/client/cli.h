@@ -29,9 +29,13 @@ int exec_capture_helper(const std::vector<std::string>& args, std::ostream& err)
 int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
 // The capture parameters in upload, batch and capture options (--fov, --focal-length, --linear,
-// --resolution, --symmetries), through proto's own validation, so the CLI refuses what the
-// server would. Throws UsageError with proto's message.
+// --resolution, --symmetries, --refine), through proto's own validation, so the CLI refuses
+// what the server would. Throws UsageError with proto's message.
 proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution);
+
+// One phrase for what a capture's refinement did, as the CLI prints it: "refined: kept the
+// network's maps" or "refined: dielectric, roughness 0.31".
+std::string refinement_text(const proto::RefinementReport& report);
 
 // The options `flashmat capture` takes (shared with flashmat-capture).
 const args::ArgSpec& capture_spec();

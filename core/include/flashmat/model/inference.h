@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,7 @@
 #include "flashmat/maps/svbrdf.h"
 #include "flashmat/model/network.h"
 #include "flashmat/photo/photo.h"
+#include "flashmat/refine/refine.h"
 #include "flashmat/refine/upsample.h"
 
 namespace flashmat {
@@ -42,6 +44,7 @@ struct StageTimings {
   double prepare_ms = 0;    // decode + crop + resize (when given bytes)
   double inference_ms = 0;  // network forward
   double decode_ms = 0;     // output decoding to maps
+  double refine_ms = 0;     // the capture-time refinement, when asked for (refine.h)
   double upsample_ms = 0;   // high-resolution captures: the photo-guided upsampling
   double total_ms = 0;
 };
@@ -51,6 +54,7 @@ struct Prediction {
   at::Tensor input;  // [1,3,H,W] linear input the network saw
   PhotoInfo photo;   // when predicted from bytes
   StageTimings timings;
+  std::optional<RefineReport> refinement;  // when `refine` asked for it
 };
 
 class Predictor {
@@ -62,10 +66,16 @@ class Predictor {
   // image larger than PredictorOptions::network_resolution is reduced to it for the network
   // and the maps upsampled to the image's side; `input` is then the full image.
   // `symmetries` passes for this call (1, 2, 4, 8); 0 = PredictorOptions::symmetries.
-  virtual Prediction predict(const at::Tensor& linear_input, int symmetries = 0) const = 0;
+  // `refine` > 0: the network's maps are refined against the photo at the network's
+  // resolution, before any upsampling, with at most that many renders
+  // (refine_options_for_renders; at least 3, else Error(kInvalidArgument)), one photo at a
+  // time (batch 1); 0: not refined.
+  virtual Prediction predict(const at::Tensor& linear_input, int symmetries = 0,
+                             int refine = 0) const = 0;
   // From photo bytes: prepare_photo then predict. Throws flashmat::Error on bad input.
   virtual Prediction predict_photo(const std::vector<uint8_t>& bytes,
-                                   const PhotoOptions& photo_options, int symmetries = 0) const = 0;
+                                   const PhotoOptions& photo_options, int symmetries = 0,
+                                   int refine = 0) const = 0;
 
   virtual bool trained() const = 0;             // false for an untrained fallback network
   virtual std::string description() const = 0;  // model name, width, steps, source file

@@ -1,5 +1,6 @@
-// Capture-time refinement (issue 15, EXPERIMENTAL: measured by `flashmat-eval --refine`, not
-// used by captures; docs/refinement.md has the measurements): the network's maps checked
+// Capture-time refinement (issue 15, EXPERIMENTAL: measured by `flashmat-eval --refine`; a
+// capture runs it only when asked, with the `refine` parameter; docs/refinement.md has the
+// measurements): the network's maps checked
 // against the photo they came from, using what is known exactly about a capture (a
 // fronto-parallel camera, the flash beside the lens, the training field of view; render.h).
 //
@@ -34,41 +35,15 @@
 #include <ATen/ATen.h>
 
 #include "flashmat/maps/svbrdf.h"
+#include "flashmat/refine/refine_types.h"
 #include "flashmat/render/render.h"
 
 namespace flashmat {
 
-struct RefineOptions {
-  // Pixels with any channel at or above this (linear, 1 = clipped) are masked out: phones
-  // roll the highlight off before clipping.
-  double clip_level = 0.9;
-  // The dielectric is tried only against a network read that looks like its failure on
-  // glossy dielectrics: a metal (mean specular luminance at least this) with a hole in the
-  // diffuse under the highlight (centre over ring at most this).
-  double metal_read_specular = 0.1;
-  double hole_ratio = 0.8;
-  // Finish roughnesses tried for the dielectric: log-spaced over [min, max], then
-  // golden-section steps between the best candidate's neighbours.
-  int roughness_candidates = 16;
-  double min_roughness = 0.05, max_roughness = 0.9;
-  int roughness_search_steps = 6;
-  bool estimate_flash = true;  // locate the flash from the highlight (else at the lens)
-};
-
-// What the refinement did, per photo.
-struct RefineReport {
-  std::array<double, 3> exposure{1, 1, 1};  // photo over the chosen maps' render, per channel
-  double flash_x = 0, flash_y = 0;          // flash position used (plane units)
-  double network_specular = 0;              // the network's mean specular luminance
-  double network_hole = 1;                  // the network's diffuse centre over ring
-  bool dielectric = false;                  // the dielectric hypothesis replaced the network's
-  double finish_roughness = 0;              // its roughness
-  double network_score = 0, dielectric_score = 0;  // stationarity (lower: flatter; 0 untried)
-  double photo_error_before = 0;  // log-space L1 to the photo on unmasked pixels, network maps
-  double photo_error_after = 0;   // the same for the returned maps
-  double masked_share = 0;        // share of pixels masked as clipped
-  double milliseconds = 0;
-};
+// Options whose dielectric search renders at most `renders` hypotheses (at least 3): a grid
+// of min(renders, 16) roughnesses, then golden-section steps of 2 renders each with the rest.
+// RefineOptions' defaults are 28 renders. Throws Error(kInvalidArgument) below 3.
+RefineOptions refine_options_for_renders(int renders);
 
 // The capture scene of a photo [1,3,H,W] (linear): the flash placed at its highlight's centre
 // (a phone's flash sits up to kMaxFlashOffset from the lens), or at the lens when the photo

@@ -40,9 +40,18 @@ struct CaptureParams {
   // Maps made to wrap around without a seam (core relief.h make_tileable), for materials
   // repeated over a surface; the blend softens a band along the edges.
   bool tileable = false;
+  // Capture-time refinement (core refine.h; experimental, docs/refinement.md): how many
+  // renders of the capture scene it may spend testing a glossy dielectric (grey specular 0.04,
+  // one finish roughness) against a network read that looks like the network's failure on
+  // such materials (a metal with a dark hole under the highlight). 0, the default, is off;
+  // otherwise kMinRefine to kMaxRefine. Part of the content digest when not 0.
+  int refine = 0;
 
   bool operator==(const CaptureParams& other) const;
 };
+
+constexpr int kMinRefine = 3;   // the roughness grid's fewest points
+constexpr int kMaxRefine = 64;
 
 constexpr int kResolutionStep = 256;  // the network halves the input 8 times
 constexpr int kDefaultMaxResolution = 2048;  // maps above 256 px are upsampled (upsample.h)
@@ -58,7 +67,8 @@ const std::vector<std::string>& capture_param_names();
 // Validates and converts string fields. Throws flashmat::Error(kInvalidArgument) naming the
 // offending parameter: unknown name, repeated name, unparsable or out-of-range value,
 // fov_degrees together with focal_length_35mm, resolution not a multiple of kResolutionStep or
-// above max_resolution, symmetries other than 1, 2, 4, 8.
+// above max_resolution, symmetries other than 1, 2, 4, 8, refine other than 0 or
+// kMinRefine..kMaxRefine.
 CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std::string>>& fields,
                                    int max_resolution = kDefaultMaxResolution);
 
@@ -78,10 +88,28 @@ struct PhotoSummary {
   std::string content_type;   // as uploaded
 };
 
+// What the capture-time refinement did (CaptureParams::refine; core refine.h RefineReport).
+struct RefinementReport {
+  int budget = 0;    // the refine parameter it ran with
+  int renders = 0;   // hypotheses it rendered (0: the network's read was not questioned)
+  bool questioned = false;  // the network's read looked like its glossy-dielectric failure
+  bool dielectric = false;  // a uniform dielectric finish replaced the network's lobe
+  std::optional<double> finish_roughness;     // that finish's roughness, when it did
+  std::array<double, 3> exposure{1, 1, 1};    // photo over the kept maps' render, per channel
+  double photo_error_before = 0;  // log-space L1 to the photo, unclipped pixels, network maps
+  double photo_error_after = 0;   // the same for the stored maps
+  double clipped_share = 0;       // share of the photo's pixels left out as clipped
+  double network_specular = 0;    // the network's mean specular luminance
+  double network_hole = 1;        // the network's diffuse, centre over ring around the highlight
+  double milliseconds = 0;
+
+  bool operator==(const RefinementReport& other) const;
+};
+
 // Milliseconds per stage; absent stages have not run.
 using StageTimings = std::map<std::string, double>;
-// Stage names: "queued" (accepted -> started), "prepare", "inference", "decode", "encode"
-// (PNGs and preview renders), "total" (started -> outputs ready to store).
+// Stage names: "queued" (accepted -> started), "prepare", "inference", "decode", "refine",
+// "upsample", "encode" (PNGs and preview renders), "total" (started -> outputs ready to store).
 
 // RFC 9457 problem details.
 struct Problem {
@@ -112,6 +140,7 @@ struct CaptureResource {
   std::string content_sha256;                // of photo bytes and canonical parameters
   std::optional<std::string> model;          // description of the model that made the maps
   std::optional<bool> model_trained;         // false: an untrained network made them
+  std::optional<RefinementReport> refinement;  // when params.refine asked for it and it ran
   std::optional<Problem> error;              // when failed
   std::map<std::string, std::string> links;  // "self", "normal", ..., "zip", "render", ...
 };
@@ -209,6 +238,8 @@ const std::string& openapi_yaml();
 
 void to_json(nlohmann::json& j, const CaptureParams& v);
 void from_json(const nlohmann::json& j, CaptureParams& v);
+void to_json(nlohmann::json& j, const RefinementReport& v);
+void from_json(const nlohmann::json& j, RefinementReport& v);
 void to_json(nlohmann::json& j, const PhotoSummary& v);
 void from_json(const nlohmann::json& j, PhotoSummary& v);
 void to_json(nlohmann::json& j, const Problem& v);

@@ -53,7 +53,8 @@ using capture::RenderRequest;
 
 struct EngineResult {
   std::vector<Output> outputs;  // every map, input.png, every preview, svbrdf.bin
-  proto::StageTimings timings;  // prepare, inference, decode, encode
+  proto::StageTimings timings;  // prepare, inference, decode, refine, upsample, encode
+  std::optional<proto::RefinementReport> refinement;  // when params.refine asked for it
 };
 
 class CaptureEngine {
