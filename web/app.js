@@ -180,6 +180,10 @@ function capturePage(main, route) {
   const symmetries = h('select', { id: 'symmetries' }, h('option', { value: '' }, 'server default'),
     ...[1, 2, 4, 8].map((n) => h('option', { value: String(n) }, String(n))));
   const tileable = h('input', { type: 'checkbox', id: 'tileable' });
+  // The API's refine: renders the capture may spend checking a metal read against a glossy
+  // dielectric (experimental, off by default).
+  const refine = h('select', { id: 'refine' }, h('option', { value: '' }, 'off'),
+    h('option', { value: '28' }, 'on (28 renders)'), h('option', { value: '64' }, 'thorough (64 renders)'));
   const submit = h('button', { type: 'submit', id: 'upload', disabled: true }, 'Capture');
   const progress = h('progress', { id: 'upload-progress', max: '1', value: '0', hidden: true });
   const status = h('div', { id: 'capture-status', class: 'status' });
@@ -213,7 +217,8 @@ function capturePage(main, route) {
       h('label', {}, 'Field of view (degrees) ', fov),
       h('label', {}, 'Resolution ', resolution),
       h('label', {}, 'Symmetries ', symmetries),
-      h('label', { class: 'check' }, tileable, ' Tileable (seamless maps)')),
+      h('label', { class: 'check' }, tileable, ' Tileable (seamless maps)'),
+      h('label', {}, 'Refine against the photo (experimental) ', refine)),
     submit, progress, status);
 
   async function upload() {
@@ -223,6 +228,7 @@ function capturePage(main, route) {
     if (resolution.value) query.set('resolution', resolution.value);
     if (symmetries.value) query.set('symmetries', symmetries.value);
     if (tileable.checked) query.set('tileable', 'true');
+    if (refine.value) query.set('refine', refine.value);
     const name = labelFor(chosen.name);
     if (name) query.set('name', name);
     submit.disabled = true;
@@ -351,6 +357,17 @@ async function galleryPage(main, route) {
 
 // ---- Material page -------------------------------------------------------------------------------
 
+// What the capture-time refinement did, in words.
+function refinementText(r) {
+  if (r.dielectric && r.finish_roughness !== undefined)
+    return 'Refined against the photo: re-read as a dielectric finish, roughness ' +
+      r.finish_roughness.toFixed(2) + ' (' + r.renders + ' renders).';
+  if (r.questioned)
+    return 'Refined against the photo: the network\'s maps fit it better than a dielectric finish and were kept (' +
+      r.renders + ' renders).';
+  return 'Refined against the photo: nothing to question, the network\'s maps were kept.';
+}
+
 async function materialPage(main, route, id) {
   const status = h('div', { class: 'status' });
   main.replaceChildren(h('section', {}, h('h1', {}, 'Material'), status));
@@ -399,6 +416,7 @@ async function materialPage(main, route, id) {
   main.replaceChildren(h('section', { class: 'material' },
     h('h1', {}, c.params.name || 'Material', ' ', h('code', {}, id)),
     h('p', { class: 'muted' }, 'Captured ' + when(c.created_at) + (c.model ? ' with ' + c.model : '')),
+    c.refinement ? h('p', { class: 'muted', id: 'refinement' }, refinementText(c.refinement)) : null,
     h('div', { class: 'viewer-box' }, canvas,
       h('div', { class: 'controls' },
         h('label', {}, 'Tiles ', tiles), h('label', {}, 'Light height ', height), reset,

@@ -87,6 +87,13 @@ TEST(WebApp, CaptureGalleryAndRelightInChromium) {
   json heic_capture = body_json(c.Get(("/v1/captures/" + heic_id).c_str()));
   EXPECT_EQ(heic_capture["photo"]["format"], "heif");
   EXPECT_EQ(heic_capture["params"]["name"], "woven.heic");  // the page names captures by file
+  // Refinement was asked for on the capture page; the material page says what it did.
+  EXPECT_EQ(heic_capture["params"]["refine"], 28);
+  ASSERT_TRUE(heic_capture.contains("refinement")) << heic_capture.dump(2);
+  ASSERT_TRUE(f["refinement_text"].is_string()) << f.dump(2);
+  EXPECT_EQ(f["refinement_text"].get<std::string>().rfind("Refined against the photo", 0), 0u)
+      << f["refinement_text"];
+  EXPECT_EQ(body_json(c.Get(("/v1/captures/" + jpeg_id).c_str()))["params"]["refine"], 0);
   EXPECT_EQ(f["gallery_names"][0], "woven.heic");
   // Paging a capture at a time walks the same order.
   EXPECT_EQ(f["gallery_pages"], json({{heic_id}, {jpeg_id}}));

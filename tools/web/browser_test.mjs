@@ -48,12 +48,14 @@ async function shot(page, name, fullPage = true) {
   if (shots) await page.screenshot({ path: path.join(shots, name), fullPage });
 }
 
-// Uploads `file` through the capture page; answers the key dialog if it opens. -> capture id.
-async function capture(page, file, screenshot) {
+// Uploads `file` through the capture page, with the options' selects set (id -> value);
+// answers the key dialog if it opens. -> capture id.
+async function capture(page, file, screenshot, options = {}) {
   await page.goto(base + '/app#/capture', { waitUntil: 'load' });
   const input = await page.waitForSelector('#photo');
   await input.uploadFile(file);
   await page.waitForFunction(() => !document.querySelector('#upload').disabled);
+  for (const [id, value] of Object.entries(options)) await page.select('#' + id, value);
   if (screenshot) await shot(page, screenshot);
   await page.click('#upload');
   // Either the dialog asks for the key (first upload on a keyed server) or the upload runs.
@@ -196,8 +198,11 @@ try {
   await timing.close();
 
   // HEIC through the same page.
-  findings.captures.heic = await capture(desk, args.heic, null);
+  // HEIC with refinement asked for: the material page says what it did.
+  findings.captures.heic = await capture(desk, args.heic, null, { refine: '28' });
   await waitForViewer(desk);
+  findings.refinement_text = await desk.evaluate(
+    () => document.querySelector('#refinement')?.textContent ?? null);
 
   // Errors as the API's problem details say them.
   await desk.goto(base + '/app#/capture', { waitUntil: 'load' });
