@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in six parts (a rerun trains every part on generator version 5,
-# the only one this tree has; the shipped parts 4-6 saw version 4):
+# seeds in models/README.md, in seven parts (a rerun trains every part on generator version 5,
+# the only one this tree has; the shipped parts 4-6 saw version 4, part 7 version 5):
 #
 # 1. Schedule D (sessions 5-6), from scratch: one run with the mixed loss (rendering + 0.1 map
 #    L1) and one cosine learning-rate decay from 2e-4 to 1e-5 planned over DECAY_STEPS steps;
@@ -26,6 +26,9 @@
 #    normal L1 weighted 3 (G: 1), data seed 7, cosine 5e-5 -> 1e-6 over 4,000 steps.
 # 6. Schedule J (session 15), on generator version 4: from H, the same loss, data seed 9,
 #    cosine 5e-5 -> 1e-6 over 4,500 steps, one thread.
+# 7. Schedule K (session 16), on generator version 5 (metering up to full strength): from J,
+#    the same loss, data seed 10, cosine 5e-5 -> 1e-6 over 2,000 steps. The shipped K ran in
+#    float32 (a CPU without native bf16; --bf16 then runs float32 by itself).
 #
 # Step counts bound the stages, so a rerun repeats the shipped run's batches; the minute
 # limits only guard a slower machine.
@@ -36,7 +39,7 @@
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
 #              E1_STEPS, E2_STEPS, F_STEPS, G_STEPS
-# Result: RUN_DIR/j/model.safetensors (log.csv, loss.png beside it); copy it to models/
+# Result: RUN_DIR/k/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -96,5 +99,9 @@ e_common=(--width 0.25 --depth 7 --loss mixed --normal-weight 1.0 --bf16 --log-e
   --log-every 50 --eval-samples 32 --resolution 256 --lr 5e-5 --lr-final 1e-6 \
   --lr-decay-steps 4500 --threads 1 --seed 9 --eval-every 1000 \
   --init "$run/h/model.safetensors" --steps 4500 --max-minutes 330 --out "$run/j"
-echo "== trained: $run/j/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/j/model.safetensors)"
+"$build/core/flashmat-train" --width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 \
+  --log-every 50 --eval-samples 32 --resolution 256 --lr 5e-5 --lr-final 1e-6 \
+  --lr-decay-steps 2000 --threads "$threads" --seed 10 --eval-every 500 \
+  --init "$run/j/model.safetensors" --steps 2000 --max-minutes 200 --out "$run/k"
+echo "== trained: $run/k/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/k/model.safetensors)"

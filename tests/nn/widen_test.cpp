@@ -32,21 +32,26 @@ UNet perturbed(const NetworkConfig& c, uint64_t seed) {
 TEST(Widen, WideNetworkComputesTheSameFunction) {
   torch::NoGradGuard no_grad;
   UNet narrow = perturbed(config(0.125), 3);
+  narrow->to(torch::kDouble);
   for (double width : {0.125, 0.1875, 0.25, 0.5}) {
     UNet wide(config(width));
+    wide->to(torch::kDouble);
     widen_network(*narrow, *wide, 11);
     wide->eval();
     EXPECT_GT(wide->parameter_count(), width > 0.125 ? narrow->parameter_count() : 0);
-    // Equal up to float rounding, which this network amplifies (instance norm over a few
-    // pixels): the bound is a few times the narrow network's own float-vs-double difference.
-    const auto x = torch::rand({2, 3, 64, 64});
+    // The same function, widened and compared in double: this network amplifies rounding
+    // (instance norm over a few pixels) by about 1e4, by amounts that differ between CPUs'
+    // float kernels, so float would only show agreement to ~1e-3.
+    const auto x = torch::rand({2, 3, 64, 64}, torch::kDouble);
     const auto a = narrow->forward_linear(x), b = wide->forward_linear(x);
-    narrow->to(torch::kDouble);
-    const double rounding =
-        (narrow->forward_linear(x.to(torch::kDouble)) - a).abs().max().item<double>();
-    narrow->to(torch::kFloat);
-    EXPECT_LT(rounding, 2e-3);
-    EXPECT_LE((a - b).abs().max().item<double>(), 4 * rounding + 1e-6) << "width " << width;
+    const double difference = (a - b).abs().max().item<double>();
+    EXPECT_LE(difference, 1e-8) << "width " << width;
+    // And the comparison is sensitive: the last layer's weights moved by 1e-4 show.
+    auto weight = wide->named_parameters()["dec5.conv.weight"];  // the last layer
+    weight.add_(torch::randn_like(weight) * 1e-4);
+    const double moved =
+        (narrow->forward_linear(x) - wide->forward_linear(x)).abs().max().item<double>();
+    EXPECT_GT(moved, 1e-6) << "width " << width;
     // Not a trivial agreement: the output varies across the image and between the photos.
     EXPECT_GT((a[0] - a[1]).abs().max().item<double>(), 1e-2);
   }

@@ -37,8 +37,8 @@ at::Tensor split_inputs(const at::Tensor& w, int64_t dim, const at::Tensor& sour
                         at::Generator& gen) {
   auto expanded = w.index_select(dim, sources);
   if (sources.size(0) == w.size(dim)) return expanded;
-  auto shares = at::empty(expanded.sizes(), at::kFloat).uniform_(1.0, 2.0, gen);
-  auto totals = at::zeros(w.sizes(), at::kFloat).index_add_(dim, sources, shares);
+  auto shares = at::empty(expanded.sizes(), w.options()).uniform_(1.0, 2.0, gen);
+  auto totals = at::zeros(w.sizes(), w.options()).index_add_(dim, sources, shares);
   return expanded * shares / totals.index_select(dim, sources);
 }
 
@@ -109,7 +109,8 @@ class Widener {
   at::Tensor narrow_tensor(const std::string& name) const {
     const at::Tensor* t = narrow_.find(name);
     if (t == nullptr) throw std::logic_error("widen_network: no parameter " + name);
-    return t->detach().to(at::kCPU, at::kFloat);
+    // In the networks' own precision: a double network widens to double rounding.
+    return t->detach().to(at::kCPU);
   }
 
   at::Tensor rows(const std::string& name, const at::Tensor& sources) const {
