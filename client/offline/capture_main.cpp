@@ -131,11 +131,12 @@ int offline_capture(const ParsedArgs& args, std::ostream& out, std::ostream& err
     PngOptions srgb;
     srgb.srgb = true;
     folder.write_input(encode_png(p.input[0].clamp(0, 1), srgb));
-    folder.finish(describe(params, photo_path, photo_bytes, p, *predictor, started_ms));
+    const proto::CaptureResource resource =
+        describe(params, photo_path, photo_bytes, p, *predictor, started_ms);
+    folder.finish(resource);
     out << photo_path << "  done  " << static_cast<int>(p.timings.total_ms) << " ms"
         << (predictor->trained() ? "" : "  (untrained model)")
-        << (p.refinement ? "  " + refinement_text(capture::summarize(*p.refinement, params.refine))
-                         : "")
+        << (resource.refinement ? "  " + refinement_text(*resource.refinement) : "")
         << "  saved to " << folder.dir()
         << "\n";
     return 0;

@@ -7,6 +7,7 @@
 
 #include "flashmat/base/capture_geometry.h"
 #include "flashmat/base/error.h"
+#include "flashmat/base/refine_budget.h"
 #include "flashmat/base/symmetries.h"
 #include "flashmat/proto/api.h"
 
@@ -165,10 +166,11 @@ CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std:
         bad(name, "must be 1, 2, 4 or 8, got '" + printable(value) + "'");
       p.symmetries = static_cast<int>(n);
     } else if (name == "refine") {
-      const double n = parse_number(name, value, 0, kMaxRefine, true);
-      if (n != 0 && n < kMinRefine)
-        bad(name, "must be 0 (off) or " + std::to_string(kMinRefine) + " to " +
-                      std::to_string(kMaxRefine) + " renders, got '" + printable(value) + "'");
+      const double n = parse_number(name, value, 0, kMaxRefineRenders, true);
+      if (n != 0 && n < kMinRefineRenders)
+        bad(name, "must be 0 (off) or " + std::to_string(kMinRefineRenders) + " to " +
+                      std::to_string(kMaxRefineRenders) + " renders, got '" + printable(value) +
+                      "'");
       p.refine = static_cast<int>(n);
     } else if (name == "name") {
       if (value.empty() || value.size() > kMaxCaptureNameBytes)

@@ -88,6 +88,7 @@ TEST(Refine, ADarkGlossyDielectricReadAsMetalWithAHoleIsExplainedAsADielectric) 
 TEST(Refine, BudgetsMapToTheSearch) {
   EXPECT_THROW(refine_options_for_renders(2), Error);
   EXPECT_THROW(refine_options_for_renders(0), Error);
+  EXPECT_THROW(refine_options_for_renders(65), Error);  // the API's range, base refine_budget.h
   const RefineOptions three = refine_options_for_renders(3);
   EXPECT_EQ(three.roughness_candidates, 3);
   EXPECT_EQ(three.roughness_search_steps, 0);

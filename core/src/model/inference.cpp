@@ -38,12 +38,7 @@ class NetworkPredictor final : public Predictor {
 
   Prediction predict(const at::Tensor& linear_input, int symmetries, int refine) const override {
     const int count = passes(symmetries);
-    const std::optional<RefineOptions> refinement =
-        refine > 0 ? std::optional(refine_options_for_renders(refine)) : std::nullopt;
-    if (refine < 0) {
-      throw Error(ErrorCode::kInvalidArgument,
-                  "refine must be >= 0, got " + std::to_string(refine));
-    }
+    const std::optional<RefineOptions> refinement = refinement_for(refine);
     if (refinement && (linear_input.dim() != 4 || linear_input.size(0) != 1)) {
       throw Error(ErrorCode::kInvalidArgument, "refinement takes one photo [1,3,H,W] at a time");
     }
@@ -72,7 +67,7 @@ class NetworkPredictor final : public Predictor {
                            int symmetries, int refine) const override {
     // Refuse bad counts before decoding the photo.
     const int count = passes(symmetries);
-    if (refine != 0) refine_options_for_renders(refine);
+    refinement_for(refine);
     const auto t0 = Clock::now();
     PreparedPhoto prepared = prepare_photo(bytes, photo_options);
     const double prepare_ms = ms_since(t0);
@@ -114,6 +109,12 @@ class NetworkPredictor final : public Predictor {
     return network_resolution_ > 0 && input.dim() == 4 && input.size(0) == 1 &&
            input.size(2) == input.size(3) && input.size(2) > network_resolution_ &&
            input.size(2) % network_resolution_ == 0;
+  }
+
+  // The refinement a call's `refine` asks for: none for 0, else its checked options.
+  static std::optional<RefineOptions> refinement_for(int refine) {
+    if (refine == 0) return std::nullopt;
+    return refine_options_for_renders(refine);  // throws Error(kInvalidArgument) when bad
   }
 
   // The network's maps of `p` refined against the photo it saw (refine.h).

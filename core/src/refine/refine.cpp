@@ -9,6 +9,7 @@
 
 #include "flashmat/base/capture_geometry.h"  // kMaxFlashOffset
 #include "flashmat/base/error.h"
+#include "flashmat/base/refine_budget.h"
 #include "flashmat/maps/map_io.h"  // luminance
 #include "flashmat/render/render.h"
 #include "gaussian.h"
@@ -318,9 +319,10 @@ at::Tensor photo_exposure(const at::Tensor& photo, const at::Tensor& render, con
 }
 
 RefineOptions refine_options_for_renders(int renders) {
-  if (renders < 3) {
+  if (renders < kMinRefineRenders || renders > kMaxRefineRenders) {
     throw Error(ErrorCode::kInvalidArgument,
-                "refinement needs at least 3 renders, got " + std::to_string(renders));
+                "refinement renders must be " + std::to_string(kMinRefineRenders) + " to " +
+                    std::to_string(kMaxRefineRenders) + ", got " + std::to_string(renders));
   }
   RefineOptions o;
   o.roughness_candidates = std::min(renders, 16);

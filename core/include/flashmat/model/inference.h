@@ -68,7 +68,7 @@ class Predictor {
   // `symmetries` passes for this call (1, 2, 4, 8); 0 = PredictorOptions::symmetries.
   // `refine` > 0: the network's maps are refined against the photo at the network's
   // resolution, before any upsampling, with at most that many renders
-  // (refine_options_for_renders; at least 3, else Error(kInvalidArgument)), one photo at a
+  // (refine_options_for_renders; outside 3-64, Error(kInvalidArgument)), one photo at a
   // time (batch 1); 0: not refined.
   virtual Prediction predict(const at::Tensor& linear_input, int symmetries = 0,
                              int refine = 0) const = 0;

@@ -40,9 +40,10 @@
 
 namespace flashmat {
 
-// Options whose dielectric search renders at most `renders` hypotheses (at least 3): a grid
-// of min(renders, 16) roughnesses, then golden-section steps of 2 renders each with the rest.
-// RefineOptions' defaults are 28 renders. Throws Error(kInvalidArgument) below 3.
+// Options whose dielectric search renders at most `renders` hypotheses: a grid of
+// min(renders, 16) roughnesses, then golden-section steps of 2 renders each with the rest.
+// RefineOptions' defaults are 28 renders. Throws Error(kInvalidArgument) outside
+// kMinRefineRenders..kMaxRefineRenders (base refine_budget.h).
 RefineOptions refine_options_for_renders(int renders);
 
 // The capture scene of a photo [1,3,H,W] (linear): the flash placed at its highlight's centre

@@ -44,14 +44,13 @@ struct CaptureParams {
   // renders of the capture scene it may spend testing a glossy dielectric (grey specular 0.04,
   // one finish roughness) against a network read that looks like the network's failure on
   // such materials (a metal with a dark hole under the highlight). 0, the default, is off;
-  // otherwise kMinRefine to kMaxRefine. Part of the content digest when not 0.
+  // otherwise kMinRefineRenders to kMaxRefineRenders (base refine_budget.h). Part of the
+  // content digest when not 0.
   int refine = 0;
 
   bool operator==(const CaptureParams& other) const;
 };
 
-constexpr int kMinRefine = 3;   // the roughness grid's fewest points
-constexpr int kMaxRefine = 64;
 
 constexpr int kResolutionStep = 256;  // the network halves the input 8 times
 constexpr int kDefaultMaxResolution = 2048;  // maps above 256 px are upsampled (upsample.h)
@@ -68,7 +67,7 @@ const std::vector<std::string>& capture_param_names();
 // offending parameter: unknown name, repeated name, unparsable or out-of-range value,
 // fov_degrees together with focal_length_35mm, resolution not a multiple of kResolutionStep or
 // above max_resolution, symmetries other than 1, 2, 4, 8, refine other than 0 or
-// kMinRefine..kMaxRefine.
+// kMinRefineRenders..kMaxRefineRenders.
 CaptureParams parse_capture_params(const std::vector<std::pair<std::string, std::string>>& fields,
                                    int max_resolution = kDefaultMaxResolution);
 
