@@ -164,7 +164,7 @@ BENCHMARK(BM_TrainStep)
 // Where one step of the shipped schedule's stage 2 goes (width 0.25, depth 7, 256 px, bf16,
 // mixed loss, procedural batch of 8): counters in ms per step for the generator, the network
 // forward, the loss forward (9 renders of prediction and ground truth), the backward pass and
-// Adam. Args: threads.
+// Adam. Args: threads, channels_last (1: weights and photos in NHWC memory order).
 void BM_TrainStepParts(benchmark::State& state) {
   using Clock = std::chrono::steady_clock;
   auto ms = [](Clock::time_point t) {
@@ -178,6 +178,10 @@ void BM_TrainStepParts(benchmark::State& state) {
   UNet net(c);
   net->initialize(1);
   net->train();
+  const bool nhwc = state.range(1) != 0;
+  if (nhwc)
+    for (auto& p : net->parameters())
+      if (p.dim() == 4) p.set_data(p.data().contiguous(at::MemoryFormat::ChannelsLast));
   torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(2e-4).betas({0.5, 0.999}));
   SynthConfig sc;
   sc.size = 256;
@@ -194,7 +198,8 @@ void BM_TrainStepParts(benchmark::State& state) {
     at::Tensor encoded;
     {
       ScopedCpuAutocast autocast(true);
-      encoded = net->forward_linear(b.photo);
+      encoded = net->forward_linear(
+          nhwc ? b.photo.contiguous(at::MemoryFormat::ChannelsLast) : b.photo);
     }
     const double forward = ms(t);
     t = Clock::now();
@@ -219,9 +224,11 @@ void BM_TrainStepParts(benchmark::State& state) {
   for (int i = 0; i < 5; ++i) state.counters[names[i]] = parts[i] / n;
 }
 BENCHMARK(BM_TrainStepParts)
-    ->ArgNames({"threads"})
-    ->Arg(1)
-    ->Arg(2)
+    ->ArgNames({"threads", "channels_last"})
+    ->Args({1, 0})
+    ->Args({1, 1})
+    ->Args({2, 0})
+    ->Args({2, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(6);
