@@ -24,6 +24,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --classes a,b,...      procedural classes (default all nine)
   --width W              channel multiplier, 1.0 = the paper's 64 base filters (default 1.0)
   --depth D              encoder levels, 2-8 (default 8)
+  --coordinates          give the first layer each pixel's position (network.h); weights
+                         without them (--init) gain them with zero weights, same function
   --resolution S         training crop side (default 256)
   --steps N              total steps (default 400000)
   --max-minutes M        wall-clock budget, counted across resumes: stop at M minutes and
@@ -65,7 +67,7 @@ const args::ArgSpec kSpec{
      "--max-minutes", "--batch", "--lr", "--lr-final", "--lr-decay-steps", "--init", "--beta1",
      "--loss", "--normal-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
      "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
-    {"--bf16", "--no-resume"},
+    {"--bf16", "--no-resume", "--coordinates"},
     {},
     false};
 
@@ -80,6 +82,7 @@ TrainOptions parse(int argc, char** argv) {
     o.synth.classes = cli::comma_list(a.value("--classes"));
     o.network.width = a.number("--width", o.network.width, 0.01, 4.0);
     o.network.depth = a.number("--depth", o.network.depth, 2, 8);
+    o.network.coordinates = a.flag("--coordinates");
     o.resolution = a.number<int64_t>("--resolution", o.resolution, 16, 2048);
     o.steps = a.number<int64_t>("--steps", o.steps, 1, 100'000'000);
     o.max_minutes = a.number("--max-minutes", o.max_minutes, 0.0, 1e6);

@@ -177,5 +177,46 @@ TEST(NetworkConfig, JsonRoundTripAndRefusals) {
   EXPECT_THROW(UNet{wrong}, Error);
 }
 
+TEST(NetworkConfig, CoordinatesRoundTripAndAreAbsentFromOlderConfigs) {
+  NetworkConfig c = small(5);
+  // Weights and checkpoints written before the field existed keep their exact JSON.
+  EXPECT_EQ(network_config_to_json(c).find("coordinates"), std::string::npos);
+  EXPECT_FALSE(network_config_from_json(network_config_to_json(c)).coordinates);
+  c.coordinates = true;
+  EXPECT_TRUE(network_config_from_json(network_config_to_json(c)).coordinates);
+  EXPECT_NE(describe_network(c).find("coordinates"), std::string::npos);
+}
+
+// The coordinate channels are two more inputs of the first layer only: with their weights at
+// zero the network computes what the same network without them does, with weights it does not.
+TEST(UNet, CoordinatesAreTwoMoreInputsOfTheFirstLayer) {
+  torch::NoGradGuard no_grad;
+  NetworkConfig plain = small(4), with = small(4);
+  with.coordinates = true;
+  UNet a(plain), b(with);
+  a->initialize(2);
+  b->initialize(2);
+  a->eval();
+  b->eval();
+  auto pa = a->named_parameters(), pb = b->named_parameters();
+  ASSERT_EQ(pa.size(), pb.size());
+  EXPECT_EQ(b->parameter_count() - a->parameter_count(), 2 * 16 * pb["enc1.conv.weight"].size(0));
+  for (const auto& item : pa) {
+    at::Tensor& target = pb[item.key()];
+    if (item.key() == "enc1.conv.weight") {
+      ASSERT_EQ(target.size(1), 5);
+      target.narrow(1, 0, 3).copy_(item.value());
+      target.narrow(1, 3, 2).zero_();
+    } else {
+      target.copy_(item.value());
+    }
+  }
+  torch::manual_seed(4);
+  const auto photo = torch::rand({2, 3, 64, 64});
+  EXPECT_TRUE(a->forward_linear(photo).equal(b->forward_linear(photo)));
+  pb["enc1.conv.weight"].narrow(1, 3, 2).normal_(0.0, 0.1);
+  EXPECT_GT((a->forward_linear(photo) - b->forward_linear(photo)).abs().max().item<double>(), 1e-3);
+}
+
 }  // namespace
 }  // namespace flashmat

@@ -57,6 +57,38 @@ TEST(Widen, WideNetworkComputesTheSameFunction) {
   }
 }
 
+// Coordinates added to a network without them (and a larger width at once): the same
+// function, since the new input channels start with zero weights; then they get gradients.
+TEST(Widen, AddedCoordinatesKeepTheFunction) {
+  torch::NoGradGuard no_grad;
+  UNet narrow = perturbed(config(0.125), 7);
+  narrow->to(torch::kDouble);
+  const auto x = torch::rand({2, 3, 64, 64}, torch::kDouble);
+  for (double width : {0.125, 0.25}) {
+    NetworkConfig c = config(width);
+    c.coordinates = true;
+    UNet wide(c);
+    wide->to(torch::kDouble);
+    widen_network(*narrow, *wide, 3);
+    wide->eval();
+    EXPECT_LE((narrow->forward_linear(x) - wide->forward_linear(x)).abs().max().item<double>(),
+              1e-8)
+        << "width " << width;
+    const auto w = wide->named_parameters()["enc1.conv.weight"];
+    EXPECT_EQ(w.size(1), 5);
+    EXPECT_EQ(w.narrow(1, 3, 2).abs().max().item<double>(), 0.0);
+  }
+  NetworkConfig c = config(0.125);
+  c.coordinates = true;
+  UNet wide(c);
+  narrow->to(torch::kFloat);
+  widen_network(*narrow, *wide, 3);
+  torch::AutoGradMode grad(true);
+  wide->forward_linear(torch::rand({2, 3, 64, 64}), false).pow(2).mean().backward();
+  const auto g = wide->named_parameters()["enc1.conv.weight"].grad().narrow(1, 3, 2);
+  EXPECT_GT(g.abs().max().item<double>(), 0.0);
+}
+
 TEST(Widen, IsDeterministicPerSeedAndBreaksSymmetry) {
   UNet narrow = perturbed(config(0.125), 5);
   UNet a(config(0.25)), b(config(0.25)), c(config(0.25));
@@ -85,7 +117,7 @@ TEST(Widen, IsDeterministicPerSeedAndBreaksSymmetry) {
   }
 }
 
-TEST(Widen, RefusesAnythingButALargerWidth) {
+TEST(Widen, RefusesAnythingButALargerWidthOrAddedCoordinates) {
   UNet narrow(config(0.25));
   EXPECT_TRUE(can_widen(config(0.25), config(0.375)));
   EXPECT_TRUE(can_widen(config(0.25), config(0.25)));
@@ -94,6 +126,10 @@ TEST(Widen, RefusesAnythingButALargerWidth) {
   NetworkConfig other_prior = config(0.5);
   other_prior.prior_specular = 0.1;
   EXPECT_FALSE(can_widen(config(0.25), other_prior));
+  NetworkConfig with_coordinates = config(0.25);
+  with_coordinates.coordinates = true;
+  EXPECT_TRUE(can_widen(config(0.25), with_coordinates));
+  EXPECT_FALSE(can_widen(with_coordinates, config(0.25)));  // they cannot be taken away
   UNet thinner(config(0.125)), deeper(config(0.5, 6));
   EXPECT_THROW(widen_network(*narrow, *thinner, 1), Error);
   EXPECT_THROW(widen_network(*narrow, *deeper, 1), Error);

@@ -24,6 +24,17 @@ constexpr double kNormEps = 1e-5;
 constexpr int64_t kKernel = 4;
 constexpr int kMultipliers[8] = {1, 2, 4, 8, 8, 8, 8, 8};
 
+// The input [B,C,H,W] with two more channels: each pixel centre's x and y, -1 at the left and
+// top edges to 1 at the right and bottom ones, in the input's dtype.
+at::Tensor with_coordinates(const at::Tensor& input) {
+  const int64_t b = input.size(0), h = input.size(2), w = input.size(3);
+  const auto options = input.options();
+  at::Tensor x = (at::arange(w, options) + 0.5) * (2.0 / double(w)) - 1.0;
+  at::Tensor y = (at::arange(h, options) + 0.5) * (2.0 / double(h)) - 1.0;
+  at::Tensor grid = at::stack({x.view({1, w}).expand({h, w}), y.view({h, 1}).expand({h, w})});
+  return at::cat({input, grid.unsqueeze(0).expand({b, 2, h, w})}, 1);
+}
+
 std::string str(double v) {
   std::ostringstream out;
   out << v;
@@ -54,6 +65,7 @@ void NetworkConfig::validate() const {
 std::string describe_network(const NetworkConfig& c) {
   std::ostringstream s;
   s << "flashmat-unet width " << c.width << " depth " << c.depth;
+  if (c.coordinates) s << " coordinates";
   return s.str();
 }
 
@@ -67,6 +79,9 @@ std::string network_config_to_json(const NetworkConfig& c) {
                       {"prior_diffuse", c.prior_diffuse},
                       {"prior_roughness", c.prior_roughness},
                       {"prior_specular", c.prior_specular}};
+  // Written only when set, so that the configs (and checkpoints) of networks without it keep
+  // their exact JSON.
+  if (c.coordinates) j["coordinates"] = true;
   return j.dump();
 }
 
@@ -85,6 +100,7 @@ NetworkConfig network_config_from_json(const std::string& text) {
     c.prior_diffuse = j.value("prior_diffuse", c.prior_diffuse);
     c.prior_roughness = j.value("prior_roughness", c.prior_roughness);
     c.prior_specular = j.value("prior_specular", c.prior_specular);
+    c.coordinates = j.value("coordinates", c.coordinates);
     c.validate();
   } catch (const nlohmann::json::exception& e) {
     throw Error(ErrorCode::kBadWeights, std::string("architecture config: ") + e.what());
@@ -199,7 +215,7 @@ UNetImpl::UNetImpl(const NetworkConfig& config) : config_(config) {
     auto layer = std::make_shared<Layer>();
     const bool decoder = i >= static_cast<size_t>(depth);
     const int64_t out = channels_[i];
-    int64_t in = i == 0 ? config_.in_channels : channels_[i - 1];
+    int64_t in = i == 0 ? config_.in_channels + (config_.coordinates ? 2 : 0) : channels_[i - 1];
     if (decoder && i > static_cast<size_t>(depth)) in += channels_[2 * depth - 1 - i];  // skip
     layer->decoder = decoder;
     layer->activation = i > 0;
@@ -278,7 +294,7 @@ at::Tensor UNetImpl::forward(const at::Tensor& input, c10::optional<bool> dropou
   const int depth = config_.depth;
   at::Tensor g = at::selu(global_in_(input.mean({2, 3})));
   std::vector<at::Tensor> skips;
-  at::Tensor x = input;
+  at::Tensor x = config_.coordinates ? with_coordinates(input) : input;
   for (int i = 0; i < depth; ++i) {
     x = layers_[i]->forward(x, g, drop, config_.dropout);
     skips.push_back(x);

@@ -339,7 +339,8 @@ class TrainingRun {
                   "init weights " + o_.init_weights + " are for network " +
                       network_config_to_json(init_info.config) + ", not " +
                       network_config_to_json(o_.network) +
-                      " (only a larger --width may differ: the weights are then widened)");
+                      " (only a larger --width and added --coordinates may differ: the weights are "
+                      "then widened)");
     }
     UNet narrow(init_info.config);
     load_module_tensors(*narrow, file, o_.init_weights);

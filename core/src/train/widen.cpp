@@ -49,6 +49,7 @@ class Widener {
         wide_(wide.named_parameters()),
         gen_(at::make_generator<at::CPUGeneratorImpl>(seed)),
         depth_(narrow.config().depth),
+        adds_coordinates_(wide.config().coordinates && !narrow.config().coordinates),
         c_(narrow.layer_channels()),
         C_(wide.layer_channels()) {}
 
@@ -64,6 +65,8 @@ class Widener {
       g[i] = channel_sources(c_[i], C_[i], gen_);
     }
     const auto identity_in = at::arange(narrow_tensor("global_in.weight").size(1), at::kLong);
+    // enc1 reads the photo's channels and, when the narrow network has them, its coordinates.
+    const auto first_in = at::arange(narrow_tensor("enc1.conv.weight").size(1), at::kLong);
 
     set("global_in.weight", split_inputs(rows("global_in.weight", g[1]), 1, identity_in, gen_));
     set("global_in.bias", rows("global_in.bias", g[1]));
@@ -71,12 +74,17 @@ class Widener {
       const bool decoder = i >= depth_;
       const std::string name = decoder ? "dec" + std::to_string(i - depth_ + 1)
                                        : "enc" + std::to_string(i + 1);
-      at::Tensor in = identity_in;
-      if (i > 0) in = x[i - 1];
+      at::Tensor in = i == 0 ? first_in : x[i - 1];
       if (decoder && i > depth_) in = concat_sources(x[i - 1], c_[i - 1], x[2 * depth_ - 1 - i]);
       if (decoder) {
         conv(name + ".conv.weight", mid[i], in);
         conv(name + ".conv2.weight", x[i], mid[i]);
+      } else if (i == 0 && adds_coordinates_) {
+        // The coordinate channels the narrow network did not have start with zero weights.
+        const at::Tensor w = split_inputs(rows(name + ".conv.weight", x[i]), 1, in, gen_);
+        auto shape = w.sizes().vec();
+        shape[1] = 2;
+        set(name + ".conv.weight", at::cat({w, at::zeros(shape, w.options())}, 1));
       } else {
         conv(name + ".conv.weight", x[i], in);
       }
@@ -133,6 +141,7 @@ class Widener {
   torch::OrderedDict<std::string, at::Tensor> narrow_, wide_;
   at::Generator gen_;
   int depth_;
+  bool adds_coordinates_;
   std::vector<int64_t> c_, C_;
   std::set<std::string> written_;
 };
@@ -142,7 +151,8 @@ class Widener {
 bool can_widen(const NetworkConfig& from, const NetworkConfig& to) {
   NetworkConfig same_width = from;
   same_width.width = to.width;
-  return to.width >= from.width &&
+  same_width.coordinates = to.coordinates;
+  return to.width >= from.width && (to.coordinates || !from.coordinates) &&
          network_config_to_json(same_width) == network_config_to_json(to);
 }
 
@@ -151,7 +161,7 @@ void widen_network(const UNetImpl& narrow, UNetImpl& wide, uint64_t seed) {
     throw Error(ErrorCode::kInvalidArgument,
                 "cannot widen " + network_config_to_json(narrow.config()) + " into " +
                     network_config_to_json(wide.config()) +
-                    ": only a larger width may differ");
+                    ": only a larger width (and added coordinates) may differ");
   }
   Widener(narrow, wide, seed).run();
 }

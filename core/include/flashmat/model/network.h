@@ -5,7 +5,8 @@
 //
 // Layer by layer (C = channels, c(k) = channels of layer k):
 //   input -> log transform -> [-1,1]; g = SELU(FC(mean_hw(input)))  (dimension c(2))
-//   enc1: conv4x4/2 (no activation, no norm, no injection)
+//   enc1: conv4x4/2 (no activation, no norm, no injection); with `coordinates`, its input
+//     also has two channels holding each pixel's x and y in [-1,1] (see NetworkConfig)
 //   enc2..enc(D-1): lrelu 0.2, conv4x4/2, instance norm, + inject(g); g = SELU(FC(g, mean_hw))
 //   encD: lrelu, conv4x4/2, + inject(g); g = SELU(FC(g, mean_hw))
 //   dec1..dec(D-1): cat skip (not dec1), lrelu, upsample x2 nearest, conv4x4/1, conv4x4/1
@@ -42,6 +43,11 @@ struct NetworkConfig {
   int in_channels = 3;   // linear RGB photo
   int out_channels = 9;  // the svbrdf.h encoding
   double dropout = 0.5;  // on the three coarsest decoder layers, training only
+  // Give the first layer each pixel's position (x, y in [-1,1] across the image; "CoordConv",
+  // Liu et al. 2018). Under a flash at the lens, how a tilt or a glossy lobe shows in a pixel
+  // depends on where the pixel is relative to the camera axis, which convolutions alone can
+  // only infer from the image. Off in the paper's network and in weights without the field.
+  bool coordinates = false;
   // Initial output after decoding (see "output_prior" above); normal starts flat.
   double prior_diffuse = 0.3;
   double prior_roughness = 0.5;
@@ -59,7 +65,8 @@ struct NetworkConfig {
 // Error(kBadWeights) on malformed or out-of-range values.
 std::string network_config_to_json(const NetworkConfig& config);
 NetworkConfig network_config_from_json(const std::string& json);
-// "flashmat-unet width W depth D", for logs and the service's model description.
+// "flashmat-unet width W depth D" (+ " coordinates"), for logs and the service's model
+// description.
 std::string describe_network(const NetworkConfig& config);
 
 // The paper's input transform of a linear image (any shape, values clamped to [0,1]):

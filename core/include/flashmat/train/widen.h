@@ -10,9 +10,14 @@
 // pairs' share, summing to 1) rather than even: equal copies with equal outgoing weights would
 // receive equal gradients and never become different channels.
 //
-// Contract: `wide` must have the same config as `narrow` except a width at least as large
-// (else Error(kInvalidArgument)); its parameters are overwritten in place, on `wide`'s device
-// and dtype. Deterministic for a seed. Not thread-safe with other users of either network.
+// The same way a network without coordinate channels (network.h NetworkConfig::coordinates)
+// grows them: the first layer's weights on the two new input channels start at zero, so the
+// function is unchanged and training then learns what the positions are worth.
+//
+// Contract: `wide` must have the same config as `narrow` except a width at least as large and
+// coordinates where `narrow` has none (else Error(kInvalidArgument)); its parameters are
+// overwritten in place, on `wide`'s device and dtype. Deterministic for a seed. Not
+// thread-safe with other users of either network.
 #pragma once
 
 #include <cstdint>
@@ -23,7 +28,8 @@ namespace flashmat {
 
 void widen_network(const UNetImpl& narrow, UNetImpl& wide, uint64_t seed);
 
-// True when `from` can be widened into `to` (same everything but a width at least as large).
+// True when `from` can be widened into `to` (same everything but a width at least as large
+// and coordinates that only `to` has).
 bool can_widen(const NetworkConfig& from, const NetworkConfig& to);
 
 }  // namespace flashmat
