@@ -215,7 +215,7 @@ UNetImpl::UNetImpl(const NetworkConfig& config) : config_(config) {
     auto layer = std::make_shared<Layer>();
     const bool decoder = i >= static_cast<size_t>(depth);
     const int64_t out = channels_[i];
-    int64_t in = i == 0 ? config_.in_channels + (config_.coordinates ? 2 : 0) : channels_[i - 1];
+    int64_t in = i == 0 ? config_.first_layer_inputs() : channels_[i - 1];
     if (decoder && i > static_cast<size_t>(depth)) in += channels_[2 * depth - 1 - i];  // skip
     layer->decoder = decoder;
     layer->activation = i > 0;

@@ -49,7 +49,8 @@ class Widener {
         wide_(wide.named_parameters()),
         gen_(at::make_generator<at::CPUGeneratorImpl>(seed)),
         depth_(narrow.config().depth),
-        adds_coordinates_(wide.config().coordinates && !narrow.config().coordinates),
+        narrow_first_inputs_(narrow.config().first_layer_inputs()),
+        wide_first_inputs_(wide.config().first_layer_inputs()),
         c_(narrow.layer_channels()),
         C_(wide.layer_channels()) {}
 
@@ -66,7 +67,7 @@ class Widener {
     }
     const auto identity_in = at::arange(narrow_tensor("global_in.weight").size(1), at::kLong);
     // enc1 reads the photo's channels and, when the narrow network has them, its coordinates.
-    const auto first_in = at::arange(narrow_tensor("enc1.conv.weight").size(1), at::kLong);
+    const auto first_in = at::arange(narrow_first_inputs_, at::kLong);
 
     set("global_in.weight", split_inputs(rows("global_in.weight", g[1]), 1, identity_in, gen_));
     set("global_in.bias", rows("global_in.bias", g[1]));
@@ -79,11 +80,11 @@ class Widener {
       if (decoder) {
         conv(name + ".conv.weight", mid[i], in);
         conv(name + ".conv2.weight", x[i], mid[i]);
-      } else if (i == 0 && adds_coordinates_) {
+      } else if (i == 0 && wide_first_inputs_ > narrow_first_inputs_) {
         // The coordinate channels the narrow network did not have start with zero weights.
         const at::Tensor w = split_inputs(rows(name + ".conv.weight", x[i]), 1, in, gen_);
         auto shape = w.sizes().vec();
-        shape[1] = 2;
+        shape[1] = wide_first_inputs_ - narrow_first_inputs_;
         set(name + ".conv.weight", at::cat({w, at::zeros(shape, w.options())}, 1));
       } else {
         conv(name + ".conv.weight", x[i], in);
@@ -141,7 +142,7 @@ class Widener {
   torch::OrderedDict<std::string, at::Tensor> narrow_, wide_;
   at::Generator gen_;
   int depth_;
-  bool adds_coordinates_;
+  int64_t narrow_first_inputs_, wide_first_inputs_;
   std::vector<int64_t> c_, C_;
   std::set<std::string> written_;
 };

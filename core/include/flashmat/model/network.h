@@ -57,6 +57,8 @@ struct NetworkConfig {
   int64_t encoder_channels(int level) const;
   // Inputs must have height and width divisible by this (2^depth).
   int64_t stride() const { return int64_t{1} << depth; }
+  // Channels the first layer reads: the photo's, then the two coordinates when asked for.
+  int64_t first_layer_inputs() const { return in_channels + (coordinates ? 2 : 0); }
   // Throws Error(kInvalidArgument) for out-of-range fields.
   void validate() const;
 };
