@@ -43,6 +43,8 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --attribution       also attribution.md: the network's errors with each of its maps replaced
                       by the truth in turn (eval.h error_attribution)
   --refine            also the network refined against each photo (refine.h; experimental)
+  --slope-gains G,..  also the network with its normals' slopes times each gain G in (0, 10]
+                      (eval.h slope_gain_method): how far its normals are from their best height
   --finetune N        also the network fine-tuned for N steps on each photo (photo_finetune.h;
                       experimental), with --finetune-lr X (default 2e-5) and
                       --finetune-prior W (the maps' pull to the network's, default 1)
@@ -64,6 +66,7 @@ struct Args {
        attribution = false;
   double fov = 0, finetune_lr = 2e-5, finetune_prior = 1.0;
   int finetune_steps = 0;
+  std::vector<double> slope_gains;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2, symmetries = kDefaultSymmetries;
   uint64_t seed = 0;  // 0: the suite's own
@@ -73,7 +76,7 @@ struct Args {
 const args::ArgSpec kSpec{
     {"--model", "--dataset", "--samples", "--suite", "--seed", "--resolution", "--mean-samples",
      "--batch", "--threads", "--symmetries", "--rows", "--out", "--photos", "--fov", "--finetune",
-     "--finetune-lr", "--finetune-prior"},
+     "--finetune-lr", "--finetune-prior", "--slope-gains"},
     {"--no-model", "--bf16", "--attribution", "--refine", "--sheet-model-only", "--linear"},
     {},
     false};
@@ -101,6 +104,8 @@ Args parse(int argc, char** argv) {
     a.photos = p.value("--photos");
     a.fov = p.number("--fov", a.fov, kMinFovDegrees, kMaxFovDegrees);
     a.linear = p.flag("--linear");
+    for (const auto& g : cli::comma_list(p.value("--slope-gains")))
+      a.slope_gains.push_back(args::parse_number("--slope-gains", g, 1e-3, kMaxSlopeGain));
     a.finetune_steps = p.number("--finetune", a.finetune_steps, 0, 1000);
     a.finetune_lr = p.number("--finetune-lr", a.finetune_lr, 1e-9, 1.0);
     a.finetune_prior = p.number("--finetune-prior", a.finetune_prior, 0.0, 1e6);
@@ -170,6 +175,11 @@ std::vector<std::pair<std::string, MapPredictor>> methods_for(const Args& a,
                            refined_method(network_method(net, a.bf16, a.symmetries), {}));
     }
     if (a.finetune_steps > 0) methods.emplace_back("fine-tuned", finetuned_method(net, a));
+    for (double gain : a.slope_gains) {
+      std::ostringstream name;
+      name << "network, slopes x" << gain;
+      methods.emplace_back(name.str(), slope_gain_method(methods[0].second, gain));
+    }
   }
   methods.emplace_back("naive", naive_baseline());
   // The training distribution's mean, from its own fixed seed (not the test seed).

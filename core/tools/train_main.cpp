@@ -40,6 +40,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --loss paper|mixed|relit   rendering loss; + 0.1 map L1; or mixed + 1.0 normal L1 + linear
                          relighting from the capture camera (default paper)
   --normal-weight X      extra L1 weight on the unit normals (default: the loss's own, 0; relit 1)
+  --diffuse-weight X     extra L1 weight on log(diffuse + 0.01) (default 0)
+  --specular-weight X    extra L1 weight on log(specular + 0.01) (default 0)
   --bf16                 CPU bf16 autocast for the network
   --device cpu|cuda      (default cpu)
   --threads T            intra-op threads (default: torch's choice)
@@ -65,7 +67,7 @@ extern "C" void on_signal(int sig) {
 const args::ArgSpec kSpec{
     {"--out", "--dataset", "--classes", "--width", "--depth", "--resolution", "--steps",
      "--max-minutes", "--batch", "--lr", "--lr-final", "--lr-decay-steps", "--init", "--beta1",
-     "--loss", "--normal-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
+     "--loss", "--normal-weight", "--diffuse-weight", "--specular-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
      "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
     {"--bf16", "--no-resume", "--coordinates"},
     {},
@@ -93,7 +95,9 @@ TrainOptions parse(int argc, char** argv) {
     o.init_weights = a.value("--init", o.init_weights);
     o.beta1 = a.number("--beta1", o.beta1, 0.0, 0.9999);
     if (a.has("--loss")) o.loss = parse_train_loss(a.value("--loss"));
-    o.normal_weight = a.number("--normal-weight", o.normal_weight, 0.0, 100.0);
+    o.normal_weight = a.number("--normal-weight", o.normal_weight, 0.0, o.kMaxTermWeight);
+    o.diffuse_weight = a.number("--diffuse-weight", o.diffuse_weight, 0.0, o.kMaxTermWeight);
+    o.specular_weight = a.number("--specular-weight", o.specular_weight, 0.0, o.kMaxTermWeight);
     o.bf16 = a.flag("--bf16");
     o.device = a.value("--device", o.device);
     o.threads = a.number("--threads", o.threads, 1, 256);

@@ -1,4 +1,5 @@
 // Evaluation: metrics against known answers, baselines, reports, the contact sheet.
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -45,6 +46,26 @@ TEST(Evaluate, NaiveBaselineUsesTheInputAsDiffuse) {
   EXPECT_NEAR(m.diffuse, 0.0, 1e-6);
   EXPECT_NEAR(m.roughness, 0.0, 1e-6);
   EXPECT_NEAR(m.normal, 0.0, 1e-6);
+}
+
+TEST(Evaluate, SlopeGainScalesTheTiltAndLeavesTheOtherMaps) {
+  // A normal tilted to slope 0.25 (about 14 degrees) along x.
+  const auto tilted = [](const at::Tensor& p) {
+    Svbrdf maps = constant_svbrdf(p.size(0), 4, 4, 0.3, 0.5, 0.04);
+    const double z = 1.0 / std::sqrt(1.0 + 0.0625);
+    maps.normal = torch::tensor({0.25 * z, 0.0, z}, torch::kFloat).view({1, 3, 1, 1}).expand(
+        {p.size(0), 3, 4, 4});
+    return maps;
+  };
+  const at::Tensor photos = torch::full({2, 3, 4, 4}, 0.3);
+  const Svbrdf twice = slope_gain_method(tilted, 2.0)(photos);
+  const at::Tensor n = twice.normal;
+  EXPECT_NEAR((n.select(1, 0) / n.select(1, 2)).mean().item<double>(), 0.5, 1e-5);
+  EXPECT_NEAR((n.norm(2, 1) - 1).abs().max().item<double>(), 0.0, 1e-5);
+  EXPECT_NEAR(n.select(1, 1).abs().max().item<double>(), 0.0, 1e-7);
+  EXPECT_TRUE(twice.diffuse.equal(tilted(photos).diffuse));
+  EXPECT_THROW(slope_gain_method(tilted, 0.0), Error);
+  EXPECT_THROW(slope_gain_method(tilted, kMaxSlopeGain * 2), Error);
 }
 
 TEST(Evaluate, ProceduralSetIsFixedBySeedAndBaselinesRun) {

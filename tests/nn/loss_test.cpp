@@ -184,6 +184,28 @@ TEST(CaptureViewLoss, NormalAndViewTermsAddToTheLossAndReachTheMaps) {
   EXPECT_GT(bright.diffuse.grad().abs().sum().item<double>(), 0.0);
 }
 
+TEST(MapTerms, DiffuseAndSpecularWeightsAddTheirLogL1AndReachTheirMap) {
+  const Svbrdf target = constant_svbrdf(2, 8, 8, 0.5, 0.4, 0.04);
+  Svbrdf metal = constant_svbrdf(2, 8, 8, 0.5, 0.4, 0.04);
+  metal.specular = at::full({2, 3, 8, 8}, 0.3f).requires_grad_(true);
+  metal.diffuse = at::full({2, 3, 8, 8}, 0.1f).requires_grad_(true);
+  RenderingLossOptions plain;
+  plain.diffuse_configs = 1;
+  plain.specular_configs = 0;
+  RenderingLossOptions weighted = plain;
+  weighted.specular_weight = 2.0;
+  weighted.diffuse_weight = 0.5;
+  auto g1 = make_cpu_generator(3), g2 = make_cpu_generator(3);
+  // The same scenes (the terms draw nothing), so the difference is the terms themselves.
+  const at::Tensor terms =
+      training_loss(metal, target, weighted, g1) - training_loss(metal, target, plain, g2);
+  const double specular_term = std::log(0.31 / 0.05), diffuse_term = std::log(0.51 / 0.11);
+  EXPECT_NEAR(terms.item<double>(), 2.0 * specular_term + 0.5 * diffuse_term, 1e-4);
+  terms.backward();
+  EXPECT_GT(metal.specular.grad().min().item<double>(), 0.0);  // pulled down, towards 0.04
+  EXPECT_LT(metal.diffuse.grad().max().item<double>(), 0.0);   // pulled up, towards 0.5
+}
+
 TEST(RenderingLoss, RefusesEmptyConfigurations) {
   auto gen = make_cpu_generator(5);
   RenderingLossOptions none;

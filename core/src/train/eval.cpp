@@ -311,6 +311,20 @@ MapPredictor refined_method(MapPredictor method, const RefineOptions& options) {
   };
 }
 
+MapPredictor slope_gain_method(MapPredictor method, double gain) {
+  if (!(gain > 0 && gain <= kMaxSlopeGain)) {
+    throw Error(ErrorCode::kInvalidArgument,
+                "slope gain must be in (0, " + std::to_string(int(kMaxSlopeGain)) + "]");
+  }
+  return [method = std::move(method), gain](const at::Tensor& photos) {
+    Svbrdf maps = method(photos);
+    const at::Tensor nz = maps.normal.narrow(1, 2, 1).clamp_min(1e-6);
+    const at::Tensor tilted = at::cat({maps.normal.narrow(1, 0, 2) * gain, nz}, 1);
+    maps.normal = tilted / tilted.norm(2, 1, true);
+    return maps;
+  };
+}
+
 std::string metrics_json(const std::vector<std::pair<std::string, EvalMetrics>>& results,
                          const std::string& set_description) {
   nlohmann::json methods = nlohmann::json::object();

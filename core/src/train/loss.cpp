@@ -109,6 +109,14 @@ at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
   if (options.normal_weight > 0) {
     loss = loss + options.normal_weight * (prediction.normal - target.normal).abs().mean();
   }
+  if (options.diffuse_weight > 0) {
+    loss = loss + options.diffuse_weight *
+                      (log_radiance(prediction.diffuse) - log_radiance(target.diffuse)).abs().mean();
+  }
+  if (options.specular_weight > 0) {
+    loss = loss + options.specular_weight * (log_radiance(prediction.specular) -
+                                             log_radiance(target.specular)).abs().mean();
+  }
   if (options.capture_view_configs > 0 && options.capture_view_weight > 0) {
     const auto views =
         sample_capture_view_scenes(prediction.batch(), options.capture_view_configs, gen, tensor);

@@ -132,7 +132,11 @@ void TrainOptions::validate() const {
   require(beta1 >= 0 && beta1 < 1, "beta1 must be in [0, 1)");
   require(steps >= 1, "steps must be >= 1");
   require(max_minutes >= 0, "max minutes must be >= 0");
-  require(normal_weight <= 100, "normal weight must be at most 100 (negative: the loss's own)");
+  require(normal_weight <= kMaxTermWeight,
+          "normal weight must be at most 100 (negative: the loss's own)");
+  require(diffuse_weight >= 0 && diffuse_weight <= kMaxTermWeight &&
+              specular_weight >= 0 && specular_weight <= kMaxTermWeight,
+          "diffuse and specular weights must be in [0, 100]");
   require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
   require(decay_steps >= 0, "decay steps must be >= 0");
   require(device == "cpu" || device.rfind("cuda", 0) == 0, "device must be cpu or cuda");
@@ -157,6 +161,8 @@ RenderingLossOptions loss_options_for(const TrainOptions& options) {
     o.capture_view_weight = 1.0;
   }
   if (options.normal_weight >= 0) o.normal_weight = options.normal_weight;
+  o.diffuse_weight = options.diffuse_weight;
+  o.specular_weight = options.specular_weight;
   return o;
 }
 

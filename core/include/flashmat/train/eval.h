@@ -140,6 +140,12 @@ MapPredictor network_method(UNet net, bool bf16 = false, int symmetries = kDefau
 MapPredictor upsampled_method(MapPredictor method, bool guided);
 // `method`'s maps refined against each photo (refine.h; experimental).
 MapPredictor refined_method(MapPredictor method, const RefineOptions& options);
+// `method`'s normals with their slopes (nx/nz, ny/nz) multiplied by `gain` (> 0) and
+// renormalised: how far a method's normals are from their error-optimal height (a model
+// that answers uncertain tilts with smaller ones scores better at some gain above 1).
+// Throws kInvalidArgument for a gain outside (0, kMaxSlopeGain].
+constexpr double kMaxSlopeGain = 10.0;
+MapPredictor slope_gain_method(MapPredictor method, double gain);
 
 // Results as JSON {"set": ..., "samples": N, "methods": {name: {metric: value}}} and as a
 // markdown table (one row per method, the paper's columns).

@@ -42,6 +42,12 @@ struct RenderingLossOptions {
   // Extra L1 on the normal map alone: flat is a strong guess on gentle relief, and the
   // rendering loss alone lets normals absorb shading noise.
   double normal_weight = 0.0;
+  // Extra L1 on log(diffuse + 0.01) and log(specular + 0.01), the map term's own measure: on
+  // a glossy dielectric the rendering loss cannot tell a grey 0.04 specular over an even
+  // diffuse from a brighter, tinted one over a darkened centre (both fit the flash view), so
+  // only the maps themselves pull the answer to the dielectric most materials are.
+  double diffuse_weight = 0.0;
+  double specular_weight = 0.0;
   // Relighting from the capture camera, compared in linear clamped radiance (what a viewer
   // sees; the log loss above is blind to errors in bright highlights). 0 configs: none.
   int capture_view_configs = 0;
@@ -73,7 +79,7 @@ at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
 at::Tensor map_l1_loss(const Svbrdf& prediction, const Svbrdf& target);
 
 // The training loss: rendering term under fresh scenes + map_weight * map term, plus the
-// optional normal and capture-view terms.
+// optional normal, diffuse, specular and capture-view terms.
 at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
                          const RenderingLossOptions& options, at::Generator& gen);
 

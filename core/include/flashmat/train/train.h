@@ -69,6 +69,10 @@ struct TrainOptions {
   // Extra L1 on the unit normals (RenderingLossOptions::normal_weight); < 0 keeps the loss's
   // own (0, or 1.0 for kRelit).
   double normal_weight = -1;
+  // Extra L1 on the log diffuse and log specular maps (RenderingLossOptions); 0 = none.
+  double diffuse_weight = 0;
+  double specular_weight = 0;
+  static constexpr double kMaxTermWeight = 100;  // the range of the three extra weights
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
   int threads = 0;             // intra-op threads; 0 = leave torch's default
