@@ -639,7 +639,9 @@ components:
         renders: {type: integer, description: 'Hypotheses rendered; 0 when the network''s read was not questioned.'}
         questioned: {type: boolean, description: 'The network''s read looked like its glossy-dielectric failure.'}
         dielectric: {type: boolean, description: 'A uniform dielectric finish replaced the network''s specular and roughness.'}
-        finish_roughness: {type: number, description: 'That finish''s roughness, when it did.'}
+        finish_roughness: {type: number, description: 'When questioned: the roughness of the best dielectric finish tried, kept or not.'}
+        network_score: {type: number, description: "When questioned: how uneven the diffuse the network's explanation implies is around the highlight (lower is flatter; the flatter explanation is kept)."}
+        dielectric_score: {type: number, description: "When questioned: the same for the best dielectric finish."}
         exposure:
           type: array
           items: {type: number}

@@ -362,6 +362,9 @@ function refinementText(r) {
   if (r.dielectric && r.finish_roughness !== undefined)
     return 'Refined against the photo: re-read as a dielectric finish, roughness ' +
       r.finish_roughness.toFixed(2) + ' (' + r.renders + ' renders).';
+  if (r.questioned && r.finish_roughness !== undefined)
+    return 'Refined against the photo: the network\'s maps fit it better than the best dielectric finish (roughness ' +
+      r.finish_roughness.toFixed(2) + ') and were kept (' + r.renders + ' renders).';
   if (r.questioned)
     return 'Refined against the photo: the network\'s maps fit it better than a dielectric finish and were kept (' +
       r.renders + ' renders).';

@@ -34,7 +34,11 @@ proto::RefinementReport summarize(const RefineReport& report, int budget) {
   r.renders = report.renders;
   r.questioned = report.renders > 0;
   r.dielectric = report.dielectric;
-  if (report.dielectric) r.finish_roughness = report.finish_roughness;
+  if (r.questioned) {
+    r.finish_roughness = report.finish_roughness;
+    r.network_score = report.network_score;
+    r.dielectric_score = report.dielectric_score;
+  }
   r.exposure = report.exposure;
   r.photo_error_before = report.photo_error_before;
   r.photo_error_after = report.photo_error_after;

@@ -114,8 +114,13 @@ proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution) {
 std::string refinement_text(const proto::RefinementReport& r) {
   std::ostringstream s;
   s << "refined: ";
+  s << std::fixed << std::setprecision(2);
   if (r.dielectric && r.finish_roughness)
-    s << "dielectric, roughness " << std::fixed << std::setprecision(2) << *r.finish_roughness;
+    s << "dielectric, roughness " << *r.finish_roughness;
+  else if (r.questioned && r.finish_roughness && r.network_score && r.dielectric_score)
+    s << "kept the network's maps (a dielectric finish of roughness " << *r.finish_roughness
+      << " implies a less even diffuse: " << std::setprecision(3) << *r.dielectric_score
+      << " against " << *r.network_score << ")";
   else
     s << "kept the network's maps";
   return s.str();

@@ -86,6 +86,8 @@ struct Fields<RefinementReport> {
     f("questioned", v.questioned);
     f("dielectric", v.dielectric);
     f("finish_roughness", v.finish_roughness);
+    f("network_score", v.network_score);
+    f("dielectric_score", v.dielectric_score);
     f("exposure", v.exposure);
     f("photo_error_before", v.photo_error_before);
     f("photo_error_after", v.photo_error_after);

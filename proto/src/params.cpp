@@ -104,6 +104,7 @@ bool CaptureParams::operator==(const CaptureParams& o) const {
 bool RefinementReport::operator==(const RefinementReport& o) const {
   return budget == o.budget && renders == o.renders && questioned == o.questioned &&
          dielectric == o.dielectric && finish_roughness == o.finish_roughness &&
+         network_score == o.network_score && dielectric_score == o.dielectric_score &&
          exposure == o.exposure && photo_error_before == o.photo_error_before &&
          photo_error_after == o.photo_error_after && clipped_share == o.clipped_share &&
          network_specular == o.network_specular && network_hole == o.network_hole &&

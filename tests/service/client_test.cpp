@@ -487,6 +487,21 @@ TEST(Cli, OfflineAndServerCapturesAgree) {
   EXPECT_NE(bad.err.find("'refine'"), std::string::npos) << bad.err;
 }
 
+TEST(Cli, RefinementTextSaysWhatWasKeptAndWhy) {
+  proto::RefinementReport r;
+  EXPECT_EQ(flashmat::client::refinement_text(r), "refined: kept the network's maps");
+  r.questioned = true;
+  r.renders = 28;
+  r.finish_roughness = 0.36;
+  r.network_score = 0.252;
+  r.dielectric_score = 0.317;
+  EXPECT_EQ(flashmat::client::refinement_text(r),
+            "refined: kept the network's maps (a dielectric finish of roughness 0.36 implies a "
+            "less even diffuse: 0.317 against 0.252)");
+  r.dielectric = true;
+  EXPECT_EQ(flashmat::client::refinement_text(r), "refined: dielectric, roughness 0.36");
+}
+
 TEST(Cli, OfflineCaptureWritesTheSameFiles) {
   TempDir dir;
   write_file(dir / "tile.jpg", jpeg_photo(50));

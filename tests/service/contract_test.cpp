@@ -246,17 +246,24 @@ TEST(Contract, RefineIsAnOptInRenderBudget) {
       EXPECT_NE(std::string(e.what()).find("'refine'"), std::string::npos) << e.what();
     }
   }
-  // The report survives JSON both ways, its roughness only when a dielectric was kept.
+  // The report survives JSON both ways; the hypothesis fields only when it was questioned.
   proto::RefinementReport report;
-  report.budget = report.renders = 28;
-  report.questioned = true;
+  report.budget = 28;
   report.exposure = {0.5, 1, 2};
   json j = report;
   EXPECT_FALSE(j.contains("finish_roughness"));
+  EXPECT_FALSE(j.contains("network_score"));
   EXPECT_EQ(j["exposure"], json::array({0.5, 1, 2}));
   EXPECT_EQ(j.get<proto::RefinementReport>(), report);
-  report.dielectric = true;
+  report.renders = 28;
+  report.questioned = true;
   report.finish_roughness = 0.25;
+  report.network_score = 0.125;
+  report.dielectric_score = 0.5;
+  j = report;
+  EXPECT_EQ(j["dielectric_score"], 0.5);
+  EXPECT_EQ(j.get<proto::RefinementReport>(), report);
+  report.dielectric = true;
   EXPECT_EQ(json(report).get<proto::RefinementReport>(), report);
   proto::CaptureResource c;
   EXPECT_FALSE(json(c).contains("refinement"));

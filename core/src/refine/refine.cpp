@@ -286,7 +286,7 @@ Svbrdf refine_one(const Svbrdf& net, const at::Tensor& photo, const RefineOption
   Hypothesis dielectric = best_finish(finish, o, report.renders);
   const bool use_dielectric = dielectric.score < network.score;
   report.dielectric = use_dielectric;
-  report.finish_roughness = use_dielectric ? dielectric.finish_roughness : 0.0;
+  report.finish_roughness = dielectric.finish_roughness;
   report.network_score = network.score;
   report.dielectric_score = dielectric.score;
   const Hypothesis& chosen = use_dielectric ? dielectric : network;

@@ -32,7 +32,7 @@ struct RefineReport {
   double network_specular = 0;              // the network's mean specular luminance
   double network_hole = 1;                  // the network's diffuse centre over ring
   bool dielectric = false;                  // the dielectric hypothesis replaced the network's
-  double finish_roughness = 0;              // its roughness
+  double finish_roughness = 0;              // the best dielectric's roughness (0 untried)
   int renders = 0;  // dielectric hypotheses rendered (0: the network's read was not questioned)
   double network_score = 0, dielectric_score = 0;  // stationarity (lower: flatter; 0 untried)
   double photo_error_before = 0;  // log-space L1 to the photo on unmasked pixels, network maps

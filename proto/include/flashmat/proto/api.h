@@ -93,7 +93,11 @@ struct RefinementReport {
   int renders = 0;   // hypotheses it rendered (0: the network's read was not questioned)
   bool questioned = false;  // the network's read looked like its glossy-dielectric failure
   bool dielectric = false;  // a uniform dielectric finish replaced the network's lobe
-  std::optional<double> finish_roughness;     // that finish's roughness, when it did
+  // When questioned: the best dielectric finish's roughness, kept or not, and how uneven the
+  // diffuse each explanation implies is around the highlight (lower: flatter; the flatter one
+  // is kept).
+  std::optional<double> finish_roughness;
+  std::optional<double> network_score, dielectric_score;
   std::array<double, 3> exposure{1, 1, 1};    // photo over the kept maps' render, per channel
   double photo_error_before = 0;  // log-space L1 to the photo, unclipped pixels, network maps
   double photo_error_after = 0;   // the same for the stored maps
