@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in seven parts (a rerun trains every part on generator version 5,
-# the only one this tree has; the shipped parts 4-6 saw version 4, part 7 version 5):
+# seeds in models/README.md, in seven parts, each on the generator version it was trained on
+# (flashmat-train --generator-version; synth.h SynthConfig::for_version). Versions 4 and 5 are
+# settings of the code that drew them, so parts 4-7 should repeat the shipped runs' batches
+# (not checked batch for batch against the old builds); versions 2 and 3 draw the same
+# distributions, not the same batches (their code drew fewer random numbers); version 1 is
+# gone, so part 1 trains on version 2:
 #
 # 1. Schedule D (sessions 5-6), from scratch: one run with the mixed loss (rendering + 0.1 map
 #    L1) and one cosine learning-rate decay from 2e-4 to 1e-5 planned over DECAY_STEPS steps;
@@ -9,7 +13,7 @@
 #    resumed at the larger size) up to TOTAL_STEPS. Then a fine-tune from its weights
 #    (RUN_DIR/finetune): fresh optimiser, new data seed, 256x256, cosine decay from 1.7e-5 to
 #    1e-6 planned over 2,000 steps, FINETUNE_STEPS steps. The shipped D saw generator version 1
-#    (flashmat-synth/1), which this tree no longer has: rerun here, part 1 trains on version 2.
+#    (flashmat-synth/1), which this tree no longer has: part 1 trains on version 2.
 # 2. Schedule E (session 7), on generator version 2 (realistic relief, glossy finishes,
 #    metering, highlight roll-off): E1 from part 1's result (or from INIT, e.g. the shipped D
 #    weights kept elsewhere), mixed loss + 1.0 normal L1, 1e-4 -> 2e-5 planned over 1,500
@@ -63,14 +67,14 @@ G_STEPS=${G_STEPS:-3186}
 cmake --build "$build" --target flashmat-train > /dev/null
 init=${INIT:-}
 if [ -z "$init" ]; then
-common=(--width 0.25 --depth 7 --loss mixed --lr 2e-4 --lr-final 1e-5
+common=(--generator-version 2 --width 0.25 --depth 7 --loss mixed --lr 2e-4 --lr-final 1e-5
         --lr-decay-steps "$DECAY_STEPS" --bf16 --threads "$threads" --seed 1 --log-every 50
         --eval-every 500 --eval-samples 32 --out "$run")
 "$build/core/flashmat-train" "${common[@]}" --resolution 128 --steps "$STAGE1_STEPS" \
   --max-minutes "$STAGE1_MINUTES"
 "$build/core/flashmat-train" "${common[@]}" --resolution 256 --steps "$TOTAL_STEPS" \
   --max-minutes "$TOTAL_MINUTES"
-"$build/core/flashmat-train" --width 0.25 --depth 7 --loss mixed --lr 1.7e-5 --lr-final 1e-6 \
+"$build/core/flashmat-train" --generator-version 2 --width 0.25 --depth 7 --loss mixed --lr 1.7e-5 --lr-final 1e-6 \
   --lr-decay-steps 2000 --bf16 --threads "$threads" --seed 2 --log-every 50 --eval-every 500 \
   --eval-samples 32 --init "$run/model.safetensors" --resolution 256 \
   --steps "$FINETUNE_STEPS" --max-minutes "$FINETUNE_MINUTES" --out "$run/finetune"
@@ -79,28 +83,27 @@ fi
 
 e_common=(--width 0.25 --depth 7 --loss mixed --normal-weight 1.0 --bf16 --log-every 50
           --eval-samples 32 --resolution 256)
-"$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 2e-5 --lr-decay-steps 1500 \
+late=(--width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 --log-every 50
+      --eval-samples 32 --resolution 256)
+"$build/core/flashmat-train" "${e_common[@]}" --generator-version 2 --lr 1e-4 --lr-final 2e-5 --lr-decay-steps 1500 \
   --threads 1 --seed 3 --eval-every 500 --init "$init" --steps "$E1_STEPS" --max-minutes 40 \
   --out "$run/e1"
-"$build/core/flashmat-train" "${e_common[@]}" --lr 1e-4 --lr-final 1e-6 --lr-decay-steps "$E2_STEPS" \
+"$build/core/flashmat-train" "${e_common[@]}" --generator-version 2 --lr 1e-4 --lr-final 1e-6 --lr-decay-steps "$E2_STEPS" \
   --threads "$threads" --seed 4 --eval-every 1000 --init "$run/e1/model.safetensors" \
   --steps "$E2_STEPS" --max-minutes 100 --out "$run/e2"
-"$build/core/flashmat-train" "${e_common[@]}" --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 6000 \
+"$build/core/flashmat-train" "${e_common[@]}" --generator-version 3 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 6000 \
   --threads "$threads" --seed 5 --eval-every 1000 --init "$run/e2/model.safetensors" \
   --steps "$F_STEPS" --max-minutes 160 --out "$run/f"
-"$build/core/flashmat-train" "${e_common[@]}" --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 4000 \
+"$build/core/flashmat-train" "${e_common[@]}" --generator-version 4 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 4000 \
   --threads "$threads" --seed 6 --eval-every 1000 --init "$run/f/model.safetensors" \
   --steps "$G_STEPS" --max-minutes 240 --out "$run/g"
-"$build/core/flashmat-train" --width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 \
-  --log-every 50 --eval-samples 32 --resolution 256 --lr 5e-5 --lr-final 1e-6 \
+"$build/core/flashmat-train" "${late[@]}" --generator-version 4 --lr 5e-5 --lr-final 1e-6 \
   --lr-decay-steps 4000 --threads "$threads" --seed 7 --eval-every 1000 \
   --init "$run/g/model.safetensors" --steps 4000 --max-minutes 330 --out "$run/h"
-"$build/core/flashmat-train" --width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 \
-  --log-every 50 --eval-samples 32 --resolution 256 --lr 5e-5 --lr-final 1e-6 \
+"$build/core/flashmat-train" "${late[@]}" --generator-version 4 --lr 5e-5 --lr-final 1e-6 \
   --lr-decay-steps 4500 --threads 1 --seed 9 --eval-every 1000 \
   --init "$run/h/model.safetensors" --steps 4500 --max-minutes 330 --out "$run/j"
-"$build/core/flashmat-train" --width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 \
-  --log-every 50 --eval-samples 32 --resolution 256 --lr 5e-5 --lr-final 1e-6 \
+"$build/core/flashmat-train" "${late[@]}" --generator-version 5 --lr 5e-5 --lr-final 1e-6 \
   --lr-decay-steps 2000 --threads "$threads" --seed 10 --eval-every 500 \
   --init "$run/j/model.safetensors" --steps 2000 --max-minutes 200 --out "$run/k"
 echo "== trained: $run/k/model.safetensors" \

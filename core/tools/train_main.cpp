@@ -22,6 +22,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
                          (default runs/train); an existing checkpoint there is resumed
   --dataset DIR          train on a paper-format dataset folder (default: procedural data)
   --classes a,b,...      procedural classes (default all nine)
+  --generator-version N  procedural data as generator version N drew it, 2-5 (default 5;
+                         synth.h SynthConfig::for_version), to rerun a stage on its data
   --width W              channel multiplier, 1.0 = the paper's 64 base filters (default 1.0)
   --depth D              encoder levels, 2-8 (default 8)
   --coordinates          give the first layer each pixel's position (network.h); weights
@@ -65,7 +67,7 @@ extern "C" void on_signal(int sig) {
 }
 
 const args::ArgSpec kSpec{
-    {"--out", "--dataset", "--classes", "--width", "--depth", "--resolution", "--steps",
+    {"--out", "--dataset", "--classes", "--generator-version", "--width", "--depth", "--resolution", "--steps",
      "--max-minutes", "--batch", "--lr", "--lr-final", "--lr-decay-steps", "--init", "--beta1",
      "--loss", "--normal-weight", "--diffuse-weight", "--specular-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
      "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
@@ -81,6 +83,8 @@ TrainOptions parse(int argc, char** argv) {
     o.description = command.str();
     o.output_dir = a.value("--out", o.output_dir);
     o.dataset_dir = a.value("--dataset", o.dataset_dir);
+    o.synth = SynthConfig::for_version(a.number("--generator-version", kGeneratorVersion,
+                                                 kOldestGeneratorVersion, kGeneratorVersion));
     o.synth.classes = cli::comma_list(a.value("--classes"));
     o.network.width = a.number("--width", o.network.width, 0.01, 4.0);
     o.network.depth = a.number("--depth", o.network.depth, 2, 8);

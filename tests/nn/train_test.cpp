@@ -73,6 +73,15 @@ TEST_F(TrainTest, WritesCheckpointLogPlotAndWeights) {
   EXPECT_EQ(cv::imread((run / "loss.png").string()).cols, 760);
 }
 
+TEST_F(TrainTest, RecordsTheGeneratorVersionItTrainedOn) {
+  TrainOptions o = tiny("v3", 1);
+  o.synth = SynthConfig::for_version(3);
+  train(o, log_);
+  ModelInfo info;
+  load_model((dir_ / "v3" / "model.safetensors").string(), &info);
+  EXPECT_EQ(info.generator_version, "flashmat-synth/3");
+}
+
 TEST_F(TrainTest, ResumeReproducesAnUninterruptedRun) {
   train(tiny("straight", 4), log_);
   train(tiny("split", 2), log_);

@@ -290,6 +290,51 @@ TEST_F(SynthTest, GlossyFinishesAreLowRoughnessDielectricsAndSkipMetalsAndFabric
   }
 }
 
+TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
+  // The current version is the default settings, batch for batch.
+  SynthConfig now = SynthConfig::for_version(kGeneratorVersion), plain = small_config();
+  now.size = plain.size;
+  at::Generator a = make_cpu_generator(5), b = make_cpu_generator(5);
+  SynthesisBatch x = Synthesizer(now).next(4, a), y = Synthesizer(plain).next(4, b);
+  EXPECT_TRUE(at::equal(x.photo, y.photo));
+  EXPECT_TRUE(at::equal(x.maps.diffuse, y.maps.diffuse));
+  // Version 4's near-black finishes start at 0.01, version 5's at 0.003 (the same draws).
+  at::Tensor levels[2];
+  for (int v : {4, 5}) {
+    SynthConfig c = SynthConfig::for_version(v);
+    c.size = 32;
+    c.classes = {"paint"};
+    c.mix_probability = 0;
+    c.gloss_probability = c.gloss_dark_share = c.gloss_black_share = 1;
+    at::Generator g = make_cpu_generator(8);
+    levels[v - 4] = Synthesizer(c).next(16, g).maps.diffuse.mean({1, 2, 3});
+  }
+  EXPECT_GT(levels[0].min().item<double>(), 0.01 - 1e-3);
+  EXPECT_LT(levels[1].min().item<double>(), 0.008);
+  EXPECT_TRUE((levels[1] <= levels[0] + 1e-6).all().item<bool>());
+  // Version 4 meters at most 2 stops, and versions 2-3 have no near-black finishes; version 2
+  // neither sharpens nor compresses, balances white less and streaks wood less.
+  const SynthConfig v4 = SynthConfig::for_version(4), v3 = SynthConfig::for_version(3),
+                    v2 = SynthConfig::for_version(2);
+  EXPECT_EQ(v4.camera.max_metering_gain, 4.0);
+  EXPECT_EQ(v4.camera.auto_exposure, 0.5);
+  EXPECT_EQ(v3.gloss_black_share, 0.0);
+  EXPECT_EQ(v2.camera.sharpen_probability + v2.camera.jpeg_probability, 0.0);
+  EXPECT_EQ(v2.camera.white_balance, 0.05);
+  EXPECT_EQ(v2.class_overrides.at("wood").at("grain").hi, 1.0);
+  EXPECT_EQ(v2.version, 2);
+  EXPECT_NO_THROW(Synthesizer{v2});
+  // Versions this code cannot draw, and overrides its generators refuse.
+  EXPECT_THROW(SynthConfig::for_version(1), Error);
+  EXPECT_THROW(SynthConfig::for_version(kGeneratorVersion + 1), Error);
+  SynthConfig bad = small_config();
+  bad.class_overrides["wood"]["sheen"] = {0, 1};
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+  bad = small_config();
+  bad.version = 1;
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+}
+
 TEST_F(SynthTest, DihedralTransformsCommuteWithFlashRendering) {
   at::Generator gen = make_cpu_generator(4);
   Svbrdf maps = make_material_generator("tiles")->generate(1, 32, 32, gen);

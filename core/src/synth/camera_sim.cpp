@@ -66,7 +66,6 @@ const at::Tensor& quantised_table() {
   return table;
 }
 
-constexpr double kMaxMeteringGain = 8.0;  // 3 stops either way (version 5; 4 before)
 
 // What metering aims at: the mean photo of a mid-grey (0.18) matte plane under the flash.
 double metering_reference() {
@@ -112,7 +111,7 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
   // bounded as a phone's exposure range is.
   at::Tensor mean = x.mean({1, 2, 3}).to(at::kCPU, at::kFloat).clamp_min(1e-4);
   at::Tensor metered = at::pow(metering_reference() / mean, metering)
-                           .clamp(1.0 / kMaxMeteringGain, kMaxMeteringGain);
+                           .clamp(1.0 / fx.max_metering_gain, fx.max_metering_gain);
   // White balance keeps the mean log gain at zero so it does not act as exposure.
   at::Tensor gains = at::exp(log_wb - log_wb.mean(1, true)) * (exposure * metered).view({B, 1});
   x = x * gains.view({B, 3, 1, 1}).to(options);

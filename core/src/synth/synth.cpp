@@ -63,6 +63,8 @@ Svbrdf generate_grouped(const std::vector<int>& classes,
 
 }  // namespace
 
+constexpr double kGlossBlackMeanMax = 0.05;  // near-black finishes' mean diffuse, upper bound
+
 void SynthConfig::validate() const {
   require(size >= 16 && size <= 4096, "size must be in [16, 4096]");
   for (const auto& name : classes) {
@@ -84,6 +86,18 @@ void SynthConfig::validate() const {
   require(gloss_probability >= 0 && gloss_probability <= 1, "gloss_probability not in [0, 1]");
   require(gloss_dark_share >= 0 && gloss_dark_share <= 1, "gloss_dark_share not in [0, 1]");
   require(gloss_black_share >= 0 && gloss_black_share <= 1, "gloss_black_share not in [0, 1]");
+  require(gloss_black_mean_min > 0 && gloss_black_mean_min <= kGlossBlackMeanMax,
+          "gloss_black_mean_min not in (0, 0.05]");
+  for (const auto& [name, overrides] : class_overrides) {
+    try {
+      make_material_generator(name, overrides);
+    } catch (const Error& e) {
+      require(false, std::string("class_overrides: ") + e.what());
+    }
+  }
+  require(version >= kOldestGeneratorVersion && version <= kGeneratorVersion,
+          "version not in [" + std::to_string(kOldestGeneratorVersion) + ", " +
+              std::to_string(kGeneratorVersion) + "]");
   const CameraEffects& c = camera;
   require(c.max_flash_offset >= 0 && c.max_flash_offset <= 2, "max_flash_offset not in [0, 2]");
   require(c.exposure_stops >= 0 && c.exposure_stops <= 4, "exposure_stops not in [0, 4]");
@@ -91,6 +105,8 @@ void SynthConfig::validate() const {
   require(c.shot_noise_max >= 0 && c.shot_noise_max <= 0.1, "shot_noise_max not in [0, 0.1]");
   require(c.read_noise_max >= 0 && c.read_noise_max <= 0.2, "read_noise_max not in [0, 0.2]");
   require(c.auto_exposure >= 0 && c.auto_exposure <= 1, "auto_exposure not in [0, 1]");
+  require(c.max_metering_gain >= 1 && c.max_metering_gain <= 64,
+          "max_metering_gain not in [1, 64]");
   require(c.highlight_rolloff_probability >= 0 && c.highlight_rolloff_probability <= 1,
           "highlight_rolloff_probability not in [0, 1]");
   require(c.sharpen_probability >= 0 && c.sharpen_probability <= 1,
@@ -103,10 +119,34 @@ void SynthConfig::validate() const {
   parse_device(device);
 }
 
+SynthConfig SynthConfig::for_version(int version) {
+  SynthConfig c;
+  require(version >= kOldestGeneratorVersion && version <= kGeneratorVersion,
+          "generator version must be in [" + std::to_string(kOldestGeneratorVersion) + ", " +
+              std::to_string(kGeneratorVersion) + "], got " + std::to_string(version));
+  c.version = version;
+  if (version <= 4) {
+    c.camera.auto_exposure = 0.5;
+    c.camera.max_metering_gain = 4.0;
+    c.gloss_black_mean_min = 0.01;
+  }
+  if (version <= 3) c.gloss_black_share = 0.0;
+  if (version <= 2) {
+    c.camera.white_balance = 0.05;
+    c.camera.sharpen_probability = 0.0;
+    c.camera.jpeg_probability = 0.0;
+    c.class_overrides["wood"]["grain"] = {0.3, 1.0};
+  }
+  return c;
+}
+
 Synthesizer::Synthesizer(SynthConfig config) : config_(std::move(config)) {
   config_.validate();
   for (const auto& name : material_class_names()) {
-    generators_.push_back(make_material_generator(name));
+    const auto overrides = config_.class_overrides.find(name);
+    generators_.push_back(make_material_generator(
+        name, overrides == config_.class_overrides.end() ? ParameterOverrides{}
+                                                         : overrides->second));
   }
   if (config_.classes.empty()) config_.classes = material_class_names();
   double total = 0;
@@ -158,7 +198,8 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
       gloss_roughness.push_back(black ? log_uniform(acc[b][7], 0.15, 0.5)
                                       : log_uniform(acc[b][7], 0.05, 0.45));
       dark_gain.push_back(dark && !black ? float(0.1 + 0.4 * acc[b][8]) : 1.f);
-      black_mean.push_back(black ? log_uniform(acc[b][8], 0.003, 0.05) : 0.f);
+      black_mean.push_back(
+          black ? log_uniform(acc[b][8], config_.gloss_black_mean_min, kGlossBlackMeanMax) : 0.f);
     }
   }
 

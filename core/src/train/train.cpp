@@ -390,7 +390,8 @@ class TrainingRun {
     info.config = o_.network;
     info.training_steps = step_;
     info.generator_version =
-        o_.dataset_dir.empty() ? o_.generator_version : "dataset:" + o_.dataset_dir;
+        o_.dataset_dir.empty() ? "flashmat-synth/" + std::to_string(o_.synth.version)
+                               : "dataset:" + o_.dataset_dir;
     const nlohmann::json evaluation = {{"validation_rendering_loss", result_.validation_loss},
                                        {"validation_samples", validation_.size()},
                                        {"validation_seed", kValidationSeed},

@@ -25,6 +25,10 @@
 
 namespace flashmat {
 
+// The generator version this code draws by default, and the oldest one it can still draw.
+constexpr int kGeneratorVersion = 5;
+constexpr int kOldestGeneratorVersion = 2;
+
 struct CameraEffects {
   double max_flash_offset = kMaxFlashOffset;  // flash offset from the lens, uniform in a disc
   double exposure_stops = 0.5;    // exposure scale 2^U(-stops, +stops)
@@ -41,6 +45,7 @@ struct CameraEffects {
   // normalises, which is what makes a dark varnish's highlight bright and broad in a phone
   // photo (a single dielectric lobe fits those photos only at gains near 4).
   double auto_exposure = 1.0;
+  double max_metering_gain = 8.0;  // the bound on that gain, 3 stops either way (version 5; 4)
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -75,12 +80,31 @@ struct SynthConfig {
   // dark varnished wood and black leather (a metal explains such a photo at the capture view
   // as well; only the grey 0.04 specular and the training data tell them apart).
   double gloss_black_share = 0.5;
+  double gloss_black_mean_min = 0.003;  // the lower bound of that mean (version 5; 0.01 before)
+  // Parameter ranges of a class's generator other than its defaults (materials.h), by class
+  // name: what an older generator version drew.
+  std::map<std::string, ParameterOverrides> class_overrides;
+  // The generator version these settings are, recorded in trained weights' metadata
+  // ("flashmat-synth/N"); set by for_version, which gives the settings of each version.
+  int version = kGeneratorVersion;
   bool dihedral = true;  // random 90-degree rotations and mirror flips
   CameraEffects camera;
   std::string device = "cpu";  // where the batch is built: "cpu" or "cuda[:N]"
 
   // Throws Error(kInvalidArgument) naming the offending field.
   void validate() const;
+
+  // The settings of generator version `version` (kOldestGeneratorVersion..kGeneratorVersion),
+  // so that every stage of the model's training chain can be rerun on the data it saw:
+  //   5: the defaults above (metering up to full strength, gains 1/8-8, near-black from 0.003);
+  //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
+  //      of the code that drew version 4, so the same batches for a seed);
+  //   3: version 4 without near-black finishes;
+  //   2: version 3 without phone sharpening and JPEG, white balance 0.05, wood grain 0.3-1.
+  // Versions 2 and 3 draw the same distributions as their code did, not the same batches for
+  // a seed (the random stream gained draws since). Version 1 is gone (its relief was not a
+  // parameter). Throws Error(kInvalidArgument) for another version.
+  static SynthConfig for_version(int version);
 };
 
 struct SynthesisBatch {

@@ -45,9 +45,10 @@ TrainLoss parse_train_loss(const std::string& name);
 struct TrainOptions {
   // Data
   std::string dataset_dir;   // paper-format PNG folder; empty = on-the-fly procedural data
-  SynthConfig synth;         // generator settings (its size is set to `resolution`)
+  // Generator settings (its size is set to `resolution`); the weights' metadata records its
+  // version as "flashmat-synth/N".
+  SynthConfig synth;
   int64_t resolution = 256;  // training crop side; a multiple of the network's stride
-  std::string generator_version = "flashmat-synth/5";  // recorded in the weights metadata
   // Model and optimisation
   NetworkConfig network;
   int64_t batch = 8;
