@@ -34,8 +34,10 @@
 #    the same loss, data seed 10, cosine 5e-5 -> 1e-6 over 2,000 steps. The shipped K ran in
 #    float32 (a CPU without native bf16; --bf16 then runs float32 by itself).
 #
-# Step counts bound the stages, so a rerun repeats the shipped run's batches; the minute
-# limits only guard a slower machine.
+# Step counts bound the stages (the minute limits only guard a slower machine), so a stage on
+# versions 4-5 repeats the shipped stage's batches; its weights repeat the shipped ones only
+# from the shipped previous stage's weights, since parts 1-3 cannot repeat theirs. The shipped
+# E1 saw version 2 before the highlight roll-off was added; a rerun's E1 has the roll-off.
 #
 # usage: deploy/train-default-model.sh [RUN_DIR]    (default runs/default; resumable: run it
 #        again after Ctrl-C and it continues from the last checkpoint)

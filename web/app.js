@@ -362,11 +362,14 @@ function refinementText(r) {
   if (r.dielectric && r.finish_roughness !== undefined)
     return 'Refined against the photo: re-read as a dielectric finish, roughness ' +
       r.finish_roughness.toFixed(2) + ' (' + r.renders + ' renders).';
-  if (r.questioned && r.finish_roughness !== undefined)
-    return 'Refined against the photo: the network\'s maps fit it better than the best dielectric finish (roughness ' +
-      r.finish_roughness.toFixed(2) + ') and were kept (' + r.renders + ' renders).';
+  if (r.questioned && r.finish_roughness !== undefined && r.network_score !== undefined &&
+      r.dielectric_score !== undefined)
+    return 'Refined against the photo: the network\'s maps were kept; the best dielectric finish ' +
+      '(roughness ' + r.finish_roughness.toFixed(2) + ') implies a less even diffuse (' +
+      r.dielectric_score.toFixed(3) + ' against ' + r.network_score.toFixed(3) + ', ' + r.renders +
+      ' renders).';
   if (r.questioned)
-    return 'Refined against the photo: the network\'s maps fit it better than a dielectric finish and were kept (' +
+    return 'Refined against the photo: the network\'s maps implied a more even diffuse than a dielectric finish and were kept (' +
       r.renders + ' renders).';
   return 'Refined against the photo: nothing to question, the network\'s maps were kept.';
 }

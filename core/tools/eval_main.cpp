@@ -31,6 +31,8 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       dielectrics; also writes gloss.md), relief (strong relief) (default test)
   --samples N         procedural samples, or dataset files (0 = all) (default 200)
   --seed S            procedural seed (default: the suite's own reserved seed)
+  --generator-version N   procedural data as generator version N drew it, 2-5 (default 5;
+                      synth.h SynthConfig::for_version), to compare on an older version's sets
   --resolution S      (default 256); above 256 (a multiple of it) the network runs at 256 and
                       its maps are upsampled guided by the photo, as captures do; the table
                       adds bicubic upsampling and the network run at S itself
@@ -43,7 +45,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --attribution       also attribution.md: the network's errors with each of its maps replaced
                       by the truth in turn (eval.h error_attribution)
   --refine            also the network refined against each photo (refine.h; experimental)
-  --slope-gains G,..  also the network with its normals' slopes times each gain G in (0, 10]
+  --slope-gains G,..  also the network with its normals' slopes times each gain G (at most 10)
                       (eval.h slope_gain_method): how far its normals are from their best height
   --finetune N        also the network fine-tuned for N steps on each photo (photo_finetune.h;
                       experimental), with --finetune-lr X (default 2e-5) and
@@ -68,7 +70,7 @@ struct Args {
   int finetune_steps = 0;
   std::vector<double> slope_gains;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
-  int threads = 2, symmetries = kDefaultSymmetries;
+  int threads = 2, symmetries = kDefaultSymmetries, generator_version = kGeneratorVersion;
   uint64_t seed = 0;  // 0: the suite's own
   EvalSuite suite = EvalSuite::kTest;
 };
@@ -76,7 +78,7 @@ struct Args {
 const args::ArgSpec kSpec{
     {"--model", "--dataset", "--samples", "--suite", "--seed", "--resolution", "--mean-samples",
      "--batch", "--threads", "--symmetries", "--rows", "--out", "--photos", "--fov", "--finetune",
-     "--finetune-lr", "--finetune-prior", "--slope-gains"},
+     "--finetune-lr", "--finetune-prior", "--slope-gains", "--generator-version"},
     {"--no-model", "--bf16", "--attribution", "--refine", "--sheet-model-only", "--linear"},
     {},
     false};
@@ -105,10 +107,15 @@ Args parse(int argc, char** argv) {
     a.fov = p.number("--fov", a.fov, kMinFovDegrees, kMaxFovDegrees);
     a.linear = p.flag("--linear");
     for (const auto& g : cli::comma_list(p.value("--slope-gains")))
-      a.slope_gains.push_back(args::parse_number("--slope-gains", g, 1e-3, kMaxSlopeGain));
+      a.slope_gains.push_back(
+          args::parse_number("--slope-gains", g, kMinSlopeGain, kMaxSlopeGain));
+    a.generator_version = p.number("--generator-version", a.generator_version,
+                                   kOldestGeneratorVersion, kGeneratorVersion);
     a.finetune_steps = p.number("--finetune", a.finetune_steps, 0, 1000);
     a.finetune_lr = p.number("--finetune-lr", a.finetune_lr, 1e-9, 1.0);
     a.finetune_prior = p.number("--finetune-prior", a.finetune_prior, 0.0, 1e6);
+    if (!a.slope_gains.empty() && (a.no_model || !a.photos.empty()))
+      throw args::UsageError("--slope-gains needs the model and a set with ground truth");
     if (a.dataset.empty() && a.samples == 0)
       throw args::UsageError("--samples must be >= 1 for procedural data");
     return a;
@@ -203,7 +210,7 @@ int main(int argc, char** argv) {
     at::set_num_threads(a.threads);
     keep_freed_memory();
     if (!a.photos.empty()) return photo_sheet(a);
-    SynthConfig synth;
+    SynthConfig synth = SynthConfig::for_version(a.generator_version);
     synth.size = a.resolution;
     const EvalSet set = a.dataset.empty() ? suite_eval_set(a.suite, synth, a.samples, a.seed)
                                           : dataset_eval_set(a.dataset, a.resolution, a.samples);

@@ -37,9 +37,11 @@ constexpr int64_t kChunk = 8;
 const char* kUsage = R"(usage:
   flashmat-synth --count N --out DIR [--seed S] [--size 256] [--threads T]
                  [--classes a,b,...] [--jpeg-prob P] [--mix-prob P] [--photos] [--quiet]
+                 [--generator-version N]
   flashmat-synth --contact-sheet DIR [--seed S] [--classes a,b,...] [--rows 4] [--tile 128]
   flashmat-synth --list-parameters
   flashmat-synth --stats [--seed S] [--classes a,b,...] [--rows 24] [--size 256]
+                 [--generator-version N]
   flashmat-synth --help | --version
 
 Writes N synthetic samples (flash photo and SVBRDF maps, 5 tiles side by side) into DIR,
@@ -48,7 +50,8 @@ stores it; it covers the 50 degree training field of view, so upload it with --f
 or one contact sheet DIR/materials-<class>.png per class (rows: samples; columns: input,
 normal, diffuse, roughness, specular; albedos sRGB-encoded for display); or the generators'
 parameters as Markdown tables; or 10/50/90th percentiles of normal tilt, roughness, diffuse
-and specular per class over --rows samples. Classes: paint plastic leather metal wood fabric
+and specular per class over --rows samples. --generator-version N (2-5, default 5) draws as
+that version of the generator did (synth.h SynthConfig::for_version). Classes: paint plastic leather metal wood fabric
 stone tiles ground.
 )";
 
@@ -61,11 +64,21 @@ struct Args {
   uint64_t seed = 0;
   int64_t size = 256, threads = 2, rows = 0, tile = 128;  // rows 0: 4 per sheet, 24 for stats
   std::vector<std::string> classes;
-  double jpeg_prob = CameraEffects{}.jpeg_probability, mix_prob = 0.3;
+  std::optional<double> jpeg_prob, mix_prob;  // absent: the version's own
+  int generator_version = kGeneratorVersion;
+  SynthConfig config() const {
+    SynthConfig c = SynthConfig::for_version(generator_version);
+    c.size = size;
+    c.classes = classes;
+    if (mix_prob) c.mix_probability = *mix_prob;
+    if (jpeg_prob) c.camera.jpeg_probability = *jpeg_prob;
+    return c;
+  }
 };
 
 const args::ArgSpec kSpec{{"--count", "--out", "--seed", "--size", "--threads", "--jpeg-prob",
-                            "--mix-prob", "--contact-sheet", "--rows", "--tile", "--classes"},
+                            "--mix-prob", "--contact-sheet", "--rows", "--tile", "--classes",
+                            "--generator-version"},
                            {"--list-parameters", "--stats", "--quiet", "--photos"},
                            {},
                            false};
@@ -77,8 +90,10 @@ Args read(const args::ParsedArgs& p) {
   a.seed = p.number<uint64_t>("--seed", a.seed, 0, INT64_MAX);
   a.size = p.number<int64_t>("--size", a.size, 16, 4096);
   a.threads = p.number<int64_t>("--threads", a.threads, 1, 256);
-  a.jpeg_prob = p.number("--jpeg-prob", a.jpeg_prob, 0.0, 1.0);
-  a.mix_prob = p.number("--mix-prob", a.mix_prob, 0.0, 1.0);
+  if (p.has("--jpeg-prob")) a.jpeg_prob = p.number("--jpeg-prob", 0.0, 0.0, 1.0);
+  a.generator_version = p.number("--generator-version", a.generator_version,
+                                 kOldestGeneratorVersion, kGeneratorVersion);
+  if (p.has("--mix-prob")) a.mix_prob = p.number("--mix-prob", 0.0, 0.0, 1.0);
   a.contact_sheet = p.value("--contact-sheet");
   a.rows = p.number<int64_t>("--rows", a.rows, 1, 64);
   a.tile = p.number<int64_t>("--tile", a.tile, 16, 1024);
@@ -132,12 +147,7 @@ void make_dir(const fs::path& dir) {
 }
 
 int write_dataset(const Args& a) {
-  SynthConfig config;
-  config.size = a.size;
-  config.classes = a.classes;
-  config.mix_probability = a.mix_prob;
-  config.camera.jpeg_probability = a.jpeg_prob;
-  const Synthesizer synth(config);
+  const Synthesizer synth(a.config());
   make_dir(a.out);
   const auto& names = material_class_names();
   const int64_t chunks = (a.count + kChunk - 1) / kChunk;
@@ -251,7 +261,7 @@ void print_statistics(const Args& a) {
             << "|---|---|---|---|---|\n";
   const std::vector<std::string> classes = a.classes.empty() ? material_class_names() : a.classes;
   for (const auto& name : classes) {
-    const auto generator = make_material_generator(name);
+    const auto generator = make_material_generator(name, a.config().overrides_for(name));
     std::vector<Svbrdf> parts;
     for (int64_t r = 0; r < a.rows; ++r)
       parts.push_back(generator->generate(1, a.size, a.size, gen));
@@ -264,8 +274,8 @@ void print_statistics(const Args& a) {
   if (!a.classes.empty()) return;
   // The training mix as the trainer draws it (class weights, mixing, glossy finishes, photos).
   const int64_t n = std::max<int64_t>(a.rows * 8, 64);
-  SynthConfig config;
-  config.size = a.size;
+  SynthConfig config = a.config();
+  config.classes.clear();
   const Synthesizer synth(config);
   std::vector<SynthesisBatch> batches;
   for (int64_t done = 0; done < n; done += 8) batches.push_back(synth.next(8, gen));

@@ -67,9 +67,10 @@ extern "C" void on_signal(int sig) {
 }
 
 const args::ArgSpec kSpec{
-    {"--out", "--dataset", "--classes", "--generator-version", "--width", "--depth", "--resolution", "--steps",
-     "--max-minutes", "--batch", "--lr", "--lr-final", "--lr-decay-steps", "--init", "--beta1",
-     "--loss", "--normal-weight", "--diffuse-weight", "--specular-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
+    {"--out", "--dataset", "--classes", "--generator-version", "--width", "--depth",
+     "--resolution", "--steps", "--max-minutes", "--batch", "--lr", "--lr-final",
+     "--lr-decay-steps", "--init", "--beta1", "--loss", "--normal-weight", "--diffuse-weight",
+     "--specular-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
      "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
     {"--bf16", "--no-resume", "--coordinates"},
     {},
@@ -83,6 +84,8 @@ TrainOptions parse(int argc, char** argv) {
     o.description = command.str();
     o.output_dir = a.value("--out", o.output_dir);
     o.dataset_dir = a.value("--dataset", o.dataset_dir);
+    if (a.has("--generator-version") && a.has("--dataset"))
+      throw args::UsageError("--generator-version applies to procedural data, not to --dataset");
     o.synth = SynthConfig::for_version(a.number("--generator-version", kGeneratorVersion,
                                                  kOldestGeneratorVersion, kGeneratorVersion));
     o.synth.classes = cli::comma_list(a.value("--classes"));
@@ -99,9 +102,9 @@ TrainOptions parse(int argc, char** argv) {
     o.init_weights = a.value("--init", o.init_weights);
     o.beta1 = a.number("--beta1", o.beta1, 0.0, 0.9999);
     if (a.has("--loss")) o.loss = parse_train_loss(a.value("--loss"));
-    o.normal_weight = a.number("--normal-weight", o.normal_weight, 0.0, o.kMaxTermWeight);
-    o.diffuse_weight = a.number("--diffuse-weight", o.diffuse_weight, 0.0, o.kMaxTermWeight);
-    o.specular_weight = a.number("--specular-weight", o.specular_weight, 0.0, o.kMaxTermWeight);
+    o.normal_weight = a.number("--normal-weight", o.normal_weight, 0.0, TrainOptions::kMaxTermWeight);
+    o.diffuse_weight = a.number("--diffuse-weight", o.diffuse_weight, 0.0, TrainOptions::kMaxTermWeight);
+    o.specular_weight = a.number("--specular-weight", o.specular_weight, 0.0, TrainOptions::kMaxTermWeight);
     o.bf16 = a.flag("--bf16");
     o.device = a.value("--device", o.device);
     o.threads = a.number("--threads", o.threads, 1, 256);

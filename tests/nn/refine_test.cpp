@@ -85,6 +85,24 @@ TEST(Refine, ADarkGlossyDielectricReadAsMetalWithAHoleIsExplainedAsADielectric) 
   }
 }
 
+TEST(Refine, AMetalWithADarkCentreIsQuestionedAndKeptWithBothScores) {
+  // A real metal read right, whose diffuse happens to be darker in the middle: it looks like
+  // the network's failure, so a dielectric is tried, and it explains the photo worse.
+  Svbrdf metal = material(0.02, 0.3, 0.8, 3);
+  at::Tensor xs = (at::arange(kSide, at::kFloat) * 2 + 1) / double(kSide) - 1;
+  at::Tensor r2 = (xs.view({1, kSide}).square() + xs.view({kSide, 1}).square())
+                      .view({1, 1, kSide, kSide});
+  metal.diffuse = metal.diffuse * (1 - 0.9 * (-r2 / 0.1).exp());
+  std::vector<RefineReport> reports;
+  const Svbrdf out = refine_maps(metal, photo_of(metal, 1.0), {}, &reports);
+  EXPECT_GT(reports[0].renders, 0);
+  EXPECT_FALSE(reports[0].dielectric);
+  EXPECT_TRUE(at::allclose(out.specular, metal.specular));
+  // What was tried is reported whether or not it was kept.
+  EXPECT_GT(reports[0].finish_roughness, 0.0);
+  EXPECT_GT(reports[0].dielectric_score, reports[0].network_score);
+}
+
 TEST(Refine, BudgetsMapToTheSearch) {
   EXPECT_THROW(refine_options_for_renders(2), Error);
   EXPECT_THROW(refine_options_for_renders(0), Error);

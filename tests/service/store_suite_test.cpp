@@ -62,6 +62,8 @@ TEST_P(StoreSuite, StateMachineAndDeletion) {
   refinement.renders = 28;
   refinement.questioned = refinement.dielectric = true;
   refinement.finish_roughness = 0.3125;
+  refinement.network_score = 0.75;
+  refinement.dielectric_score = 0.0625;
   refinement.exposure = {1.5, 0.25, 2};
   refinement.photo_error_before = 0.5;
   refinement.photo_error_after = 0.125;

@@ -312,18 +312,29 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   EXPECT_GT(levels[0].min().item<double>(), 0.01 - 1e-3);
   EXPECT_LT(levels[1].min().item<double>(), 0.008);
   EXPECT_TRUE((levels[1] <= levels[0] + 1e-6).all().item<bool>());
-  // Version 4 meters at most 2 stops, and versions 2-3 have no near-black finishes; version 2
-  // neither sharpens nor compresses, balances white less and streaks wood less.
-  const SynthConfig v4 = SynthConfig::for_version(4), v3 = SynthConfig::for_version(3),
-                    v2 = SynthConfig::for_version(2);
-  EXPECT_EQ(v4.camera.max_metering_gain, 4.0);
-  EXPECT_EQ(v4.camera.auto_exposure, 0.5);
-  EXPECT_EQ(v3.gloss_black_share, 0.0);
-  EXPECT_EQ(v2.camera.sharpen_probability + v2.camera.jpeg_probability, 0.0);
-  EXPECT_EQ(v2.camera.white_balance, 0.05);
-  EXPECT_EQ(v2.class_overrides.at("wood").at("grain").hi, 1.0);
-  EXPECT_EQ(v2.version, 2);
-  EXPECT_NO_THROW(Synthesizer{v2});
+  // The metering bound is the photo's: a bound of 1 is no metering at all, whatever its
+  // strength (the same draws either way).
+  SynthConfig bounded = small_config(), unmetered = small_config();
+  bounded.camera.max_metering_gain = 1.0;
+  unmetered.camera.auto_exposure = 0.0;
+  at::Generator c = make_cpu_generator(6), d = make_cpu_generator(6), e = make_cpu_generator(6);
+  const at::Tensor metered = Synthesizer(small_config()).next(4, e).photo;
+  const at::Tensor flat = Synthesizer(bounded).next(4, c).photo;
+  EXPECT_TRUE(at::equal(flat, Synthesizer(unmetered).next(4, d).photo));
+  EXPECT_FALSE(at::equal(flat, metered));
+  // Class overrides reach the generators: version 2's wood streaks less than version 5's.
+  SynthConfig wood2 = SynthConfig::for_version(2), wood5 = small_config();
+  wood2.size = wood5.size;
+  for (SynthConfig* w : {&wood2, &wood5}) {
+    w->classes = {"wood"};
+    w->mix_probability = w->gloss_probability = 0;
+  }
+  wood2.camera = wood5.camera;  // only the generator's ranges differ
+  at::Generator f = make_cpu_generator(9), g = make_cpu_generator(9);
+  EXPECT_FALSE(at::equal(Synthesizer(wood2).next(4, f).maps.diffuse,
+                         Synthesizer(wood5).next(4, g).maps.diffuse));
+  EXPECT_EQ(SynthConfig::for_version(2).overrides_for("wood").at("grain").hi, 1.0);
+  EXPECT_TRUE(SynthConfig::for_version(2).overrides_for("stone").empty());
   // Versions this code cannot draw, and overrides its generators refuse.
   EXPECT_THROW(SynthConfig::for_version(1), Error);
   EXPECT_THROW(SynthConfig::for_version(kGeneratorVersion + 1), Error);

@@ -66,7 +66,6 @@ const at::Tensor& quantised_table() {
   return table;
 }
 
-
 // What metering aims at: the mean photo of a mid-grey (0.18) matte plane under the flash.
 double metering_reference() {
   static const double mean =

@@ -63,7 +63,11 @@ Svbrdf generate_grouped(const std::vector<int>& classes,
 
 }  // namespace
 
-constexpr double kGlossBlackMeanMax = 0.05;  // near-black finishes' mean diffuse, upper bound
+void check_generator_version(int version) {
+  require(version >= kOldestGeneratorVersion && version <= kGeneratorVersion,
+          "generator version must be in [" + std::to_string(kOldestGeneratorVersion) + ", " +
+              std::to_string(kGeneratorVersion) + "], got " + std::to_string(version));
+}
 
 void SynthConfig::validate() const {
   require(size >= 16 && size <= 4096, "size must be in [16, 4096]");
@@ -87,7 +91,7 @@ void SynthConfig::validate() const {
   require(gloss_dark_share >= 0 && gloss_dark_share <= 1, "gloss_dark_share not in [0, 1]");
   require(gloss_black_share >= 0 && gloss_black_share <= 1, "gloss_black_share not in [0, 1]");
   require(gloss_black_mean_min > 0 && gloss_black_mean_min <= kGlossBlackMeanMax,
-          "gloss_black_mean_min not in (0, 0.05]");
+          "gloss_black_mean_min not in (0, kGlossBlackMeanMax]");
   for (const auto& [name, overrides] : class_overrides) {
     try {
       make_material_generator(name, overrides);
@@ -95,9 +99,7 @@ void SynthConfig::validate() const {
       require(false, std::string("class_overrides: ") + e.what());
     }
   }
-  require(version >= kOldestGeneratorVersion && version <= kGeneratorVersion,
-          "version not in [" + std::to_string(kOldestGeneratorVersion) + ", " +
-              std::to_string(kGeneratorVersion) + "]");
+  check_generator_version(version);
   const CameraEffects& c = camera;
   require(c.max_flash_offset >= 0 && c.max_flash_offset <= 2, "max_flash_offset not in [0, 2]");
   require(c.exposure_stops >= 0 && c.exposure_stops <= 4, "exposure_stops not in [0, 4]");
@@ -120,10 +122,8 @@ void SynthConfig::validate() const {
 }
 
 SynthConfig SynthConfig::for_version(int version) {
+  check_generator_version(version);
   SynthConfig c;
-  require(version >= kOldestGeneratorVersion && version <= kGeneratorVersion,
-          "generator version must be in [" + std::to_string(kOldestGeneratorVersion) + ", " +
-              std::to_string(kGeneratorVersion) + "], got " + std::to_string(version));
   c.version = version;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;
@@ -140,13 +140,15 @@ SynthConfig SynthConfig::for_version(int version) {
   return c;
 }
 
+ParameterOverrides SynthConfig::overrides_for(const std::string& class_name) const {
+  const auto it = class_overrides.find(class_name);
+  return it == class_overrides.end() ? ParameterOverrides{} : it->second;
+}
+
 Synthesizer::Synthesizer(SynthConfig config) : config_(std::move(config)) {
   config_.validate();
   for (const auto& name : material_class_names()) {
-    const auto overrides = config_.class_overrides.find(name);
-    generators_.push_back(make_material_generator(
-        name, overrides == config_.class_overrides.end() ? ParameterOverrides{}
-                                                         : overrides->second));
+    generators_.push_back(make_material_generator(name, config_.overrides_for(name)));
   }
   if (config_.classes.empty()) config_.classes = material_class_names();
   double total = 0;

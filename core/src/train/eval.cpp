@@ -78,7 +78,7 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
       groups.push_back(material_class_names().at(size_t(b.class_ids[i].item<int64_t>())));
     }
   }
-  return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed),
+  return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed) + ", generator version " + std::to_string(c.version),
           std::move(groups)};
 }
 
@@ -312,9 +312,11 @@ MapPredictor refined_method(MapPredictor method, const RefineOptions& options) {
 }
 
 MapPredictor slope_gain_method(MapPredictor method, double gain) {
-  if (!(gain > 0 && gain <= kMaxSlopeGain)) {
-    throw Error(ErrorCode::kInvalidArgument,
-                "slope gain must be in (0, " + std::to_string(int(kMaxSlopeGain)) + "]");
+  if (!(gain >= kMinSlopeGain && gain <= kMaxSlopeGain)) {
+    std::ostringstream msg;
+    msg << "slope gain must be in [" << kMinSlopeGain << ", " << kMaxSlopeGain << "], got "
+        << gain;
+    throw Error(ErrorCode::kInvalidArgument, msg.str());
   }
   return [method = std::move(method), gain](const at::Tensor& photos) {
     Svbrdf maps = method(photos);

@@ -12,6 +12,10 @@ constexpr double kLogEps = 0.01;
 
 at::Tensor log_radiance(const at::Tensor& r) { return (r + kLogEps).log(); }
 
+at::Tensor log_l1(const at::Tensor& a, const at::Tensor& b) {
+  return (log_radiance(a) - log_radiance(b)).abs().mean();
+}
+
 }  // namespace
 
 at::Tensor sample_cosine_hemisphere(int64_t n, at::Generator& gen, double max_sin_sq) {
@@ -78,8 +82,8 @@ at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
 
 at::Tensor map_l1_loss(const Svbrdf& p, const Svbrdf& t) {
   auto l1 = [](const at::Tensor& a, const at::Tensor& b) { return (a - b).abs().mean(); };
-  return l1(p.normal, t.normal) + l1(log_radiance(p.diffuse), log_radiance(t.diffuse)) +
-         l1(p.roughness, t.roughness) + l1(log_radiance(p.specular), log_radiance(t.specular));
+  return l1(p.normal, t.normal) + log_l1(p.diffuse, t.diffuse) + l1(p.roughness, t.roughness) +
+         log_l1(p.specular, t.specular);
 }
 
 std::vector<LossScene> sample_capture_view_scenes(int64_t batch, int configs, at::Generator& gen,
@@ -109,14 +113,10 @@ at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
   if (options.normal_weight > 0) {
     loss = loss + options.normal_weight * (prediction.normal - target.normal).abs().mean();
   }
-  if (options.diffuse_weight > 0) {
-    loss = loss + options.diffuse_weight *
-                      (log_radiance(prediction.diffuse) - log_radiance(target.diffuse)).abs().mean();
-  }
-  if (options.specular_weight > 0) {
-    loss = loss + options.specular_weight * (log_radiance(prediction.specular) -
-                                             log_radiance(target.specular)).abs().mean();
-  }
+  if (options.diffuse_weight > 0)
+    loss = loss + options.diffuse_weight * log_l1(prediction.diffuse, target.diffuse);
+  if (options.specular_weight > 0)
+    loss = loss + options.specular_weight * log_l1(prediction.specular, target.specular);
   if (options.capture_view_configs > 0 && options.capture_view_weight > 0) {
     const auto views =
         sample_capture_view_scenes(prediction.batch(), options.capture_view_configs, gen, tensor);

@@ -132,11 +132,14 @@ void TrainOptions::validate() const {
   require(beta1 >= 0 && beta1 < 1, "beta1 must be in [0, 1)");
   require(steps >= 1, "steps must be >= 1");
   require(max_minutes >= 0, "max minutes must be >= 0");
+  const std::string max_weight = std::to_string(int(kMaxTermWeight));
   require(normal_weight <= kMaxTermWeight,
-          "normal weight must be at most 100 (negative: the loss's own)");
-  require(diffuse_weight >= 0 && diffuse_weight <= kMaxTermWeight &&
-              specular_weight >= 0 && specular_weight <= kMaxTermWeight,
-          "diffuse and specular weights must be in [0, 100]");
+          "normal weight must be at most " + max_weight + " (negative: the loss's own)");
+  require(diffuse_weight >= 0 && diffuse_weight <= kMaxTermWeight && specular_weight >= 0 &&
+              specular_weight <= kMaxTermWeight,
+          "diffuse and specular weights must be in [0, " + max_weight + "]");
+  require(dataset_dir.empty() || synth.version == kGeneratorVersion,
+          "a generator version applies to procedural data, not to a dataset folder");
   require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
   require(decay_steps >= 0, "decay steps must be >= 0");
   require(device == "cpu" || device.rfind("cuda", 0) == 0, "device must be cpu or cuda");
@@ -389,9 +392,9 @@ class TrainingRun {
     ModelInfo info;
     info.config = o_.network;
     info.training_steps = step_;
-    info.generator_version =
-        o_.dataset_dir.empty() ? "flashmat-synth/" + std::to_string(o_.synth.version)
-                               : "dataset:" + o_.dataset_dir;
+    info.generator_version = o_.dataset_dir.empty()
+                                 ? "flashmat-synth/" + std::to_string(o_.synth.version)
+                                 : "dataset:" + o_.dataset_dir;
     const nlohmann::json evaluation = {{"validation_rendering_loss", result_.validation_loss},
                                        {"validation_samples", validation_.size()},
                                        {"validation_seed", kValidationSeed},

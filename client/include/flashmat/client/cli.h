@@ -34,7 +34,8 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
 proto::CaptureParams capture_params(const ParsedArgs& a, int max_resolution);
 
 // One phrase for what a capture's refinement did, as the CLI prints it: "refined: kept the
-// network's maps" or "refined: dielectric, roughness 0.31".
+// network's maps", with "(a dielectric finish of roughness R implies a less even diffuse: D
+// against N)" when a dielectric was tried and lost, or "refined: dielectric, roughness 0.31".
 std::string refinement_text(const proto::RefinementReport& report);
 
 // The options `flashmat capture` takes (shared with flashmat-capture).

@@ -3,8 +3,13 @@
 // batches on the fly; `flashmat-synth` writes them to disk in the paper's dataset format.
 //
 // The photo simulation: a flash rendering (render.h) with the flash at a random offset from
-// the lens, exposure and white-balance jitter, shot and read noise, clipping to [0,1], 8-bit
-// quantisation of the sRGB-encoded value (returned linear), and optional JPEG compression.
+// the lens, exposure jitter and a phone's metering, white-balance jitter, shot and read noise,
+// an optional highlight roll-off, clipping to [0,1], optional sharpening, 8-bit quantisation of
+// the sRGB-encoded value (returned linear), and optional JPEG compression.
+//
+// The defaults are the current generator version (kGeneratorVersion); SynthConfig::for_version
+// gives the settings of older ones, for reruns of models trained on them. A model's numbers
+// only compare on the same version.
 //
 // Everything random comes from the caller's CPU generator, so a seed reproduces a batch
 // exactly whatever the device. A Synthesizer is immutable after construction: `next` is safe
@@ -28,6 +33,10 @@ namespace flashmat {
 // The generator version this code draws by default, and the oldest one it can still draw.
 constexpr int kGeneratorVersion = 5;
 constexpr int kOldestGeneratorVersion = 2;
+// Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
+// kGeneratorVersion].
+void check_generator_version(int version);
+constexpr double kGlossBlackMeanMax = 0.05;  // near-black finishes' mean diffuse, upper bound
 
 struct CameraEffects {
   double max_flash_offset = kMaxFlashOffset;  // flash offset from the lens, uniform in a disc
@@ -39,13 +48,14 @@ struct CameraEffects {
   double shot_noise_max = 2e-3;   // shot-noise variance per unit signal, log-uniform up to this
   double read_noise_max = 4e-3;   // read-noise std, log-uniform up to this
   // Metering: a phone exposes dark materials longer and bright ones shorter. Each photo's gain
-  // is (reference / its mean)^a with a ~ U(0, auto_exposure), bounded to [1/8, 8]: 0 is a fixed
+  // is (reference / its mean)^a with a ~ U(0, auto_exposure), bounded to [1/max_metering_gain,
+  // max_metering_gain]: 0 is a fixed
   // exposure, 1 normalises the photo's mean (and loses the albedo's absolute level). Version 5
   // draws up to 1 (was 0.5): a flash photo's exposure is set by a pre-flash that nearly
   // normalises, which is what makes a dark varnish's highlight bright and broad in a phone
   // photo (a single dielectric lobe fits those photos only at gains near 4).
   double auto_exposure = 1.0;
-  double max_metering_gain = 8.0;  // the bound on that gain, 3 stops either way (version 5; 4)
+  double max_metering_gain = 8.0;  // 3 stops either way (version 5; 4 before)
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -74,18 +84,19 @@ struct SynthConfig {
   // dark varnished wood, granite, dark paint, where the flash highlight outshines the diffuse.
   double gloss_dark_share = 0.5;
   // Share of the darkened ones that are near-black instead (version 4): diffuse rescaled to a
-  // mean log-uniform in [0.003, 0.05] (version 5; 0.01 before) under a broad finish, roughness
-  // log-uniform in
-  // [0.15, 0.5], so the specular lobe outshines the diffuse over most of the photo, as on
-  // dark varnished wood and black leather (a metal explains such a photo at the capture view
-  // as well; only the grey 0.04 specular and the training data tell them apart).
+  // mean log-uniform in [gloss_black_mean_min, kGlossBlackMeanMax] under a broad finish,
+  // roughness log-uniform in [0.15, 0.5], so the specular lobe outshines the diffuse over most
+  // of the photo, as on dark varnished wood and black leather (a metal explains such a photo at
+  // the capture view as well; only the grey 0.04 specular and the training data tell them
+  // apart).
   double gloss_black_share = 0.5;
-  double gloss_black_mean_min = 0.003;  // the lower bound of that mean (version 5; 0.01 before)
+  double gloss_black_mean_min = 0.003;  // version 5; 0.01 before
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
   // name: what an older generator version drew.
   std::map<std::string, ParameterOverrides> class_overrides;
-  // The generator version these settings are, recorded in trained weights' metadata
-  // ("flashmat-synth/N"); set by for_version, which gives the settings of each version.
+  // A label: the generator version these settings are, recorded in trained weights' metadata
+  // ("flashmat-synth/N") and in evaluation sets' names. Only for_version sets it with the
+  // settings it names; change settings by hand and the label no longer says what was drawn.
   int version = kGeneratorVersion;
   bool dihedral = true;  // random 90-degree rotations and mirror flips
   CameraEffects camera;
@@ -105,6 +116,8 @@ struct SynthConfig {
   // a seed (the random stream gained draws since). Version 1 is gone (its relief was not a
   // parameter). Throws Error(kInvalidArgument) for another version.
   static SynthConfig for_version(int version);
+  // class_overrides' entry for a class, or none.
+  ParameterOverrides overrides_for(const std::string& class_name) const;
 };
 
 struct SynthesisBatch {

@@ -143,9 +143,10 @@ MapPredictor refined_method(MapPredictor method, const RefineOptions& options);
 // `method`'s normals with their slopes (nx/nz, ny/nz) multiplied by `gain` (> 0) and
 // renormalised: how far a method's normals are from their error-optimal height (a model
 // that answers uncertain tilts with smaller ones scores better at some gain above 1).
-// Throws kInvalidArgument for a gain outside (0, kMaxSlopeGain].
-constexpr double kMaxSlopeGain = 10.0;
+// Throws kInvalidArgument for a gain outside [kMinSlopeGain, kMaxSlopeGain].
 MapPredictor slope_gain_method(MapPredictor method, double gain);
+// Gains beyond these turn any tilt flat or grazing: nothing left to learn from.
+constexpr double kMinSlopeGain = 0.01, kMaxSlopeGain = 10.0;
 
 // Results as JSON {"set": ..., "samples": N, "methods": {name: {metric: value}}} and as a
 // markdown table (one row per method, the paper's columns).

@@ -10,8 +10,9 @@
 //                      samples/s, elapsed seconds
 //   loss.png           train and validation loss against the step
 //   model.safetensors  the final weights with metadata (weights.h), on completion
-// Validation uses a fixed procedural set drawn with its own seed (never a training seed) and
-// fixed loss configurations, so the curve is comparable across evaluations and resumes.
+// Validation uses a fixed procedural set drawn with its own seed (never a training seed), from
+// the run's generator version, and fixed loss configurations, so the curve is comparable
+// across evaluations and resumes (and across runs only on the same version).
 #pragma once
 
 #include <atomic>
@@ -73,7 +74,7 @@ struct TrainOptions {
   // Extra L1 on the log diffuse and log specular maps (RenderingLossOptions); 0 = none.
   double diffuse_weight = 0;
   double specular_weight = 0;
-  static constexpr double kMaxTermWeight = 100;  // the range of the three extra weights
+  static constexpr double kMaxTermWeight = 100;  // upper bound of the three extra weights
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
   int threads = 0;             // intra-op threads; 0 = leave torch's default
