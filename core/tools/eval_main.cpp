@@ -31,7 +31,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       dielectrics; also writes gloss.md), relief (strong relief) (default test)
   --samples N         procedural samples, or dataset files (0 = all) (default 200)
   --seed S            procedural seed (default: the suite's own reserved seed)
-  --generator-version N   procedural data as generator version N drew it, 2-5 (default 5;
+  --generator-version N   procedural data as generator version N drew it, 2-6 (default 5;
                       synth.h SynthConfig::for_version), to compare on an older version's sets
   --resolution S      (default 256); above 256 (a multiple of it) the network runs at 256 and
                       its maps are upsampled guided by the photo, as captures do; the table
@@ -110,7 +110,7 @@ Args parse(int argc, char** argv) {
       a.slope_gains.push_back(
           args::parse_number("--slope-gains", g, kMinSlopeGain, kMaxSlopeGain));
     a.generator_version = p.number("--generator-version", a.generator_version,
-                                   kOldestGeneratorVersion, kGeneratorVersion);
+                                   kOldestGeneratorVersion, kNewestGeneratorVersion);
     a.finetune_steps = p.number("--finetune", a.finetune_steps, 0, 1000);
     a.finetune_lr = p.number("--finetune-lr", a.finetune_lr, 1e-9, 1.0);
     a.finetune_prior = p.number("--finetune-prior", a.finetune_prior, 0.0, 1e6);

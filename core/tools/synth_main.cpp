@@ -50,7 +50,7 @@ stores it; it covers the 50 degree training field of view, so upload it with --f
 or one contact sheet DIR/materials-<class>.png per class (rows: samples; columns: input,
 normal, diffuse, roughness, specular; albedos sRGB-encoded for display); or the generators'
 parameters as Markdown tables; or 10/50/90th percentiles of normal tilt, roughness, diffuse
-and specular per class over --rows samples. --generator-version N (2-5, default 5) draws as
+and specular per class over --rows samples. --generator-version N (2-6, default 5) draws as
 that version of the generator did (synth.h SynthConfig::for_version). Classes: paint plastic leather metal wood fabric
 stone tiles ground.
 )";
@@ -92,7 +92,7 @@ Args read(const args::ParsedArgs& p) {
   a.threads = p.number<int64_t>("--threads", a.threads, 1, 256);
   if (p.has("--jpeg-prob")) a.jpeg_prob = p.number("--jpeg-prob", 0.0, 0.0, 1.0);
   a.generator_version = p.number("--generator-version", a.generator_version,
-                                 kOldestGeneratorVersion, kGeneratorVersion);
+                                 kOldestGeneratorVersion, kNewestGeneratorVersion);
   if (p.has("--mix-prob")) a.mix_prob = p.number("--mix-prob", 0.0, 0.0, 1.0);
   a.contact_sheet = p.value("--contact-sheet");
   a.rows = p.number<int64_t>("--rows", a.rows, 1, 64);

@@ -22,7 +22,7 @@ const char* kUsage = R"(usage: flashmat-train [options]
                          (default runs/train); an existing checkpoint there is resumed
   --dataset DIR          train on a paper-format dataset folder (default: procedural data)
   --classes a,b,...      procedural classes (default all nine)
-  --generator-version N  procedural data as generator version N drew it, 2-5 (default 5;
+  --generator-version N  procedural data as generator version N drew it, 2-6 (default 5;
                          synth.h SynthConfig::for_version), to rerun a stage on its data
   --width W              channel multiplier, 1.0 = the paper's 64 base filters (default 1.0)
   --depth D              encoder levels, 2-8 (default 8)
@@ -87,7 +87,7 @@ TrainOptions parse(int argc, char** argv) {
     if (a.has("--generator-version") && a.has("--dataset"))
       throw args::UsageError("--generator-version applies to procedural data, not to --dataset");
     o.synth = SynthConfig::for_version(a.number("--generator-version", kGeneratorVersion,
-                                                 kOldestGeneratorVersion, kGeneratorVersion));
+                                                 kOldestGeneratorVersion, kNewestGeneratorVersion));
     o.synth.classes = cli::comma_list(a.value("--classes"));
     o.network.width = a.number("--width", o.network.width, 0.01, 4.0);
     o.network.depth = a.number("--depth", o.network.depth, 2, 8);

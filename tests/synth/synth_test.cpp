@@ -312,6 +312,20 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   EXPECT_GT(levels[0].min().item<double>(), 0.01 - 1e-3);
   EXPECT_LT(levels[1].min().item<double>(), 0.008);
   EXPECT_TRUE((levels[1] <= levels[0] + 1e-6).all().item<bool>());
+  // Version 6 spreads a matte plane's photo over more exposure than version 5 (no metering,
+  // the same draws: only the jitter's width differs).
+  double spread[2];
+  for (int v : {5, 6}) {
+    SynthConfig m = SynthConfig::for_version(v);
+    m.size = 32;
+    m.classes = {"paint"};
+    m.mix_probability = m.gloss_probability = 0;
+    m.camera.auto_exposure = 0;
+    at::Generator gm = make_cpu_generator(11);
+    const at::Tensor level = Synthesizer(m).next(32, gm).photo.mean({1, 2, 3}).log2();
+    spread[v - 5] = (level.max() - level.min()).item<double>();
+  }
+  EXPECT_GT(spread[1], spread[0] + 0.5);
   // The metering bound is the photo's: a bound of 1 is no metering at all, whatever its
   // strength (the same draws either way).
   SynthConfig bounded = small_config(), unmetered = small_config();
@@ -337,7 +351,7 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   EXPECT_TRUE(SynthConfig::for_version(2).overrides_for("stone").empty());
   // Versions this code cannot draw, and overrides its generators refuse.
   EXPECT_THROW(SynthConfig::for_version(1), Error);
-  EXPECT_THROW(SynthConfig::for_version(kGeneratorVersion + 1), Error);
+  EXPECT_THROW(SynthConfig::for_version(kNewestGeneratorVersion + 1), Error);
   SynthConfig bad = small_config();
   bad.class_overrides["wood"]["sheen"] = {0, 1};
   EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);

@@ -64,9 +64,9 @@ Svbrdf generate_grouped(const std::vector<int>& classes,
 }  // namespace
 
 void check_generator_version(int version) {
-  require(version >= kOldestGeneratorVersion && version <= kGeneratorVersion,
+  require(version >= kOldestGeneratorVersion && version <= kNewestGeneratorVersion,
           "generator version must be in [" + std::to_string(kOldestGeneratorVersion) + ", " +
-              std::to_string(kGeneratorVersion) + "], got " + std::to_string(version));
+              std::to_string(kNewestGeneratorVersion) + "], got " + std::to_string(version));
 }
 
 void SynthConfig::validate() const {
@@ -125,6 +125,7 @@ SynthConfig SynthConfig::for_version(int version) {
   check_generator_version(version);
   SynthConfig c;
   c.version = version;
+  if (version >= 6) c.camera.exposure_stops = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;
     c.camera.max_metering_gain = 4.0;

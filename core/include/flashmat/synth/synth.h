@@ -30,11 +30,14 @@
 
 namespace flashmat {
 
-// The generator version this code draws by default, and the oldest one it can still draw.
+// The generator version this code draws by default (the one the shipped model and the fixed
+// test sets are on), the oldest one it can still draw, and the newest (an experiment until a
+// model trained on it ships and it becomes the default).
 constexpr int kGeneratorVersion = 5;
 constexpr int kOldestGeneratorVersion = 2;
+constexpr int kNewestGeneratorVersion = 6;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
-// kGeneratorVersion].
+// kNewestGeneratorVersion].
 void check_generator_version(int version);
 constexpr double kGlossBlackMeanMax = 0.05;  // near-black finishes' mean diffuse, upper bound
 
@@ -105,8 +108,12 @@ struct SynthConfig {
   // Throws Error(kInvalidArgument) naming the offending field.
   void validate() const;
 
-  // The settings of generator version `version` (kOldestGeneratorVersion..kGeneratorVersion),
-  // so that every stage of the model's training chain can be rerun on the data it saw:
+  // The settings of generator version `version` (kOldestGeneratorVersion..
+  // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
+  // on the data it saw:
+  //   6: version 5 with the exposure jitter widened to a stop either way: phones make flash
+  //      photos of dark glossy finishes brighter than metering to a mid-grey does, and a
+  //      network that never saw them reads a bright broad lobe over a dark diffuse as metal;
   //   5: the defaults above (metering up to full strength, gains 1/8-8, near-black from 0.003);
   //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
   //      of the code that drew version 4, so the same batches for a seed);
