@@ -111,9 +111,10 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
-  //   6: version 5 with the exposure jitter widened to a stop either way: phones make flash
-  //      photos of dark glossy finishes brighter than metering to a mid-grey does, and a
-  //      network that never saw them reads a bright broad lobe over a dark diffuse as metal;
+  //   6: (experimental: redefinable until a model trained on it ships) version 5 with the
+  //      exposure jitter widened to a stop either way: phones make flash photos of dark glossy
+  //      finishes brighter than metering to a mid-grey does, and a network that never saw
+  //      them reads a bright broad lobe over a dark diffuse as metal;
   //   5: the defaults above (metering up to full strength, gains 1/8-8, near-black from 0.003);
   //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
   //      of the code that drew version 4, so the same batches for a seed);
