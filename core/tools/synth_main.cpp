@@ -260,8 +260,9 @@ void print_statistics(const Args& a) {
   std::cout << "| class | tilt (degrees) | roughness | diffuse (mean RGB) | specular (mean RGB) |\n"
             << "|---|---|---|---|---|\n";
   const std::vector<std::string> classes = a.classes.empty() ? material_class_names() : a.classes;
+  const SynthConfig config = a.config();
   for (const auto& name : classes) {
-    const auto generator = make_material_generator(name, a.config().overrides_for(name));
+    const auto generator = make_material_generator(name, config.overrides_for(name));
     std::vector<Svbrdf> parts;
     for (int64_t r = 0; r < a.rows; ++r)
       parts.push_back(generator->generate(1, a.size, a.size, gen));
@@ -274,9 +275,9 @@ void print_statistics(const Args& a) {
   if (!a.classes.empty()) return;
   // The training mix as the trainer draws it (class weights, mixing, glossy finishes, photos).
   const int64_t n = std::max<int64_t>(a.rows * 8, 64);
-  SynthConfig config = a.config();
-  config.classes.clear();
-  const Synthesizer synth(config);
+  SynthConfig mix = config;
+  mix.classes.clear();
+  const Synthesizer synth(mix);
   std::vector<SynthesisBatch> batches;
   for (int64_t done = 0; done < n; done += 8) batches.push_back(synth.next(8, gen));
   std::vector<at::Tensor> photos, ids;

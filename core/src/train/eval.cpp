@@ -78,7 +78,9 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
       groups.push_back(material_class_names().at(size_t(b.class_ids[i].item<int64_t>())));
     }
   }
-  return {at::cat(photos, 0), cat(maps), "procedural seed " + std::to_string(seed) + ", generator version " + std::to_string(c.version),
+  return {at::cat(photos, 0), cat(maps),
+          "procedural seed " + std::to_string(seed) + ", generator version " +
+              std::to_string(c.version),
           std::move(groups)};
 }
 
