@@ -303,6 +303,15 @@ void print_statistics(const Args& a) {
       glossy.sum().item<int64_t>() ? share(diffuse.masked_select(glossy) < 0.06) : 0.0,
       share(clipped), glossy.sum().item<int64_t>() ? share(clipped.masked_select(glossy)) : 0.0,
       percentiles(photo.mean(1)).c_str());
+  // How bright the photos that a metal and a dark glossy dielectric could both explain are:
+  // where these ranges separate, brightness alone tells the two apart.
+  const at::Tensor level = photo.mean({1, 2, 3});
+  const at::Tensor dark_glossy = glossy & (diffuse < 0.06);
+  auto levels = [&](const at::Tensor& which) {
+    return which.sum().item<int64_t>() ? percentiles(level.masked_select(which)) : std::string("-");
+  };
+  std::printf("photo mean (10th / 50th / 90th percentile): metals %s; dark glossy dielectrics %s\n",
+              levels(metal).c_str(), levels(dark_glossy).c_str());
   std::printf("main-material class shares:");
   for (size_t c = 0; c < material_class_names().size(); ++c)
     std::printf(" %s %.0f %%", material_class_names()[c].c_str(), share(id == int64_t(c)));

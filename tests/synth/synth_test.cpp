@@ -312,20 +312,40 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   EXPECT_GT(levels[0].min().item<double>(), 0.01 - 1e-3);
   EXPECT_LT(levels[1].min().item<double>(), 0.008);
   EXPECT_TRUE((levels[1] <= levels[0] + 1e-6).all().item<bool>());
-  // Version 6 spreads a matte plane's photo over more exposure than version 5 (no metering,
-  // the same draws: only the jitter's width differs).
-  double spread[2];
+  // Version 6 meters dark glossy finishes harder than version 5, and nothing else: the same
+  // draws, the same maps, brighter near-black photos; matte photos unchanged bit for bit.
+  at::Tensor photos[2][2];  // [version - 5][glossy]
+  Svbrdf drawn[2];
   for (int v : {5, 6}) {
-    SynthConfig m = SynthConfig::for_version(v);
-    m.size = 32;
-    m.classes = {"paint"};
-    m.mix_probability = m.gloss_probability = 0;
-    m.camera.auto_exposure = 0;
-    at::Generator gm = make_cpu_generator(11);
-    const at::Tensor level = Synthesizer(m).next(32, gm).photo.mean({1, 2, 3}).log2();
-    spread[v - 5] = (level.max() - level.min()).item<double>();
+    for (int glossy : {0, 1}) {
+      SynthConfig c = SynthConfig::for_version(v);
+      c.size = 32;
+      c.classes = {"paint", "leather"};
+      c.mix_probability = 0;
+      c.gloss_probability = glossy;
+      c.gloss_dark_share = c.gloss_black_share = 1;
+      at::Generator g = make_cpu_generator(11);
+      SynthesisBatch batch = Synthesizer(c).next(16, g);
+      photos[v - 5][glossy] = batch.photo.mean({1, 2, 3});
+      if (glossy) drawn[v - 5] = batch.maps;
+    }
   }
-  EXPECT_GT(spread[1], spread[0] + 0.5);
+  EXPECT_TRUE(at::equal(photos[0][0], photos[1][0]));
+  EXPECT_TRUE(at::equal(drawn[0].diffuse, drawn[1].diffuse));
+  EXPECT_TRUE(at::equal(drawn[0].roughness, drawn[1].roughness));
+  const at::Tensor brighter = photos[1][1] / photos[0][1];
+  EXPECT_TRUE((brighter >= 1 - 1e-6).all().item<bool>()) << brighter;
+  EXPECT_GT(at::median(brighter).item<double>(), 1.2) << brighter;
+  EXPECT_LE(brighter.max().item<double>(), 8.0 + 1e-3);  // still within the metering bound
+  SynthConfig boost = small_config();
+  for (double bad : {0.5, 3.5}) {
+    boost.dark_gloss_metering_boost = bad;
+    EXPECT_EQ(code_of(boost), ErrorCode::kInvalidArgument) << bad;
+  }
+  at::Generator w = make_cpu_generator(1);
+  EXPECT_THROW(simulate_flash_photo(constant_svbrdf(2, 8, 8, 0.1, 0.5, 0.04), ideal_camera(), w,
+                                    at::ones({3})),
+               Error);
   // The metering bound is the photo's: a bound of 1 is no metering at all, whatever its
   // strength (the same draws either way).
   SynthConfig bounded = small_config(), unmetered = small_config();

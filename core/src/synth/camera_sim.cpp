@@ -75,7 +75,8 @@ double metering_reference() {
 
 }  // namespace
 
-at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at::Generator& gen) {
+at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at::Generator& gen,
+                                const at::Tensor& metering_boost) {
   at::NoGradGuard no_grad;
   const int64_t B = maps.batch(), H = maps.height(), W = maps.width();
   const at::TensorOptions options = maps.diffuse.options();
@@ -93,6 +94,11 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
                            .clamp_max(fx.jpeg_quality_max);
   at::Tensor noise = at::randn({B, 3, H, W}, gen, at::kFloat).to(options);
   at::Tensor metering = uniform(B, 0, fx.auto_exposure, gen);
+  if (metering_boost.defined()) {
+    if (metering_boost.dim() != 1 || metering_boost.size(0) != B)
+      throw Error(ErrorCode::kInvalidArgument, "simulate_flash_photo: metering_boost must be [B]");
+    metering = metering * metering_boost.to(at::kCPU, at::kFloat);
+  }
   at::Tensor rolloff_u = uniform(B, 0, 1, gen);
   at::Tensor knee = uniform(B, 0.4, 0.9, gen);
   at::Tensor sharpen_u = uniform(B, 0, 1, gen);

@@ -92,6 +92,8 @@ void SynthConfig::validate() const {
   require(gloss_black_share >= 0 && gloss_black_share <= 1, "gloss_black_share not in [0, 1]");
   require(gloss_black_mean_min > 0 && gloss_black_mean_min <= kGlossBlackMeanMax,
           "gloss_black_mean_min not in (0, kGlossBlackMeanMax]");
+  require(dark_gloss_metering_boost >= 1 && dark_gloss_metering_boost <= 3,
+          "dark_gloss_metering_boost not in [1, 3]");
   for (const auto& [name, overrides] : class_overrides) {
     try {
       make_material_generator(name, overrides);
@@ -125,7 +127,7 @@ SynthConfig SynthConfig::for_version(int version) {
   check_generator_version(version);
   SynthConfig c;
   c.version = version;
-  if (version >= 6) c.camera.exposure_stops = 1.0;
+  if (version >= 6) c.dark_gloss_metering_boost = 2.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;
     c.camera.max_metering_gain = 4.0;
@@ -187,6 +189,7 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
   std::vector<int> primary(batch), secondary, codes(batch);
   std::vector<int64_t> mixed, glossy;
   std::vector<float> gloss_roughness, dark_gain, black_mean;  // per glossy sample
+  std::vector<float> metering_boost(batch, 1.f);
   for (int64_t b = 0; b < batch; ++b) {
     primary[b] = draw_class(acc[b][0]);
     if (acc[b][1] < config_.mix_probability) {
@@ -203,6 +206,7 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
       dark_gain.push_back(dark && !black ? float(0.1 + 0.4 * acc[b][8]) : 1.f);
       black_mean.push_back(
           black ? log_uniform(acc[b][8], config_.gloss_black_mean_min, kGlossBlackMeanMax) : 0.f);
+      if (dark) metering_boost[b] = float(config_.dark_gloss_metering_boost);
     }
   }
 
@@ -239,7 +243,7 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
   maps = apply_dihedral(maps, codes);
 
   SynthesisBatch out;
-  out.photo = simulate_flash_photo(maps, config_.camera, gen);
+  out.photo = simulate_flash_photo(maps, config_.camera, gen, at::tensor(metering_boost));
   out.maps = std::move(maps);
   out.class_ids = at::tensor(std::vector<int64_t>(primary.begin(), primary.end()), at::kLong)
                       .to(options.device());

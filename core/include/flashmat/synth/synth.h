@@ -94,6 +94,13 @@ struct SynthConfig {
   // apart).
   double gloss_black_share = 0.5;
   double gloss_black_mean_min = 0.003;  // version 5; 0.01 before
+  // Metering strength multiplier for the photos of darkened and near-black glossy finishes
+  // (version 6: 2; 1 before). Phones expose nearly every flash photo to a similar mean (real
+  // flash photos of varnish, knit and paint alike lie at a mean of 0.14-0.26 linear), so a dark
+  // varnish photographs as a bright broad lobe over a dark diffuse; if only metals' photos
+  // look like that, a network learns to read it as metal. Strengths above 1 overshoot the
+  // reference, within max_metering_gain.
+  double dark_gloss_metering_boost = 1.0;
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
   // name: what an older generator version drew.
   std::map<std::string, ParameterOverrides> class_overrides;
@@ -112,9 +119,10 @@ struct SynthConfig {
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
   //   6: (experimental: redefinable until a model trained on it ships) version 5 with the
-  //      exposure jitter widened to a stop either way: phones make flash photos of dark glossy
-  //      finishes brighter than metering to a mid-grey does, and a network that never saw
-  //      them reads a bright broad lobe over a dark diffuse as metal;
+  //      darkened and near-black glossy finishes metered at strength up to 2
+  //      (dark_gloss_metering_boost): phones expose nearly every flash photo to a similar mean,
+  //      so a dark varnish photographs about as bright as a metal. Only those photos: a global
+  //      exposure spread brightens metals as much, and brightness keeps telling them apart;
   //   5: the defaults above (metering up to full strength, gains 1/8-8, near-black from 0.003);
   //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
   //      of the code that drew version 4, so the same batches for a seed);
@@ -157,8 +165,10 @@ class Synthesizer {
 SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generator& gen);
 
 // The photo a phone would store of `maps` under its flash, with the effects above.
+// `metering_boost`, if defined, is a [B] float CPU tensor multiplying each photo's metering
+// strength (1: as drawn); it draws nothing, so the random stream is the same either way.
 at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& effects,
-                                at::Generator& gen);
+                                at::Generator& gen, const at::Tensor& metering_boost = {});
 
 // A CPU generator seeded with `seed` (tools, tests, benchmarks).
 at::Generator make_cpu_generator(uint64_t seed);
