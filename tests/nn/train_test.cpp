@@ -140,6 +140,8 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   o.learning_rate = 1e-9;
   o.final_learning_rate = 0.0;
   o.loss = TrainLoss::kRelit;
+  o.normal_weight = 3;
+  o.specular_weight = 0.5;
   const TrainResult r = train(o, log_);
   EXPECT_EQ(r.start_step, 0);
   EXPECT_NE(log_.str().find("starting from " + base), std::string::npos);
@@ -151,6 +153,9 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   }
   EXPECT_EQ(info.extra["init_weights"], base);
   EXPECT_EQ(info.extra["loss"], "relit");
+  EXPECT_EQ(std::stod(info.extra["normal_weight"]), 3.0);
+  EXPECT_EQ(std::stod(info.extra["specular_weight"]), 0.5);
+  EXPECT_EQ(info.extra.count("diffuse_weight"), 0u);  // not set, not recorded
   // The export counts the init's steps too: 2 before, 1 here.
   EXPECT_EQ(info.training_steps, 1);
   EXPECT_EQ(info.steps_before, 2);

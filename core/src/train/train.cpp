@@ -412,6 +412,11 @@ class TrainingRun {
       info.steps_before = init_steps_;
     }
     info.extra["seed"] = std::to_string(o_.seed);
+    // The extra loss terms, where set, so that a stage's loss is in its own keys and not only
+    // in the free-text command line.
+    if (o_.normal_weight >= 0) info.extra["normal_weight"] = std::to_string(o_.normal_weight);
+    if (o_.diffuse_weight > 0) info.extra["diffuse_weight"] = std::to_string(o_.diffuse_weight);
+    if (o_.specular_weight > 0) info.extra["specular_weight"] = std::to_string(o_.specular_weight);
     return info;
   }
 
