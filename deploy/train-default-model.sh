@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in seven parts, each on the generator version it was trained on
+# seeds in models/README.md, in eight parts, each on the generator version it was trained on
 # (flashmat-train --generator-version; synth.h SynthConfig::for_version). Versions 4 and 5 are
-# settings of the code that drew them, so parts 4-7 should repeat the shipped runs' batches
+# settings of the code that drew them, so parts 4-8 should repeat the shipped runs' batches
 # (not checked batch for batch against the old builds); versions 2 and 3 draw the same
 # distributions, not the same batches (their code drew fewer random numbers); version 1 is
 # gone, so part 1 trains on version 2:
@@ -33,9 +33,12 @@
 # 7. Schedule K (session 16), on generator version 5 (metering up to full strength): from J,
 #    the same loss, data seed 10, cosine 5e-5 -> 1e-6 over 2,000 steps. The shipped K ran in
 #    float32 (a CPU without native bf16; --bf16 then runs float32 by itself).
+# 8. Schedule N (session 19), on generator version 6 (dark glossy finishes metered up to
+#    strength 2): from K, the same loss, data seed 12, cosine 5e-5 -> 1e-6 over 2,500 steps,
+#    float32.
 #
 # Step counts bound the stages (the minute limits only guard a slower machine), so a stage on
-# versions 4-5 repeats the shipped stage's batches; its weights repeat the shipped ones only
+# versions 4-6 repeats the shipped stage's batches; its weights repeat the shipped ones only
 # from the shipped previous stage's weights, since parts 1-3 cannot repeat theirs. The shipped
 # E1 saw version 2 before the highlight roll-off was added; a rerun's E1 has the roll-off.
 #
@@ -45,7 +48,7 @@
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
 #              E1_STEPS, E2_STEPS, F_STEPS, G_STEPS
-# Result: RUN_DIR/k/model.safetensors (log.csv, loss.png beside it); copy it to models/
+# Result: RUN_DIR/n/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -108,5 +111,8 @@ late=(--width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 --log-every
 "$build/core/flashmat-train" "${late[@]}" --generator-version 5 --lr 5e-5 --lr-final 1e-6 \
   --lr-decay-steps 2000 --threads "$threads" --seed 10 --eval-every 500 \
   --init "$run/j/model.safetensors" --steps 2000 --max-minutes 200 --out "$run/k"
-echo "== trained: $run/k/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/k/model.safetensors)"
+"$build/core/flashmat-train" "${late[@]}" --generator-version 6 --lr 5e-5 --lr-final 1e-6 \
+  --lr-decay-steps 2500 --threads "$threads" --seed 12 --eval-every 500 \
+  --init "$run/k/model.safetensors" --steps 2500 --max-minutes 200 --out "$run/n"
+echo "== trained: $run/n/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/n/model.safetensors)"

@@ -69,7 +69,7 @@ TEST_F(TrainTest, WritesCheckpointLogPlotAndWeights) {
   EXPECT_EQ(info.training_steps, 4);
   EXPECT_EQ(info.config.depth, 4);
   EXPECT_NE(info.evaluation.find("validation_rendering_loss"), std::string::npos);
-  EXPECT_EQ(info.generator_version, "flashmat-synth/5");
+  EXPECT_EQ(info.generator_version, "flashmat-synth/" + std::to_string(kGeneratorVersion));
   EXPECT_EQ(cv::imread((run / "loss.png").string()).cols, 760);
 }
 

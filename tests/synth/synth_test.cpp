@@ -356,7 +356,7 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   const at::Tensor flat = Synthesizer(bounded).next(4, c).photo;
   EXPECT_TRUE(at::equal(flat, Synthesizer(unmetered).next(4, d).photo));
   EXPECT_FALSE(at::equal(flat, metered));
-  // Class overrides reach the generators: version 2's wood streaks less than version 5's.
+  // Class overrides reach the generators: version 2's wood streaks less than the current version's.
   SynthConfig wood2 = SynthConfig::for_version(2), wood5 = small_config();
   wood2.size = wood5.size;
   for (SynthConfig* w : {&wood2, &wood5}) {

@@ -127,7 +127,7 @@ SynthConfig SynthConfig::for_version(int version) {
   check_generator_version(version);
   SynthConfig c;
   c.version = version;
-  if (version >= 6) c.dark_gloss_metering_boost = 2.0;
+  if (version <= 5) c.dark_gloss_metering_boost = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;
     c.camera.max_metering_gain = 4.0;

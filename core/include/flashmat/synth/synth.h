@@ -33,7 +33,7 @@ namespace flashmat {
 // The generator version this code draws by default (the one the shipped model and the fixed
 // test sets are on), the oldest one it can still draw, and the newest (an experiment until a
 // model trained on it ships and it becomes the default).
-constexpr int kGeneratorVersion = 5;
+constexpr int kGeneratorVersion = 6;
 constexpr int kOldestGeneratorVersion = 2;
 constexpr int kNewestGeneratorVersion = 6;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
@@ -95,12 +95,12 @@ struct SynthConfig {
   double gloss_black_share = 0.5;
   double gloss_black_mean_min = 0.003;  // version 5; 0.01 before
   // Metering strength multiplier for the photos of darkened and near-black glossy finishes
-  // (version 6: 2; 1 before). Phones expose nearly every flash photo to a similar mean (real
+  // (version 6; 1 before). Phones expose nearly every flash photo to a similar mean (real
   // flash photos of varnish, knit and paint alike lie at a mean of 0.14-0.26 linear), so a dark
   // varnish photographs as a bright broad lobe over a dark diffuse; if only metals' photos
   // look like that, a network learns to read it as metal. Strengths above 1 overshoot the
   // reference, within max_metering_gain.
-  double dark_gloss_metering_boost = 1.0;
+  double dark_gloss_metering_boost = 2.0;
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
   // name: what an older generator version drew.
   std::map<std::string, ParameterOverrides> class_overrides;
@@ -118,12 +118,12 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
-  //   6: (experimental: redefinable until a model trained on it ships) version 5 with the
-  //      darkened and near-black glossy finishes metered at strength up to 2
-  //      (dark_gloss_metering_boost): phones expose nearly every flash photo to a similar mean,
-  //      so a dark varnish photographs about as bright as a metal. Only those photos: a global
-  //      exposure spread brightens metals as much, and brightness keeps telling them apart;
-  //   5: the defaults above (metering up to full strength, gains 1/8-8, near-black from 0.003);
+  //   6: the defaults above: version 5 with the darkened and near-black glossy finishes
+  //      metered at strength up to 2 (dark_gloss_metering_boost). Only those photos: a
+  //      global exposure spread (a first, unshipped definition of version 6) brightens metals
+  //      as much, and brightness keeps telling the two apart;
+  //   5: version 6 without the boost (metering up to full strength, gains 1/8-8, near-black
+  //      finishes from 0.003);
   //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
   //      of the code that drew version 4, so the same batches for a seed);
   //   3: version 4 without near-black finishes;
