@@ -232,8 +232,14 @@ TEST(EvalSuites, GlossChecksSeeAHoleUnderTheHighlightAndAMetallicSpecular) {
   // A material whose own centre is dark is no hole when the prediction has it too.
   EXPECT_NEAR(gloss_checks(holed, holed)[0].centre_ratio, 1.0, 1e-5);
   const std::string table = gloss_markdown({exact[0], bad[1]}, {"wood", "leather"});
-  EXPECT_NE(table.find("| all | 2 | 50 % | 50 % |"), std::string::npos) << table;
-  EXPECT_NE(table.find("| wood | 1 | 100 % | 100 % |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| all | 2 | 50 % | 50 % | 50 % | 0 % |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| wood | 1 | 100 % | 100 % | 0 % | 0 % |"), std::string::npos) << table;
+  // A centre brighter than the truth's (a highlight baked into the diffuse) is the other way out.
+  Svbrdf baked = constant_svbrdf(1, 64, 64, 0.1, 0.3, 0.04);
+  baked.diffuse.narrow(2, 26, 12).narrow(3, 26, 12).mul_(2.0);
+  const std::string both =
+      gloss_markdown({bad[1], gloss_checks(baked, truth.slice(0, 1))[0]}, {"a", "a"});
+  EXPECT_NE(both.find("| a | 2 | 50 % | 0 % | 50 % | 50 % |"), std::string::npos) << both;
   EXPECT_THROW(gloss_markdown({exact[0]}, {}), Error);
   // Through a method, over a set.
   EvalSet set;

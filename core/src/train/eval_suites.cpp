@@ -120,21 +120,26 @@ std::string gloss_markdown(const std::vector<GlossCheck>& checks,
   std::ostringstream out;
   out << "| group | samples | specular in " << kDielectricSpecularMin << "-"
       << kDielectricSpecularMax << " | centre/ring in " << kCentreRatioMin << "-" << kCentreRatioMax
-      << " | median specular | median centre/ring |\n|---|---|---|---|---|---|\n";
+      << " | hole (below " << kCentreRatioMin << ") | bright centre (above " << kCentreRatioMax
+      << ") | median specular | median centre/ring |\n|---|---|---|---|---|---|---|---|\n";
   auto row = [&](const std::string& name, const std::vector<GlossCheck>& v) {
-    int spec_ok = 0, ratio_ok = 0;
+    int spec_ok = 0, ratio_ok = 0, hole = 0, bright = 0;
     std::vector<double> specs, ratios;
     for (const auto& g : v) {
       spec_ok +=
           g.mean_specular >= kDielectricSpecularMin && g.mean_specular <= kDielectricSpecularMax;
       ratio_ok += g.centre_ratio >= kCentreRatioMin && g.centre_ratio <= kCentreRatioMax;
+      hole += g.centre_ratio < kCentreRatioMin;
+      bright += g.centre_ratio > kCentreRatioMax;
       specs.push_back(g.mean_specular);
       ratios.push_back(g.centre_ratio);
     }
     char buf[256];
-    std::snprintf(buf, sizeof buf, "| %s | %zu | %.0f %% | %.0f %% | %.4f | %.3f |\n", name.c_str(),
-                  v.size(), 100.0 * spec_ok / double(v.size()), 100.0 * ratio_ok / double(v.size()),
-                  median(specs), median(ratios));
+    const double n = double(v.size());
+    std::snprintf(buf, sizeof buf,
+                  "| %s | %zu | %.0f %% | %.0f %% | %.0f %% | %.0f %% | %.4f | %.3f |\n",
+                  name.c_str(), v.size(), 100.0 * spec_ok / n, 100.0 * ratio_ok / n,
+                  100.0 * hole / n, 100.0 * bright / n, median(specs), median(ratios));
     out << buf;
   };
   for (const auto& [name, v] : by)
