@@ -99,7 +99,8 @@ struct SynthConfig {
   // flash photos of varnish, knit and paint alike lie at a mean of 0.14-0.26 linear), so a dark
   // varnish photographs as a bright broad lobe over a dark diffuse; if only metals' photos
   // look like that, a network learns to read it as metal. Strengths above 1 overshoot the
-  // reference, within max_metering_gain.
+  // reference, within max_metering_gain; a darkened finish whose photo is still brighter than
+  // the reference is metered darker than it instead (version 6 does that too).
   double dark_gloss_metering_boost = 2.0;
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
   // name: what an older generator version drew.
