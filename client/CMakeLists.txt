@@ -15,6 +15,7 @@ flashmat_stamp_version(flashmat_client)
 
 add_executable(flashmat ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat PRIVATE flashmat_client flashmat_warnings)
+flashmat_tsan_serial_opencv(flashmat)
 
 if(FLASHMAT_TORCH_ENGINE_TARGET)  # set by server/ when it builds the torch engine
   add_executable(flashmat-capture ${CMAKE_CURRENT_SOURCE_DIR}/offline/capture_main.cpp)
@@ -23,4 +24,5 @@ if(FLASHMAT_TORCH_ENGINE_TARGET)  # set by server/ when it builds the torch engi
                         flashmat_warnings)
   flashmat_use_torch_pch(flashmat-capture)
   flashmat_stamp_version(flashmat-capture)
+  flashmat_tsan_serial_opencv(flashmat-capture)
 endif()

@@ -57,6 +57,16 @@ function(flashmat_stamp_version target)
   target_compile_definitions(${target} PRIVATE FLASHMAT_VERSION="${PROJECT_VERSION}")
 endfunction()
 
+# flashmat_tsan_serial_opencv(TARGET): in ThreadSanitizer builds, the program runs OpenCV's
+# loops serially (cmake/tsan_serial_opencv.cpp says why). Every program the tests run needs
+# it, the server and the CLI as much as the test programs.
+function(flashmat_tsan_serial_opencv target)
+  if(FLASHMAT_SANITIZE MATCHES "thread")
+    target_sources(${target} PRIVATE ${PROJECT_SOURCE_DIR}/cmake/tsan_serial_opencv.cpp)
+    target_link_libraries(${target} PRIVATE opencv_core)
+  endif()
+endfunction()
+
 # flashmat_add_test(NAME DIR [TORCH] DEPS...): one GoogleTest executable per test folder.
 function(flashmat_add_test name dir)
   cmake_parse_arguments(T "TORCH" "" "" ${ARGN})
@@ -64,10 +74,8 @@ function(flashmat_add_test name dir)
   if(NOT srcs)
     return()
   endif()
-  if(FLASHMAT_SANITIZE MATCHES "thread")
-    list(APPEND srcs ${PROJECT_SOURCE_DIR}/tests/tsan_serial_opencv.cpp)
-  endif()
   add_executable(test_${name} ${srcs})
+  flashmat_tsan_serial_opencv(test_${name})
   target_link_libraries(test_${name} PRIVATE ${T_UNPARSED_ARGUMENTS} GTest::gtest GTest::gtest_main
                         flashmat_warnings)
   if(T_TORCH)

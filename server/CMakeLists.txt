@@ -55,13 +55,15 @@ add_executable(flashmat-server ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(flashmat-server PRIVATE flashmat_service ${engine_lib} flashmat_warnings)
 target_include_directories(flashmat-server PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)  # keys: the store
 flashmat_stamp_version(flashmat-server)
+flashmat_tsan_serial_opencv(flashmat-server)
 
-# The service tests spawn flashmat-server and flashmat; make `--target test_service` build them.
+# The service tests spawn flashmat-server and flashmat, and ask the core tools for --version;
+# make `--target test_service` build them all.
 # test_service is created later (tests/), hence the deferred call.
 function(flashmat_service_test_deps)
   if(TARGET test_service)
     add_dependencies(test_service flashmat-server)
-    foreach(client flashmat flashmat-capture)
+    foreach(client flashmat flashmat-capture flashmat-synth flashmat-train flashmat-eval)
       if(TARGET ${client})
         add_dependencies(test_service ${client})
       endif()
