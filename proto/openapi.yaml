@@ -54,7 +54,8 @@ info:
     - image-too-large 422: declared pixels over the server's limit
     - image-too-small 422: too few pixels left after cropping to the field of view
     - invalid-argument 422: photo parameters inconsistent with this photo
-    - unsupported 422: a valid request this server cannot serve
+    - unsupported 422: a valid request this server cannot serve (a HEIC more elongated than
+      4:1, say)
     - idempotency-key-reused 422: the key came with a different photo or parameters
     - internal 500: the server failed; the detail is generic, the log has the rest
     - processing-failed 500: the capture failed on the server

@@ -88,23 +88,58 @@ TEST(Heic, SizeIsBoundedBeforeDecoding) {
   EXPECT_EQ(error_code_of([&] { decode_image(heic, 64 * 48 - 1); }), ErrorCode::kImageTooLarge);
 }
 
+std::vector<uint8_t> read_seed(const std::string& name) {
+  const std::string path = std::string(FLASHMAT_SOURCE_DIR) + "/fuzz/seeds/photo/" + name;
+  std::ifstream in(path, std::ios::binary);
+  EXPECT_TRUE(in) << path;
+  return {(std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()};
+}
+
+// Peak RSS growth (KiB) while `decode_image` refuses `bytes` with `expected`.
+long refused_with_peak_growth(const std::vector<uint8_t>& bytes, ErrorCode expected) {
+  rusage before{}, after{};
+  getrusage(RUSAGE_SELF, &before);
+  EXPECT_EQ(error_code_of([&] { decode_image(bytes); }), expected);
+  getrusage(RUSAGE_SELF, &after);
+  return after.ru_maxrss - before.ru_maxrss;
+}
+
 // Found by the photo fuzzer: a 500-byte file whose grid image declares 24x32 pixels (ispe)
 // while its grid descriptor asks for gigapixels; libheif allocated ~2.4 GB for it before the
 // decode was bounded by the declared size.
 TEST(Heic, AGridLargerThanItsDeclaredSizeIsRefusedWithoutAllocatingIt) {
-  const std::string path = std::string(FLASHMAT_SOURCE_DIR) + "/fuzz/seeds/photo/grid-bomb.heic";
-  std::ifstream in(path, std::ios::binary);
-  ASSERT_TRUE(in) << path;
-  const std::vector<uint8_t> bomb((std::istreambuf_iterator<char>(in)),
-                                  std::istreambuf_iterator<char>());
+  const std::vector<uint8_t> bomb = read_seed("grid-bomb.heic");
   ASSERT_LT(bomb.size(), 1024u);
   const ImageHeader header = read_image_header(bomb);
   EXPECT_LE(int64_t(header.width) * header.height, 64 * 64);
-  rusage before{}, after{};
-  getrusage(RUSAGE_SELF, &before);
-  EXPECT_EQ(error_code_of([&] { decode_image(bomb); }), ErrorCode::kCorruptImage);
-  getrusage(RUSAGE_SELF, &after);
-  EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 256 * 1024) << "peak RSS grew (KiB)";
+  EXPECT_LT(refused_with_peak_growth(bomb, ErrorCode::kCorruptImage), 256 * 1024)
+      << "peak RSS grew (KiB)";
+}
+
+// Found by the fuzzer in CI after the bound above: the grid declares 24x32288 (rotated), under
+// the pixel limit, and its descriptor 26228x31088, each side under the declared longer side:
+// libheif bounds sides, not area, and allocated 3 x 815 MB. Elongated HEICs are refused.
+TEST(Heic, AnElongatedGridIsRefusedWithoutAllocatingIt) {
+  const std::vector<uint8_t> bomb = read_seed("grid-bomb-elongated.heic");
+  ASSERT_LT(bomb.size(), 1024u);
+  EXPECT_LT(refused_with_peak_growth(bomb, ErrorCode::kUnsupported), 256 * 1024)
+      << "peak RSS grew (KiB)";
+  try {
+    decode_image(bomb);
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("more elongated than 4:1"), std::string::npos) << e.what();
+  }
+}
+
+// Ordinary aspect ratios, portrait and landscape, up to 4:1 still decode.
+TEST(Heic, AspectRatiosUpToFourToOneDecode) {
+  for (const cv::Size size : {cv::Size(128, 32), cv::Size(32, 128), cv::Size(96, 64)}) {
+    const std::vector<uint8_t> heic = test::encode_heic(pattern_bgr(size.width, size.height));
+    const cv::Mat image = decode_image(heic);
+    EXPECT_EQ(image.size(), size);
+  }
+  const std::vector<uint8_t> wide = test::encode_heic(pattern_bgr(136, 32));
+  EXPECT_EQ(error_code_of([&] { decode_image(wide); }), ErrorCode::kUnsupported);
 }
 
 TEST(Heic, DamagedOrForeignFilesAreRefused) {

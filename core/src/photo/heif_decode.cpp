@@ -19,6 +19,11 @@ namespace {
 
 const uint8_t kExifHeader[] = {'E', 'x', 'i', 'f', 0, 0};
 
+// libheif (1.15) can bound only each side of what it decodes, not the area, so a derived image
+// (a grid or overlay) may decode to side x side pixels whatever its declared size. Refusing
+// images more elongated than this keeps that at most this many times the declared area.
+constexpr int kMaxAspectRatio = 4;
+
 [[noreturn]] void corrupt(const std::string& why) {
   throw Error(ErrorCode::kCorruptImage, "HEIF image is corrupt: " + why);
 }
@@ -61,6 +66,13 @@ Container parse_heif(const std::vector<uint8_t>& bytes) {
   out.width = heif_image_handle_get_width(c.handle.get());
   out.height = heif_image_handle_get_height(c.handle.get());
   if (out.width <= 0 || out.height <= 0) corrupt("no image size");
+  if (std::max(out.width, out.height) >
+      int64_t(kMaxAspectRatio) * std::min(out.width, out.height)) {
+    throw Error(ErrorCode::kUnsupported,
+                "HEIF image of " + std::to_string(out.width) + "x" + std::to_string(out.height) +
+                    " pixels is more elongated than " + std::to_string(kMaxAspectRatio) +
+                    ":1; flashmat refuses those (a flat material's flash photo is near square)");
+  }
   heif_item_id id = 0;
   if (heif_image_handle_get_list_of_metadata_block_IDs(c.handle.get(), "Exif", &id, 1) == 1) {
     const size_t n = heif_image_handle_get_metadata_size(c.handle.get(), id);
@@ -84,7 +96,9 @@ cv::Mat decode_heif_pixels(const std::vector<uint8_t>& bytes) {
   Context c = open(bytes);
   // The caller bounded the size the container declares (ispe), but a grid image's pixels are
   // allocated from its own grid descriptor, which may claim far more: a few hundred bytes
-  // could make libheif allocate gigabytes. Nothing decoded may exceed the declared size.
+  // could make libheif allocate gigabytes. No side decoded may exceed the declared longer
+  // side, and parse_heif bounded the aspect ratio, so nothing decodes to more than
+  // kMaxAspectRatio times the declared area.
   const int side = std::max(heif_image_handle_get_width(c.handle.get()),
                             heif_image_handle_get_height(c.handle.get()));
   heif_context_set_maximum_image_size_limit(c.ctx.get(), side + 1);
