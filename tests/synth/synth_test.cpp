@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "flashmat/base/error.h"
 #include "flashmat/maps/map_io.h"
 #include "flashmat/render/render.h"
@@ -177,6 +179,47 @@ TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
   EXPECT_LT(mm.std().item<double>(), mf.std().item<double>());
 }
 
+// Version 7 meters the photo as recorded (clipped), and applies a metering boost only to
+// photos darker than the reference, widening its bound; version 6 metered the unclipped photo
+// and applied a boost to every boosted photo within the bound.
+TEST_F(SynthTest, Version7MetersTheRecordedPhotoAndBoostsOnlyDarkOnes) {
+  const CameraEffects fixed = ideal_camera();
+  CameraEffects v7 = ideal_camera();
+  v7.auto_exposure = 1;
+  ASSERT_TRUE(v7.meter_recorded);  // the default is the newest version's
+  CameraEffects v6 = v7;
+  v6.meter_recorded = false;
+  const Svbrdf black = constant_svbrdf(1, 32, 32, 0.004, 0.8, 0.04);
+  const Svbrdf bright = constant_svbrdf(1, 32, 32, 0.7, 0.8, 0.04);
+  const Svbrdf matte = constant_svbrdf(1, 32, 32, 0.1, 1.0, 0.0);     // never clips
+  const Svbrdf glossy = constant_svbrdf(1, 32, 32, 0.02, 0.1, 0.04);  // its highlight clips
+  const at::Tensor two = at::full({1}, 2.0f);
+  double widest = 0, longer = 0;
+  for (uint64_t seed = 1; seed <= 8; ++seed) {
+    SCOPED_TRACE(seed);
+    auto photo = [&](const Svbrdf& m, const CameraEffects& fx, const at::Tensor& boost) {
+      at::Generator gen = make_cpu_generator(seed);
+      return simulate_flash_photo(m, fx, gen, boost).mean().item<double>();
+    };
+    // Without clipping both meter alike (to the bisection's precision); a clipped highlight
+    // records less than it receives, so version 7 exposes that photo longer.
+    EXPECT_NEAR(photo(matte, v7, {}), photo(matte, v6, {}), 1e-3 * photo(matte, v6, {}));
+    EXPECT_GE(photo(glossy, v7, {}), photo(glossy, v6, {}) * (1 - 1e-3));
+    longer = std::max(longer, photo(glossy, v7, {}) / photo(glossy, v6, {}));
+    // A bright photo is metered as drawn by version 7 whatever its boost, darker by version 6.
+    EXPECT_DOUBLE_EQ(photo(bright, v7, two), photo(bright, v7, {}));
+    EXPECT_LE(photo(bright, v6, two), photo(bright, v6, {}));
+    // A near-black one: at least as bright as version 6 meters it, within 6 stops (8^2).
+    const double dark = photo(black, v7, two), base = photo(black, fixed, {});
+    EXPECT_GE(dark, photo(black, v6, two) * (1 - 1e-3));
+    EXPECT_LE(photo(black, v6, two), 8.0 * base + 1e-6);
+    EXPECT_LE(dark, 64.0 * base * (1 + 1e-3));
+    widest = std::max(widest, dark / base);
+  }
+  EXPECT_GT(longer, 1.05);
+  EXPECT_GT(widest, 8.5);  // beyond version 6's bound for some draws
+}
+
 TEST_F(SynthTest, HighlightRolloffCompressesOnlyAboveItsKnee) {
   const CameraEffects clip = ideal_camera();
   CameraEffects roll = ideal_camera();
@@ -314,9 +357,10 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   EXPECT_TRUE((levels[1] <= levels[0] + 1e-6).all().item<bool>());
   // Version 6 meters dark glossy finishes harder than version 5, and nothing else: the same
   // draws, the same maps, brighter near-black photos; matte photos unchanged bit for bit.
-  at::Tensor photos[2][2];  // [version - 5][glossy]
-  Svbrdf drawn[2];
-  for (int v : {5, 6}) {
+  // Version 7 draws the same maps too and never records a photo darker than version 6 does.
+  at::Tensor photos[3][2];  // [version - 5][glossy]
+  Svbrdf drawn[3];
+  for (int v : {5, 6, 7}) {
     for (int glossy : {0, 1}) {
       SynthConfig c = SynthConfig::for_version(v);
       c.size = 32;
@@ -331,12 +375,20 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
     }
   }
   EXPECT_TRUE(at::equal(photos[0][0], photos[1][0]));
-  EXPECT_TRUE(at::equal(drawn[0].diffuse, drawn[1].diffuse));
-  EXPECT_TRUE(at::equal(drawn[0].roughness, drawn[1].roughness));
+  for (int v : {1, 2}) {
+    EXPECT_TRUE(at::equal(drawn[0].diffuse, drawn[v].diffuse)) << v + 5;
+    EXPECT_TRUE(at::equal(drawn[0].roughness, drawn[v].roughness)) << v + 5;
+  }
   const at::Tensor brighter = photos[1][1] / photos[0][1];
   EXPECT_TRUE((brighter >= 1 - 1e-6).all().item<bool>()) << brighter;
   EXPECT_GT(at::median(brighter).item<double>(), 1.2) << brighter;
   EXPECT_LE(brighter.max().item<double>(), 8.0 + 1e-3);  // still within the metering bound
+  for (int glossy : {0, 1}) {
+    EXPECT_TRUE((photos[2][glossy] >= photos[1][glossy] * (1 - 2e-3)).all().item<bool>())
+        << glossy;
+  }
+  EXPECT_GT(at::median(photos[2][1] / photos[1][1]).item<double>(), 1.05);
+  EXPECT_FALSE(SynthConfig::for_version(6).camera.meter_recorded);
   SynthConfig boost = small_config();
   for (double bad : {0.5, 3.5}) {
     boost.dark_gloss_metering_boost = bad;

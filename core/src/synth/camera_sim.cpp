@@ -73,6 +73,35 @@ double metering_reference() {
   return mean;
 }
 
+// Version 7's metering: the gain (per photo, [B] CPU float) that pulls the photo's recorded
+// mean (clipped at 1, as a phone meters its own frames) towards the reference by `strength`
+// in log space, bounded to [1/max_gain, bound]. A boost applies only to photos recording
+// darker than the reference, to the strength and to the bound in stops alike.
+at::Tensor meter_recorded_mean(const at::Tensor& x, const at::Tensor& strength,
+                               const at::Tensor& boost, double max_gain) {
+  const int64_t B = x.size(0);
+  auto recorded = [&](const at::Tensor& log_gain) {
+    at::Tensor g = log_gain.exp().to(x.options()).view({B, 1, 1, 1});
+    return (x * g).clamp(0.0, 1.0).mean({1, 2, 3}).to(at::kCPU, at::kFloat).clamp_min(1e-4);
+  };
+  const at::Tensor unmetered = recorded(at::zeros({B}, at::kFloat));
+  const at::Tensor ratio = metering_reference() / unmetered;
+  const at::Tensor applied =
+      boost.defined() ? at::where(ratio > 1, boost, at::ones_like(boost)) : at::ones({B});
+  const at::Tensor a = strength * applied;
+  const at::Tensor target = unmetered * at::pow(ratio, a);
+  // The recorded mean grows with the gain, so bisection in log gain finds it (or a bound).
+  at::Tensor lo = at::full({B}, -std::log(max_gain), at::kFloat);
+  at::Tensor hi = applied * std::log(max_gain);
+  for (int i = 0; i < 16; ++i) {
+    at::Tensor mid = 0.5 * (lo + hi);
+    at::Tensor below = recorded(mid) < target;
+    lo = at::where(below, mid, lo);
+    hi = at::where(below, hi, mid);
+  }
+  return at::where(a > 0, (0.5 * (lo + hi)).exp(), at::ones_like(a));
+}
+
 }  // namespace
 
 at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at::Generator& gen,
@@ -94,10 +123,11 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
                            .clamp_max(fx.jpeg_quality_max);
   at::Tensor noise = at::randn({B, 3, H, W}, gen, at::kFloat).to(options);
   at::Tensor metering = uniform(B, 0, fx.auto_exposure, gen);
+  at::Tensor boost;
   if (metering_boost.defined()) {
     if (metering_boost.dim() != 1 || metering_boost.size(0) != B)
       throw Error(ErrorCode::kInvalidArgument, "simulate_flash_photo: metering_boost must be [B]");
-    metering = metering * metering_boost.to(at::kCPU, at::kFloat);
+    boost = metering_boost.to(at::kCPU, at::kFloat);
   }
   at::Tensor rolloff_u = uniform(B, 0, 1, gen);
   at::Tensor knee = uniform(B, 0.4, 0.9, gen);
@@ -114,9 +144,15 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
 
   // Metering pulls each photo's mean towards a mid-grey plane's by its strength; the gain is
   // bounded as a phone's exposure range is.
-  at::Tensor mean = x.mean({1, 2, 3}).to(at::kCPU, at::kFloat).clamp_min(1e-4);
-  at::Tensor metered = at::pow(metering_reference() / mean, metering)
-                           .clamp(1.0 / fx.max_metering_gain, fx.max_metering_gain);
+  at::Tensor metered;
+  if (fx.meter_recorded) {
+    metered = meter_recorded_mean(x, metering, boost, fx.max_metering_gain);
+  } else {  // versions 6 and before: the unclipped mean, the boost on every boosted photo
+    if (boost.defined()) metering = metering * boost;
+    at::Tensor mean = x.mean({1, 2, 3}).to(at::kCPU, at::kFloat).clamp_min(1e-4);
+    metered = at::pow(metering_reference() / mean, metering)
+                  .clamp(1.0 / fx.max_metering_gain, fx.max_metering_gain);
+  }
   // White balance keeps the mean log gain at zero so it does not act as exposure.
   at::Tensor gains = at::exp(log_wb - log_wb.mean(1, true)) * (exposure * metered).view({B, 1});
   x = x * gains.view({B, 3, 1, 1}).to(options);

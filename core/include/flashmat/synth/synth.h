@@ -33,9 +33,9 @@ namespace flashmat {
 // The generator version this code draws by default (the one the shipped model and the fixed
 // test sets are on), the oldest one it can still draw, and the newest (an experiment until a
 // model trained on it ships and it becomes the default).
-constexpr int kGeneratorVersion = 6;
+constexpr int kGeneratorVersion = 7;
 constexpr int kOldestGeneratorVersion = 2;
-constexpr int kNewestGeneratorVersion = 6;
+constexpr int kNewestGeneratorVersion = 7;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
 // kNewestGeneratorVersion].
 void check_generator_version(int version);
@@ -59,6 +59,15 @@ struct CameraEffects {
   // photo (a single dielectric lobe fits those photos only at gains near 4).
   double auto_exposure = 1.0;
   double max_metering_gain = 8.0;  // 3 stops either way (version 5; 4 before)
+  // True (version 7): metering pulls the photo's mean as recorded (clipped at 1, as a phone
+  // meters its own frames) towards the reference, so a photo whose flash highlight clips is
+  // exposed longer than its unclipped mean implies; a metering boost (simulate_flash_photo's
+  // `metering_boost`) applies only to photos recording darker than the reference, and scales
+  // the gain bound in stops as it scales the strength (a phone exposes a dark flash photo
+  // longer than 3 stops when it must). False (versions 6 and before): the unclipped mean, the
+  // boost on every boosted photo within max_metering_gain, so a darkened finish still brighter
+  // than the reference was metered darker than drawn.
+  bool meter_recorded = true;
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -99,8 +108,8 @@ struct SynthConfig {
   // flash photos of varnish, knit and paint alike lie at a mean of 0.14-0.26 linear), so a dark
   // varnish photographs as a bright broad lobe over a dark diffuse; if only metals' photos
   // look like that, a network learns to read it as metal. Strengths above 1 overshoot the
-  // reference, within max_metering_gain; a darkened finish whose photo is still brighter than
-  // the reference is metered darker than it instead (version 6 does that too).
+  // reference; CameraEffects::meter_recorded says within which bound, and what happens
+  // to a darkened finish whose photo is still brighter than the reference.
   double dark_gloss_metering_boost = 2.0;
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
   // name: what an older generator version drew.
@@ -119,10 +128,14 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
-  //   6: the defaults above: version 5 with the darkened and near-black glossy finishes
-  //      metered at strength up to 2 (dark_gloss_metering_boost). Only those photos: a
-  //      global exposure spread (a first, unshipped definition of version 6) brightens metals
-  //      as much, and brightness keeps telling the two apart;
+  //   7: the defaults above: version 6 metering the recorded (clipped) photo, the boost only
+  //      brightening and widening its bound (CameraEffects::meter_recorded): version 6's dark
+  //      glossy photos had a median mean of 0.09-0.12 against the metals' 0.16-0.21 and real
+  //      phone photos' 0.14-0.26;
+  //   6: version 5 with the darkened and near-black glossy finishes metered at strength up
+  //      to 2 (dark_gloss_metering_boost). Only those photos: a global exposure spread (a
+  //      first, unshipped definition of version 6) brightens metals as much, and brightness
+  //      keeps telling the two apart;
   //   5: version 6 without the boost (metering up to full strength, gains 1/8-8, near-black
   //      finishes from 0.003);
   //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
@@ -167,7 +180,8 @@ SynthesisBatch synthesize(int64_t batch, const SynthConfig& config, at::Generato
 
 // The photo a phone would store of `maps` under its flash, with the effects above.
 // `metering_boost`, if defined, is a [B] float CPU tensor multiplying each photo's metering
-// strength (1: as drawn); it draws nothing, so the random stream is the same either way.
+// strength (1: as drawn; see CameraEffects::meter_recorded); it draws nothing, so the
+// random stream is the same either way.
 at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& effects,
                                 at::Generator& gen, const at::Tensor& metering_boost = {});
 
