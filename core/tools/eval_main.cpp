@@ -31,7 +31,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       dielectrics; also writes gloss.md), relief (strong relief) (default test)
   --samples N         procedural samples, or dataset files (0 = all) (default 200)
   --seed S            procedural seed (default: the suite's own reserved seed)
-  --generator-version N   procedural data as generator version N drew it, 2-7 (default 7;
+  --generator-version N   procedural data as generator version N drew it, 2-7 (default 6;
                       synth.h SynthConfig::for_version), to compare on an older version's sets
   --resolution S      (default 256); above 256 (a multiple of it) the network runs at 256 and
                       its maps are upsampled guided by the photo, as captures do; the table

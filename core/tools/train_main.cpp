@@ -22,7 +22,7 @@ const char* kUsage = R"(usage: flashmat-train [options]
                          (default runs/train); an existing checkpoint there is resumed
   --dataset DIR          train on a paper-format dataset folder (default: procedural data)
   --classes a,b,...      procedural classes (default all nine)
-  --generator-version N  procedural data as generator version N drew it, 2-7 (default 7;
+  --generator-version N  procedural data as generator version N drew it, 2-7 (default 6;
                          synth.h SynthConfig::for_version), to rerun a stage on its data
   --width W              channel multiplier, 1.0 = the paper's 64 base filters (default 1.0)
   --depth D              encoder levels, 2-8 (default 8)

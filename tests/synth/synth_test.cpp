@@ -184,11 +184,10 @@ TEST_F(SynthTest, MeteringBrightensDarkMaterialsAndDarkensBrightOnes) {
 // and applied a boost to every boosted photo within the bound.
 TEST_F(SynthTest, Version7MetersTheRecordedPhotoAndBoostsOnlyDarkOnes) {
   const CameraEffects fixed = ideal_camera();
-  CameraEffects v7 = ideal_camera();
-  v7.auto_exposure = 1;
-  ASSERT_TRUE(v7.meter_recorded);  // the default is the newest version's
-  CameraEffects v6 = v7;
-  v6.meter_recorded = false;
+  CameraEffects v6 = ideal_camera();
+  v6.auto_exposure = 1;
+  CameraEffects v7 = v6;
+  v7.meter_recorded = true;
   const Svbrdf black = constant_svbrdf(1, 32, 32, 0.004, 0.8, 0.04);
   const Svbrdf bright = constant_svbrdf(1, 32, 32, 0.7, 0.8, 0.04);
   const Svbrdf matte = constant_svbrdf(1, 32, 32, 0.1, 1.0, 0.0);     // never clips
@@ -389,6 +388,7 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   }
   EXPECT_GT(at::median(photos[2][1] / photos[1][1]).item<double>(), 1.05);
   EXPECT_FALSE(SynthConfig::for_version(6).camera.meter_recorded);
+  EXPECT_TRUE(SynthConfig::for_version(7).camera.meter_recorded);
   SynthConfig boost = small_config();
   for (double bad : {0.5, 3.5}) {
     boost.dark_gloss_metering_boost = bad;

@@ -127,7 +127,7 @@ SynthConfig SynthConfig::for_version(int version) {
   check_generator_version(version);
   SynthConfig c;
   c.version = version;
-  if (version <= 6) c.camera.meter_recorded = false;
+  if (version >= 7) c.camera.meter_recorded = true;
   if (version <= 5) c.dark_gloss_metering_boost = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;

@@ -33,7 +33,7 @@ namespace flashmat {
 // The generator version this code draws by default (the one the shipped model and the fixed
 // test sets are on), the oldest one it can still draw, and the newest (an experiment until a
 // model trained on it ships and it becomes the default).
-constexpr int kGeneratorVersion = 7;
+constexpr int kGeneratorVersion = 6;
 constexpr int kOldestGeneratorVersion = 2;
 constexpr int kNewestGeneratorVersion = 7;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
@@ -59,15 +59,15 @@ struct CameraEffects {
   // photo (a single dielectric lobe fits those photos only at gains near 4).
   double auto_exposure = 1.0;
   double max_metering_gain = 8.0;  // 3 stops either way (version 5; 4 before)
-  // True (version 7): metering pulls the photo's mean as recorded (clipped at 1, as a phone
-  // meters its own frames) towards the reference, so a photo whose flash highlight clips is
-  // exposed longer than its unclipped mean implies; a metering boost (simulate_flash_photo's
-  // `metering_boost`) applies only to photos recording darker than the reference, and scales
-  // the gain bound in stops as it scales the strength (a phone exposes a dark flash photo
-  // longer than 3 stops when it must). False (versions 6 and before): the unclipped mean, the
-  // boost on every boosted photo within max_metering_gain, so a darkened finish still brighter
-  // than the reference was metered darker than drawn.
-  bool meter_recorded = true;
+  // True (version 7, not the default): metering pulls the photo's mean as recorded (clipped at
+  // 1, as a phone meters its own frames) towards the reference, so a photo whose flash
+  // highlight clips is exposed longer than its unclipped mean implies; a metering boost
+  // (simulate_flash_photo's `metering_boost`) applies only to photos recording darker than the
+  // reference, and scales the gain bound in stops as it scales the strength. False (versions 6
+  // and before): the unclipped mean, the boost on every boosted photo within
+  // max_metering_gain, so a darkened finish still brighter than the reference is metered
+  // darker than drawn.
+  bool meter_recorded = false;
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -128,11 +128,10 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
-  //   7: the defaults above: version 6 metering the recorded (clipped) photo, the boost only
-  //      brightening and widening its bound (CameraEffects::meter_recorded): version 6's dark
-  //      glossy photos had a median mean of 0.09-0.12 against the metals' 0.16-0.21 and real
-  //      phone photos' 0.14-0.26;
-  //   6: version 5 with the darkened and near-black glossy finishes metered at strength up
+  //   7: version 6 metering the recorded (clipped) photo, the boost only brightening and
+  //      widening its bound (CameraEffects::meter_recorded). Not the default: the stage
+  //      trained on it (O, models/README.md session 20) read a real varnished wood worse;
+  //   6: the defaults above: version 5 with the darkened and near-black glossy finishes metered at strength up
   //      to 2 (dark_gloss_metering_boost). Only those photos: a global exposure spread (a
   //      first, unshipped definition of version 6) brightens metals as much, and brightness
   //      keeps telling the two apart;
