@@ -75,8 +75,9 @@ double metering_reference() {
 
 // Version 7's metering: the gain (per photo, [B] CPU float) that pulls the photo's recorded
 // mean (clipped at 1, as a phone meters its own frames) towards the reference by `strength`
-// in log space, bounded to [1/max_gain, bound]. A boost applies only to photos recording
-// darker than the reference, to the strength and to the bound in stops alike.
+// in log space, bounded to [1/max_gain, max_gain]. A boost applies only to photos recording
+// darker than the reference, to the strength and to the upper bound in stops alike
+// (max_gain^boost).
 at::Tensor meter_recorded_mean(const at::Tensor& x, const at::Tensor& strength,
                                const at::Tensor& boost, double max_gain) {
   const int64_t B = x.size(0);

@@ -131,10 +131,10 @@ struct SynthConfig {
   //   7: version 6 metering the recorded (clipped) photo, the boost only brightening and
   //      widening its bound (CameraEffects::meter_recorded). Not the default: the stage
   //      trained on it (O, models/README.md session 20) read a real varnished wood worse;
-  //   6: the defaults above: version 5 with the darkened and near-black glossy finishes metered at strength up
-  //      to 2 (dark_gloss_metering_boost). Only those photos: a global exposure spread (a
-  //      first, unshipped definition of version 6) brightens metals as much, and brightness
-  //      keeps telling the two apart;
+  //   6: the defaults above: version 5 with the darkened and near-black glossy finishes
+  //      metered at strength up to 2 (dark_gloss_metering_boost). Only those photos: a global
+  //      exposure spread (a first, unshipped definition of version 6) brightens metals as
+  //      much, and brightness keeps telling the two apart;
   //   5: version 6 without the boost (metering up to full strength, gains 1/8-8, near-black
   //      finishes from 0.003);
   //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
