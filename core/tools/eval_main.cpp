@@ -4,6 +4,7 @@
 // table.
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -16,6 +17,7 @@
 #include "flashmat/base/memory.h"
 #include "flashmat/model/weights.h"
 #include "flashmat/train/eval.h"
+#include "flashmat/train/normal_oracle.h"
 #include "flashmat/train/photo_finetune.h"
 #include "flashmat/train/train.h"
 
@@ -44,6 +46,10 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       (default 2)
   --attribution       also attribution.md: the network's errors with each of its maps replaced
                       by the truth in turn (eval.h error_attribution)
+  --normal-oracle N   also oracle.md: how far N Adam steps of a height fitted to each ideal
+                      flash photo, the other maps true, get from a flat normal, alone and with
+                      a second photo under an oblique light (normal_oracle.h): what one flash
+                      photo can show of the relief at all (the network is not needed)
   --refine            also the network refined against each photo (refine.h; experimental)
   --slope-gains G,..  also the network with its normals' slopes times each gain G (at most 10)
                       (eval.h slope_gain_method): how far its normals are from their best height
@@ -67,7 +73,7 @@ struct Args {
   bool no_model = false, bf16 = false, linear = false, sheet_model_only = false, refine = false,
        attribution = false;
   double fov = 0, finetune_lr = 2e-5, finetune_prior = 1.0;
-  int finetune_steps = 0;
+  int finetune_steps = 0, normal_oracle_steps = 0;
   std::vector<double> slope_gains;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
   int threads = 2, symmetries = kDefaultSymmetries, generator_version = kGeneratorVersion;
@@ -76,9 +82,26 @@ struct Args {
 };
 
 const args::ArgSpec kSpec{
-    {"--model", "--dataset", "--samples", "--suite", "--seed", "--resolution", "--mean-samples",
-     "--batch", "--threads", "--symmetries", "--rows", "--out", "--photos", "--fov", "--finetune",
-     "--finetune-lr", "--finetune-prior", "--slope-gains", "--generator-version"},
+    {"--model",
+     "--dataset",
+     "--samples",
+     "--suite",
+     "--seed",
+     "--resolution",
+     "--mean-samples",
+     "--batch",
+     "--threads",
+     "--symmetries",
+     "--rows",
+     "--out",
+     "--photos",
+     "--fov",
+     "--finetune",
+     "--finetune-lr",
+     "--finetune-prior",
+     "--slope-gains",
+     "--generator-version",
+     "--normal-oracle"},
     {"--no-model", "--bf16", "--attribution", "--refine", "--sheet-model-only", "--linear"},
     {},
     false};
@@ -112,6 +135,9 @@ Args parse(int argc, char** argv) {
     a.generator_version = p.number("--generator-version", a.generator_version,
                                    kOldestGeneratorVersion, kNewestGeneratorVersion);
     a.finetune_steps = p.number("--finetune", a.finetune_steps, 0, 1000);
+    a.normal_oracle_steps = p.number("--normal-oracle", a.normal_oracle_steps, 0, 5000);
+    if (a.normal_oracle_steps > 0 && !a.photos.empty())
+      throw args::UsageError("--normal-oracle needs a set with ground truth");
     a.finetune_lr = p.number("--finetune-lr", a.finetune_lr, 1e-9, 1.0);
     a.finetune_prior = p.number("--finetune-prior", a.finetune_prior, 0.0, 1e6);
     if (!a.slope_gains.empty() && (a.no_model || !a.photos.empty()))
@@ -252,6 +278,33 @@ int main(int argc, char** argv) {
       write_text(out / "attribution.md",
                  heading + ": the network with one map at a time replaced by the truth\n\n" +
                      metrics_markdown(error_attribution(methods[0].second, set, a.batch)));
+    }
+    if (a.normal_oracle_steps > 0) {
+      std::cerr << "fitting the normal oracle (" << a.normal_oracle_steps << " steps a batch)\n";
+      NormalOracleOptions oo;
+      oo.steps = a.normal_oracle_steps;
+      oo.batch = a.batch;
+      oo.second_light = {1.2, 0.6, 1.6};  // oblique, and none of the evaluation's lights
+      const NormalObservability report = normal_observability(set, oo);
+      const NamedMetrics& rows = report.rows;
+      // The flash view's own error, from the two averages (rendering is over all evaluation
+      // lights, novel lights over all but the flash): how closely each explains the photo.
+      std::ostringstream fit;
+      fit << std::fixed << std::setprecision(4)
+          << "| method | flash view (the photo) | normal / flat |\n|---|---|---|\n";
+      const double n_lights = double(kEvaluationLights.size());
+      for (const auto& [name, m] : rows)
+        fit << "| " << name << " | " << m.rendering * n_lights - m.relit * (n_lights - 1) << " | "
+            << m.normal / rows.front().second.normal << " |\n";
+      write_text(out / "oracle.md",
+                 heading + ": normals fitted to ideal photos, every other map true\n\n" +
+                     metrics_markdown(rows) + "\n" + fit.str());
+      // What the oracle's normals look like beside the truth (and the network's, if any).
+      std::vector<std::pair<std::string, MapPredictor>> sheet;
+      if (!a.no_model) sheet.push_back(methods[0]);
+      for (size_t i = 1; i < rows.size(); ++i)
+        sheet.emplace_back(rows[i].first, replay_method(report.maps[i]));
+      write_contact_sheet((out / "oracle_sheet.png").string(), set, sheet, int(a.rows));
     }
     auto sheet_methods = methods;
     if (a.sheet_model_only && !a.no_model) sheet_methods.resize(1);  // methods[0] is the model

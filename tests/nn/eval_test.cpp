@@ -23,6 +23,21 @@ EvalSet constant_set(double diffuse) {
   return set;
 }
 
+TEST(Evaluate, ReplayHandsOutPrecomputedMapsInSetOrder) {
+  Svbrdf all = constant_svbrdf(3, 8, 8, 0.2, 0.5, 0.04);
+  all.diffuse.narrow(0, 1, 1).fill_(0.5);
+  all.diffuse.narrow(0, 2, 1).fill_(0.8);
+  const MapPredictor replay = replay_method(all);
+  EXPECT_NEAR(replay(at::zeros({2, 3, 8, 8})).diffuse.mean().item<double>(), 0.35, 1e-6);
+  EXPECT_NEAR(replay(at::zeros({1, 3, 8, 8})).diffuse.mean().item<double>(), 0.8, 1e-6);
+  try {
+    replay(at::zeros({1, 3, 8, 8}));
+    ADD_FAILURE() << "a replay past the set's end must throw";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kInvalidArgument);
+  }
+}
+
 TEST(Evaluate, PerfectPredictionScoresZeroAndErrorsAreRmse) {
   const EvalSet set = constant_set(0.4);
   EvalMetrics perfect = evaluate(

@@ -230,17 +230,21 @@ NamedMetrics error_attribution(const MapPredictor& method, const EvalSet& set, i
        }},
   };
   NamedMetrics out;
-  for (const auto& [name, variant] : variants) {
-    int64_t next = 0;
-    const MapPredictor replay = [&](const at::Tensor& photos) {
-      const int64_t len = photos.size(0);
-      const Svbrdf p = all.slice(next, len), t = set.maps.slice(next, len);
-      next += len;
-      return variant(p, t);
-    };
-    out.emplace_back(name, evaluate(replay, set, batch));
-  }
+  for (const auto& [name, variant] : variants)
+    out.emplace_back(name, evaluate(replay_method(variant(all, set.maps)), set, batch));
   return out;
+}
+
+MapPredictor replay_method(Svbrdf all) {
+  int64_t next = 0;
+  return [all = std::move(all), next](const at::Tensor& photos) mutable {
+    const int64_t len = photos.size(0);
+    if (next + len > all.batch())
+      throw Error(ErrorCode::kInvalidArgument, "replay_method: asked past the set's end");
+    const Svbrdf s = all.slice(next, len);
+    next += len;
+    return s;
+  };
 }
 
 NamedMetrics average_by_group(const std::vector<EvalMetrics>& per_sample,

@@ -129,6 +129,10 @@ NamedMetrics average_by_group(const std::vector<EvalMetrics>& per_sample,
                               const std::vector<std::string>& groups);
 
 MapPredictor naive_baseline();
+// Precomputed maps for a whole set, handed out in set order: each call returns the next
+// photos.size(0) samples (evaluate() and write_contact_sheet() call in order from the first).
+// Each copy of the predictor keeps its own position.
+MapPredictor replay_method(Svbrdf all);
 MapPredictor constant_maps_baseline(const Svbrdf& mean_maps);  // mean_maps: [1,*,1,1]
 // Per-channel means of `samples` generated training maps (normal renormalised).
 Svbrdf training_mean_maps(const SynthConfig& config, int64_t samples, uint64_t seed);
