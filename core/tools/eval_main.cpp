@@ -284,7 +284,8 @@ int main(int argc, char** argv) {
       NormalOracleOptions oo;
       oo.steps = a.normal_oracle_steps;
       oo.batch = a.batch;
-      oo.second_light = {1.2, 0.6, 1.6};  // oblique, and none of the evaluation's lights
+      oo.second_light =
+          std::array<double, 3>{1.2, 0.6, 1.6};  // oblique, and none of the evaluation's lights
       const NormalObservability report = normal_observability(set, oo);
       const NamedMetrics& rows = report.rows;
       // The flash view's own error, from the two averages (rendering is over all evaluation

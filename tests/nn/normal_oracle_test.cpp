@@ -66,7 +66,7 @@ TEST_F(NormalOracleTest, OnProceduralReliefTheFlashPhotoIsExplainedLongBeforeThe
   const EvalSet set = procedural_eval_set(config, 8, 99);
   NormalOracleOptions o;
   o.steps = 150;
-  o.second_light = {1.2, 0.6, 1.6};
+  o.second_light = std::array<double, 3>{1.2, 0.6, 1.6};
   const NamedMetrics rows = normal_observability(set, o).rows;
   ASSERT_EQ(rows.size(), 3u);
   const EvalMetrics &flat = rows[0].second, &one = rows[1].second, &two = rows[2].second;
@@ -100,7 +100,7 @@ TEST_F(NormalOracleTest, SetsWithoutMapsAndBadOptionsAreInvalidArguments) {
   none.steps = 0;
   EXPECT_TRUE(invalid([&] { normal_oracle_maps(set, none); }));
   NormalOracleOptions below;
-  below.second_light = {1, 0, -1};
+  below.second_light = std::array<double, 3>{1, 0, -1};
   EXPECT_TRUE(invalid([&] { normal_oracle_maps(set, below); }));
 }
 

@@ -256,12 +256,9 @@ at::Tensor height_to_normal(const at::Tensor& height, const at::Tensor& strength
   at::Tensor sy =
       (p.narrow(2, 0, H).narrow(3, 1, W) - p.narrow(2, 2, H).narrow(3, 1, W)) * (s * (H / 4.0));
   at::Tensor inv = (sx * sx + sy * sy + 1.0).rsqrt();
-  at::Tensor n = at::empty({height.size(0), 3, H, W}, height.options());
-  at::Tensor nx = n.narrow(1, 0, 1), ny = n.narrow(1, 1, 1);
-  at::mul_out(nx, sx, inv).neg_();
-  at::mul_out(ny, sy, inv).neg_();
-  n.narrow(1, 2, 1).copy_(inv);
-  return n;
+  // Plain ops (no out= variants), so autograd can differentiate it (normal_oracle.h fits
+  // heights through it).
+  return at::cat({-(sx * inv), -(sy * inv), inv}, 1);
 }
 
 at::Tensor height_to_normal(const at::Tensor& height, double strength) {

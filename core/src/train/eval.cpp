@@ -133,15 +133,18 @@ EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options) {
   return {at::cat(photos, 0), Svbrdf{}, dir + " (" + names + ")", {}};
 }
 
+Light evaluation_point_light(const std::array<double, 3>& p, int64_t batch,
+                             const at::TensorOptions& options) {
+  return {{Emitter::Kind::kPoint,
+           at::tensor({p[0], p[1], p[2]}, options).view({1, 3}).expand({batch, 3})},
+          at::full({batch, 1}, M_PI * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), options)};
+}
+
 at::Tensor evaluation_render(const Svbrdf& maps, size_t index) {
-  const auto& p = kEvaluationLights.at(index);
   const auto opts = maps.diffuse.options();
   const int64_t b = maps.batch();
-  const FlashGeometry geometry;
-  Light light{
-      {Emitter::Kind::kPoint, at::tensor({p[0], p[1], p[2]}, opts).view({1, 3}).expand({b, 3})},
-      at::full({b, 1}, M_PI * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), opts)};
-  return render(maps, light, geometry.camera(b, opts)).clamp(0.0, 1.0);
+  const Light light = evaluation_point_light(kEvaluationLights.at(index), b, opts);
+  return render(maps, light, FlashGeometry().camera(b, opts)).clamp(0.0, 1.0);
 }
 
 EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t batch,

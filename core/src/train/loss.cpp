@@ -10,13 +10,13 @@ namespace {
 
 constexpr double kLogEps = 0.01;
 
-at::Tensor log_radiance(const at::Tensor& r) { return (r + kLogEps).log(); }
-
 at::Tensor log_l1(const at::Tensor& a, const at::Tensor& b) {
   return (log_radiance(a) - log_radiance(b)).abs().mean();
 }
 
 }  // namespace
+
+at::Tensor log_radiance(const at::Tensor& r) { return (r + kLogEps).log(); }
 
 at::Tensor sample_cosine_hemisphere(int64_t n, at::Generator& gen, double max_sin_sq) {
   if (n < 0 || !(max_sin_sq > 0.0 && max_sin_sq <= 1.0)) {

@@ -109,7 +109,8 @@ struct ScratchOptions {
 at::Tensor scratches(const FieldShape& shape, const ScratchOptions& options, at::Generator& gen);
 
 // Height [B,1,H,W] in plane units (the plane is 2 wide) -> unit normals [B,3,H,W] by central
-// differences, slopes multiplied by `strength` (a double or a [B] tensor).
+// differences, slopes multiplied by `strength` (a double or a [B] tensor). Differentiable
+// with respect to the height.
 at::Tensor height_to_normal(const at::Tensor& height, double strength = 1.0);
 at::Tensor height_to_normal(const at::Tensor& height, const at::Tensor& strength);
 

@@ -105,6 +105,10 @@ struct EvalMetrics {
 // (0, 0, 2.14)): the flash itself, four lights on a ring and three low, grazing ones.
 extern const std::vector<std::array<double, 3>> kEvaluationLights;
 constexpr size_t kFlashLightIndex = 0;  // kEvaluationLights' capture flash
+// A point light at `position` (plane units) for a batch, with the evaluation's intensity
+// (pi |position|^2: a white Lambertian texel at the plane's centre facing it renders 1).
+Light evaluation_point_light(const std::array<double, 3>& position, int64_t batch,
+                             const at::TensorOptions& options);
 // Renders [B,3,H,W] of maps under evaluation light `index` seen by the capture camera,
 // clipped to [0,1].
 at::Tensor evaluation_render(const Svbrdf& maps, size_t index);

@@ -70,6 +70,9 @@ std::vector<LossScene> sample_loss_scenes(int64_t batch, const RenderingLossOpti
 std::vector<LossScene> sample_capture_view_scenes(int64_t batch, int configs, at::Generator& gen,
                                                   const at::TensorOptions& tensor);
 
+// The rendering loss's measure of radiance (or albedo): log(r + 0.01).
+at::Tensor log_radiance(const at::Tensor& r);
+
 // Renders maps under every scene: [B, scenes, 3, H, W].
 at::Tensor render_scenes(const Svbrdf& maps, const std::vector<LossScene>& scenes);
 

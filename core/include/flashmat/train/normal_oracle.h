@@ -17,6 +17,8 @@
 // throw Error(kInvalidArgument).
 #pragma once
 
+#include <array>
+#include <optional>
 #include <vector>
 
 #include "flashmat/maps/svbrdf.h"
@@ -29,8 +31,9 @@ struct NormalOracleOptions {
   double learning_rate = 3e-4;  // on heights in plane units, per pyramid level
   int64_t batch = 8;
   // Also fit to a second ideal photo under this light (plane units, camera at (0, 0, 2.14)):
-  // what a second shot with the light moved would add. Empty: the flash photo alone.
-  std::vector<double> second_light;
+  // what a second shot with the light moved would add (evaluation_point_light's intensity).
+  // None: the flash photo alone.
+  std::optional<std::array<double, 3>> second_light;
 };
 
 // The set's true maps with their normals replaced by the oracle's, in set order.
