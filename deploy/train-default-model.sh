@@ -36,6 +36,8 @@
 # 8. Schedule N (session 19), on generator version 6 (dark glossy finishes metered up to
 #    strength 2): from K, the same loss, data seed 12, cosine 5e-5 -> 1e-6 over 2,500 steps,
 #    float32.
+# 9. Schedule P (session 22), on generator version 6: from N, the same loss, data seed 14,
+#    cosine 5e-5 -> 1e-6 over 3,000 steps, float32.
 #
 # Step counts bound the stages (the minute limits only guard a slower machine), so a stage on
 # versions 4-6 repeats the shipped stage's batches; its weights repeat the shipped ones only
@@ -48,7 +50,7 @@
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
 #              E1_STEPS, E2_STEPS, F_STEPS, G_STEPS
-# Result: RUN_DIR/n/model.safetensors (log.csv, loss.png beside it); copy it to models/
+# Result: RUN_DIR/p/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -114,5 +116,8 @@ late=(--width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 --log-every
 "$build/core/flashmat-train" "${late[@]}" --generator-version 6 --lr 5e-5 --lr-final 1e-6 \
   --lr-decay-steps 2500 --threads "$threads" --seed 12 --eval-every 500 \
   --init "$run/k/model.safetensors" --steps 2500 --max-minutes 200 --out "$run/n"
-echo "== trained: $run/n/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/n/model.safetensors)"
+"$build/core/flashmat-train" "${late[@]}" --generator-version 6 --lr 5e-5 --lr-final 1e-6 \
+  --lr-decay-steps 3000 --threads "$threads" --seed 14 --eval-every 1000 \
+  --init "$run/n/model.safetensors" --steps 3000 --max-minutes 200 --out "$run/p"
+echo "== trained: $run/p/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/p/model.safetensors)"
