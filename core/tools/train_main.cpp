@@ -24,6 +24,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --classes a,b,...      procedural classes (default all nine)
   --generator-version N  procedural data as generator version N drew it, 2-7 (default 6;
                          synth.h SynthConfig::for_version), to rerun a stage on its data
+  --gloss-share X        share of finishable materials given a glossy finish in the training
+                         batches, 0-1 (default: the version's own, 0.3); validation keeps it
   --width W              channel multiplier, 1.0 = the paper's 64 base filters (default 1.0)
   --depth D              encoder levels, 2-8 (default 8)
   --coordinates          give the first layer each pixel's position (network.h); weights
@@ -67,8 +69,8 @@ extern "C" void on_signal(int sig) {
 }
 
 const args::ArgSpec kSpec{
-    {"--out", "--dataset", "--classes", "--generator-version", "--width", "--depth",
-     "--resolution", "--steps", "--max-minutes", "--batch", "--lr", "--lr-final",
+    {"--out", "--dataset", "--classes", "--generator-version", "--gloss-share", "--width",
+     "--depth", "--resolution", "--steps", "--max-minutes", "--batch", "--lr", "--lr-final",
      "--lr-decay-steps", "--init", "--beta1", "--loss", "--normal-weight", "--diffuse-weight",
      "--specular-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
      "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
@@ -87,8 +89,11 @@ TrainOptions parse(int argc, char** argv) {
     if (a.has("--generator-version") && a.has("--dataset"))
       throw args::UsageError("--generator-version applies to procedural data, not to --dataset");
     o.synth = SynthConfig::for_version(a.number("--generator-version", kGeneratorVersion,
-                                                 kOldestGeneratorVersion, kNewestGeneratorVersion));
+                                                kOldestGeneratorVersion, kNewestGeneratorVersion));
     o.synth.classes = cli::comma_list(a.value("--classes"));
+    if (a.has("--gloss-share") && a.has("--dataset"))
+      throw args::UsageError("--gloss-share applies to procedural data, not to --dataset");
+    o.training_gloss_share = a.number("--gloss-share", o.training_gloss_share, 0.0, 1.0);
     o.network.width = a.number("--width", o.network.width, 0.01, 4.0);
     o.network.depth = a.number("--depth", o.network.depth, 2, 8);
     o.network.coordinates = a.flag("--coordinates");

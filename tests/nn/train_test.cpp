@@ -82,6 +82,29 @@ TEST_F(TrainTest, RecordsTheGeneratorVersionItTrainedOn) {
   EXPECT_EQ(info.generator_version, "flashmat-synth/3");
 }
 
+TEST_F(TrainTest, GlossShareChangesTheTrainingBatchesButNotTheValidationSet) {
+  // Plastic always takes a finish, so a share of 0 and of 1 draw different photos. A rate this
+  // small leaves the weights as they were, so the validation losses show whether the
+  // validation set itself moved with the share.
+  auto run = [&](const std::string& name, double share) {
+    TrainOptions o = tiny(name, 1);
+    o.synth.classes = {"plastic"};
+    o.learning_rate = 1e-9;
+    o.eval_every = 1;
+    o.training_gloss_share = share;
+    return train(o, log_);
+  };
+  const TrainResult matte = run("matte", 0), glossy = run("glossy", 1), own = run("own", -1);
+  EXPECT_NE(matte.last_train_loss, glossy.last_train_loss);
+  EXPECT_NEAR(matte.validation_loss, glossy.validation_loss, 1e-5 * own.validation_loss);
+  EXPECT_NEAR(own.validation_loss, glossy.validation_loss, 1e-5 * own.validation_loss);
+  ModelInfo info;
+  load_model((dir_ / "glossy" / "model.safetensors").string(), &info);
+  EXPECT_EQ(info.extra.at("training_gloss_share"), std::to_string(1.0));
+  load_model((dir_ / "own" / "model.safetensors").string(), &info);
+  EXPECT_EQ(info.extra.count("training_gloss_share"), 0u);
+}
+
 TEST_F(TrainTest, ResumeReproducesAnUninterruptedRun) {
   train(tiny("straight", 4), log_);
   train(tiny("split", 2), log_);
@@ -240,6 +263,9 @@ TEST_F(TrainTest, RefusesBadOptionsAndForeignCheckpoints) {
   expect_invalid(o);
   o = tiny("bad", 1);
   o.seed = kValidationSeed;
+  expect_invalid(o);
+  o = tiny("bad", 1);
+  o.training_gloss_share = 1.5;
   expect_invalid(o);
   EXPECT_THROW(parse_train_loss("l2"), Error);
   EXPECT_EQ(parse_train_loss("mixed"), TrainLoss::kMixed);

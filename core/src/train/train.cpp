@@ -150,6 +150,9 @@ void TrainOptions::validate() const {
   require(log_every >= 1 && eval_every >= 1, "log and eval intervals must be >= 1");
   require(eval_samples >= 0 && eval_samples <= 10000, "eval samples must be in [0, 10000]");
   require(!output_dir.empty(), "output folder must be given");
+  require(training_gloss_share <= 1, "training gloss share must be at most 1");
+  require(training_gloss_share < 0 || dataset_dir.empty(),
+          "a training gloss share applies to procedural data, not to a dataset folder");
 }
 
 namespace {
@@ -198,7 +201,9 @@ class TrainingRun {
     SynthConfig synth = o_.synth;
     synth.size = o_.resolution;
     synth.device = "cpu";  // drawn on the CPU from CPU generators; moved to the device below
-    source_ = o_.dataset_dir.empty() ? make_procedural_source(synth, o_.resolution)
+    SynthConfig training_synth = synth;
+    if (o_.training_gloss_share >= 0) training_synth.gloss_probability = o_.training_gloss_share;
+    source_ = o_.dataset_dir.empty() ? make_procedural_source(training_synth, o_.resolution)
                                      : make_dataset_source(o_.dataset_dir, o_.resolution);
     set_generator_state(dropout_gen_, make_cpu_generator(stream_seed(o_.seed, 3)).get_state());
     // Adam holds the parameters themselves: initialising and moving them in place keeps it valid.
@@ -412,6 +417,9 @@ class TrainingRun {
       info.steps_before = init_steps_;
     }
     info.extra["seed"] = std::to_string(o_.seed);
+    if (o_.training_gloss_share >= 0) {
+      info.extra["training_gloss_share"] = std::to_string(o_.training_gloss_share);
+    }
     // The extra loss terms, where set, so that a stage's loss is in its own keys and not only
     // in the free-text command line.
     if (o_.normal_weight >= 0) info.extra["normal_weight"] = std::to_string(o_.normal_weight);

@@ -49,6 +49,10 @@ struct TrainOptions {
   // Generator settings (its size is set to `resolution`); the weights' metadata records its
   // version as "flashmat-synth/N".
   SynthConfig synth;
+  // Share of the finishable main materials given a glossy finish in the training batches only
+  // (SynthConfig::gloss_probability; negative: the version's own). The validation set keeps
+  // the version's mix, so that validation losses still compare across runs.
+  double training_gloss_share = -1;
   int64_t resolution = 256;  // training crop side; a multiple of the network's stride
   // Model and optimisation
   NetworkConfig network;
