@@ -15,7 +15,7 @@ TEST(Queue, FullQueueAnswers503WithRetryAfterAndDropsNothing) {
 
   // One capture running and two queued fill it: of four uploads, at least one is refused.
   std::vector<std::string> accepted;
-  int refused = 0;
+  std::vector<int> refused;  // the photos' seeds
   for (int i = 0; i < 4; ++i) {
     auto r = upload(c, jpeg_photo(100 + i));
     ASSERT_TRUE(r);
@@ -25,10 +25,10 @@ TEST(Queue, FullQueueAnswers503WithRetryAfterAndDropsNothing) {
       ASSERT_EQ(r->status, 503) << r->body;
       EXPECT_EQ(problem_slug(r), "queue-full");
       EXPECT_EQ(r->get_header_value("Retry-After"), "7");
-      ++refused;
+      refused.push_back(100 + i);
     }
   }
-  EXPECT_GE(refused, 1);
+  ASSERT_GE(refused.size(), 1u);
   EXPECT_GE(accepted.size(), 2u);
 
   auto ready = c.Get("/readyz");
@@ -41,8 +41,9 @@ TEST(Queue, FullQueueAnswers503WithRetryAfterAndDropsNothing) {
   for (const auto& id : accepted)
     EXPECT_EQ(wait_capture(c, id, std::chrono::seconds(30))["state"], "done") << id;
   EXPECT_EQ(c.Get("/readyz")->status, 200);
-  // Room again: a refused photo is accepted now.
-  EXPECT_EQ(upload(c, jpeg_photo(103))->status, 202);
+  // Room again: a refused photo is accepted now. (Which one was refused depends on how fast
+  // the uploads went: on a loaded machine the worker may finish one before the last upload.)
+  EXPECT_EQ(upload(c, jpeg_photo(refused.front()))->status, 202);
 }
 
 TEST(Queue, AFullQueueRefusesBeforeDecodingAndABadPhotoFreesItsSlot) {
