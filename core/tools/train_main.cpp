@@ -25,7 +25,7 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --generator-version N  procedural data as generator version N drew it, 2-7 (default 6;
                          synth.h SynthConfig::for_version), to rerun a stage on its data
   --gloss-share X        share of finishable materials given a glossy finish in the training
-                         batches, 0-1 (default: the version's own, 0.3); validation keeps it
+                         batches, 0-1 (default: the version's own); validation keeps the version's
   --width W              channel multiplier, 1.0 = the paper's 64 base filters (default 1.0)
   --depth D              encoder levels, 2-8 (default 8)
   --coordinates          give the first layer each pixel's position (network.h); weights
