@@ -2,6 +2,7 @@
 // baselines, on the fixed procedural test set or a dataset folder. Writes metrics.json,
 // metrics.md, contact_sheet.png and (procedural sets) by_class.md into --out and prints the
 // table.
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -16,6 +17,7 @@
 #include "flashmat/base/error.h"
 #include "flashmat/base/memory.h"
 #include "flashmat/model/weights.h"
+#include "flashmat/synth/materials.h"
 #include "flashmat/train/eval.h"
 #include "flashmat/train/normal_oracle.h"
 #include "flashmat/train/photo_finetune.h"
@@ -33,6 +35,8 @@ const char* kUsage = R"(usage: flashmat-eval [options]
                       dielectrics; also writes gloss.md), relief (strong relief) (default test)
   --samples N         procedural samples, or dataset files (0 = all) (default 200)
   --seed S            procedural seed (default: the suite's own reserved seed)
+  --classes C,..      keep only the drawn samples of these classes (e.g. leather): a closer
+                      look at one class of a suite; the reports count the samples kept
   --generator-version N   procedural data as generator version N drew it, 2-7 (default 6;
                       synth.h SynthConfig::for_version), to compare on an older version's sets
   --resolution S      (default 256); above 256 (a multiple of it) the network runs at 256 and
@@ -70,6 +74,7 @@ const cli::Tool kTool{"flashmat-eval", kUsage};
 
 struct Args {
   std::string model = FLASHMAT_DEFAULT_MODEL, dataset, out = "eval", photos;
+  std::vector<std::string> classes;  // empty: every drawn sample
   bool no_model = false, bf16 = false, linear = false, sheet_model_only = false, refine = false,
        attribution = false;
   double fov = 0, finetune_lr = 2e-5, finetune_prior = 1.0;
@@ -87,6 +92,7 @@ const args::ArgSpec kSpec{
      "--samples",
      "--suite",
      "--seed",
+     "--classes",
      "--resolution",
      "--mean-samples",
      "--batch",
@@ -115,6 +121,11 @@ Args parse(int argc, char** argv) {
     a.samples = p.number<int64_t>("--samples", a.samples, 0, 1'000'000);
     if (p.has("--suite")) a.suite = parse_eval_suite(p.value("--suite"));
     a.seed = p.number<uint64_t>("--seed", a.seed, 0, UINT64_MAX);
+    a.classes = cli::comma_list(p.value("--classes"));
+    for (const auto& c : a.classes)
+      if (std::find(material_class_names().begin(), material_class_names().end(), c) ==
+          material_class_names().end())
+        throw args::UsageError("--classes: unknown class '" + c + "'");
     a.resolution = p.number<int64_t>("--resolution", a.resolution, 16, 2048);
     a.mean_samples = p.number<int64_t>("--mean-samples", a.mean_samples, 1, 100000);
     a.batch = p.number<int64_t>("--batch", a.batch, 1, 1024);
@@ -238,8 +249,9 @@ int main(int argc, char** argv) {
     if (!a.photos.empty()) return photo_sheet(a);
     SynthConfig synth = SynthConfig::for_version(a.generator_version);
     synth.size = a.resolution;
-    const EvalSet set = a.dataset.empty() ? suite_eval_set(a.suite, synth, a.samples, a.seed)
-                                          : dataset_eval_set(a.dataset, a.resolution, a.samples);
+    EvalSet set = a.dataset.empty() ? suite_eval_set(a.suite, synth, a.samples, a.seed)
+                                    : dataset_eval_set(a.dataset, a.resolution, a.samples);
+    if (!a.classes.empty()) set = only_groups(set, a.classes);
     const auto methods = methods_for(a, synth);
     NamedMetrics results;
     std::vector<std::pair<std::string, NamedMetrics>> by_class;

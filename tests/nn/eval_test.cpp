@@ -151,6 +151,33 @@ TEST(Evaluate, ProceduralSetNamesEachSamplesClass) {
   EXPECT_EQ(set.groups, std::vector<std::string>(5, "metal"));
 }
 
+TEST(Evaluate, OnlyGroupsKeepsTheSamplesOfTheNamedClassesInSetOrder) {
+  SynthConfig c;
+  c.size = 32;
+  c.classes = {"metal", "wood"};
+  const EvalSet set = procedural_eval_set(c, 8, 3);
+  const EvalSet wood = only_groups(set, {"wood"});
+  int64_t w = 0;
+  for (size_t i = 0; i < set.groups.size(); ++i) {
+    if (set.groups[i] != "wood") continue;
+    ASSERT_LT(w, wood.size());
+    EXPECT_TRUE(wood.photos[w].equal(set.photos[int64_t(i)]));
+    EXPECT_TRUE(wood.maps.roughness[w].equal(set.maps.roughness[int64_t(i)]));
+    EXPECT_TRUE(wood.maps.normal[w].equal(set.maps.normal[int64_t(i)]));
+    ++w;
+  }
+  ASSERT_GT(w, 0);
+  ASSERT_LT(w, set.size());  // seed 3 draws both classes
+  EXPECT_EQ(wood.size(), w);
+  EXPECT_EQ(wood.groups, std::vector<std::string>(size_t(w), "wood"));
+  EXPECT_NE(wood.source.find("only wood"), std::string::npos);
+  EXPECT_EQ(only_groups(set, {"metal", "wood"}).size(), set.size());
+  EXPECT_THROW(only_groups(set, {"leather"}), Error);
+  EvalSet no_groups = set;
+  no_groups.groups.clear();
+  EXPECT_THROW(only_groups(no_groups, {"wood"}), Error);
+}
+
 TEST(Evaluate, ReportsAndContactSheet) {
   const EvalSet set = constant_set(0.4);
   std::vector<std::pair<std::string, EvalMetrics>> results = {

@@ -154,6 +154,9 @@ TEST(Cli, HelpPerCommandAndVersion) {
     EXPECT_EQ(h.code, 0) << tool << h.err;
     EXPECT_NE(h.out.find("--version"), std::string::npos) << tool << h.out;
   }
+  auto unknown_class = run_process({binary("core/flashmat-eval"), "--classes", "silk"}, dir);
+  EXPECT_EQ(unknown_class.code, 2);
+  EXPECT_NE(unknown_class.err.find("unknown class 'silk'"), std::string::npos) << unknown_class.err;
   auto capture_help = run_process({binary("client/flashmat-capture"), "-h"}, dir).out;
   for (const char* flag : {"--format", "--model", "--allow-untrained", "--threads", "--fov",
                            "--focal-length", "--linear", "--tileable", "--resolution", "--symmetries",

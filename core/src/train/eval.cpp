@@ -84,6 +84,29 @@ EvalSet procedural_eval_set(const SynthConfig& config, int64_t samples, uint64_t
           std::move(groups)};
 }
 
+EvalSet only_groups(const EvalSet& set, const std::vector<std::string>& groups) {
+  if (set.groups.empty())
+    throw Error(ErrorCode::kInvalidArgument, "this set's samples have no classes to select");
+  std::string names;
+  for (const auto& g : groups) names += (names.empty() ? "" : ", ") + g;
+  std::vector<int64_t> keep;
+  std::vector<std::string> kept;
+  for (size_t i = 0; i < set.groups.size(); ++i) {
+    if (std::find(groups.begin(), groups.end(), set.groups[i]) == groups.end()) continue;
+    keep.push_back(int64_t(i));
+    kept.push_back(set.groups[i]);
+  }
+  if (keep.empty())
+    throw Error(ErrorCode::kInvalidArgument, "no sample of " + set.source + " is " + names);
+  const at::Tensor index = at::tensor(keep, at::kLong);
+  auto pick = [&](const at::Tensor& t) { return t.index_select(0, index); };
+  return {pick(set.photos),
+          {pick(set.maps.normal), pick(set.maps.diffuse), pick(set.maps.roughness),
+           pick(set.maps.specular)},
+          set.source + ", only " + names,
+          std::move(kept)};
+}
+
 EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max_samples) {
   DatasetFolder folder(dir);
   if (folder.size() == 0) throw Error(ErrorCode::kIoError, "dataset folder " + dir + " is empty");

@@ -54,6 +54,10 @@ EvalSet dataset_eval_set(const std::string& dir, int64_t resolution, int64_t max
 // name, prepared as the service does (photo.h). Throws kIoError for a missing or empty folder
 // and the photo errors of prepare_photo.
 EvalSet photo_folder_set(const std::string& dir, const PhotoOptions& options);
+// The samples of `set` whose group (class) is one of `groups`, in set order: a closer look at
+// one class of a suite without drawing another set. Throws kInvalidArgument when the set has
+// no groups (datasets, photos) or no sample is in `groups`.
+EvalSet only_groups(const EvalSet& set, const std::vector<std::string>& groups);
 
 // The fixed suites of `flashmat-eval --suite`, each from its own seed (never a training seed):
 //   kTest:   the training distribution (the default test set, kTestSeed);
