@@ -2,7 +2,6 @@
 // baselines, on the fixed procedural test set or a dataset folder. Writes metrics.json,
 // metrics.md, contact_sheet.png and (procedural sets) by_class.md into --out and prints the
 // table.
-#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -123,9 +122,7 @@ Args parse(int argc, char** argv) {
     a.seed = p.number<uint64_t>("--seed", a.seed, 0, UINT64_MAX);
     a.classes = cli::comma_list(p.value("--classes"));
     for (const auto& c : a.classes)
-      if (std::find(material_class_names().begin(), material_class_names().end(), c) ==
-          material_class_names().end())
-        throw args::UsageError("--classes: unknown class '" + c + "'");
+      material_class_id(c);  // refuses an unknown name, listing the known
     a.resolution = p.number<int64_t>("--resolution", a.resolution, 16, 2048);
     a.mean_samples = p.number<int64_t>("--mean-samples", a.mean_samples, 1, 100000);
     a.batch = p.number<int64_t>("--batch", a.batch, 1, 1024);

@@ -156,7 +156,8 @@ TEST(Cli, HelpPerCommandAndVersion) {
   }
   auto unknown_class = run_process({binary("core/flashmat-eval"), "--classes", "silk"}, dir);
   EXPECT_EQ(unknown_class.code, 2);
-  EXPECT_NE(unknown_class.err.find("unknown class 'silk'"), std::string::npos) << unknown_class.err;
+  EXPECT_NE(unknown_class.err.find("unknown material class 'silk'"), std::string::npos)
+      << unknown_class.err;
   auto capture_help = run_process({binary("client/flashmat-capture"), "-h"}, dir).out;
   for (const char* flag : {"--format", "--model", "--allow-untrained", "--threads", "--fov",
                            "--focal-length", "--linear", "--tileable", "--resolution", "--symmetries",
