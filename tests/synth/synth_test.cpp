@@ -332,6 +332,89 @@ TEST_F(SynthTest, GlossyFinishesAreLowRoughnessDielectricsAndSkipMetalsAndFabric
   }
 }
 
+TEST_F(SynthTest, Version8VariesTheClearFinishAndNothingElse) {
+  auto draw = [](int version, double gloss) {
+    SynthConfig c = SynthConfig::for_version(version);
+    c.size = 64;
+    c.classes = {"wood", "leather", "paint"};
+    c.mix_probability = 0;
+    c.gloss_probability = gloss;
+    at::Generator g = make_cpu_generator(21);
+    return Synthesizer(c).next(12, g);
+  };
+  // Matte samples draw nothing more: the same batch bit for bit.
+  SynthesisBatch matte6 = draw(6, 0), matte8 = draw(8, 0);
+  EXPECT_TRUE(at::equal(matte6.photo, matte8.photo));
+  // A glossy finish keeps version 6's diffuse and specular albedo (a varnish's colour and level
+  // do not follow the grain) and varies its roughness and relief within each sample.
+  SynthesisBatch v6 = draw(6, 1), v8 = draw(8, 1);
+  EXPECT_TRUE(at::equal(v6.maps.diffuse, v8.maps.diffuse));
+  EXPECT_TRUE(at::equal(v6.maps.specular, v8.maps.specular));
+  auto spread = [](const at::Tensor& r) {
+    at::Tensor l = r.log();
+    return (l - l.mean({1, 2, 3}, true)).square().mean({1, 2, 3}).sqrt();
+  };
+  const at::Tensor s6 = spread(v6.maps.roughness), s8 = spread(v8.maps.roughness);
+  EXPECT_GT(at::median(s8 - s6).item<double>(), 0.02) << s6 << s8;
+  EXPECT_GE(v8.maps.roughness.min().item<double>(), 0.02 - 1e-6);
+  EXPECT_LE(v8.maps.roughness.max().item<double>(), 1.0 + 1e-6);
+  // The finish's pores add tilt, within a few degrees, and the normals stay unit vectors.
+  const double t6 = tilt_degrees(v6.maps.normal).median().item<double>();
+  const double t8 = tilt_degrees(v8.maps.normal).median().item<double>();
+  EXPECT_GT(t8, t6);
+  EXPECT_LT(t8, t6 + 6.0);
+  EXPECT_LT((v8.maps.normal.norm(2, 1) - 1).abs().max().item<double>(), 1e-4);
+  EXPECT_FALSE(at::equal(v6.photo, v8.photo));
+  // Its settings: none before version 8, ranges checked.
+  EXPECT_EQ(SynthConfig::for_version(7).finish_sheen_variation, 0.0);
+  EXPECT_FALSE(SynthConfig::for_version(8).camera.meter_recorded);
+  SynthConfig bad = small_config();
+  bad.finish_sheen_variation = 2.5;
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+  bad = small_config();
+  bad.finish_pore_depth = -1e-4;
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+}
+
+TEST_F(SynthTest, Version9DrawsAchromaticLeatherPlasticPaintAndTiles) {
+  auto draw = [](int version) {
+    SynthConfig c = SynthConfig::for_version(version);
+    c.size = 32;
+    c.classes = {"leather", "plastic", "wood"};
+    c.mix_probability = c.gloss_probability = 0;
+    at::Generator g = make_cpu_generator(23);
+    return Synthesizer(c).next(32, g);
+  };
+  SynthesisBatch v6 = draw(6), v9 = draw(9);
+  ASSERT_TRUE(at::equal(v6.class_ids, v9.class_ids));
+  const at::Tensor lum6 = luminance(v6.maps.diffuse), lum9 = luminance(v9.maps.diffuse);
+  auto chroma = [](const at::Tensor& d) { return (d - luminance(d)).abs().mean({1, 2, 3}); };
+  const at::Tensor c6 = chroma(v6.maps.diffuse), c9 = chroma(v9.maps.diffuse);
+  const int64_t wood = material_class_id("wood");
+  int desaturated = 0, eligible = 0;
+  for (int64_t b = 0; b < 32; ++b) {
+    const bool same = at::equal(v6.maps.diffuse[b], v9.maps.diffuse[b]);
+    if (v9.class_ids[b].item<int64_t>() == wood) {
+      EXPECT_TRUE(same) << b;  // not a class people own in black and white
+      continue;
+    }
+    ++eligible;
+    if (same) continue;
+    ++desaturated;
+    // The same luminance, at most a fifth of the chroma.
+    EXPECT_LT((lum9[b] - lum6[b]).abs().max().item<double>(), 1e-4) << b;
+    EXPECT_LE(c9[b].item<double>(), 0.2 * c6[b].item<double>() + 1e-6) << b;
+  }
+  EXPECT_GT(desaturated, eligible / 6) << desaturated << " of " << eligible;
+  EXPECT_LT(desaturated, eligible * 2 / 3) << desaturated << " of " << eligible;
+  EXPECT_TRUE(at::equal(v6.maps.roughness, v9.maps.roughness));
+  EXPECT_EQ(SynthConfig::for_version(8).achromatic_share, 0.0);
+  EXPECT_EQ(SynthConfig::for_version(9).finish_sheen_variation, 0.0);
+  SynthConfig bad = small_config();
+  bad.achromatic_share = 1.5;
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+}
+
 TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   // The current version is the default settings, batch for batch.
   SynthConfig now = SynthConfig::for_version(kGeneratorVersion), plain = small_config();

@@ -10,6 +10,8 @@
 #include <cmath>
 
 #include "flashmat/base/error.h"
+#include "flashmat/maps/map_io.h"  // luminance
+#include "flashmat/synth/noise.h"
 
 namespace flashmat {
 namespace {
@@ -61,6 +63,45 @@ Svbrdf generate_grouped(const std::vector<int>& classes,
   return index_select(cat(parts), long_index(position, options.device()));
 }
 
+// A separable box blur of radius r (reflected borders), twice: close to a Gaussian.
+at::Tensor smooth(const at::Tensor& x, int64_t r) {
+  at::Tensor y = x;
+  for (int i = 0; i < 2; ++i)
+    y = at::avg_pool2d(at::reflection_pad2d(y, {r, r, r, r}), {2 * r + 1, 2 * r + 1}, {1, 1});
+  return y;
+}
+
+// Per-sample standardisation of [B,1,H,W] (zero mean, unit standard deviation).
+at::Tensor standardise(const at::Tensor& x) {
+  at::Tensor c = x - x.mean({1, 2, 3}, true);
+  return c / c.square().mean({1, 2, 3}, true).sqrt().clamp_min(1e-6);
+}
+
+// Version 8's non-uniform clear finish on the glossy samples `m` (normals, diffuse and
+// roughness already those of the finish): the grain field is the diffuse's fine structure
+// (log luminance minus its blur), which is where the finish sinks into pores and open grain.
+// `sheen` [n] scales the log-roughness field, `grain_weight` [n] in [-1, 1] is its share (and
+// sign) of the grain field against low-frequency `patches` [n,1,H,W] (wear, brush marks,
+// orange peel), `depth` [n] is the finish's own pore depth in plane units.
+Svbrdf vary_finish(const Svbrdf& m, const at::Tensor& sheen, const at::Tensor& grain_weight,
+                   const at::Tensor& depth, const at::Tensor& patches) {
+  auto column = [](const at::Tensor& v) { return v.view({-1, 1, 1, 1}); };
+  at::Tensor log_lum = (luminance(m.diffuse) + 1e-3).log();
+  at::Tensor grain = standardise(log_lum - smooth(log_lum, 4));
+  at::Tensor w = column(grain_weight);
+  at::Tensor field = w * standardise(smooth(grain, 1)) + (1.0 - w.square()).sqrt() * patches;
+  at::Tensor roughness = (m.roughness * (column(sheen) * field).exp()).clamp(0.02, 1.0);
+  // The finish sinks where the grain is dark (pores, open grain): its slopes add to the
+  // material's (-dh/dx is n_x / n_z).
+  at::Tensor pore = noise::height_to_normal(column(depth) * grain);
+  at::Tensor sx = m.normal.narrow(1, 0, 1) / m.normal.narrow(1, 2, 1).clamp_min(1e-3) +
+                  pore.narrow(1, 0, 1) / pore.narrow(1, 2, 1);
+  at::Tensor sy = m.normal.narrow(1, 1, 1) / m.normal.narrow(1, 2, 1).clamp_min(1e-3) +
+                  pore.narrow(1, 1, 1) / pore.narrow(1, 2, 1);
+  at::Tensor n = at::cat({sx, sy, at::ones_like(sx)}, 1);
+  return {n / n.norm(2, 1, true), m.diffuse, roughness, m.specular};
+}
+
 }  // namespace
 
 void check_generator_version(int version) {
@@ -92,6 +133,11 @@ void SynthConfig::validate() const {
   require(gloss_black_share >= 0 && gloss_black_share <= 1, "gloss_black_share not in [0, 1]");
   require(gloss_black_mean_min > 0 && gloss_black_mean_min <= kGlossBlackMeanMax,
           "gloss_black_mean_min not in (0, kGlossBlackMeanMax]");
+  require(finish_sheen_variation >= 0 && finish_sheen_variation <= 2,
+          "finish_sheen_variation not in [0, 2]");
+  require(finish_pore_depth >= 0 && finish_pore_depth <= 0.005,
+          "finish_pore_depth not in [0, 0.005]");
+  require(achromatic_share >= 0 && achromatic_share <= 1, "achromatic_share not in [0, 1]");
   require(dark_gloss_metering_boost >= 1 && dark_gloss_metering_boost <= 3,
           "dark_gloss_metering_boost not in [1, 3]");
   for (const auto& [name, overrides] : class_overrides) {
@@ -127,7 +173,12 @@ SynthConfig SynthConfig::for_version(int version) {
   check_generator_version(version);
   SynthConfig c;
   c.version = version;
-  if (version >= 7) c.camera.meter_recorded = true;
+  if (version == 7) c.camera.meter_recorded = true;
+  if (version == 8) {
+    c.finish_sheen_variation = 0.6;
+    c.finish_pore_depth = 0.0008;
+  }
+  if (version >= 9) c.achromatic_share = 0.4;
   if (version <= 5) c.dark_gloss_metering_boost = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;
@@ -166,8 +217,12 @@ Synthesizer::Synthesizer(SynthConfig config) : config_(std::move(config)) {
   for (double& c : class_cdf_) c /= total;
   static const std::vector<std::string> kGlossy = {"paint", "plastic", "leather",
                                                    "wood",  "stone",   "tiles"};
-  for (const auto& name : material_class_names())
+  static const std::vector<std::string> kAchromatic = {"leather", "plastic", "paint", "tiles"};
+  for (const auto& name : material_class_names()) {
     takes_gloss_.push_back(std::find(kGlossy.begin(), kGlossy.end(), name) != kGlossy.end());
+    takes_achromatic_.push_back(std::find(kAchromatic.begin(), kAchromatic.end(), name) !=
+                                kAchromatic.end());
+  }
 }
 
 SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
@@ -212,6 +267,18 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
   }
 
   Svbrdf maps = generate_grouped(primary, generators_, config_.size, gen, options);
+  if (config_.achromatic_share > 0) {
+    // Desaturated before any finish darkens it, so a near-black one is black, not dark brown.
+    at::Tensor a = at::rand({batch, 2}, gen, at::kDouble);
+    auto aa = a.accessor<double, 2>();
+    std::vector<float> tint(batch, 1.f);
+    for (int64_t b = 0; b < batch; ++b)
+      if (takes_achromatic_[primary[b]] && aa[b][0] < config_.achromatic_share)
+        tint[b] = float(0.2 * aa[b][1]);
+    at::Tensor k = at::tensor(tint, at::kFloat).to(options.device()).view({-1, 1, 1, 1});
+    at::Tensor lum = luminance(maps.diffuse);
+    maps.diffuse = at::where(k < 1, (lum + (maps.diffuse - lum) * k).clamp(0.0, 1.0), maps.diffuse);
+  }
   if (!glossy.empty()) {
     // A clear finish: low roughness that keeps the square root of the material's own pattern
     // (grooves and grout stay rougher than the faces), the diffuse optionally darkened, or
@@ -229,6 +296,21 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
     at::Tensor to_black = target / d.mean({1, 2, 3}, true).clamp_min(1e-4);
     at::Tensor gain = at::where(target > 0, to_black, column(dark_gain));
     maps.diffuse = maps.diffuse.index_copy(0, index, (d * gain).clamp(0.0, 1.0));
+    if (config_.finish_sheen_variation > 0 || config_.finish_pore_depth > 0) {
+      const int64_t n = int64_t(glossy.size());
+      at::Tensor v = at::rand({n, 3}, gen, at::kFloat).to(options.device());
+      at::Tensor scales = at::rand({2}, gen, at::kDouble);
+      noise::FbmOptions o;
+      o.cells = 2 + 4 * scales[0].item<double>();
+      o.octaves = 4;
+      o.stretch = 1 + 3 * scales[1].item<double>();  // brush marks; orientation comes later
+      at::Tensor patches = noise::fbm({n, 1, config_.size, config_.size, options}, o, gen);
+      Svbrdf finish =
+          vary_finish(index_select(maps, index), v.select(1, 0) * config_.finish_sheen_variation,
+                      v.select(1, 1) * 2 - 1, v.select(1, 2) * config_.finish_pore_depth, patches);
+      maps.normal = maps.normal.index_copy(0, index, finish.normal);
+      maps.roughness = maps.roughness.index_copy(0, index, finish.roughness);
+    }
   }
   if (!mixed.empty()) {
     const int64_t m = int64_t(mixed.size());

@@ -35,7 +35,7 @@ namespace flashmat {
 // model trained on it ships and it becomes the default).
 constexpr int kGeneratorVersion = 6;
 constexpr int kOldestGeneratorVersion = 2;
-constexpr int kNewestGeneratorVersion = 7;
+constexpr int kNewestGeneratorVersion = 9;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
 // kNewestGeneratorVersion].
 void check_generator_version(int version);
@@ -111,6 +111,20 @@ struct SynthConfig {
   // reference; CameraEffects::meter_recorded says within which bound, and what happens
   // to a darkened finish whose photo is still brighter than the reference.
   double dark_gloss_metering_boost = 2.0;
+  // Version 8 only (0.6 and 0.0008; 0 otherwise): a clear finish that is not uniform, so that
+  // a grain-patterned highlight is not only a metal's. The glossy samples' roughness is
+  // multiplied by exp(s f), s ~ U(0, finish_sheen_variation), f a unit field mixing, with a
+  // weight w ~ U(-1, 1) (its sign included), the material's fine diffuse structure (open
+  // grain, pores) with low-frequency patches (wear, brush marks); and the finish sinks into
+  // that structure by U(0, finish_pore_depth) plane units per unit of it. The specular albedo
+  // stays the material's.
+  double finish_sheen_variation = 0.0;
+  double finish_pore_depth = 0.0;
+  // Version 9 (0.4; 0 before): share of the main materials of the classes people often own
+  // in black, white or grey (leather, plastic, paint, tiles) whose diffuse is desaturated to a
+  // tint of U(0, 0.2) of its chroma, keeping its luminance, before any finish darkens it.
+  // Versions 6-8 never draw grey leather or plastic.
+  double achromatic_share = 0.0;
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
   // name: what an older generator version drew.
   std::map<std::string, ParameterOverrides> class_overrides;
@@ -128,6 +142,12 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
+  //   9: version 6 with achromatic leather, plastic, paint and tiles (achromatic_share);
+  //      not version 7's metering nor version 8's finish. Not the default: its stage (v9a,
+  //      models/README.md session 24) read the red varnished wood worse;
+  //   8: version 6 with a non-uniform clear finish (finish_sheen_variation,
+  //      finish_pore_depth); not version 7's metering. Not the default, for the same reason
+  //      (v8a, session 24);
   //   7: version 6 metering the recorded (clipped) photo, the boost only brightening and
   //      widening its bound (CameraEffects::meter_recorded). Not the default: the stage
   //      trained on it (O, models/README.md session 20) read a real varnished wood worse;
@@ -171,6 +191,7 @@ class Synthesizer {
   std::vector<int> class_ids_;                                  // the classes drawn from
   std::vector<double> class_cdf_;                               // cumulative draw weights
   std::vector<bool> takes_gloss_;                               // indexed by class id
+  std::vector<bool> takes_achromatic_;                          // indexed by class id
   std::vector<std::unique_ptr<MaterialGenerator>> generators_;  // indexed by class id
 };
 
