@@ -415,6 +415,41 @@ TEST_F(SynthTest, Version9DrawsAchromaticLeatherPlasticPaintAndTiles) {
   EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
 }
 
+TEST_F(SynthTest, Version10LevelsTheReliefUnderSomeClearFinishes) {
+  auto draw = [](int version, double gloss) {
+    SynthConfig c = SynthConfig::for_version(version);
+    c.size = 32;
+    c.classes = {"leather", "plastic", "wood"};
+    c.mix_probability = 0;
+    c.gloss_probability = gloss;
+    at::Generator g = make_cpu_generator(29);
+    return Synthesizer(c).next(24, g);
+  };
+  SynthesisBatch matte6 = draw(6, 0), matte10 = draw(10, 0);
+  EXPECT_TRUE(at::equal(matte6.photo, matte10.photo));
+  SynthesisBatch v6 = draw(6, 1), v10 = draw(10, 1);
+  EXPECT_TRUE(at::equal(v6.maps.diffuse, v10.maps.diffuse));
+  EXPECT_TRUE(at::equal(v6.maps.roughness, v10.maps.roughness));
+  EXPECT_TRUE(at::equal(v6.maps.specular, v10.maps.specular));
+  const at::Tensor t6 = tilt_degrees(v6.maps.normal).mean({1, 2, 3});
+  const at::Tensor t10 = tilt_degrees(v10.maps.normal).mean({1, 2, 3});
+  int levelled = 0;
+  for (int64_t b = 0; b < 24; ++b) {
+    const double a = t6[b].item<double>(), c = t10[b].item<double>();
+    if (at::equal(v6.maps.normal[b], v10.maps.normal[b])) continue;
+    ++levelled;
+    EXPECT_LT(c, 0.8 * a + 1e-3) << b;  // slopes scaled by at most a half
+  }
+  EXPECT_GT(levelled, 4);
+  EXPECT_LT(levelled, 20);
+  EXPECT_LT((v10.maps.normal.norm(2, 1) - 1).abs().max().item<double>(), 1e-4);
+  EXPECT_EQ(SynthConfig::for_version(9).finish_levelling_share, 0.0);
+  EXPECT_EQ(SynthConfig::for_version(10).achromatic_share, 0.0);
+  SynthConfig bad = small_config();
+  bad.finish_levelling_share = -0.1;
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+}
+
 TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   // The current version is the default settings, batch for batch.
   SynthConfig now = SynthConfig::for_version(kGeneratorVersion), plain = small_config();

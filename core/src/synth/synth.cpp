@@ -138,6 +138,8 @@ void SynthConfig::validate() const {
   require(finish_pore_depth >= 0 && finish_pore_depth <= 0.005,
           "finish_pore_depth not in [0, 0.005]");
   require(achromatic_share >= 0 && achromatic_share <= 1, "achromatic_share not in [0, 1]");
+  require(finish_levelling_share >= 0 && finish_levelling_share <= 1,
+          "finish_levelling_share not in [0, 1]");
   require(dark_gloss_metering_boost >= 1 && dark_gloss_metering_boost <= 3,
           "dark_gloss_metering_boost not in [1, 3]");
   for (const auto& [name, overrides] : class_overrides) {
@@ -178,7 +180,8 @@ SynthConfig SynthConfig::for_version(int version) {
     c.finish_sheen_variation = 0.6;
     c.finish_pore_depth = 0.0008;
   }
-  if (version >= 9) c.achromatic_share = 0.4;
+  if (version == 9) c.achromatic_share = 0.4;
+  if (version >= 10) c.finish_levelling_share = 0.5;
   if (version <= 5) c.dark_gloss_metering_boost = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;
@@ -310,6 +313,20 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
                       v.select(1, 1) * 2 - 1, v.select(1, 2) * config_.finish_pore_depth, patches);
       maps.normal = maps.normal.index_copy(0, index, finish.normal);
       maps.roughness = maps.roughness.index_copy(0, index, finish.roughness);
+    }
+    if (config_.finish_levelling_share > 0) {
+      // Slopes (n_x / n_z, n_y / n_z) scaled by k: 1 for a finish that keeps the relief.
+      const int64_t n = int64_t(glossy.size());
+      at::Tensor l = at::rand({n, 2}, gen, at::kFloat);
+      at::Tensor k = at::where(l.select(1, 0) < config_.finish_levelling_share,
+                               0.5 * l.select(1, 1), at::ones({n}))
+                         .to(options.device())
+                         .view({-1, 1, 1, 1});
+      at::Tensor nm = maps.normal.index_select(0, index);
+      at::Tensor z = nm.narrow(1, 2, 1).clamp_min(1e-3);
+      at::Tensor levelled = at::cat({nm.narrow(1, 0, 2) / z * k, at::ones_like(z)}, 1);
+      levelled = at::where(k < 1, levelled / levelled.norm(2, 1, true), nm);
+      maps.normal = maps.normal.index_copy(0, index, levelled);
     }
   }
   if (!mixed.empty()) {

@@ -35,7 +35,7 @@ namespace flashmat {
 // model trained on it ships and it becomes the default).
 constexpr int kGeneratorVersion = 6;
 constexpr int kOldestGeneratorVersion = 2;
-constexpr int kNewestGeneratorVersion = 9;
+constexpr int kNewestGeneratorVersion = 10;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
 // kNewestGeneratorVersion].
 void check_generator_version(int version);
@@ -125,6 +125,11 @@ struct SynthConfig {
   // tint of U(0, 0.2) of its chroma, keeping its luminance, before any finish darkens it.
   // Versions 6-8 never draw grey leather or plastic.
   double achromatic_share = 0.0;
+  // Version 10 (0.5; 0 before): share of the glossy samples whose clear finish levels the
+  // material's relief, multiplying its slopes by U(0, 0.5). A thick varnish or lacquer fills
+  // texture in, so a dark glossy dielectric often shows a clean broad highlight, which T
+  // reads as a metal's (models/README.md session 24: glints are its dielectric cue).
+  double finish_levelling_share = 0.0;
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
   // name: what an older generator version drew.
   std::map<std::string, ParameterOverrides> class_overrides;
@@ -142,6 +147,9 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
+  //   10: version 6 with levelling clear finishes (finish_levelling_share); none of
+  //      versions 7-9's changes. Not the default: its probe stage (v10p, session 24) read
+  //      the red varnished wood worse;
   //   9: version 6 with achromatic leather, plastic, paint and tiles (achromatic_share);
   //      not version 7's metering nor version 8's finish. Not the default: its stage (v9a,
   //      models/README.md session 24) read the red varnished wood worse;
