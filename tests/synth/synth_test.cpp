@@ -332,15 +332,22 @@ TEST_F(SynthTest, GlossyFinishesAreLowRoughnessDielectricsAndSkipMetalsAndFabric
   }
 }
 
+// A batch of generator version `version`'s unmixed samples of `classes`, `gloss` of the
+// finishable ones glossy.
+SynthesisBatch draw_unmixed(int version, std::vector<std::string> classes, double gloss,
+                            int64_t size, int64_t batch, uint64_t seed) {
+  SynthConfig c = SynthConfig::for_version(version);
+  c.size = size;
+  c.classes = std::move(classes);
+  c.mix_probability = 0;
+  c.gloss_probability = gloss;
+  at::Generator g = make_cpu_generator(seed);
+  return Synthesizer(c).next(batch, g);
+}
+
 TEST_F(SynthTest, Version8VariesTheClearFinishAndNothingElse) {
   auto draw = [](int version, double gloss) {
-    SynthConfig c = SynthConfig::for_version(version);
-    c.size = 64;
-    c.classes = {"wood", "leather", "paint"};
-    c.mix_probability = 0;
-    c.gloss_probability = gloss;
-    at::Generator g = make_cpu_generator(21);
-    return Synthesizer(c).next(12, g);
+    return draw_unmixed(version, {"wood", "leather", "paint"}, gloss, 64, 12, 21);
   };
   // Matte samples draw nothing more: the same batch bit for bit.
   SynthesisBatch matte6 = draw(6, 0), matte8 = draw(8, 0);
@@ -378,12 +385,7 @@ TEST_F(SynthTest, Version8VariesTheClearFinishAndNothingElse) {
 
 TEST_F(SynthTest, Version9DrawsAchromaticLeatherPlasticPaintAndTiles) {
   auto draw = [](int version) {
-    SynthConfig c = SynthConfig::for_version(version);
-    c.size = 32;
-    c.classes = {"leather", "plastic", "wood"};
-    c.mix_probability = c.gloss_probability = 0;
-    at::Generator g = make_cpu_generator(23);
-    return Synthesizer(c).next(32, g);
+    return draw_unmixed(version, {"leather", "plastic", "wood"}, 0, 32, 32, 23);
   };
   SynthesisBatch v6 = draw(6), v9 = draw(9);
   ASSERT_TRUE(at::equal(v6.class_ids, v9.class_ids));
@@ -417,13 +419,7 @@ TEST_F(SynthTest, Version9DrawsAchromaticLeatherPlasticPaintAndTiles) {
 
 TEST_F(SynthTest, Version10LevelsTheReliefUnderSomeClearFinishes) {
   auto draw = [](int version, double gloss) {
-    SynthConfig c = SynthConfig::for_version(version);
-    c.size = 32;
-    c.classes = {"leather", "plastic", "wood"};
-    c.mix_probability = 0;
-    c.gloss_probability = gloss;
-    at::Generator g = make_cpu_generator(29);
-    return Synthesizer(c).next(24, g);
+    return draw_unmixed(version, {"leather", "plastic", "wood"}, gloss, 32, 24, 29);
   };
   SynthesisBatch matte6 = draw(6, 0), matte10 = draw(10, 0);
   EXPECT_TRUE(at::equal(matte6.photo, matte10.photo));
