@@ -98,8 +98,7 @@ Svbrdf vary_finish(const Svbrdf& m, const at::Tensor& sheen, const at::Tensor& g
                   pore.narrow(1, 0, 1) / pore.narrow(1, 2, 1);
   at::Tensor sy = m.normal.narrow(1, 1, 1) / m.normal.narrow(1, 2, 1).clamp_min(1e-3) +
                   pore.narrow(1, 1, 1) / pore.narrow(1, 2, 1);
-  at::Tensor n = at::cat({sx, sy, at::ones_like(sx)}, 1);
-  return {n / n.norm(2, 1, true), m.diffuse, roughness, m.specular};
+  return {unit_length(at::cat({sx, sy, at::ones_like(sx)}, 1)), m.diffuse, roughness, m.specular};
 }
 
 }  // namespace
@@ -315,7 +314,8 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
       maps.roughness = maps.roughness.index_copy(0, index, finish.roughness);
     }
     if (config_.finish_levelling_share > 0) {
-      // Slopes (n_x / n_z, n_y / n_z) scaled by k: 1 for a finish that keeps the relief.
+      // Slopes (n_x / n_z, n_y / n_z) scaled by k, as slope_gain_method (eval.h) scales a
+      // prediction's: 1 for a finish that keeps the relief.
       const int64_t n = int64_t(glossy.size());
       at::Tensor l = at::rand({n, 2}, gen, at::kFloat);
       at::Tensor k = at::where(l.select(1, 0) < config_.finish_levelling_share,
@@ -323,9 +323,8 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
                          .to(options.device())
                          .view({-1, 1, 1, 1});
       at::Tensor nm = maps.normal.index_select(0, index);
-      at::Tensor z = nm.narrow(1, 2, 1).clamp_min(1e-3);
-      at::Tensor levelled = at::cat({nm.narrow(1, 0, 2) / z * k, at::ones_like(z)}, 1);
-      levelled = at::where(k < 1, levelled / levelled.norm(2, 1, true), nm);
+      at::Tensor levelled = at::where(
+          k < 1, unit_length(at::cat({nm.narrow(1, 0, 2) * k, nm.narrow(1, 2, 1)}, 1)), nm);
       maps.normal = maps.normal.index_copy(0, index, levelled);
     }
   }
