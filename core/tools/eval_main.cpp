@@ -16,6 +16,7 @@
 #include "flashmat/base/error.h"
 #include "flashmat/base/memory.h"
 #include "flashmat/model/weights.h"
+#include "flashmat/refine/refine_types.h"
 #include "flashmat/synth/materials.h"
 #include "flashmat/train/eval.h"
 #include "flashmat/train/normal_oracle.h"
@@ -48,12 +49,15 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --symmetries K      average the network over K turns/mirrors of each photo: 1, 2, 4, 8
                       (default 2)
   --attribution       also attribution.md: the network's errors with each of its maps replaced
-                      by the truth in turn (eval.h error_attribution)
+                      by the truth in turn (eval.h error_attribution); above 256 px also what
+                      the truth's detail above 256 px is worth
   --normal-oracle N   also oracle.md: how far N Adam steps of a height fitted to each ideal
                       flash photo, the other maps true, get from a flat normal, alone and with
                       a second photo under an oblique light (normal_oracle.h): what one flash
                       photo can show of the relief at all (the network is not needed)
   --refine            also the network refined against each photo (refine.h; experimental)
+  --refine-metal-read X  with --refine: question a hole in the diffuse only when the mean
+                      specular luminance is at least X (default 0.1; 0 questions every hole)
   --slope-gains G,..  also the network with its normals' slopes times each gain G (at most 10)
                       (eval.h slope_gain_method): how far its normals are from their best height
   --finetune N        also the network fine-tuned for N steps on each photo (photo_finetune.h;
@@ -77,6 +81,7 @@ struct Args {
   bool no_model = false, bf16 = false, linear = false, sheet_model_only = false, refine = false,
        attribution = false;
   double fov = 0, finetune_lr = 2e-5, finetune_prior = 1.0;
+  RefineOptions refine_options;
   int finetune_steps = 0, normal_oracle_steps = 0;
   std::vector<double> slope_gains;
   int64_t samples = 200, resolution = 256, mean_samples = 64, batch = 8, rows = 4;
@@ -106,6 +111,7 @@ const args::ArgSpec kSpec{
      "--finetune-prior",
      "--slope-gains",
      "--generator-version",
+     "--refine-metal-read",
      "--normal-oracle"},
     {"--no-model", "--bf16", "--attribution", "--refine", "--sheet-model-only", "--linear"},
     {},
@@ -131,6 +137,10 @@ Args parse(int argc, char** argv) {
     a.symmetries = p.number("--symmetries", a.symmetries, 1, 8);
     a.attribution = p.flag("--attribution");
     a.refine = p.flag("--refine");
+    a.refine_options.metal_read_specular =
+        p.number("--refine-metal-read", a.refine_options.metal_read_specular, 0.0, 1.0);
+    if (p.has("--refine-metal-read") && !a.refine)
+      throw args::UsageError("--refine-metal-read needs --refine");
     a.rows = p.number<int64_t>("--rows", a.rows, 1, 64);
     a.out = p.value("--out", a.out);
     a.sheet_model_only = p.flag("--sheet-model-only");
@@ -181,7 +191,8 @@ int photo_sheet(const Args& a) {
     methods.emplace_back("network",
                          upsampled_method(network_method(net, a.bf16, a.symmetries), true));
     if (a.refine)
-      methods.emplace_back("refined", refined_method(network_method(net, a.bf16, a.symmetries), {}));
+      methods.emplace_back(
+          "refined", refined_method(network_method(net, a.bf16, a.symmetries), a.refine_options));
     if (a.finetune_steps > 0) methods.emplace_back("fine-tuned", finetuned_method(net, a));
   }
   methods.emplace_back("naive", naive_baseline());
@@ -212,8 +223,8 @@ std::vector<std::pair<std::string, MapPredictor>> methods_for(const Args& a,
       methods.emplace_back("network", network_method(net, a.bf16, a.symmetries));
     }
     if (a.refine) {
-      methods.emplace_back("refined",
-                           refined_method(network_method(net, a.bf16, a.symmetries), {}));
+      methods.emplace_back(
+          "refined", refined_method(network_method(net, a.bf16, a.symmetries), a.refine_options));
     }
     if (a.finetune_steps > 0) methods.emplace_back("fine-tuned", finetuned_method(net, a));
     for (double gain : a.slope_gains) {

@@ -322,5 +322,32 @@ TEST(Evaluate, ErrorAttributionReplacesOneMapAtATimeWithTheTruth) {
   EXPECT_THROW(error_attribution(half_diffuse, photos_only), Error);
 }
 
+TEST(Evaluate, ErrorAttributionAboveTheNetworkSideSaysWhatTheDetailAboveItIsWorth) {
+  // A 512 px truth whose diffuse holds a one-pixel checkerboard: detail that no 256 px map
+  // can hold, and that bicubic upsampling of one cannot bring back.
+  EvalSet set;
+  set.maps = constant_svbrdf(1, 512, 512, 0.4, 0.5, 0.04);
+  const at::Tensor i = torch::arange(512);
+  const at::Tensor checker = ((i.view({512, 1}) + i.view({1, 512})) % 2).to(at::kFloat);
+  set.maps.diffuse = (0.4 + 0.1 * (checker * 2 - 1)).expand({1, 3, 512, 512}).contiguous();
+  set.photos = torch::full({1, 3, 512, 512}, 0.3);
+  const Svbrdf truth = set.maps;
+  const MapPredictor exact = [&](const at::Tensor&) { return truth; };
+  const NamedMetrics rows = error_attribution(exact, set, 1);
+  ASSERT_EQ(rows.size(), 10u);
+  EXPECT_NEAR(rows[0].second.diffuse, 0.0, 1e-6);
+  EXPECT_EQ(rows[7].first, "its maps at 256 px, bicubic");
+  EXPECT_EQ(rows[8].first, "the same with the true detail above 256 px");
+  EXPECT_EQ(rows[9].first, "the truth at 256 px, bicubic");
+  // Reduced to 256 px the checkerboard averages to its mean: the whole 0.1 is lost, and it
+  // shows under the lights too.
+  EXPECT_NEAR(rows[9].second.diffuse, 0.1, 1e-3);
+  EXPECT_GT(rows[9].second.relit, 0.01);
+  EXPECT_NEAR(rows[7].second.diffuse, rows[9].second.diffuse, 1e-6);
+  // Adding the truth's detail back to the exact maps' 256 px version gives the truth again.
+  EXPECT_NEAR(rows[8].second.diffuse, 0.0, 1e-5);
+  EXPECT_NEAR(rows[8].second.relit, 0.0, 1e-5);
+}
+
 }  // namespace
 }  // namespace flashmat

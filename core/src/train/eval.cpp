@@ -214,6 +214,21 @@ EvalMetrics evaluate(const MapPredictor& method, const EvalSet& set, int64_t bat
   return m;
 }
 
+namespace {
+// Maps reduced to the network's side (area average; normals renormalised) and upsampled
+// bicubically back to their own.
+Svbrdf bicubic_from_network_side(const Svbrdf& maps) {
+  auto reduce = [](const at::Tensor& x) {
+    return at::adaptive_avg_pool2d(x, {kNetworkResolution, kNetworkResolution});
+  };
+  const at::Tensor n = reduce(maps.normal);
+  const Svbrdf low{unit_length(n, 1e-6), reduce(maps.diffuse), reduce(maps.roughness),
+                   reduce(maps.specular)};
+  return upsample_bicubic(low, maps.height(), maps.width());
+}
+
+}  // namespace
+
 NamedMetrics error_attribution(const MapPredictor& method, const EvalSet& set, int64_t batch) {
   if (!set.maps.diffuse.defined()) {
     throw Error(ErrorCode::kInvalidArgument, "error attribution needs ground-truth maps");
@@ -258,6 +273,31 @@ NamedMetrics error_attribution(const MapPredictor& method, const EvalSet& set, i
   NamedMetrics out;
   for (const auto& [name, variant] : variants)
     out.emplace_back(name, evaluate(replay_method(variant(all, set.maps)), set, batch));
+  const int64_t side = set.photos.size(3);
+  if (side > kNetworkResolution && side % kNetworkResolution == 0) {
+    // Above the network's side: how much the detail above it is worth at all. The truth
+    // reduced to the network's side and upsampled bicubically is the best any 256 px answer
+    // upsampled can be; the method's maps reduced and upsampled the same way, plus the
+    // truth's own detail above 256 px, is what a perfect recovery of that detail would reach.
+    const Svbrdf truth_low = bicubic_from_network_side(set.maps);
+    const Svbrdf method_low = bicubic_from_network_side(all);
+    const Svbrdf& t = set.maps;
+    at::Tensor normal = method_low.normal + (t.normal - truth_low.normal);
+    normal = unit_length(normal, 1e-6);
+    auto plus_detail = [](const at::Tensor& low, const at::Tensor& truth,
+                          const at::Tensor& truth_low) {
+      return (low + truth - truth_low).clamp(0, 1);
+    };
+    const Svbrdf detailed{normal, plus_detail(method_low.diffuse, t.diffuse, truth_low.diffuse),
+                          plus_detail(method_low.roughness, t.roughness, truth_low.roughness),
+                          plus_detail(method_low.specular, t.specular, truth_low.specular)};
+    out.emplace_back("its maps at 256 px, bicubic",
+                     evaluate(replay_method(method_low), set, batch));
+    out.emplace_back("the same with the true detail above 256 px",
+                     evaluate(replay_method(detailed), set, batch));
+    out.emplace_back("the truth at 256 px, bicubic",
+                     evaluate(replay_method(truth_low), set, batch));
+  }
   return out;
 }
 

@@ -124,6 +124,9 @@ using NamedMetrics = std::vector<std::pair<std::string, EvalMetrics>>;
 // truth at a time ("true normal", "true diffuse", "true roughness", "true specular"), with
 // its diffuse scaled per channel to the truth's mean ("diffuse level corrected": the part of
 // the error that is the photo's unknown exposure) and with all maps but the normal true.
+// On sets larger than the network's side, three more rows say what detail above it is worth:
+// the method's maps reduced to 256 px and upsampled bicubically, the same plus the truth's own
+// detail above 256 px (a perfect detail recovery), and the truth itself at 256 px, bicubic.
 // The first row is the method itself. Needs ground truth.
 NamedMetrics error_attribution(const MapPredictor& method, const EvalSet& set, int64_t batch = 8);
 
