@@ -285,10 +285,13 @@ int main(int argc, char** argv) {
     // Glossy dielectrics: is the specular a dielectric's, is there a hole under the highlight?
     if (a.dataset.empty() && a.suite == EvalSuite::kGlossy) {
       std::string report = heading + ": dielectric checks (eval.h GlossCheck)\n\n";
+      const std::vector<std::string> darkness = darkness_groups(set.maps);
       for (const auto& [name, method] : methods) {
         if (name == "mean maps") continue;
-        report += "### " + name + "\n\n" +
-                  gloss_markdown(gloss_checks(method, set, a.batch), set.groups) + "\n";
+        const std::vector<GlossCheck> checks = gloss_checks(method, set, a.batch);
+        report += "### " + name + "\n\n" + gloss_markdown(checks, set.groups) +
+                  "\nBy the true diffuse's mean luminance:\n\n" + gloss_markdown(checks, darkness) +
+                  "\n";
       }
       write_text(out / "gloss.md", report);
       std::cout << report;

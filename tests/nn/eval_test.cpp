@@ -292,6 +292,23 @@ TEST(EvalSuites, GlossChecksSeeAHoleUnderTheHighlightAndAMetallicSpecular) {
   EXPECT_LT(via[0].centre_ratio, kCentreRatioMin);
 }
 
+TEST(Evaluate, DarknessGroupsSortSamplesByTheirTrueDiffuse) {
+  const Svbrdf truth =
+      cat({constant_svbrdf(1, 16, 16, 0.01, 0.2, 0.04), constant_svbrdf(1, 16, 16, 0.05, 0.2, 0.04),
+           constant_svbrdf(1, 16, 16, 0.4, 0.2, 0.04)});
+  const std::vector<std::string> groups = darkness_groups(truth);
+  ASSERT_EQ(groups.size(), 3u);
+  EXPECT_EQ(groups[0], "near-black (< 0.02)");
+  EXPECT_EQ(groups[1], "dark (0.02-0.1)");
+  EXPECT_EQ(groups[2], "light (>= 0.1)");
+  // They group a gloss table as the classes do.
+  const std::vector<GlossCheck> checks = {{0.04, 0.5}, {0.04, 1.0}, {0.04, 1.0}};
+  const std::string table = gloss_markdown(checks, groups);
+  EXPECT_NE(table.find("| near-black (< 0.02) | 1 | 100 % | 0 % | 100 %"), std::string::npos)
+      << table;
+  EXPECT_THROW(darkness_groups(Svbrdf{}), Error);
+}
+
 TEST(Evaluate, ErrorAttributionReplacesOneMapAtATimeWithTheTruth) {
   EvalSet set;
   set.maps = constant_svbrdf(2, 32, 32, 0.4, 0.5, 0.04);

@@ -108,6 +108,21 @@ std::vector<GlossCheck> gloss_checks(const MapPredictor& method, const EvalSet& 
   return out;
 }
 
+std::vector<std::string> darkness_groups(const Svbrdf& truth) {
+  if (!truth.diffuse.defined())
+    throw Error(ErrorCode::kInvalidArgument, "darkness groups need ground-truth maps");
+  at::NoGradGuard no_grad;
+  const at::Tensor level = luminance(truth.diffuse.to(at::kFloat)).mean({1, 2, 3});
+  std::vector<std::string> out;
+  for (int64_t b = 0; b < level.size(0); ++b) {
+    const double l = level[b].item<double>();
+    out.push_back(l < 0.02  ? "near-black (< 0.02)"
+                  : l < 0.1 ? "dark (0.02-0.1)"
+                            : "light (>= 0.1)");
+  }
+  return out;
+}
+
 std::string gloss_markdown(const std::vector<GlossCheck>& checks,
                            const std::vector<std::string>& groups) {
   if (checks.size() != groups.size() || checks.empty())

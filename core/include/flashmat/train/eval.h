@@ -95,6 +95,10 @@ std::vector<GlossCheck> gloss_checks(const MapPredictor& method, const EvalSet& 
 // specular, the share without a hole, the median specular and ratio.
 std::string gloss_markdown(const std::vector<GlossCheck>& checks,
                            const std::vector<std::string>& groups);
+// A group per sample by how dark its true diffuse is (mean luminance, linear): "near-black
+// (< 0.02)", "dark (0.02-0.1)" or "light (>= 0.1)": the finishes whose highlight outshines
+// their diffuse the most are where a hole is easiest to dig.
+std::vector<std::string> darkness_groups(const Svbrdf& truth);
 
 struct EvalMetrics {
   double normal = 0, diffuse = 0, roughness = 0, specular = 0;  // map RMSE in [0,1]
