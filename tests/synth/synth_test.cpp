@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <utility>
 
 #include "flashmat/base/error.h"
 #include "flashmat/maps/map_io.h"
@@ -345,18 +346,25 @@ SynthesisBatch draw_unmixed(int version, std::vector<std::string> classes, doubl
   return Synthesizer(c).next(batch, g);
 }
 
+// Version `version` against version 6 on the same draws of `classes`: the matte samples are
+// the same batch bit for bit (the version draws nothing more for them), and a glossy finish
+// keeps version 6's diffuse and specular albedo (a varnish's colour and level do not follow
+// the grain or the relief). Returns the all-glossy batches, version 6's first.
+std::pair<SynthesisBatch, SynthesisBatch> glossy_against_version6(
+    int version, const std::vector<std::string>& classes, int64_t size, int64_t batch,
+    uint64_t seed) {
+  EXPECT_TRUE(at::equal(draw_unmixed(6, classes, 0, size, batch, seed).photo,
+                        draw_unmixed(version, classes, 0, size, batch, seed).photo));
+  SynthesisBatch v6 = draw_unmixed(6, classes, 1, size, batch, seed);
+  SynthesisBatch other = draw_unmixed(version, classes, 1, size, batch, seed);
+  EXPECT_TRUE(at::equal(v6.maps.diffuse, other.maps.diffuse));
+  EXPECT_TRUE(at::equal(v6.maps.specular, other.maps.specular));
+  return {std::move(v6), std::move(other)};
+}
+
 TEST_F(SynthTest, Version8VariesTheClearFinishAndNothingElse) {
-  auto draw = [](int version, double gloss) {
-    return draw_unmixed(version, {"wood", "leather", "paint"}, gloss, 64, 12, 21);
-  };
-  // Matte samples draw nothing more: the same batch bit for bit.
-  SynthesisBatch matte6 = draw(6, 0), matte8 = draw(8, 0);
-  EXPECT_TRUE(at::equal(matte6.photo, matte8.photo));
-  // A glossy finish keeps version 6's diffuse and specular albedo (a varnish's colour and level
-  // do not follow the grain) and varies its roughness and relief within each sample.
-  SynthesisBatch v6 = draw(6, 1), v8 = draw(8, 1);
-  EXPECT_TRUE(at::equal(v6.maps.diffuse, v8.maps.diffuse));
-  EXPECT_TRUE(at::equal(v6.maps.specular, v8.maps.specular));
+  // A glossy finish varies its roughness and relief within each sample, nothing else.
+  const auto [v6, v8] = glossy_against_version6(8, {"wood", "leather", "paint"}, 64, 12, 21);
   auto spread = [](const at::Tensor& r) {
     at::Tensor l = r.log();
     return (l - l.mean({1, 2, 3}, true)).square().mean({1, 2, 3}).sqrt();
@@ -418,15 +426,8 @@ TEST_F(SynthTest, Version9DrawsAchromaticLeatherPlasticPaintAndTiles) {
 }
 
 TEST_F(SynthTest, Version10LevelsTheReliefUnderSomeClearFinishes) {
-  auto draw = [](int version, double gloss) {
-    return draw_unmixed(version, {"leather", "plastic", "wood"}, gloss, 32, 24, 29);
-  };
-  SynthesisBatch matte6 = draw(6, 0), matte10 = draw(10, 0);
-  EXPECT_TRUE(at::equal(matte6.photo, matte10.photo));
-  SynthesisBatch v6 = draw(6, 1), v10 = draw(10, 1);
-  EXPECT_TRUE(at::equal(v6.maps.diffuse, v10.maps.diffuse));
+  const auto [v6, v10] = glossy_against_version6(10, {"leather", "plastic", "wood"}, 32, 24, 29);
   EXPECT_TRUE(at::equal(v6.maps.roughness, v10.maps.roughness));
-  EXPECT_TRUE(at::equal(v6.maps.specular, v10.maps.specular));
   const at::Tensor t6 = tilt_degrees(v6.maps.normal).mean({1, 2, 3});
   const at::Tensor t10 = tilt_degrees(v10.maps.normal).mean({1, 2, 3});
   int levelled = 0;

@@ -282,8 +282,7 @@ NamedMetrics error_attribution(const MapPredictor& method, const EvalSet& set, i
     const Svbrdf truth_low = bicubic_from_network_side(set.maps);
     const Svbrdf method_low = bicubic_from_network_side(all);
     const Svbrdf& t = set.maps;
-    at::Tensor normal = method_low.normal + (t.normal - truth_low.normal);
-    normal = unit_length(normal, 1e-6);
+    const at::Tensor normal = unit_length(method_low.normal + (t.normal - truth_low.normal), 1e-6);
     auto plus_detail = [](const at::Tensor& low, const at::Tensor& truth,
                           const at::Tensor& truth_low) {
       return (low + truth - truth_low).clamp(0, 1);
