@@ -46,6 +46,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --normal-weight X      extra L1 weight on the unit normals (default: the loss's own, 0; relit 1)
   --diffuse-weight X     extra L1 weight on log(diffuse + 0.01) (default 0)
   --specular-weight X    extra L1 weight on log(specular + 0.01) (default 0)
+  --imprint-weight X     extra L1 weight on the large-scale shape of diffuse and roughness,
+                         their level taken out (default 0)
   --bf16                 CPU bf16 autocast for the network
   --device cpu|cuda      (default cpu)
   --threads T            intra-op threads (default: torch's choice)
@@ -68,15 +70,38 @@ extern "C" void on_signal(int sig) {
   std::signal(sig, SIG_DFL);
 }
 
-const args::ArgSpec kSpec{
-    {"--out", "--dataset", "--classes", "--generator-version", "--gloss-share", "--width",
-     "--depth", "--resolution", "--steps", "--max-minutes", "--batch", "--lr", "--lr-final",
-     "--lr-decay-steps", "--init", "--beta1", "--loss", "--normal-weight", "--diffuse-weight",
-     "--specular-weight", "--device", "--threads", "--seed", "--checkpoint-minutes",
-     "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
-    {"--bf16", "--no-resume", "--coordinates"},
-    {},
-    false};
+const args::ArgSpec kSpec{{"--out",
+                           "--dataset",
+                           "--classes",
+                           "--generator-version",
+                           "--gloss-share",
+                           "--width",
+                           "--depth",
+                           "--resolution",
+                           "--steps",
+                           "--max-minutes",
+                           "--batch",
+                           "--lr",
+                           "--lr-final",
+                           "--lr-decay-steps",
+                           "--init",
+                           "--beta1",
+                           "--loss",
+                           "--normal-weight",
+                           "--diffuse-weight",
+                           "--specular-weight",
+                           "--imprint-weight",
+                           "--device",
+                           "--threads",
+                           "--seed",
+                           "--checkpoint-minutes",
+                           "--log-every",
+                           "--eval-every",
+                           "--eval-samples",
+                           "--export-dtype"},
+                          {"--bf16", "--no-resume", "--coordinates"},
+                          {},
+                          false};
 
 TrainOptions parse(int argc, char** argv) {
   return kTool.parse(argc, argv, kSpec, [&](const args::ParsedArgs& a) {
@@ -110,6 +135,8 @@ TrainOptions parse(int argc, char** argv) {
     o.normal_weight = a.number("--normal-weight", o.normal_weight, 0.0, TrainOptions::kMaxTermWeight);
     o.diffuse_weight = a.number("--diffuse-weight", o.diffuse_weight, 0.0, TrainOptions::kMaxTermWeight);
     o.specular_weight = a.number("--specular-weight", o.specular_weight, 0.0, TrainOptions::kMaxTermWeight);
+    o.imprint_weight =
+        a.number("--imprint-weight", o.imprint_weight, 0.0, TrainOptions::kMaxTermWeight);
     o.bf16 = a.flag("--bf16");
     o.device = a.value("--device", o.device);
     o.threads = a.number("--threads", o.threads, 1, 256);

@@ -206,6 +206,49 @@ TEST(MapTerms, DiffuseAndSpecularWeightsAddTheirLogL1AndReachTheirMap) {
   EXPECT_LT(metal.diffuse.grad().max().item<double>(), 0.0);   // pulled up, towards 0.5
 }
 
+TEST(MapTerms, ImprintSeesAHoleUnderTheHighlightAndNotTheLevel) {
+  // A textured truth (the term compares shapes, so a flat one would hide a wrong mean).
+  auto gen = make_cpu_generator(8);
+  Svbrdf truth = constant_svbrdf(1, 64, 64, 0.5, 0.4, 0.04);
+  truth.diffuse = at::rand({1, 3, 64, 64}, gen) * 0.05 + 0.02;
+  truth.roughness = at::rand({1, 1, 64, 64}, gen) * 0.2 + 0.3;
+  EXPECT_NEAR(imprint_loss(truth, truth).item<double>(), 0.0, 1e-6);
+
+  // Brighter by a constant per channel, rougher by a constant: a level error, not a shape.
+  Svbrdf level = truth;
+  level.diffuse = truth.diffuse * at::tensor({2.0f, 0.5f, 1.3f}).view({1, 3, 1, 1});
+  level.roughness = truth.roughness + 0.1;
+  EXPECT_LT(imprint_loss(level, truth).item<double>(), 0.01);
+
+  // The network's failure: a darker disc in the diffuse and a ring in the roughness, where
+  // the highlight was, dug into a prediction that is otherwise the truth.
+  const at::Tensor x = at::arange(64, at::kFloat).sub(31.5).div(32.0);
+  const at::Tensor r = (x.view({1, 64}).square() + x.view({64, 1}).square()).sqrt();
+  const at::Tensor disc = (r < 0.25).to(at::kFloat).view({1, 1, 64, 64});
+  const at::Tensor ring = ((r > 0.25) & (r < 0.4)).to(at::kFloat).view({1, 1, 64, 64});
+  Svbrdf hole = truth;
+  hole.diffuse = (truth.diffuse * (1.0 - 0.4 * disc)).requires_grad_(true);
+  hole.roughness = (truth.roughness - 0.15 * ring).requires_grad_(true);
+  const at::Tensor loss = imprint_loss(hole, truth);
+  EXPECT_GT(loss.item<double>(), 0.05);
+  loss.backward();
+  // Filled in and smoothed out: pushed up inside the disc and the ring, down outside.
+  EXPECT_LT((hole.diffuse.grad() * disc).sum().item<double>(), 0.0);
+  EXPECT_GT((hole.diffuse.grad() * (1.0 - disc)).sum().item<double>(), 0.0);
+  EXPECT_LT((hole.roughness.grad() * ring).sum().item<double>(), 0.0);
+
+  // Through training_loss, with its weight.
+  RenderingLossOptions plain;
+  plain.diffuse_configs = 1;
+  plain.specular_configs = 0;
+  RenderingLossOptions weighted = plain;
+  weighted.imprint_weight = 3.0;
+  auto g1 = make_cpu_generator(3), g2 = make_cpu_generator(3);
+  const at::Tensor term =
+      training_loss(hole, truth, weighted, g1) - training_loss(hole, truth, plain, g2);
+  EXPECT_NEAR(term.item<double>(), 3.0 * loss.item<double>(), 1e-4);
+}
+
 TEST(RenderingLoss, RefusesEmptyConfigurations) {
   auto gen = make_cpu_generator(5);
   RenderingLossOptions none;

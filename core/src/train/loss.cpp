@@ -80,6 +80,28 @@ at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
   return (log_radiance(render_scenes(prediction, scenes)) - target_log).abs().mean();
 }
 
+at::Tensor imprint_loss(const Svbrdf& p, const Svbrdf& t) {
+  // Near-black finishes hold holes too: a smaller offset than the rendering's keeps their
+  // log ratio meaningful.
+  constexpr double kImprintLogEps = 0.002;
+  auto shape = [](const at::Tensor& cells) { return cells - cells.mean({2, 3}, true); };
+  auto log_cells = [&](const at::Tensor& m) {
+    return shape(
+        (at::adaptive_avg_pool2d(m, {kImprintCells, kImprintCells}) + kImprintLogEps).log());
+  };
+  auto cells = [&](const at::Tensor& m) {
+    return shape(at::adaptive_avg_pool2d(m, {kImprintCells, kImprintCells}));
+  };
+  at::Tensor diffuse_target, roughness_target;
+  {
+    at::NoGradGuard no_grad;
+    diffuse_target = log_cells(t.diffuse);
+    roughness_target = cells(t.roughness);
+  }
+  return (log_cells(p.diffuse) - diffuse_target).abs().mean() +
+         (cells(p.roughness) - roughness_target).abs().mean();
+}
+
 at::Tensor map_l1_loss(const Svbrdf& p, const Svbrdf& t) {
   auto l1 = [](const at::Tensor& a, const at::Tensor& b) { return (a - b).abs().mean(); };
   return l1(p.normal, t.normal) + log_l1(p.diffuse, t.diffuse) + l1(p.roughness, t.roughness) +
@@ -117,6 +139,8 @@ at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
     loss = loss + options.diffuse_weight * log_l1(prediction.diffuse, target.diffuse);
   if (options.specular_weight > 0)
     loss = loss + options.specular_weight * log_l1(prediction.specular, target.specular);
+  if (options.imprint_weight > 0)
+    loss = loss + options.imprint_weight * imprint_loss(prediction, target);
   if (options.capture_view_configs > 0 && options.capture_view_weight > 0) {
     const auto views =
         sample_capture_view_scenes(prediction.batch(), options.capture_view_configs, gen, tensor);

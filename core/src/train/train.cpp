@@ -138,6 +138,8 @@ void TrainOptions::validate() const {
   require(diffuse_weight >= 0 && diffuse_weight <= kMaxTermWeight && specular_weight >= 0 &&
               specular_weight <= kMaxTermWeight,
           "diffuse and specular weights must be in [0, " + max_weight + "]");
+  require(imprint_weight >= 0 && imprint_weight <= kMaxTermWeight,
+          "imprint weight must be in [0, " + max_weight + "]");
   require(dataset_dir.empty() || synth.version == kGeneratorVersion,
           "a generator version applies to procedural data, not to a dataset folder");
   require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
@@ -169,6 +171,7 @@ RenderingLossOptions loss_options_for(const TrainOptions& options) {
   if (options.normal_weight >= 0) o.normal_weight = options.normal_weight;
   o.diffuse_weight = options.diffuse_weight;
   o.specular_weight = options.specular_weight;
+  o.imprint_weight = options.imprint_weight;
   return o;
 }
 
@@ -425,6 +428,7 @@ class TrainingRun {
     if (o_.normal_weight >= 0) info.extra["normal_weight"] = std::to_string(o_.normal_weight);
     if (o_.diffuse_weight > 0) info.extra["diffuse_weight"] = std::to_string(o_.diffuse_weight);
     if (o_.specular_weight > 0) info.extra["specular_weight"] = std::to_string(o_.specular_weight);
+    if (o_.imprint_weight > 0) info.extra["imprint_weight"] = std::to_string(o_.imprint_weight);
     return info;
   }
 

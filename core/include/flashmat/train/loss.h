@@ -11,7 +11,8 @@
 // facing the light (at the shift point, for point lights) renders 1, as under the capture flash.
 // The optional map term (follow-up work, weight 0.1) adds L1 on normal, log(diffuse + 0.01),
 // roughness and log(specular + 0.01); optional extra terms weight the normal, log diffuse and
-// log specular L1 alone, and a capture-view term compares linear relit renders.
+// log specular L1 alone, an imprint term the large-scale shape of diffuse and roughness, and a
+// capture-view term compares linear relit renders.
 //
 // All randomness comes from the caller's CPU generator; everything else runs on the maps'
 // device. Pure functions: safe from several threads with separate generators.
@@ -49,6 +50,14 @@ struct RenderingLossOptions {
   // only the maps themselves pull the answer to the dielectric most materials are.
   double diffuse_weight = 0.0;
   double specular_weight = 0.0;
+  // Extra L1 on the large-scale shape of the diffuse (log of each channel's means over a
+  // kImprintCells x kImprintCells grid) and the roughness (the same means, linear), each
+  // with its own mean over the grid taken out. A flat material's albedo and finish know
+  // nothing of where the flash was, so a hole, a baked highlight or a ring around it is an
+  // error the per-pixel terms dilute over the whole map (the highlight covers a few percent
+  // of it) and this term does not; the level, which a metered photo does not fix, is left to
+  // them.
+  double imprint_weight = 0.0;
   // Relighting from the capture camera, compared in linear clamped radiance (what a viewer
   // sees; the log loss above is blind to errors in bright highlights). 0 configs: none.
   int capture_view_configs = 0;
@@ -79,11 +88,15 @@ at::Tensor render_scenes(const Svbrdf& maps, const std::vector<LossScene>& scene
 // The rendering term alone, for given scenes (scalar tensor).
 at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
                           const std::vector<LossScene>& scenes);
+// The imprint term alone (scalar tensor; see imprint_weight): zero when the prediction is the
+// truth times a constant per channel, whatever the constant.
+constexpr int64_t kImprintCells = 16;
+at::Tensor imprint_loss(const Svbrdf& prediction, const Svbrdf& target);
 // The map L1 term alone (scalar tensor).
 at::Tensor map_l1_loss(const Svbrdf& prediction, const Svbrdf& target);
 
 // The training loss: rendering term under fresh scenes + map_weight * map term, plus the
-// optional normal, diffuse, specular and capture-view terms.
+// optional normal, diffuse, specular, imprint and capture-view terms.
 at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
                          const RenderingLossOptions& options, at::Generator& gen);
 

@@ -78,7 +78,9 @@ struct TrainOptions {
   // Extra L1 on the log diffuse and log specular maps (RenderingLossOptions); 0 = none.
   double diffuse_weight = 0;
   double specular_weight = 0;
-  static constexpr double kMaxTermWeight = 100;  // upper bound of the three extra weights
+  // The imprint term's weight (RenderingLossOptions::imprint_weight); 0 = none.
+  double imprint_weight = 0;
+  static constexpr double kMaxTermWeight = 100;  // upper bound of the four extra weights
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
   int threads = 0;             // intra-op threads; 0 = leave torch's default
