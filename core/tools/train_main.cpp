@@ -70,38 +70,15 @@ extern "C" void on_signal(int sig) {
   std::signal(sig, SIG_DFL);
 }
 
-const args::ArgSpec kSpec{{"--out",
-                           "--dataset",
-                           "--classes",
-                           "--generator-version",
-                           "--gloss-share",
-                           "--width",
-                           "--depth",
-                           "--resolution",
-                           "--steps",
-                           "--max-minutes",
-                           "--batch",
-                           "--lr",
-                           "--lr-final",
-                           "--lr-decay-steps",
-                           "--init",
-                           "--beta1",
-                           "--loss",
-                           "--normal-weight",
-                           "--diffuse-weight",
-                           "--specular-weight",
-                           "--imprint-weight",
-                           "--device",
-                           "--threads",
-                           "--seed",
-                           "--checkpoint-minutes",
-                           "--log-every",
-                           "--eval-every",
-                           "--eval-samples",
-                           "--export-dtype"},
-                          {"--bf16", "--no-resume", "--coordinates"},
-                          {},
-                          false};
+const args::ArgSpec kSpec{
+    {"--out", "--dataset", "--classes", "--generator-version", "--gloss-share", "--width",
+     "--depth", "--resolution", "--steps", "--max-minutes", "--batch", "--lr", "--lr-final",
+     "--lr-decay-steps", "--init", "--beta1", "--loss", "--normal-weight", "--diffuse-weight",
+     "--specular-weight", "--imprint-weight", "--device", "--threads", "--seed",
+     "--checkpoint-minutes", "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
+    {"--bf16", "--no-resume", "--coordinates"},
+    {},
+    false};
 
 TrainOptions parse(int argc, char** argv) {
   return kTool.parse(argc, argv, kSpec, [&](const args::ParsedArgs& a) {
