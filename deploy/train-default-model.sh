@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in twelve parts, each on the generator version it was trained on
+# seeds in models/README.md, in thirteen parts, each on the generator version it was trained on
 # (flashmat-train --generator-version; synth.h SynthConfig::for_version). Versions 4 and 5 are
-# settings of the code that drew them, so parts 4-12 should repeat the shipped runs' batches
+# settings of the code that drew them, so parts 4-13 should repeat the shipped runs' batches
 # (not checked batch for batch against the old builds); versions 2 and 3 draw the same
 # distributions, not the same batches (their code drew fewer random numbers); version 1 is
 # gone, so part 1 trains on version 2:
@@ -47,6 +47,7 @@
 # 12. Schedule X (session 26), on generator version 10 with --gloss-share 0.5: from V, the same
 #    loss plus the imprint term (--imprint-weight 1: large-scale patterns in the diffuse and
 #    roughness), data seed 18, cosine 5e-5 -> 1e-6 over 3,000 steps, float32.
+# 13. Schedule XB (session 26): from X, the same, data seed 19.
 #
 # Step counts bound the stages (the minute limits only guard a slower machine), so a stage on
 # versions 4-6 repeats the shipped stage's batches; its weights repeat the shipped ones only
@@ -59,7 +60,7 @@
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
 #              E1_STEPS, E2_STEPS, F_STEPS, G_STEPS
-# Result: RUN_DIR/x/model.safetensors (log.csv, loss.png beside it); copy it to models/
+# Result: RUN_DIR/xb/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -138,5 +139,9 @@ late=(--width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 --log-every
   --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
   --seed 18 --eval-every 1000 --init "$run/v/model.safetensors" --steps 3000 \
   --max-minutes 200 --out "$run/x"
-echo "== trained: $run/x/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/x/model.safetensors)"
+"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 10 \
+  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
+  --seed 19 --eval-every 1000 --init "$run/x/model.safetensors" --steps 3000 \
+  --max-minutes 200 --out "$run/xb"
+echo "== trained: $run/xb/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/xb/model.safetensors)"

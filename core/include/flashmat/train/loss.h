@@ -88,8 +88,9 @@ at::Tensor render_scenes(const Svbrdf& maps, const std::vector<LossScene>& scene
 // The rendering term alone, for given scenes (scalar tensor).
 at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
                           const std::vector<LossScene>& scenes);
-// The imprint term alone (scalar tensor; see imprint_weight): zero when the prediction is the
-// truth times a constant per channel, whatever the constant.
+// The imprint term alone (scalar tensor; see imprint_weight). Blind to the level: zero for a
+// roughness off by a constant, and near zero for a diffuse off by a factor per channel (only
+// the log's small offset sees it).
 constexpr int64_t kImprintCells = 16;
 at::Tensor imprint_loss(const Svbrdf& prediction, const Svbrdf& target);
 // The map L1 term alone (scalar tensor).
