@@ -11,8 +11,8 @@
 // facing the light (at the shift point, for point lights) renders 1, as under the capture flash.
 // The optional map term (follow-up work, weight 0.1) adds L1 on normal, log(diffuse + 0.01),
 // roughness and log(specular + 0.01); optional extra terms weight the normal, log diffuse and
-// log specular L1 alone, an imprint term the large-scale shape of diffuse and roughness, and a
-// capture-view term compares linear relit renders.
+// log specular L1 alone, an imprint term compares the large-scale shape of diffuse and
+// roughness, and a capture-view term compares linear relit renders.
 //
 // All randomness comes from the caller's CPU generator; everything else runs on the maps'
 // device. Pure functions: safe from several threads with separate generators.
