@@ -84,22 +84,23 @@ at::Tensor imprint_loss(const Svbrdf& p, const Svbrdf& t) {
   // Near-black finishes hold holes too: a smaller offset than the rendering's keeps their
   // log ratio meaningful.
   constexpr double kImprintLogEps = 0.002;
+  // Cell means, with their own mean over the grid taken out.
   auto shape = [](const at::Tensor& cells) { return cells - cells.mean({2, 3}, true); };
-  auto log_cells = [&](const at::Tensor& m) {
-    return shape(
-        (at::adaptive_avg_pool2d(m, {kImprintCells, kImprintCells}) + kImprintLogEps).log());
+  auto pooled = [](const at::Tensor& m) {
+    return at::adaptive_avg_pool2d(m, {kImprintCells, kImprintCells});
   };
-  auto cells = [&](const at::Tensor& m) {
-    return shape(at::adaptive_avg_pool2d(m, {kImprintCells, kImprintCells}));
+  auto diffuse_shape = [&](const Svbrdf& m) {
+    return shape((pooled(m.diffuse) + kImprintLogEps).log());
   };
+  auto roughness_shape = [&](const Svbrdf& m) { return shape(pooled(m.roughness)); };
   at::Tensor diffuse_target, roughness_target;
   {
     at::NoGradGuard no_grad;
-    diffuse_target = log_cells(t.diffuse);
-    roughness_target = cells(t.roughness);
+    diffuse_target = diffuse_shape(t);
+    roughness_target = roughness_shape(t);
   }
-  return (log_cells(p.diffuse) - diffuse_target).abs().mean() +
-         (cells(p.roughness) - roughness_target).abs().mean();
+  return (diffuse_shape(p) - diffuse_target).abs().mean() +
+         (roughness_shape(p) - roughness_target).abs().mean();
 }
 
 at::Tensor map_l1_loss(const Svbrdf& p, const Svbrdf& t) {
