@@ -27,3 +27,7 @@ endif()
 if(TARGET test_synth AND TARGET flashmat-synth)
   add_dependencies(test_synth flashmat-synth)
 endif()
+# tests/nn runs the flashmat-train tool end to end.
+if(TARGET test_nn AND TARGET flashmat-train)
+  add_dependencies(test_nn flashmat-train)
+endif()

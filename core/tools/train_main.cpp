@@ -48,6 +48,8 @@ const char* kUsage = R"(usage: flashmat-train [options]
   --specular-weight X    extra L1 weight on log(specular + 0.01) (default 0)
   --imprint-weight X     extra L1 weight on the large-scale shape of diffuse and roughness,
                          their level taken out (default 0)
+  --grain-weight X       extra L1 weight on the diffuse's texture contrast cell by cell
+                         (default 0)
   --bf16                 CPU bf16 autocast for the network
   --device cpu|cuda      (default cpu)
   --threads T            intra-op threads (default: torch's choice)
@@ -74,7 +76,7 @@ const args::ArgSpec kSpec{
     {"--out", "--dataset", "--classes", "--generator-version", "--gloss-share", "--width",
      "--depth", "--resolution", "--steps", "--max-minutes", "--batch", "--lr", "--lr-final",
      "--lr-decay-steps", "--init", "--beta1", "--loss", "--normal-weight", "--diffuse-weight",
-     "--specular-weight", "--imprint-weight", "--device", "--threads", "--seed",
+     "--specular-weight", "--imprint-weight", "--grain-weight", "--device", "--threads", "--seed",
      "--checkpoint-minutes", "--log-every", "--eval-every", "--eval-samples", "--export-dtype"},
     {"--bf16", "--no-resume", "--coordinates"},
     {},
@@ -114,6 +116,7 @@ TrainOptions parse(int argc, char** argv) {
     o.specular_weight = a.number("--specular-weight", o.specular_weight, 0.0, TrainOptions::kMaxTermWeight);
     o.imprint_weight =
         a.number("--imprint-weight", o.imprint_weight, 0.0, TrainOptions::kMaxTermWeight);
+    o.grain_weight = a.number("--grain-weight", o.grain_weight, 0.0, TrainOptions::kMaxTermWeight);
     o.bf16 = a.flag("--bf16");
     o.device = a.value("--device", o.device);
     o.threads = a.number("--threads", o.threads, 1, 256);

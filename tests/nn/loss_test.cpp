@@ -11,6 +11,21 @@
 namespace flashmat {
 namespace {
 
+// What the weighted extra terms add to training_loss: the difference from the same loss
+// without them, over one diffuse configuration. The same scenes (the terms draw nothing), so
+// the difference is the terms themselves.
+at::Tensor added_terms(const Svbrdf& prediction, const Svbrdf& target,
+                       void (*weigh)(RenderingLossOptions&)) {
+  RenderingLossOptions plain;
+  plain.diffuse_configs = 1;
+  plain.specular_configs = 0;
+  RenderingLossOptions weighted = plain;
+  weigh(weighted);
+  auto g1 = make_cpu_generator(3), g2 = make_cpu_generator(3);
+  return training_loss(prediction, target, weighted, g1) -
+         training_loss(prediction, target, plain, g2);
+}
+
 TEST(CosineHemisphere, DirectionsAreUnitAndAbove) {
   auto gen = make_cpu_generator(1);
   auto d = sample_cosine_hemisphere(10000, gen);
@@ -189,16 +204,10 @@ TEST(MapTerms, DiffuseAndSpecularWeightsAddTheirLogL1AndReachTheirMap) {
   Svbrdf metal = constant_svbrdf(2, 8, 8, 0.5, 0.4, 0.04);
   metal.specular = at::full({2, 3, 8, 8}, 0.3f).requires_grad_(true);
   metal.diffuse = at::full({2, 3, 8, 8}, 0.1f).requires_grad_(true);
-  RenderingLossOptions plain;
-  plain.diffuse_configs = 1;
-  plain.specular_configs = 0;
-  RenderingLossOptions weighted = plain;
-  weighted.specular_weight = 2.0;
-  weighted.diffuse_weight = 0.5;
-  auto g1 = make_cpu_generator(3), g2 = make_cpu_generator(3);
-  // The same scenes (the terms draw nothing), so the difference is the terms themselves.
-  const at::Tensor terms =
-      training_loss(metal, target, weighted, g1) - training_loss(metal, target, plain, g2);
+  const at::Tensor terms = added_terms(metal, target, [](RenderingLossOptions& o) {
+    o.specular_weight = 2.0;
+    o.diffuse_weight = 0.5;
+  });
   const double specular_term = std::log(0.31 / 0.05), diffuse_term = std::log(0.51 / 0.11);
   EXPECT_NEAR(terms.item<double>(), 2.0 * specular_term + 0.5 * diffuse_term, 1e-4);
   terms.backward();
@@ -238,15 +247,44 @@ TEST(MapTerms, ImprintSeesAHoleUnderTheHighlightAndNotTheLevel) {
   EXPECT_LT((hole.roughness.grad() * ring).sum().item<double>(), 0.0);
 
   // Through training_loss, with its weight.
-  RenderingLossOptions plain;
-  plain.diffuse_configs = 1;
-  plain.specular_configs = 0;
-  RenderingLossOptions weighted = plain;
-  weighted.imprint_weight = 3.0;
-  auto g1 = make_cpu_generator(3), g2 = make_cpu_generator(3);
   const at::Tensor term =
-      training_loss(hole, truth, weighted, g1) - training_loss(hole, truth, plain, g2);
+      added_terms(hole, truth, [](RenderingLossOptions& o) { o.imprint_weight = 3.0; });
   EXPECT_NEAR(term.item<double>(), 3.0 * loss.item<double>(), 1e-4);
+}
+
+TEST(MapTerms, GrainSeesASmoothedPatchAndNotTheLevel) {
+  auto gen = make_cpu_generator(9);
+  Svbrdf truth = constant_svbrdf(1, 64, 64, 0.5, 0.4, 0.04);
+  truth.diffuse = at::rand({1, 3, 64, 64}, gen) * 0.05 + 0.02;
+  EXPECT_NEAR(grain_loss(truth, truth).item<double>(), 0.0, 1e-6);
+
+  Svbrdf level = truth;
+  level.diffuse = truth.diffuse * at::tensor({2.0f, 0.5f, 1.3f}).view({1, 3, 1, 1});
+  EXPECT_LT(grain_loss(level, truth).item<double>(), 0.01);
+  // The imprint term is blind to what this one sees, and the other way round.
+  EXPECT_LT(imprint_loss(level, truth).item<double>(), 0.01);
+
+  // The failure left after the imprint term: the hole filled with a smooth patch, its level
+  // right and its grain mostly gone. The patch covers whole cells (4 x 4 texels here), so the
+  // cells outside it are untouched.
+  const at::Tensor disc = at::zeros({1, 1, 64, 64});
+  disc.slice(2, 16, 48).slice(3, 16, 48).fill_(1.0);
+  const at::Tensor level_mean = truth.diffuse.mean({2, 3}, true);
+  const at::Tensor smooth = level_mean + 0.2 * (truth.diffuse - level_mean);
+  Svbrdf patch = truth;
+  patch.diffuse = (truth.diffuse * (1.0 - disc) + smooth * disc).requires_grad_(true);
+  const at::Tensor loss = grain_loss(patch, truth);
+  EXPECT_GT(loss.item<double>(), 0.03);
+  EXPECT_LT(imprint_loss(patch, truth).item<double>(), 0.5 * loss.item<double>());
+  loss.backward();
+  // Descent moves the patch's texels away from their mean: the grain is asked back.
+  const at::Tensor away = (patch.diffuse.detach() - level_mean).sign() * disc;
+  EXPECT_LT((patch.diffuse.grad() * away).sum().item<double>(), 0.0);
+  EXPECT_NEAR((patch.diffuse.grad() * (1.0 - disc)).abs().sum().item<double>(), 0.0, 1e-3);
+
+  const at::Tensor term =
+      added_terms(patch, truth, [](RenderingLossOptions& o) { o.grain_weight = 2.0; });
+  EXPECT_NEAR(term.item<double>(), 2.0 * loss.item<double>(), 1e-4);
 }
 
 TEST(RenderingLoss, RefusesEmptyConfigurations) {

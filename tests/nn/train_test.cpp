@@ -166,6 +166,7 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   o.normal_weight = 3;
   o.specular_weight = 0.5;
   o.imprint_weight = 1.5;
+  o.grain_weight = 0.5;
   const TrainResult r = train(o, log_);
   EXPECT_EQ(r.start_step, 0);
   EXPECT_NE(log_.str().find("starting from " + base), std::string::npos);
@@ -180,9 +181,13 @@ TEST_F(TrainTest, FineTuningStartsFromGivenWeightsWithADecayingRate) {
   EXPECT_EQ(std::stod(info.extra["normal_weight"]), 3.0);
   EXPECT_EQ(std::stod(info.extra["specular_weight"]), 0.5);
   EXPECT_EQ(std::stod(info.extra["imprint_weight"]), 1.5);
+  EXPECT_EQ(std::stod(info.extra["grain_weight"]), 0.5);
   EXPECT_EQ(info.extra.count("diffuse_weight"), 0u);  // not set, not recorded
   TrainOptions negative = o;
   negative.imprint_weight = -0.5;
+  EXPECT_THROW(train(negative, log_), Error);
+  negative.imprint_weight = 0;
+  negative.grain_weight = -1;
   EXPECT_THROW(train(negative, log_), Error);
   // The export counts the init's steps too: 2 before, 1 here.
   EXPECT_EQ(info.training_steps, 1);

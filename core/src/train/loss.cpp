@@ -80,19 +80,25 @@ at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
   return (log_radiance(render_scenes(prediction, scenes)) - target_log).abs().mean();
 }
 
+namespace {
+
+// Near-black finishes hold holes and grain too: a smaller offset than the rendering's keeps
+// their log ratios meaningful.
+constexpr double kImprintLogEps = 0.002;
+
+at::Tensor imprint_cells(const at::Tensor& m) {
+  return at::adaptive_avg_pool2d(m, {kImprintCells, kImprintCells});
+}
+
+}  // namespace
+
 at::Tensor imprint_loss(const Svbrdf& p, const Svbrdf& t) {
-  // Near-black finishes hold holes too: a smaller offset than the rendering's keeps their
-  // log ratio meaningful.
-  constexpr double kImprintLogEps = 0.002;
   // Cell means, with their own mean over the grid taken out.
   auto shape = [](const at::Tensor& cells) { return cells - cells.mean({2, 3}, true); };
-  auto pooled = [](const at::Tensor& m) {
-    return at::adaptive_avg_pool2d(m, {kImprintCells, kImprintCells});
-  };
   auto diffuse_shape = [&](const Svbrdf& m) {
-    return shape((pooled(m.diffuse) + kImprintLogEps).log());
+    return shape((imprint_cells(m.diffuse) + kImprintLogEps).log());
   };
-  auto roughness_shape = [&](const Svbrdf& m) { return shape(pooled(m.roughness)); };
+  auto roughness_shape = [&](const Svbrdf& m) { return shape(imprint_cells(m.roughness)); };
   at::Tensor diffuse_target, roughness_target;
   {
     at::NoGradGuard no_grad;
@@ -101,6 +107,20 @@ at::Tensor imprint_loss(const Svbrdf& p, const Svbrdf& t) {
   }
   return (diffuse_shape(p) - diffuse_target).abs().mean() +
          (roughness_shape(p) - roughness_target).abs().mean();
+}
+
+at::Tensor grain_loss(const Svbrdf& p, const Svbrdf& t) {
+  auto grain = [](const Svbrdf& m) {
+    const at::Tensor x = (m.diffuse + kImprintLogEps).log();
+    const at::Tensor cell_mean = at::upsample_nearest2d(imprint_cells(x), {x.size(2), x.size(3)});
+    return imprint_cells((x - cell_mean).abs());
+  };
+  at::Tensor target;
+  {
+    at::NoGradGuard no_grad;
+    target = grain(t);
+  }
+  return (grain(p) - target).abs().mean();
 }
 
 at::Tensor map_l1_loss(const Svbrdf& p, const Svbrdf& t) {
@@ -142,6 +162,7 @@ at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
     loss = loss + options.specular_weight * log_l1(prediction.specular, target.specular);
   if (options.imprint_weight > 0)
     loss = loss + options.imprint_weight * imprint_loss(prediction, target);
+  if (options.grain_weight > 0) loss = loss + options.grain_weight * grain_loss(prediction, target);
   if (options.capture_view_configs > 0 && options.capture_view_weight > 0) {
     const auto views =
         sample_capture_view_scenes(prediction.batch(), options.capture_view_configs, gen, tensor);

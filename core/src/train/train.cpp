@@ -140,6 +140,8 @@ void TrainOptions::validate() const {
           "diffuse and specular weights must be in [0, " + max_weight + "]");
   require(imprint_weight >= 0 && imprint_weight <= kMaxTermWeight,
           "imprint weight must be in [0, " + max_weight + "]");
+  require(grain_weight >= 0 && grain_weight <= kMaxTermWeight,
+          "grain weight must be in [0, " + max_weight + "]");
   require(dataset_dir.empty() || synth.version == kGeneratorVersion,
           "a generator version applies to procedural data, not to a dataset folder");
   require(final_learning_rate < learning_rate, "final learning rate must be below the rate");
@@ -172,6 +174,7 @@ RenderingLossOptions loss_options_for(const TrainOptions& options) {
   o.diffuse_weight = options.diffuse_weight;
   o.specular_weight = options.specular_weight;
   o.imprint_weight = options.imprint_weight;
+  o.grain_weight = options.grain_weight;
   return o;
 }
 
@@ -429,6 +432,7 @@ class TrainingRun {
     if (o_.diffuse_weight > 0) info.extra["diffuse_weight"] = std::to_string(o_.diffuse_weight);
     if (o_.specular_weight > 0) info.extra["specular_weight"] = std::to_string(o_.specular_weight);
     if (o_.imprint_weight > 0) info.extra["imprint_weight"] = std::to_string(o_.imprint_weight);
+    if (o_.grain_weight > 0) info.extra["grain_weight"] = std::to_string(o_.grain_weight);
     return info;
   }
 

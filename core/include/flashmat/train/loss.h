@@ -12,7 +12,8 @@
 // The optional map term (follow-up work, weight 0.1) adds L1 on normal, log(diffuse + 0.01),
 // roughness and log(specular + 0.01); optional extra terms weight the normal, log diffuse and
 // log specular L1 alone, an imprint term compares the large-scale shape of diffuse and
-// roughness, and a capture-view term compares linear relit renders.
+// roughness, a grain term compares how much texture the diffuse holds cell by cell, and a
+// capture-view term compares linear relit renders.
 //
 // All randomness comes from the caller's CPU generator; everything else runs on the maps'
 // device. Pure functions: safe from several threads with separate generators.
@@ -58,6 +59,12 @@ struct RenderingLossOptions {
   // of it) and this term does not; the level, which a metered photo does not fix, is left to
   // them.
   double imprint_weight = 0.0;
+  // Extra L1 on the diffuse's grain: in each cell of the same grid, the mean absolute
+  // deviation of log(diffuse + offset) from the cell's mean, per channel. The imprint term
+  // can fill a hole with a smooth patch; under a highlight the per-pixel terms then see the
+  // lost grain as a small error spread over a few percent of the map, and this term sees it
+  // as that cell's whole texture gone. Blind to the level, like the imprint term.
+  double grain_weight = 0.0;
   // Relighting from the capture camera, compared in linear clamped radiance (what a viewer
   // sees; the log loss above is blind to errors in bright highlights). 0 configs: none.
   int capture_view_configs = 0;
@@ -93,11 +100,14 @@ at::Tensor rendering_loss(const Svbrdf& prediction, const Svbrdf& target,
 // the log's small offset sees it).
 constexpr int64_t kImprintCells = 16;
 at::Tensor imprint_loss(const Svbrdf& prediction, const Svbrdf& target);
+// The grain term alone (scalar tensor; see grain_weight): zero for a diffuse off by a factor
+// per channel, up to the log's small offset.
+at::Tensor grain_loss(const Svbrdf& prediction, const Svbrdf& target);
 // The map L1 term alone (scalar tensor).
 at::Tensor map_l1_loss(const Svbrdf& prediction, const Svbrdf& target);
 
 // The training loss: rendering term under fresh scenes + map_weight * map term, plus the
-// optional normal, diffuse, specular, imprint and capture-view terms.
+// optional normal, diffuse, specular, imprint, grain and capture-view terms.
 at::Tensor training_loss(const Svbrdf& prediction, const Svbrdf& target,
                          const RenderingLossOptions& options, at::Generator& gen);
 

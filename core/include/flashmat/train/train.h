@@ -80,6 +80,8 @@ struct TrainOptions {
   double specular_weight = 0;
   // The imprint term's weight (RenderingLossOptions::imprint_weight); 0 = none.
   double imprint_weight = 0;
+  // The grain term's weight (RenderingLossOptions::grain_weight); 0 = none.
+  double grain_weight = 0;
   static constexpr double kMaxTermWeight = 100;  // upper bound of the four extra weights
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
