@@ -132,10 +132,24 @@ TEST_F(PredictorTest, SymmetrisedPredictionIsEquivariantAndValid) {
   UNet net = load_model(model_path());
   at::manual_seed(3);
   const at::Tensor photo = torch::rand({2, 3, 64, 64});
-  // One pass is the plain network.
-  const Svbrdf plain = decode_network(net->forward_linear(photo, false).detach());
+  // One pass is the plain network, its outer texel ring mended from the ring inside it.
+  const Svbrdf raw = decode_network(net->forward_linear(photo, false).detach());
+  const Svbrdf plain = mend_edge_texels(raw);
   const Svbrdf one = predict_symmetrised(net, photo, 1, false);
   EXPECT_TRUE(one.diffuse.allclose(plain.diffuse, 1e-5, 1e-6));
+  auto inner = [](const at::Tensor& m) { return m.slice(2, 1, 63).slice(3, 1, 63); };
+  for (const auto& [mended, original] : {std::pair{plain.diffuse, raw.diffuse},
+                                         {plain.normal, raw.normal},
+                                         {plain.roughness, raw.roughness},
+                                         {plain.specular, raw.specular}}) {
+    EXPECT_TRUE(inner(mended).equal(inner(original)));
+    EXPECT_TRUE(mended.select(2, 0).slice(2, 1, 63).equal(original.select(2, 1).slice(2, 1, 63)));
+    EXPECT_TRUE(mended.select(3, 63).slice(2, 1, 63).equal(original.select(3, 62).slice(2, 1, 63)));
+    EXPECT_TRUE(mended.select(2, 63).select(2, 0).equal(original.select(2, 62).select(2, 1)));
+  }
+  EXPECT_FALSE(plain.diffuse.select(2, 0).equal(raw.diffuse.select(2, 0)));
+  const Svbrdf tiny = mend_edge_texels(constant_svbrdf(1, 2, 2, 0.5, 0.4, 0.04));
+  EXPECT_EQ(tiny.height(), 2);  // too small to have a ring inside: as it was
   // Averaged over all eight transforms, turning the photo turns the maps, normals included.
   const Svbrdf all = predict_symmetrised(net, photo, 8, false);
   all.check();

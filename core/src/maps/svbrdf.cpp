@@ -103,6 +103,20 @@ Svbrdf decode_network(const at::Tensor& encoded) {
           to_unit(encoded.narrow(1, 6, 3))};
 }
 
+Svbrdf mend_edge_texels(const Svbrdf& maps) {
+  if (maps.height() < 3 || maps.width() < 3) return maps;
+  auto mend = [](const at::Tensor& m) {
+    at::Tensor out = m.clone();
+    const int64_t h = m.size(2), w = m.size(3);
+    out.select(2, 0).copy_(out.select(2, 1));
+    out.select(2, h - 1).copy_(out.select(2, h - 2));
+    out.select(3, 0).copy_(out.select(3, 1));  // the corners from the mended rows
+    out.select(3, w - 1).copy_(out.select(3, w - 2));
+    return out;
+  };
+  return {mend(maps.normal), mend(maps.diffuse), mend(maps.roughness), mend(maps.specular)};
+}
+
 at::Tensor to_unit_interval(const Svbrdf& maps) {
   return at::cat({(maps.normal + 1.0) * 0.5, maps.diffuse, maps.roughness, maps.specular}, 1);
 }

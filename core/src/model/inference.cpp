@@ -150,7 +150,7 @@ class NetworkPredictor final : public Predictor {
         encoded = net_.ptr()->forward_linear(out.input.to(device_), dropout);
       }
       const auto t1 = Clock::now();
-      out.maps = decode_network(encoded.to(at::kCPU, at::kFloat));
+      out.maps = mend_edge_texels(decode_network(encoded.to(at::kCPU, at::kFloat)));
       out.timings.inference_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
       out.timings.decode_ms = ms_since(t1);
     } else {
@@ -266,7 +266,7 @@ Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmet
           inputs.size() == 1 ? inputs[0].contiguous() : at::cat(inputs, 0), dropout);
     }
     Svbrdf maps = decode_network(encoded.to(at::kFloat));
-    if (codes.size() == 1) return maps;
+    if (codes.size() == 1) return mend_edge_texels(maps);
     maps = apply_dihedral(maps, back);
     // Sum the copies: rows [k * batch, (k + 1) * batch) are copy k.
     for (size_t k = 0; k < last - first; ++k) {
@@ -278,8 +278,8 @@ Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmet
     }
   }
   const double n = double(codes.size());
-  return {unit_length(sum.normal, 1e-6), sum.diffuse / n,
-          sum.roughness / n, sum.specular / n};
+  return mend_edge_texels(
+      {unit_length(sum.normal, 1e-6), sum.diffuse / n, sum.roughness / n, sum.specular / n});
 }
 
 at::Tensor image_to_tensor(const cv::Mat& rgb_linear) {

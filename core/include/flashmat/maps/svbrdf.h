@@ -60,6 +60,13 @@ at::Tensor encode_network(const Svbrdf& maps);
 // Network output (after tanh) [B,9,H,W] -> maps.
 Svbrdf decode_network(const at::Tensor& encoded);
 
+// The network's maps with their outermost texel ring replaced by the ring inside it (maps of
+// at least 3 x 3; smaller ones are returned as they are). The decoder's convolutions pad
+// with zeros, so the outer ring is biased (a bright rim on dark diffuse maps, a seam once the
+// maps tile); the ring inside it already sees real texels on every side. Inference applies it
+// to what it returns; training sees the raw ring.
+Svbrdf mend_edge_texels(const Svbrdf& maps);
+
 // Maps in [0,1] for metrics and display: [B,10,H,W] = normal (n+1)/2, diffuse, roughness,
 // specular.
 at::Tensor to_unit_interval(const Svbrdf& maps);

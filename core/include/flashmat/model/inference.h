@@ -98,7 +98,8 @@ std::vector<int> symmetry_codes(int symmetries);
 // The network's maps for linear photos [B,3,H,W], averaged over `symmetries` transforms of the
 // photo: the flash sits at the photo's centre, so a turned or mirrored photo is a photo of the
 // turned material. Each prediction is transformed back (normals with it) and the maps are
-// averaged, normals renormalised. Costs `symmetries` forward passes; no gradients.
+// averaged, normals renormalised, edge texels mended (mend_edge_texels). Costs `symmetries`
+// forward passes; no gradients.
 Svbrdf predict_symmetrised(const UNet& net, const at::Tensor& photos, int symmetries, bool bf16,
                            bool dropout = false);
 
