@@ -48,6 +48,7 @@
 #    loss plus the imprint term (--imprint-weight 1: large-scale patterns in the diffuse and
 #    roughness), data seed 18, cosine 5e-5 -> 1e-6 over 3,000 steps, float32.
 # 13. Schedule XB (session 26): from X, the same, data seed 19.
+# 14. Schedule XC (session 27): from XB, the same, data seed 20.
 #
 # Step counts bound the stages (the minute limits only guard a slower machine), so a stage on
 # versions 4-6 repeats the shipped stage's batches; its weights repeat the shipped ones only
@@ -60,7 +61,7 @@
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
 #              E1_STEPS, E2_STEPS, F_STEPS, G_STEPS
-# Result: RUN_DIR/xb/model.safetensors (log.csv, loss.png beside it); copy it to models/
+# Result: RUN_DIR/xc/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -143,5 +144,9 @@ late=(--width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 --log-every
   --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
   --seed 19 --eval-every 1000 --init "$run/x/model.safetensors" --steps 3000 \
   --max-minutes 200 --out "$run/xb"
-echo "== trained: $run/xb/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/xb/model.safetensors)"
+"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 10 \
+  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
+  --seed 20 --eval-every 1000 --init "$run/xb/model.safetensors" --steps 3000 \
+  --max-minutes 200 --out "$run/xc"
+echo "== trained: $run/xc/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/xc/model.safetensors)"
