@@ -103,6 +103,10 @@ Svbrdf decode_network(const at::Tensor& encoded) {
           to_unit(encoded.narrow(1, 6, 3))};
 }
 
+at::Tensor scale_slopes(const at::Tensor& normal, const at::Tensor& gain) {
+  return unit_length(at::cat({normal.narrow(1, 0, 2) * gain, normal.narrow(1, 2, 1)}, 1));
+}
+
 Svbrdf mend_edge_texels(const Svbrdf& maps) {
   if (maps.height() < 3 || maps.width() < 3) return maps;
   auto mend = [](const at::Tensor& m) {

@@ -314,8 +314,8 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
       maps.roughness = maps.roughness.index_copy(0, index, finish.roughness);
     }
     if (config_.finish_levelling_share > 0) {
-      // Slopes (n_x / n_z, n_y / n_z) scaled by k, as slope_gain_method (eval.h) scales a
-      // prediction's: 1 for a finish that keeps the relief.
+      // Slopes scaled by k, as slope_gain_method (eval.h) scales a prediction's: 1 for a
+      // finish that keeps the relief.
       const int64_t n = int64_t(glossy.size());
       at::Tensor l = at::rand({n, 2}, gen, at::kFloat);
       at::Tensor k = at::where(l.select(1, 0) < config_.finish_levelling_share,
@@ -323,8 +323,7 @@ SynthesisBatch Synthesizer::next(int64_t batch, at::Generator& gen) const {
                          .to(options.device())
                          .view({-1, 1, 1, 1});
       at::Tensor nm = maps.normal.index_select(0, index);
-      at::Tensor levelled = at::where(
-          k < 1, unit_length(at::cat({nm.narrow(1, 0, 2) * k, nm.narrow(1, 2, 1)}, 1)), nm);
+      at::Tensor levelled = at::where(k < 1, scale_slopes(nm, k), nm);
       maps.normal = maps.normal.index_copy(0, index, levelled);
     }
   }

@@ -391,9 +391,7 @@ MapPredictor slope_gain_method(MapPredictor method, double gain) {
   }
   return [method = std::move(method), gain](const at::Tensor& photos) {
     Svbrdf maps = method(photos);
-    const at::Tensor nz = maps.normal.narrow(1, 2, 1).clamp_min(1e-6);
-    const at::Tensor tilted = at::cat({maps.normal.narrow(1, 0, 2) * gain, nz}, 1);
-    maps.normal = tilted / tilted.norm(2, 1, true);
+    maps.normal = scale_slopes(maps.normal, at::scalar_tensor(gain));
     return maps;
   };
 }

@@ -46,6 +46,11 @@ at::Tensor tilt_degrees(const at::Tensor& normal);
 at::Tensor vector_length(const at::Tensor& v);
 at::Tensor unit_length(const at::Tensor& v, double min_length = 0.0);
 
+// Unit normals [B,3,H,W] with their slopes (n_x / n_z, n_y / n_z) times `gain`, renormalised:
+// 0 flattens them, 1 keeps them. `gain` is a scalar tensor or broadcasts against [B,1,H,W]
+// (one gain per sample: [B,1,1,1]). Expects n_z > 0, as every map here has.
+at::Tensor scale_slopes(const at::Tensor& normal, const at::Tensor& gain);
+
 // Concatenate along the batch dimension.
 Svbrdf cat(const std::vector<Svbrdf>& parts);
 
