@@ -82,7 +82,7 @@ struct TrainOptions {
   double imprint_weight = 0;
   // The grain term's weight (RenderingLossOptions::grain_weight); 0 = none.
   double grain_weight = 0;
-  static constexpr double kMaxTermWeight = 100;  // upper bound of the four extra weights
+  static constexpr double kMaxTermWeight = 100;  // upper bound of the extra weights above
   bool bf16 = false;           // CPU bf16 autocast for the network (the loss stays float32)
   std::string device = "cpu";  // "cpu" or "cuda"
   int threads = 0;             // intra-op threads; 0 = leave torch's default
