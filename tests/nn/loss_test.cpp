@@ -267,20 +267,20 @@ TEST(MapTerms, GrainSeesASmoothedPatchAndNotTheLevel) {
   // The failure left after the imprint term: the hole filled with a smooth patch, its level
   // right and its grain mostly gone. The patch covers whole cells (4 x 4 texels here), so the
   // cells outside it are untouched.
-  const at::Tensor disc = at::zeros({1, 1, 64, 64});
-  disc.slice(2, 16, 48).slice(3, 16, 48).fill_(1.0);
+  const at::Tensor inside = at::zeros({1, 1, 64, 64});
+  inside.slice(2, 16, 48).slice(3, 16, 48).fill_(1.0);
   const at::Tensor level_mean = truth.diffuse.mean({2, 3}, true);
   const at::Tensor smooth = level_mean + 0.2 * (truth.diffuse - level_mean);
   Svbrdf patch = truth;
-  patch.diffuse = (truth.diffuse * (1.0 - disc) + smooth * disc).requires_grad_(true);
+  patch.diffuse = (truth.diffuse * (1.0 - inside) + smooth * inside).requires_grad_(true);
   const at::Tensor loss = grain_loss(patch, truth);
   EXPECT_GT(loss.item<double>(), 0.03);
   EXPECT_LT(imprint_loss(patch, truth).item<double>(), 0.5 * loss.item<double>());
   loss.backward();
   // Descent moves the patch's texels away from their mean: the grain is asked back.
-  const at::Tensor away = (patch.diffuse.detach() - level_mean).sign() * disc;
+  const at::Tensor away = (patch.diffuse.detach() - level_mean).sign() * inside;
   EXPECT_LT((patch.diffuse.grad() * away).sum().item<double>(), 0.0);
-  EXPECT_NEAR((patch.diffuse.grad() * (1.0 - disc)).abs().sum().item<double>(), 0.0, 1e-3);
+  EXPECT_NEAR((patch.diffuse.grad() * (1.0 - inside)).abs().sum().item<double>(), 0.0, 1e-3);
 
   const at::Tensor term =
       added_terms(patch, truth, [](RenderingLossOptions& o) { o.grain_weight = 2.0; });
