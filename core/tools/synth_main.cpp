@@ -39,6 +39,7 @@ const char* kUsage = R"(usage:
                  [--classes a,b,...] [--jpeg-prob P] [--mix-prob P] [--photos] [--quiet]
                  [--generator-version N]
   flashmat-synth --contact-sheet DIR [--seed S] [--classes a,b,...] [--rows 4] [--tile 128]
+                 [--generator-version N]
   flashmat-synth --list-parameters
   flashmat-synth --stats [--seed S] [--classes a,b,...] [--rows 24] [--size 256]
                  [--generator-version N]
@@ -50,9 +51,10 @@ stores it; it covers the 50 degree training field of view, so upload it with --f
 or one contact sheet DIR/materials-<class>.png per class (rows: samples; columns: input,
 normal, diffuse, roughness, specular; albedos sRGB-encoded for display); or the generators'
 parameters as Markdown tables; or 10/50/90th percentiles of normal tilt, roughness, diffuse
-and specular per class over --rows samples. --generator-version N (2-10, default 6) draws as
-that version of the generator did (synth.h SynthConfig::for_version). Classes: paint plastic leather metal wood fabric
-stone tiles ground.
+and specular per class over --rows samples. --generator-version N (2-11, default 6) draws as
+that version of the generator did (synth.h SynthConfig::for_version); contact sheets and
+--stats take only its material parameters (not its finishes or camera). Classes: paint
+plastic leather metal wood fabric stone tiles ground.
 )";
 
 const cli::Tool kTool{"flashmat-synth", kUsage};
@@ -222,8 +224,9 @@ int write_contact_sheets(const Args& a) {
   make_dir(a.contact_sheet);
   const std::vector<std::string> classes = a.classes.empty() ? material_class_names() : a.classes;
   at::Generator gen = make_cpu_generator(a.seed);
+  const SynthConfig config = a.config();
   for (const auto& name : classes) {
-    const auto generator = make_material_generator(name);
+    const auto generator = make_material_generator(name, config.overrides_for(name));
     std::vector<at::Tensor> rows;
     for (int64_t r = 0; r < a.rows; ++r) {
       // One call per sample so per-call choices (noise scales) differ between rows too.

@@ -126,6 +126,42 @@ TEST_F(MaterialsTest, CleanMetalHasBrightSpecularAndDarkDiffuse) {
   EXPECT_LE(m.diffuse.max().item<double>(), 0.05);
 }
 
+TEST_F(MaterialsTest, RiftSawnWoodHasStraightHighContrastGrain) {
+  // Rift-sawn boards (generator version 11): rings crossing the board as straight parallel
+  // lines along the grain (x), with stained latewood. Against the default flat-sawn boards of
+  // the same seed: more contrast at fine scale, and it lies across the grain, not along it.
+  auto draw = [](const ParameterOverrides& overrides) {
+    at::Generator gen = make_cpu_generator(31);
+    return make_material_generator("wood", overrides)->generate(16, 128, 128, gen);
+  };
+  const Svbrdf flat = draw({}), rift = draw({{"rift_chance", {1, 1}}});
+  expect_valid_maps(rift, "rift-sawn wood");
+  // Fine-scale log-luminance contrast (9-pixel high-pass), and how alike it stays 32 pixels
+  // along the grain: straight (if wavy) rings keep more of it than the arches of flat-sawn
+  // boards.
+  struct Grain {
+    double contrast, straightness;
+  };
+  auto grain = [](const Svbrdf& m) {
+    at::Tensor l = (m.diffuse.mean(1, true) + 0.002).log();
+    at::Tensor fine = (l - at::avg_pool2d(l, 9, 1, 4, false, false)).narrow(2, 8, 112);
+    at::Tensor a = fine.narrow(3, 16, 64), b = fine.narrow(3, 48, 64);
+    at::Tensor corr = (a * b).mean({1, 2, 3}) /
+                      (a.square().mean({1, 2, 3}).sqrt() * b.square().mean({1, 2, 3}).sqrt());
+    return Grain{fine.narrow(3, 8, 112).abs().mean().item<double>(), corr.mean().item<double>()};
+  };
+  const Grain f = grain(flat), r = grain(rift);
+  EXPECT_GT(r.contrast, 1.5 * f.contrast) << r.contrast << " vs " << f.contrast;
+  EXPECT_GT(r.straightness, 1.3 * f.straightness) << r.straightness << " vs " << f.straightness;
+  // Only version 11 draws them; the default and older versions draw nothing for it.
+  EXPECT_EQ(make_material_generator("wood")->parameter("rift_chance").range.hi, 0.0);
+  EXPECT_EQ(SynthConfig::for_version(10).overrides_for("wood").count("rift_chance"), 0u);
+  const ParameterOverrides v11 = SynthConfig::for_version(11).overrides_for("wood");
+  ASSERT_EQ(v11.count("rift_chance"), 1u);
+  EXPECT_EQ(v11.at("rift_chance").lo, 0.5);
+  EXPECT_EQ(SynthConfig::for_version(11).finish_levelling_share, 0.5);
+}
+
 TEST_F(MaterialsTest, RustyMetalMixesInADielectric) {
   auto g =
       make_material_generator("metal", {{"rust_chance", {1, 1}}, {"rust_coverage", {0.5, 0.5}}});

@@ -99,6 +99,22 @@ TEST_F(SynthToolTest, WritesContactSheets) {
     EXPECT_EQ(img.rows, 2 * 32);
     EXPECT_EQ(img.cols, 5 * 32);
   }
+  // A generator version's material parameters apply: version 11 draws rift-sawn woods, so
+  // its wood sheet differs from the default's for the same seed; its metals (drawn first) do
+  // not.
+  const fs::path v6 = dir_ / "v6", v11 = dir_ / "v11";
+  for (const auto& [out, version] : {std::pair{v6, 6}, std::pair{v11, 11}}) {
+    ASSERT_EQ(run("--contact-sheet " + out.string() + " --classes metal,wood --rows 2 --tile 32" +
+                  " --generator-version " + std::to_string(version)),
+              0)
+        << stderr_text();
+  }
+  auto same = [&](const char* name) {
+    cv::Mat a = cv::imread((v6 / name).string()), b = cv::imread((v11 / name).string());
+    return !a.empty() && a.size() == b.size() && cv::norm(a, b, cv::NORM_INF) == 0;
+  };
+  EXPECT_FALSE(same("materials-wood.png"));
+  EXPECT_TRUE(same("materials-metal.png"));
 }
 
 TEST_F(SynthToolTest, ListsParameters) {

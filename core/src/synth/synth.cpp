@@ -181,6 +181,7 @@ SynthConfig SynthConfig::for_version(int version) {
   }
   if (version == 9) c.achromatic_share = 0.4;
   if (version >= 10) c.finish_levelling_share = 0.5;
+  if (version >= 11) c.class_overrides["wood"]["rift_chance"] = {0.5, 0.5};
   if (version <= 5) c.dark_gloss_metering_boost = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;

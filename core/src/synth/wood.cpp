@@ -18,6 +18,13 @@
 // | roughness      | 0.2 .. 0.75   | 0.02 .. 1 | varnished (low) to raw (high)                |
 // | specular       | 0.035 .. 0.05 | 0 .. 0.1  | grey specular albedo                         |
 // | relief_scale   | 3 .. 9        | 0 .. 10   | multiplier on all relief                     |
+// | rift_chance    | 0             | 0 .. 1    | probability of a rift-sawn board (version 11) |
+//
+// Rift-sawn and quarter-sawn boards and veneers (furniture, doors, panelling) are cut across
+// the rings, so their grain is dense straight parallel lines, and stain soaks into the
+// latewood much more than the earlywood: long, high-contrast streaks. rift_chance is 0 by
+// default, and then the generator draws nothing for it, so older versions' random streams
+// are unchanged.
 #include "material_kit.h"
 
 namespace flashmat::kit {
@@ -38,6 +45,7 @@ std::vector<ParameterSpec> wood_specs() {
       {"roughness", {0.2, 0.75}, {0.02, 1}, "varnished (low) to raw (high)"},
       {"specular", {0.035, 0.05}, {0, 0.1}, "grey specular albedo"},
       {"relief_scale", {3, 9}, {0, 10}, "multiplier on all relief (tilts as in artist materials)"},
+      {"rift_chance", {0, 0}, {0, 1}, "probability of a rift-sawn board: dense straight streaks"},
   };
 }
 
@@ -56,8 +64,20 @@ Svbrdf wood(const Context& ctx) {
   at::Tensor centre = ctx.uniform(-1.5, 1.5) + (board_id - 0.5) * 4.0;
   at::Tensor depth = ctx.uniform(0.15, 1.5) + board_id2 * 1.5;
   at::Tensor warp = ctx.fbm({ctx.uniform_scalar(1.5, 3), 4, 0.5, 3.0}) * ctx.uniform(0.01, 0.05);
-  at::Tensor r = noise::ring_distance(coords, centre, depth, ctx.uniform(-0.25, 0.25), warp);
-  at::Tensor phase = r * ctx.param("ring_frequency");
+  at::Tensor tilt = ctx.uniform(-0.25, 0.25);
+  at::Tensor frequency = ctx.param("ring_frequency");
+  // A rift-sawn board: the trunk axis far to one side, so the rings cross the board as
+  // straight parallel lines, denser, with stained latewood and fibres (0 where not rift).
+  at::Tensor rift_contrast = at::zeros({}, ctx.options()), rift_streaks = rift_contrast;
+  if (ctx.material().parameter("rift_chance").range.hi > 0) {
+    at::Tensor rift = ctx.chance(ctx.param("rift_chance"));
+    centre = centre + rift * ctx.uniform(5, 8);
+    frequency = frequency * (1 + rift * ctx.uniform(0.5, 2));
+    rift_contrast = rift * ctx.uniform(0.5, 0.85);
+    rift_streaks = rift * ctx.uniform(0.25, 0.6);
+  }
+  at::Tensor r = noise::ring_distance(coords, centre, depth, tilt, warp);
+  at::Tensor phase = r * frequency;
   at::Tensor f = phase - at::floor(phase);
   at::Tensor late = f.pow(ctx.param("ring_sharpness"));  // dark just before each ring boundary
 
@@ -68,8 +88,9 @@ Svbrdf wood(const Context& ctx) {
   at::Tensor pores = smoothstep(1.5, 2.3, pores_field) * grain;
   at::Tensor fine = ctx.fbm({ctx.uniform_scalar(50, 90), 3, 0.5, 2.0});
 
-  at::Tensor diffuse = base * (1.0 - ctx.param("ring_contrast") * late);
-  diffuse = vary(diffuse, streaks, grain * 0.12) * (1.0 - 0.5 * pores);
+  at::Tensor ring_contrast = at::maximum(ctx.param("ring_contrast"), rift_contrast);
+  at::Tensor diffuse = base * (1.0 - ring_contrast * late);
+  diffuse = vary(diffuse, streaks, grain * 0.12 + rift_streaks) * (1.0 - 0.5 * pores);
   diffuse = diffuse * at::exp((board_id - 0.5) * 0.4 * planked);
 
   at::Tensor height = streaks * grain * 0.0002 - pores * 0.0005 + fine * 0.00015 +

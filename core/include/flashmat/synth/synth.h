@@ -35,7 +35,7 @@ namespace flashmat {
 // model trained on it ships and it becomes the default).
 constexpr int kGeneratorVersion = 6;
 constexpr int kOldestGeneratorVersion = 2;
-constexpr int kNewestGeneratorVersion = 10;
+constexpr int kNewestGeneratorVersion = 11;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
 // kNewestGeneratorVersion].
 void check_generator_version(int version);
@@ -147,6 +147,8 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
+  //   11: version 10 with rift-sawn woods (wood's rift_chance 0.5): dense, straight,
+  //      high-contrast streaks, as on stained furniture and veneers. Not the default;
   //   10: version 6 with levelling clear finishes (finish_levelling_share); none of
   //      versions 7-9's changes. Not the default: its probe stage (v10p, session 24) read
   //      the red varnished wood worse;
