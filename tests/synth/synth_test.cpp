@@ -243,6 +243,40 @@ TEST_F(SynthTest, HighlightRolloffCompressesOnlyAboveItsKnee) {
   EXPECT_LT((y >= 0.999).sum().item<int64_t>(), (x >= 0.999).sum().item<int64_t>());
 }
 
+TEST_F(SynthTest, FlashFalloffDarkensTowardsTheEdgesByACosinePower) {
+  CameraEffects beam = ideal_camera();
+  beam.flash_falloff_max = 4;
+  Svbrdf grey = constant_svbrdf(1, 32, 32, 0.3, 0.8, 0.04);
+  // Each pixel's cos(theta) off the optical axis: the plane is 2 units wide at the camera's
+  // distance.
+  const double d = FlashGeometry().camera_distance();
+  at::Tensor c = (at::arange(32, at::kFloat) * 2 + 1) / 32.0 - 1;
+  at::Tensor log_cos =
+      -0.5 * (1 + (c.view({32, 1}).square() + c.view({1, 32}).square()) / (d * d)).log();
+  std::vector<double> powers;
+  for (uint64_t seed : {1, 2, 3, 4}) {
+    SCOPED_TRACE(seed);
+    at::Generator a = make_cpu_generator(seed), b = make_cpu_generator(seed);
+    at::Tensor plain = simulate_flash_photo(grey, ideal_camera(), a);
+    at::Tensor x = simulate_flash_photo(grey, beam, b);
+    // The ratio to the bare point light is one power k of cos(theta) everywhere.
+    at::Tensor k = (x / plain).log()[0][1] / log_cos;
+    const double mean = k.mean().item<double>();
+    EXPECT_LT((k - mean).abs().max().item<double>(), 1e-2);
+    EXPECT_GE(mean, -1e-3);
+    EXPECT_LE(mean, 4 + 1e-3);
+    powers.push_back(mean);
+  }
+  EXPECT_GT(*std::max_element(powers.begin(), powers.end()) -
+                *std::min_element(powers.begin(), powers.end()),
+            0.5);  // drawn per photo
+  EXPECT_EQ(SynthConfig::for_version(11).camera.flash_falloff_max, 0.0);
+  EXPECT_EQ(SynthConfig::for_version(12).camera.flash_falloff_max, 4.0);
+  SynthConfig bad = small_config();
+  bad.camera.flash_falloff_max = 9;
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+}
+
 TEST_F(SynthTest, ClassWeightsSetHowOftenAClassIsDrawn) {
   SynthConfig c = small_config();
   c.size = 16;

@@ -134,6 +134,9 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
   at::Tensor knee = uniform(B, 0.4, 0.9, gen);
   at::Tensor sharpen_u = uniform(B, 0, 1, gen);
   at::Tensor sharpen_amount = uniform(B, 0.3, 1.2, gen);
+  // Drawn only where enabled, so that older versions' streams stay as they were.
+  at::Tensor falloff =
+      fx.flash_falloff_max > 0 ? uniform(B, 0, fx.flash_falloff_max, gen) : at::Tensor();
 
   FlashGeometry geometry;
   at::Tensor where = at::stack({radius * at::cos(angle), radius * at::sin(angle),
@@ -142,6 +145,16 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
   Light flash{{Emitter::Kind::kPoint, where.to(options)},
               at::full({B, 1}, geometry.flash_intensity(), options)};
   at::Tensor x = render(maps, flash, geometry.camera(B, options));
+  if (falloff.defined()) {
+    // cos(theta) of each pixel centre's ray, the plane being 2 units wide at the camera's
+    // distance; cos^k = exp(k log cos).
+    const double d = geometry.camera_distance();
+    at::Tensor u = (at::arange(W, options) * 2.0 + 1.0) / double(W) - 1.0;
+    at::Tensor v = (at::arange(H, options) * 2.0 + 1.0) / double(H) - 1.0;
+    at::Tensor log_cos =
+        -0.5 * (1.0 + (v.view({H, 1}).square() + u.view({1, W}).square()) / (d * d)).log();
+    x = x * (falloff.to(options).view({B, 1, 1, 1}) * log_cos.view({1, 1, H, W})).exp();
+  }
 
   // Metering pulls each photo's mean towards a mid-grey plane's by its strength; the gain is
   // bounded as a phone's exposure range is.

@@ -160,6 +160,7 @@ void SynthConfig::validate() const {
           "max_metering_gain not in [1, 64]");
   require(c.highlight_rolloff_probability >= 0 && c.highlight_rolloff_probability <= 1,
           "highlight_rolloff_probability not in [0, 1]");
+  require(c.flash_falloff_max >= 0 && c.flash_falloff_max <= 8, "flash_falloff_max not in [0, 8]");
   require(c.sharpen_probability >= 0 && c.sharpen_probability <= 1,
           "sharpen_probability not in [0, 1]");
   require(c.jpeg_probability >= 0 && c.jpeg_probability <= 1, "jpeg_probability not in [0, 1]");
@@ -182,6 +183,7 @@ SynthConfig SynthConfig::for_version(int version) {
   if (version == 9) c.achromatic_share = 0.4;
   if (version >= 10) c.finish_levelling_share = 0.5;
   if (version >= 11) c.class_overrides["wood"]["rift_chance"] = {0.5, 0.5};
+  if (version >= 12) c.camera.flash_falloff_max = 4.0;
   if (version <= 5) c.dark_gloss_metering_boost = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;

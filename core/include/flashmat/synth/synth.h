@@ -35,7 +35,7 @@ namespace flashmat {
 // model trained on it ships and it becomes the default).
 constexpr int kGeneratorVersion = 6;
 constexpr int kOldestGeneratorVersion = 2;
-constexpr int kNewestGeneratorVersion = 11;
+constexpr int kNewestGeneratorVersion = 12;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
 // kNewestGeneratorVersion].
 void check_generator_version(int version);
@@ -68,6 +68,14 @@ struct CameraEffects {
   // max_metering_gain, so a darkened finish still brighter than the reference is metered
   // darker than drawn.
   bool meter_recorded = false;
+  // Version 12 (4; 0 before): the photo falls off towards its edges faster than a bare point
+  // light's irradiance does, by cos(theta)^k with k ~ U(0, flash_falloff_max) per photo and
+  // theta a pixel's angle off the optical axis: a phone flash's LED sits behind a lens that
+  // narrows its beam, and a phone's lens-shading correction leaves some vignetting. Applied
+  // before metering, as the phone meters what its sensor records. Real phone flash photos
+  // fall off as k ~ 1.5-4 would (models/README.md session 28); the simulation before
+  // version 12 as k = 0, so a network trained on it darkens the diffuse towards the edges.
+  double flash_falloff_max = 0.0;
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -147,6 +155,8 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
+  //   12: version 11 with a flash beam that falls off towards the photo's edges
+  //      (CameraEffects::flash_falloff_max 4). Not the default;
   //   11: version 10 with rift-sawn woods (wood's rift_chance 0.5): dense, straight,
   //      high-contrast streaks, as on stained furniture and veneers. Not the default;
   //   10: version 6 with levelling clear finishes (finish_levelling_share); none of
