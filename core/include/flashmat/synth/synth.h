@@ -30,9 +30,9 @@
 
 namespace flashmat {
 
-// The generator version this code draws by default (the one the shipped model and the fixed
-// test sets are on), the oldest one it can still draw, and the newest (an experiment until a
-// model trained on it ships and it becomes the default).
+// The generator version this code draws by default (the fixed test sets' and suites'; the
+// version a model was trained on is in its metadata: the shipped one's is 12), the oldest one
+// it can still draw, and the newest.
 constexpr int kGeneratorVersion = 6;
 constexpr int kOldestGeneratorVersion = 2;
 constexpr int kNewestGeneratorVersion = 12;
@@ -156,7 +156,8 @@ struct SynthConfig {
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
   //   12: version 11 with a flash beam that falls off towards the photo's edges
-  //      (CameraEffects::flash_falloff_max 4). Not the default;
+  //      (CameraEffects::flash_falloff_max 4). The shipped model Y's (models/README.md
+  //      session 28); not yet the default;
   //   11: version 10 with rift-sawn woods (wood's rift_chance 0.5): dense, straight,
   //      high-contrast streaks, as on stained furniture and veneers. Not the default;
   //   10: version 6 with levelling clear finishes (finish_levelling_share); none of
