@@ -129,7 +129,7 @@ TEST_F(MaterialsTest, CleanMetalHasBrightSpecularAndDarkDiffuse) {
 TEST_F(MaterialsTest, RiftSawnWoodHasStraightHighContrastGrain) {
   // Rift-sawn boards (generator version 11): rings crossing the board as straight parallel
   // lines along the grain (x), with stained latewood. Against the default flat-sawn boards of
-  // the same seed: more contrast at fine scale, and it lies across the grain, not along it.
+  // the same seed: more contrast at fine scale, and grain that stays straighter along x.
   auto draw = [](const ParameterOverrides& overrides) {
     at::Generator gen = make_cpu_generator(31);
     return make_material_generator("wood", overrides)->generate(16, 128, 128, gen);
