@@ -7,6 +7,7 @@
 #include "flashmat/base/error.h"
 #include "flashmat/maps/map_io.h"
 #include "flashmat/render/render.h"
+#include "flashmat/synth/noise.h"
 #include "flashmat/synth/synth.h"
 
 namespace flashmat {
@@ -149,11 +150,9 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
     // cos(theta) of each pixel centre's ray, the plane being 2 units wide at the camera's
     // distance; cos^k = exp(k log cos).
     const double d = geometry.camera_distance();
-    at::Tensor u = (at::arange(W, options) * 2.0 + 1.0) / double(W) - 1.0;
-    at::Tensor v = (at::arange(H, options) * 2.0 + 1.0) / double(H) - 1.0;
     at::Tensor log_cos =
-        -0.5 * (1.0 + (v.view({H, 1}).square() + u.view({1, W}).square()) / (d * d)).log();
-    x = x * (falloff.to(options).view({B, 1, 1, 1}) * log_cos.view({1, 1, H, W})).exp();
+        -0.5 * (1.0 + noise::plane_coords(H, W, options).square().sum(1, true) / (d * d)).log();
+    x = x * (falloff.to(options).view({B, 1, 1, 1}) * log_cos).exp();
   }
 
   // Metering pulls each photo's mean towards a mid-grey plane's by its strength; the gain is
