@@ -60,7 +60,8 @@ TEST_F(NormalOracleTest, ReliefShowsWhereTheFlashIsObliqueAndHardlyUnderIt) {
 }
 
 TEST_F(NormalOracleTest, OnProceduralReliefTheFlashPhotoIsExplainedLongBeforeTheNormals) {
-  SynthConfig config = SynthConfig::for_version(kGeneratorVersion);
+  // Version 6: the data the oracle's bound was measured on (models/README.md session 21).
+  SynthConfig config = SynthConfig::for_version(6);
   config.size = 128;
   config.classes = {"tiles", "leather", "stone", "wood"};
   const EvalSet set = procedural_eval_set(config, 8, 99);

@@ -120,6 +120,7 @@ CameraEffects ideal_camera() {
   ideal.sharpen_probability = 0;
   ideal.quantize = false;
   ideal.jpeg_probability = 0;
+  ideal.flash_falloff_max = 0;
   return ideal;
 }
 

@@ -181,9 +181,10 @@ SynthConfig SynthConfig::for_version(int version) {
     c.finish_pore_depth = 0.0008;
   }
   if (version == 9) c.achromatic_share = 0.4;
-  if (version >= 10) c.finish_levelling_share = 0.5;
-  if (version >= 11) c.class_overrides["wood"]["rift_chance"] = {0.5, 0.5};
-  if (version >= 12) c.camera.flash_falloff_max = 4.0;
+  // The defaults are version 12's; versions 7-9 branch from version 6, not from 10.
+  if (version <= 11) c.camera.flash_falloff_max = 0.0;
+  if (version <= 10) c.class_overrides.erase("wood");
+  if (version <= 9) c.finish_levelling_share = 0.0;
   if (version <= 5) c.dark_gloss_metering_boost = 1.0;
   if (version <= 4) {
     c.camera.auto_exposure = 0.5;

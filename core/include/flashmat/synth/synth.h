@@ -30,10 +30,10 @@
 
 namespace flashmat {
 
-// The generator version this code draws by default (the fixed test sets' and suites'; the
-// version a model was trained on is in its metadata: the shipped one's is 12), the oldest one
-// it can still draw, and the newest.
-constexpr int kGeneratorVersion = 6;
+// The generator version this code draws by default (the fixed test sets', the selection set's
+// and the suites'; the version a model was trained on is in its metadata), the oldest one it
+// can still draw, and the newest.
+constexpr int kGeneratorVersion = 12;
 constexpr int kOldestGeneratorVersion = 2;
 constexpr int kNewestGeneratorVersion = 12;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
@@ -68,14 +68,14 @@ struct CameraEffects {
   // max_metering_gain, so a darkened finish still brighter than the reference is metered
   // darker than drawn.
   bool meter_recorded = false;
-  // Version 12 (4; 0 before): the photo falls off towards its edges faster than a bare point
-  // light's irradiance does, by cos(theta)^k with k ~ U(0, flash_falloff_max) per photo and
+  // Version 12 and later (4; 0 before): the photo falls off towards its edges faster than a bare
+  // point light's irradiance does, by cos(theta)^k with k ~ U(0, flash_falloff_max) per photo and
   // theta a pixel's angle off the optical axis: a phone flash's LED sits behind a lens that
   // narrows its beam, and a phone's lens-shading correction leaves some vignetting. Applied
   // before metering, as the phone meters what its sensor records. Real phone flash photos
   // fall off as k ~ 1.5-4 would (models/README.md session 28); the simulation before
   // version 12 as k = 0, so a network trained on it darkens the diffuse towards the edges.
-  double flash_falloff_max = 0.0;
+  double flash_falloff_max = 4.0;
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -133,14 +133,16 @@ struct SynthConfig {
   // tint of U(0, 0.2) of its chroma, keeping its luminance, before any finish darkens it.
   // Versions 6-8 never draw grey leather or plastic.
   double achromatic_share = 0.0;
-  // Version 10 (0.5; 0 before): share of the glossy samples whose clear finish levels the
-  // material's relief, multiplying its slopes by U(0, 0.5). A thick varnish or lacquer fills
-  // texture in, so a dark glossy dielectric often shows a clean broad highlight, which T
-  // reads as a metal's (models/README.md session 24: glints are its dielectric cue).
-  double finish_levelling_share = 0.0;
+  // Version 10 and later (0.5; 0 before and in versions 7-9): share of the glossy samples whose
+  // clear finish levels the material's relief, multiplying its slopes by U(0, 0.5). A thick varnish
+  // or lacquer fills texture in, so a dark glossy dielectric often shows a clean broad highlight,
+  // which T reads as a metal's (models/README.md session 24: glints are its dielectric cue).
+  double finish_levelling_share = 0.5;
   // Parameter ranges of a class's generator other than its defaults (materials.h), by class
-  // name: what an older generator version drew.
-  std::map<std::string, ParameterOverrides> class_overrides;
+  // name. Version 11 and later make half the woods rift-sawn (materials.h, wood's
+  // rift_chance; 0 before); older versions change more ranges.
+  std::map<std::string, ParameterOverrides> class_overrides = {
+      {"wood", {{"rift_chance", {0.5, 0.5}}}}};
   // A label: the generator version these settings are, recorded in trained weights' metadata
   // ("flashmat-synth/N") and in evaluation sets' names. Only for_version sets it with the
   // settings it names; change settings by hand and the label no longer says what was drawn.
@@ -155,27 +157,28 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
-  //   12: version 11 with a flash beam that falls off towards the photo's edges
-  //      (CameraEffects::flash_falloff_max 4). The shipped model Y's (models/README.md
-  //      session 28); not yet the default;
+  //   12: the defaults above: version 11 with a flash beam that falls off towards the
+  //      photo's edges (CameraEffects::flash_falloff_max 4). The default since session 29
+  //      (models/README.md): the shipped model Y was trained on it, and it is the version
+  //      whose photos are most like phone flash photos;
   //   11: version 10 with rift-sawn woods (wood's rift_chance 0.5): dense, straight,
-  //      high-contrast streaks, as on stained furniture and veneers. Not the default;
+  //      high-contrast streaks, as on stained furniture and veneers;
   //   10: version 6 with levelling clear finishes (finish_levelling_share); none of
-  //      versions 7-9's changes. Not the default: its probe stage (v10p, session 24) read
-  //      the red varnished wood worse;
+  //      versions 7-9's changes. Its probe stage (v10p, session 24) read the red varnished
+  //      wood worse than version 6's;
   //   9: version 6 with achromatic leather, plastic, paint and tiles (achromatic_share);
-  //      not version 7's metering nor version 8's finish. Not the default: its stage (v9a,
-  //      models/README.md session 24) read the red varnished wood worse;
+  //      not version 7's metering nor version 8's finish. Its stage (v9a, models/README.md
+  //      session 24) read the red varnished wood worse;
   //   8: version 6 with a non-uniform clear finish (finish_sheen_variation,
-  //      finish_pore_depth); not version 7's metering. Not the default, for the same reason
+  //      finish_pore_depth); not version 7's metering. Not adopted, for the same reason
   //      (v8a, session 24);
   //   7: version 6 metering the recorded (clipped) photo, the boost only brightening and
-  //      widening its bound (CameraEffects::meter_recorded). Not the default: the stage
-  //      trained on it (O, models/README.md session 20) read a real varnished wood worse;
-  //   6: the defaults above: version 5 with the darkened and near-black glossy finishes
-  //      metered at strength up to 2 (dark_gloss_metering_boost). Only those photos: a global
-  //      exposure spread (a first, unshipped definition of version 6) brightens metals as
-  //      much, and brightness keeps telling the two apart;
+  //      widening its bound (CameraEffects::meter_recorded). Not adopted: the stage trained
+  //      on it (O, models/README.md session 20) read a real varnished wood worse;
+  //   6: version 5 with the darkened and near-black glossy finishes metered at strength up
+  //      to 2 (dark_gloss_metering_boost), and the default of sessions 19-28. Only those
+  //      photos: a global exposure spread (a first, unshipped definition of version 6)
+  //      brightens metals as much, and brightness keeps telling the two apart;
   //   5: version 6 without the boost (metering up to full strength, gains 1/8-8, near-black
   //      finishes from 0.003);
   //   4: metering strength up to 0.5, gains 1/4-4, near-black finishes from 0.01 (settings
