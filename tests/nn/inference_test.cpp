@@ -128,28 +128,71 @@ TEST_F(PredictorTest, RefusesBadInputsAndOptions) {
   EXPECT_THROW(image_to_tensor(cv::Mat(4, 4, CV_8UC3)), Error);
 }
 
+TEST(MendEdgeTexels, ReplacesTheOuterRingAndLevelsTheFramesOfTheAlbedoMaps) {
+  at::manual_seed(4);
+  const int64_t s = 48, k = kEdgeLevelRings;
+  // A textured map with smooth level changes, then a frame darkened to 0.4 of it in the outer
+  // k rings, the outermost ring garbage (as zero padding leaves it).
+  const at::Tensor texture =
+      0.2 + 0.1 * torch::rand({1, 3, s, s}) + 0.1 * torch::linspace(0, 1, s).view({1, 1, 1, s});
+  at::Tensor framed = texture.clone();
+  at::Tensor mask = torch::zeros({1, 1, s, s});
+  mask.slice(2, 0, k).fill_(1);
+  mask.slice(2, s - k, s).fill_(1);
+  mask.slice(3, 0, k).fill_(1);
+  mask.slice(3, s - k, s).fill_(1);
+  framed = framed * (1 - 0.6 * mask);
+  framed.select(2, 0).fill_(0.9);
+  Svbrdf raw = constant_svbrdf(1, s, s, 0.3, 0.5, 0.04);
+  raw.diffuse = framed;
+  raw.normal = unit_length(torch::randn({1, 3, s, s}) * 0.1 +
+                           torch::tensor({0.0f, 0.0f, 1.0f}).view({1, 3, 1, 1}));
+  const Svbrdf mended = mend_edge_texels(raw);
+  auto inner = [&](const at::Tensor& m, int64_t r) {
+    return m.slice(2, r, s - r).slice(3, r, s - r);
+  };
+  // Inside the frame nothing changes; the normals change only in the outer ring, copied from
+  // the ring inside it.
+  EXPECT_TRUE(inner(mended.diffuse, k).equal(inner(raw.diffuse, k)));
+  EXPECT_TRUE(inner(mended.normal, 1).equal(inner(raw.normal, 1)));
+  EXPECT_TRUE(mended.normal.select(2, 0)
+                  .slice(2, 1, s - 1)
+                  .equal(raw.normal.select(2, 1).slice(2, 1, s - 1)));
+  // The frame's level is the texture's again (local means within 10 %, from 0.4x), ...
+  auto ring_mean = [&](const at::Tensor& m, int64_t r) {
+    return (inner(m, r).sum() - inner(m, r + 1).sum()).item<double>() /
+           double((s - 2 * r) * (s - 2 * r) - (s - 2 * r - 2) * (s - 2 * r - 2));
+  };
+  for (int64_t r = 0; r < k; ++r) {
+    SCOPED_TRACE(r);
+    EXPECT_NEAR(ring_mean(mended.diffuse, r) / ring_mean(texture, r), 1.0, 0.1);
+  }
+  // ... and the texture along an edge survives (ring 2 of the top edge, away from corners).
+  auto line = [&](const at::Tensor& m) { return m.select(2, 2).slice(2, k, s - k).flatten(); };
+  const at::Tensor a = line(mended.diffuse) - line(mended.diffuse).mean();
+  const at::Tensor b = line(texture) - line(texture).mean();
+  EXPECT_GT((a * b).sum().item<double>() / (a.norm() * b.norm()).item<double>(), 0.9);
+  // A map without a frame keeps its level.
+  const Svbrdf plain = mend_edge_texels(constant_svbrdf(1, s, s, 0.3, 0.5, 0.04));
+  EXPECT_TRUE(plain.diffuse.allclose(torch::full({1, 3, s, s}, 0.3), 1e-5, 1e-6));
+  // Maps too small for a frame inside a frame get only the outer ring.
+  const Svbrdf small = mend_edge_texels(constant_svbrdf(1, 5, 5, 0.5, 0.4, 0.04));
+  EXPECT_TRUE(small.diffuse.allclose(torch::full({1, 3, 5, 5}, 0.5)));
+  const Svbrdf tiny = mend_edge_texels(constant_svbrdf(1, 2, 2, 0.5, 0.4, 0.04));
+  EXPECT_EQ(tiny.height(), 2);  // too small to have a ring inside: as it was
+}
+
 TEST_F(PredictorTest, SymmetrisedPredictionIsEquivariantAndValid) {
   UNet net = load_model(model_path());
   at::manual_seed(3);
   const at::Tensor photo = torch::rand({2, 3, 64, 64});
-  // One pass is the plain network, its outer texel ring mended from the ring inside it.
+  // One pass is the plain network, its edge rings mended (mend_edge_texels, tested below).
   const Svbrdf raw = decode_network(net->forward_linear(photo, false).detach());
   const Svbrdf plain = mend_edge_texels(raw);
   const Svbrdf one = predict_symmetrised(net, photo, 1, false);
   EXPECT_TRUE(one.diffuse.allclose(plain.diffuse, 1e-5, 1e-6));
-  auto inner = [](const at::Tensor& m) { return m.slice(2, 1, 63).slice(3, 1, 63); };
-  for (const auto& [mended, original] : {std::pair{plain.diffuse, raw.diffuse},
-                                         {plain.normal, raw.normal},
-                                         {plain.roughness, raw.roughness},
-                                         {plain.specular, raw.specular}}) {
-    EXPECT_TRUE(inner(mended).equal(inner(original)));
-    EXPECT_TRUE(mended.select(2, 0).slice(2, 1, 63).equal(original.select(2, 1).slice(2, 1, 63)));
-    EXPECT_TRUE(mended.select(3, 63).slice(2, 1, 63).equal(original.select(3, 62).slice(2, 1, 63)));
-    EXPECT_TRUE(mended.select(2, 63).select(2, 0).equal(original.select(2, 62).select(2, 1)));
-  }
+  EXPECT_TRUE(one.normal.allclose(plain.normal, 1e-5, 1e-6));
   EXPECT_FALSE(plain.diffuse.select(2, 0).equal(raw.diffuse.select(2, 0)));
-  const Svbrdf tiny = mend_edge_texels(constant_svbrdf(1, 2, 2, 0.5, 0.4, 0.04));
-  EXPECT_EQ(tiny.height(), 2);  // too small to have a ring inside: as it was
   // Averaged over all eight transforms, turning the photo turns the maps, normals included.
   const Svbrdf all = predict_symmetrised(net, photo, 8, false);
   all.check();

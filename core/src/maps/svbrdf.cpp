@@ -118,7 +118,46 @@ Svbrdf mend_edge_texels(const Svbrdf& maps) {
     out.select(3, w - 1).copy_(out.select(3, w - 2));
     return out;
   };
-  return {mend(maps.normal), mend(maps.diffuse), mend(maps.roughness), mend(maps.specular)};
+  // The gains of the top edge's rings 0..k-1: the running mean of ring k over each one's,
+  // along the edge between the side frames (whose texels are biased too), the end values
+  // carried into the corners. [B,C,k,W].
+  const int64_t k = kEdgeLevelRings;
+  auto top_gains = [k](const at::Tensor& m) {
+    const int64_t span = m.size(3) - 2 * k;
+    const at::Tensor rings = m.narrow(2, 0, k + 1).narrow(3, k, span).clamp_min(1e-4);
+    const at::Tensor mean = at::avg_pool2d(rings, {1, kEdgeLevelWindow}, {1, 1},
+                                           {0, kEdgeLevelWindow / 2}, false, false);
+    const at::Tensor g = (mean.narrow(2, k, 1) / mean.narrow(2, 0, k))
+                             .clamp(1.0 / kEdgeLevelMaxGain, kEdgeLevelMaxGain);
+    return at::cat({g.narrow(3, 0, 1).expand({-1, -1, -1, k}), g,
+                    g.narrow(3, span - 1, 1).expand({-1, -1, -1, k})},
+                   3);
+  };
+  // Every edge's gains from the same mended map, so that turning or mirroring the maps turns
+  // the result (predict_symmetrised averages over such turns); a corner texel takes the mean
+  // of its two edges' gains.
+  auto level = [&](const at::Tensor& m) {
+    const at::Tensor out = mend(m);
+    const int64_t h = m.size(2), w = m.size(3);
+    if (h < 2 * k + 1 || w < 2 * k + 1) return out;
+    const at::Tensor top = top_gains(out), bottom = top_gains(out.flip({2})).flip({2});
+    const at::Tensor left = top_gains(out.transpose(2, 3)).transpose(2, 3);
+    const at::Tensor right = top_gains(out.flip({3}).transpose(2, 3)).transpose(2, 3).flip({3});
+    at::Tensor gain = at::ones_like(out);
+    gain.narrow(2, 0, k).copy_(top);
+    gain.narrow(2, h - k, k).copy_(bottom);
+    gain.narrow(2, k, h - 2 * k).narrow(3, 0, k).copy_(left.narrow(2, k, h - 2 * k));
+    gain.narrow(2, k, h - 2 * k).narrow(3, w - k, k).copy_(right.narrow(2, k, h - 2 * k));
+    for (int64_t r0 : {int64_t(0), h - k}) {
+      for (int64_t c0 : {int64_t(0), w - k}) {
+        const at::Tensor rows = (r0 == 0 ? top : bottom).narrow(3, c0, k);
+        const at::Tensor cols = (c0 == 0 ? left : right).narrow(2, r0, k);
+        gain.narrow(2, r0, k).narrow(3, c0, k).copy_(0.5 * (rows + cols));
+      }
+    }
+    return out * gain;
+  };
+  return {mend(maps.normal), level(maps.diffuse), level(maps.roughness), level(maps.specular)};
 }
 
 at::Tensor to_unit_interval(const Svbrdf& maps) {

@@ -65,11 +65,19 @@ at::Tensor encode_network(const Svbrdf& maps);
 // Network output (after tanh) [B,9,H,W] -> maps.
 Svbrdf decode_network(const at::Tensor& encoded);
 
-// The network's maps with their outermost texel ring replaced by the ring inside it (maps of
-// at least 3 x 3; smaller ones are returned as they are). The decoder's convolutions pad
-// with zeros, so the outer ring is biased (a bright rim on dark diffuse maps, a seam once the
-// maps tile); the ring inside it already sees real texels on every side. Inference applies it
-// to what it returns; training sees the raw ring.
+// The network's maps with their outermost texel ring replaced by the ring inside it, and the
+// diffuse, roughness and specular of the outer kEdgeLevelRings rings brought to the level of
+// the ring inside them (maps of at least 3 x 3 get the first, of at least 2 kEdgeLevelRings + 1
+// both; smaller ones are returned as they are). The decoder's convolutions pad with zeros, so
+// the outer ring is biased (a bright rim on dark diffuse maps, a seam once the maps tile), and
+// on real photos unlike the training data the next few rings darken too: a frame 0.3-0.6 of the
+// centre on dark varnished wood, where the photo has none (models/README.md session 29). Each
+// such ring is multiplied by the ratio of the inner ring's local mean to its own, which keeps
+// its texture. Normals get only the first. Inference applies it to what it returns; training
+// sees the raw rings.
+constexpr int64_t kEdgeLevelRings = 4;
+constexpr int64_t kEdgeLevelWindow = 15;   // texels along the edge a ring's local level spans
+constexpr double kEdgeLevelMaxGain = 4.0;  // the most a ring is brightened (or darkened by)
 Svbrdf mend_edge_texels(const Svbrdf& maps);
 
 // Maps in [0,1] for metrics and display: [B,10,H,W] = normal (n+1)/2, diffuse, roughness,
