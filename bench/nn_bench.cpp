@@ -82,6 +82,18 @@ BENCHMARK(BM_InferenceDefaultModel)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// The edge mending inference applies to every prediction (svbrdf.h mend_edge_texels: the
+// outer ring replaced, the outer kEdgeLevelRings rings levelled), at 256 px on 2 threads, to
+// compare with BM_InferenceDefaultModel's passes in the same run.
+void BM_MendEdgeTexels256(benchmark::State& state) {
+  at::set_num_threads(2);
+  auto gen = make_cpu_generator(5);
+  Svbrdf maps{unit_length(at::rand({1, 3, 256, 256}, gen) - 0.5), at::rand({1, 3, 256, 256}, gen),
+              at::rand({1, 1, 256, 256}, gen), at::rand({1, 3, 256, 256}, gen)};
+  for (auto _ : state) benchmark::DoNotOptimize(mend_edge_texels(maps).diffuse.data_ptr());
+}
+BENCHMARK(BM_MendEdgeTexels256)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // Accuracy of bf16 autocast against float32 on the same random-weight network and input:
 // max and mean absolute difference of the decoded maps in [0,1] units (normal as (n+1)/2).
 // Arg: width in thousandths.

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Retrains the shipped model (models/default.safetensors) on this CPU, with the schedule and
-# seeds in models/README.md, in fifteen parts, each on the generator version it was trained on
+# seeds in models/README.md, in sixteen parts, each on the generator version it was trained on
 # (flashmat-train --generator-version; synth.h SynthConfig::for_version). Versions 4 and 5 are
-# settings of the code that drew them, so parts 4-15 should repeat the shipped runs' batches
+# settings of the code that drew them, so parts 4-16 should repeat the shipped runs' batches
 # (not checked batch for batch against the old builds); versions 2 and 3 draw the same
 # distributions, not the same batches (their code drew fewer random numbers); version 1 is
 # gone, so part 1 trains on version 2:
@@ -52,6 +52,7 @@
 # 15. Schedule Y (session 28), on generator version 12 (version 10 plus rift-sawn woods and a
 #    flash beam falling off towards the photo's edges): from XC, the same loss and share,
 #    data seed 21.
+# 16. Schedule Y3 (session 29): from Y, the same, data seed 23 (Y2, seed 22, did not ship).
 #
 # Step counts bound the stages (the minute limits only guard a slower machine), so a stage on
 # versions 4-6 repeats the shipped stage's batches; its weights repeat the shipped ones only
@@ -155,5 +156,9 @@ late=(--width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 --log-every
   --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
   --seed 21 --eval-every 1000 --init "$run/xc/model.safetensors" --steps 3000 \
   --max-minutes 200 --out "$run/y"
-echo "== trained: $run/y/model.safetensors" \
-  "(evaluate: build/core/flashmat-eval --model $run/y/model.safetensors)"
+"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 12 \
+  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
+  --seed 23 --eval-every 1000 --init "$run/y/model.safetensors" --steps 3000 \
+  --max-minutes 200 --out "$run/y3"
+echo "== trained: $run/y3/model.safetensors" \
+  "(evaluate: build/core/flashmat-eval --model $run/y3/model.safetensors)"
