@@ -231,7 +231,11 @@ int write_contact_sheets(const Args& a) {
     for (int64_t r = 0; r < a.rows; ++r) {
       // One call per sample so per-call choices (noise scales) differ between rows too.
       Svbrdf maps = generator->generate(1, 256, 256, gen);
-      at::Tensor photo = simulate_flash_photo(maps, CameraEffects{}, gen)[0];
+      // The sheets show materials under one fixed camera, whatever the version: without the
+      // beam fall-off, as the sheets in docs/img were drawn (and with the same draws).
+      CameraEffects camera;
+      camera.flash_falloff_max = 0;
+      at::Tensor photo = simulate_flash_photo(maps, camera, gen)[0];
       at::Tensor row = at::cat({display_tile(linear_to_srgb(photo), a.tile),
                                 display_tile((maps.normal[0] + 1.0) * 0.5, a.tile),
                                 display_tile(linear_to_srgb(maps.diffuse[0]), a.tile),

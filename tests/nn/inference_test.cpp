@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "flashmat/base/error.h"
+#include "flashmat/maps/dihedral.h"
 #include "flashmat/model/inference.h"
 #include "flashmat/model/weights.h"
 #include "flashmat/synth/synth.h"
@@ -182,11 +183,87 @@ TEST(MendEdgeTexels, ReplacesTheOuterRingAndLevelsTheFramesOfTheAlbedoMaps) {
   EXPECT_EQ(tiny.height(), 2);  // too small to have a ring inside: as it was
 }
 
+TEST(MendEdgeTexels, LevelsEachEdgeAndRingOnItsOwnAndTurnsWithTheMaps) {
+  at::manual_seed(5);
+  const int64_t b = 2, h = 40, w = 56, k = kEdgeLevelRings;
+  const at::Tensor texture = 0.3 + 0.2 * torch::rand({b, 3, h, w});
+  const at::Tensor rough_texture = 0.4 + 0.2 * torch::rand({b, 1, h, w});
+  // Each edge and ring darkened (or brightened) by its own factor, the corners by both edges'.
+  const double factor[4][kEdgeLevelRings] = {
+      {0.3, 0.5, 0.7, 0.9}, {1.5, 1.3, 1.2, 1.1}, {0.6, 0.6, 0.8, 0.8}, {0.4, 0.9, 0.5, 0.9}};
+  at::Tensor scale = torch::ones({b, 1, h, w});
+  for (int64_t r = 0; r < k; ++r) {
+    scale.select(2, r).mul_(factor[0][r]);          // top
+    scale.select(2, h - 1 - r).mul_(factor[1][r]);  // bottom
+    scale.select(3, r).mul_(factor[2][r]);          // left
+    scale.select(3, w - 1 - r).mul_(factor[3][r]);  // right
+  }
+  Svbrdf raw = constant_svbrdf(b, h, w, 0.3, 0.5, 0.04);
+  raw.diffuse = texture * scale;
+  raw.roughness = rough_texture * scale;
+  raw.normal = unit_length(torch::randn({b, 3, h, w}) * 0.1 +
+                           torch::tensor({0.0f, 0.0f, 1.0f}).view({1, 3, 1, 1}));
+  const Svbrdf mended = mend_edge_texels(raw);
+  // A ring of one edge, between the side frames, against the same texels of the texture.
+  auto strip = [&](const at::Tensor& m, int edge, int64_t r) {
+    switch (edge) {
+      case 0:
+        return m.select(2, r).narrow(2, k, w - 2 * k);
+      case 1:
+        return m.select(2, h - 1 - r).narrow(2, k, w - 2 * k);
+      case 2:
+        return m.select(3, r).narrow(2, k, h - 2 * k);
+      default:
+        return m.select(3, w - 1 - r).narrow(2, k, h - 2 * k);
+    }
+  };
+  for (int edge = 0; edge < 4; ++edge) {
+    for (int64_t r = 1; r < k; ++r) {  // ring 0 is ring 1's copy
+      SCOPED_TRACE(std::to_string(edge) + " ring " + std::to_string(r));
+      for (int64_t i = 0; i < b; ++i) {
+        const double d = strip(mended.diffuse[i].unsqueeze(0), edge, r).mean().item<double>() /
+                         strip(texture[i].unsqueeze(0), edge, r).mean().item<double>();
+        const double g = strip(mended.roughness[i].unsqueeze(0), edge, r).mean().item<double>() /
+                         strip(rough_texture[i].unsqueeze(0), edge, r).mean().item<double>();
+        EXPECT_NEAR(d, 1.0, 0.06);
+        EXPECT_NEAR(g, 1.0, 0.06);
+      }
+    }
+  }
+  // The outer ring of every edge is the ring inside it, before levelling: for normals as is.
+  EXPECT_TRUE(strip(mended.normal, 1, 0).equal(strip(raw.normal, 1, 1)));
+  EXPECT_TRUE(strip(mended.normal, 3, 0).equal(strip(raw.normal, 3, 1)));
+  EXPECT_TRUE(strip(mended.normal, 2, 0).equal(strip(raw.normal, 2, 1)));
+  EXPECT_LE(mended.diffuse.max().item<double>(), 1.0);
+  EXPECT_TRUE(at::isfinite(mended.diffuse).all().item<bool>());
+  // Turning or mirroring the maps turns the result (predict_symmetrised relies on it).
+  Svbrdf square = constant_svbrdf(1, 48, 48, 0.3, 0.5, 0.04);
+  square.diffuse = 0.2 + 0.3 * torch::rand({1, 3, 48, 48});
+  square.diffuse.narrow(2, 0, 3).mul_(0.4);
+  square.diffuse.narrow(3, 45, 3).mul_(0.6);
+  square.roughness = torch::rand({1, 1, 48, 48});
+  square.normal = unit_length(torch::randn({1, 3, 48, 48}) * 0.1 +
+                              torch::tensor({0.0f, 0.0f, 1.0f}).view({1, 3, 1, 1}));
+  const Svbrdf levelled = mend_edge_texels(square);
+  for (int code = 1; code < 8; ++code) {
+    SCOPED_TRACE(code);
+    const Svbrdf a = mend_edge_texels(apply_dihedral(square, {code}));
+    const Svbrdf e = apply_dihedral(levelled, {code});
+    EXPECT_TRUE(a.diffuse.allclose(e.diffuse, 1e-5, 1e-6));
+    EXPECT_TRUE(a.roughness.allclose(e.roughness, 1e-5, 1e-6));
+    EXPECT_TRUE(a.normal.allclose(e.normal, 1e-5, 1e-6));
+  }
+  // A black map stays black (the gains are bounded, not 0 / 0).
+  const Svbrdf black = mend_edge_texels(constant_svbrdf(1, 16, 16, 0.0, 0.0, 0.0));
+  EXPECT_TRUE(at::isfinite(black.diffuse).all().item<bool>());
+  EXPECT_EQ(black.diffuse.abs().max().item<double>(), 0.0);
+}
+
 TEST_F(PredictorTest, SymmetrisedPredictionIsEquivariantAndValid) {
   UNet net = load_model(model_path());
   at::manual_seed(3);
   const at::Tensor photo = torch::rand({2, 3, 64, 64});
-  // One pass is the plain network, its edge rings mended (mend_edge_texels, tested below).
+  // One pass is the plain network, its edge rings mended (mend_edge_texels, tested above).
   const Svbrdf raw = decode_network(net->forward_linear(photo, false).detach());
   const Svbrdf plain = mend_edge_texels(raw);
   const Svbrdf one = predict_symmetrised(net, photo, 1, false);

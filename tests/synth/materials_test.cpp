@@ -153,7 +153,8 @@ TEST_F(MaterialsTest, RiftSawnWoodHasStraightHighContrastGrain) {
   const Grain f = grain(flat), r = grain(rift);
   EXPECT_GT(r.contrast, 1.5 * f.contrast) << r.contrast << " vs " << f.contrast;
   EXPECT_GT(r.straightness, 1.3 * f.straightness) << r.straightness << " vs " << f.straightness;
-  // Only version 11 draws them; the default and older versions draw nothing for it.
+  // Versions 11 and 12 (the default) draw them; the generator's own range and older versions
+  // draw nothing for it.
   EXPECT_EQ(make_material_generator("wood")->parameter("rift_chance").range.hi, 0.0);
   EXPECT_EQ(SynthConfig::for_version(10).overrides_for("wood").count("rift_chance"), 0u);
   const ParameterOverrides v11 = SynthConfig::for_version(11).overrides_for("wood");

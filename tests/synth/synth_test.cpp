@@ -61,6 +61,15 @@ TEST_F(SynthTest, SameSeedSameBatchDifferentSeedDifferent) {
   EXPECT_TRUE(at::equal(x.photo, y.photo));
   EXPECT_TRUE(at::equal(x.maps.normal, y.maps.normal));
   EXPECT_TRUE(at::equal(x.maps.diffuse, y.maps.diffuse));
+  // Versions 10-12's additions: each from its version on, none in versions 7-9 (which branch
+  // from version 6).
+  for (int v = kOldestGeneratorVersion; v <= kNewestGeneratorVersion; ++v) {
+    SCOPED_TRACE(v);
+    const SynthConfig c = SynthConfig::for_version(v);
+    EXPECT_EQ(c.camera.flash_falloff_max, v >= 12 ? 4.0 : 0.0);
+    EXPECT_EQ(c.overrides_for("wood").count("rift_chance"), v >= 11 ? 1u : 0u);
+    EXPECT_EQ(c.finish_levelling_share, v >= 10 ? 0.5 : 0.0);
+  }
   EXPECT_TRUE(at::equal(x.class_ids, y.class_ids));
   EXPECT_FALSE(at::equal(x.photo, z.photo));
 }
@@ -558,9 +567,10 @@ TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   const at::Tensor flat = Synthesizer(bounded).next(4, c).photo;
   EXPECT_TRUE(at::equal(flat, Synthesizer(unmetered).next(4, d).photo));
   EXPECT_FALSE(at::equal(flat, metered));
-  // Class overrides reach the generators: version 2's wood streaks less than the current version's.
-  SynthConfig wood2 = SynthConfig::for_version(2), wood5 = small_config();
-  wood2.size = wood5.size;
+  // Class overrides reach the generators: version 2's wood streaks less than version 6's
+  // (whose woods, unlike version 12's, are never rift-sawn).
+  SynthConfig wood2 = SynthConfig::for_version(2), wood5 = SynthConfig::for_version(6);
+  wood2.size = wood5.size = 64;
   for (SynthConfig* w : {&wood2, &wood5}) {
     w->classes = {"wood"};
     w->mix_probability = w->gloss_probability = 0;

@@ -155,7 +155,7 @@ Svbrdf mend_edge_texels(const Svbrdf& maps) {
         gain.narrow(2, r0, k).narrow(3, c0, k).copy_(0.5 * (rows + cols));
       }
     }
-    return out * gain;
+    return (out * gain).clamp_max(1.0);  // albedos and roughness stay in [0, 1]
   };
   return {mend(maps.normal), level(maps.diffuse), level(maps.roughness), level(maps.specular)};
 }
