@@ -140,9 +140,13 @@ Svbrdf mend_edge_texels(const Svbrdf& maps) {
     const at::Tensor out = mend(m);
     const int64_t h = m.size(2), w = m.size(3);
     if (h < 2 * k + 1 || w < 2 * k + 1) return out;
-    const at::Tensor top = top_gains(out), bottom = top_gains(out.flip({2})).flip({2});
-    const at::Tensor left = top_gains(out.transpose(2, 3)).transpose(2, 3);
-    const at::Tensor right = top_gains(out.flip({3}).transpose(2, 3)).transpose(2, 3).flip({3});
+    // Each edge's k + 1 rings turned to the top (flip copies only those).
+    const at::Tensor top = top_gains(out.narrow(2, 0, k + 1));
+    const at::Tensor bottom = top_gains(out.narrow(2, h - k - 1, k + 1).flip({2})).flip({2});
+    const at::Tensor left = top_gains(out.narrow(3, 0, k + 1).transpose(2, 3)).transpose(2, 3);
+    const at::Tensor right = top_gains(out.narrow(3, w - k - 1, k + 1).flip({3}).transpose(2, 3))
+                                 .transpose(2, 3)
+                                 .flip({3});
     at::Tensor gain = at::ones_like(out);
     gain.narrow(2, 0, k).copy_(top);
     gain.narrow(2, h - k, k).copy_(bottom);
