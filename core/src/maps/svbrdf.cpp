@@ -118,8 +118,8 @@ Svbrdf mend_edge_texels(const Svbrdf& maps) {
     out.select(3, w - 1).copy_(out.select(3, w - 2));
     return out;
   };
-  // The gains of the top edge's rings 0..k-1: the running mean of ring k over each one's,
-  // along the edge between the side frames (whose texels are biased too), the end values
+  // The gains of the top edge's rings 0..k-1: ring k's running mean along the edge over each
+  // ring's own, taken between the side frames (whose texels are biased too), the end values
   // carried into the corners. [B,C,k,W].
   const int64_t k = kEdgeLevelRings;
   auto top_gains = [k](const at::Tensor& m) {
