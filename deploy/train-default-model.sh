@@ -65,7 +65,7 @@
 #              TOTAL_STEPS, DECAY_STEPS, FINETUNE_STEPS, STAGE1_MINUTES, TOTAL_MINUTES,
 #              FINETUNE_MINUTES, INIT (skip part 1 and start E1 from these weights),
 #              E1_STEPS, E2_STEPS, F_STEPS, G_STEPS
-# Result: RUN_DIR/xc/model.safetensors (log.csv, loss.png beside it); copy it to models/
+# Result: RUN_DIR/y3/model.safetensors (log.csv, loss.png beside it); copy it to models/
 # yourself.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -140,25 +140,18 @@ late=(--width 0.25 --depth 7 --loss mixed --normal-weight 3.0 --bf16 --log-every
 "$build/core/flashmat-train" "${late[@]}" --generator-version 10 --gloss-share 0.5 --lr 5e-5 \
   --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" --seed 17 --eval-every 1000 \
   --init "$run/t/model.safetensors" --steps 3000 --max-minutes 200 --out "$run/v"
-"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 10 \
-  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
-  --seed 18 --eval-every 1000 --init "$run/v/model.safetensors" --steps 3000 \
-  --max-minutes 200 --out "$run/x"
-"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 10 \
-  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
-  --seed 19 --eval-every 1000 --init "$run/x/model.safetensors" --steps 3000 \
-  --max-minutes 200 --out "$run/xb"
-"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 10 \
-  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
-  --seed 20 --eval-every 1000 --init "$run/xb/model.safetensors" --steps 3000 \
-  --max-minutes 200 --out "$run/xc"
-"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 12 \
-  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
-  --seed 21 --eval-every 1000 --init "$run/xc/model.safetensors" --steps 3000 \
-  --max-minutes 200 --out "$run/y"
-"$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version 12 \
-  --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
-  --seed 23 --eval-every 1000 --init "$run/y/model.safetensors" --steps 3000 \
-  --max-minutes 200 --out "$run/y3"
+# Parts 12-16: the imprint term, half of the finishable materials glossy, 3,000 steps each.
+# imprint_stage VERSION SEED FROM TO: from RUN_DIR/FROM's weights into RUN_DIR/TO.
+imprint_stage() {
+  "$build/core/flashmat-train" "${late[@]}" --imprint-weight 1.0 --generator-version "$1" \
+    --gloss-share 0.5 --lr 5e-5 --lr-final 1e-6 --lr-decay-steps 3000 --threads "$threads" \
+    --seed "$2" --eval-every 1000 --init "$run/$3/model.safetensors" --steps 3000 \
+    --max-minutes 200 --out "$run/$4"
+}
+imprint_stage 10 18 v x
+imprint_stage 10 19 x xb
+imprint_stage 10 20 xb xc
+imprint_stage 12 21 xc y
+imprint_stage 12 23 y y3
 echo "== trained: $run/y3/model.safetensors" \
   "(evaluate: build/core/flashmat-eval --model $run/y3/model.safetensors)"
