@@ -129,6 +129,12 @@ TEST_F(PredictorTest, RefusesBadInputsAndOptions) {
   EXPECT_THROW(image_to_tensor(cv::Mat(4, 4, CV_8UC3)), Error);
 }
 
+// Unit normals within a few degrees of +z, from torch's global generator.
+at::Tensor gently_tilted_normals(int64_t batch, int64_t height, int64_t width) {
+  return unit_length(torch::randn({batch, 3, height, width}) * 0.1 +
+                     torch::tensor({0.0f, 0.0f, 1.0f}).view({1, 3, 1, 1}));
+}
+
 TEST(MendEdgeTexels, ReplacesTheOuterRingAndLevelsTheFramesOfTheAlbedoMaps) {
   at::manual_seed(4);
   const int64_t s = 48, k = kEdgeLevelRings;
@@ -146,8 +152,7 @@ TEST(MendEdgeTexels, ReplacesTheOuterRingAndLevelsTheFramesOfTheAlbedoMaps) {
   framed.select(2, 0).fill_(0.9);
   Svbrdf raw = constant_svbrdf(1, s, s, 0.3, 0.5, 0.04);
   raw.diffuse = framed;
-  raw.normal = unit_length(torch::randn({1, 3, s, s}) * 0.1 +
-                           torch::tensor({0.0f, 0.0f, 1.0f}).view({1, 3, 1, 1}));
+  raw.normal = gently_tilted_normals(1, s, s);
   const Svbrdf mended = mend_edge_texels(raw);
   auto inner = [&](const at::Tensor& m, int64_t r) {
     return m.slice(2, r, s - r).slice(3, r, s - r);
@@ -201,8 +206,7 @@ TEST(MendEdgeTexels, LevelsEachEdgeAndRingOnItsOwnAndTurnsWithTheMaps) {
   Svbrdf raw = constant_svbrdf(b, h, w, 0.3, 0.5, 0.04);
   raw.diffuse = texture * scale;
   raw.roughness = rough_texture * scale;
-  raw.normal = unit_length(torch::randn({b, 3, h, w}) * 0.1 +
-                           torch::tensor({0.0f, 0.0f, 1.0f}).view({1, 3, 1, 1}));
+  raw.normal = gently_tilted_normals(b, h, w);
   const Svbrdf mended = mend_edge_texels(raw);
   // A ring of one edge, between the side frames, against the same texels of the texture.
   auto strip = [&](const at::Tensor& m, int edge, int64_t r) {
@@ -242,8 +246,7 @@ TEST(MendEdgeTexels, LevelsEachEdgeAndRingOnItsOwnAndTurnsWithTheMaps) {
   square.diffuse.narrow(2, 0, 3).mul_(0.4);
   square.diffuse.narrow(3, 45, 3).mul_(0.6);
   square.roughness = torch::rand({1, 1, 48, 48});
-  square.normal = unit_length(torch::randn({1, 3, 48, 48}) * 0.1 +
-                              torch::tensor({0.0f, 0.0f, 1.0f}).view({1, 3, 1, 1}));
+  square.normal = gently_tilted_normals(1, 48, 48);
   const Svbrdf levelled = mend_edge_texels(square);
   for (int code = 1; code < 8; ++code) {
     SCOPED_TRACE(code);
