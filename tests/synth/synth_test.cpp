@@ -61,15 +61,6 @@ TEST_F(SynthTest, SameSeedSameBatchDifferentSeedDifferent) {
   EXPECT_TRUE(at::equal(x.photo, y.photo));
   EXPECT_TRUE(at::equal(x.maps.normal, y.maps.normal));
   EXPECT_TRUE(at::equal(x.maps.diffuse, y.maps.diffuse));
-  // Versions 10-12's additions: each from its version on, none in versions 7-9 (which branch
-  // from version 6).
-  for (int v = kOldestGeneratorVersion; v <= kNewestGeneratorVersion; ++v) {
-    SCOPED_TRACE(v);
-    const SynthConfig c = SynthConfig::for_version(v);
-    EXPECT_EQ(c.camera.flash_falloff_max, v >= 12 ? 4.0 : 0.0);
-    EXPECT_EQ(c.overrides_for("wood").count("rift_chance"), v >= 11 ? 1u : 0u);
-    EXPECT_EQ(c.finish_levelling_share, v >= 10 ? 0.5 : 0.0);
-  }
   EXPECT_TRUE(at::equal(x.class_ids, y.class_ids));
   EXPECT_FALSE(at::equal(x.photo, z.photo));
 }
@@ -492,6 +483,15 @@ TEST_F(SynthTest, Version10LevelsTheReliefUnderSomeClearFinishes) {
 }
 
 TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
+  // Versions 10-12's additions: each from its version on, none in versions 7-9 (which branch
+  // from version 6).
+  for (int v = kOldestGeneratorVersion; v <= kNewestGeneratorVersion; ++v) {
+    SCOPED_TRACE(v);
+    const SynthConfig c = SynthConfig::for_version(v);
+    EXPECT_EQ(c.camera.flash_falloff_max, v >= 12 ? 4.0 : 0.0);
+    EXPECT_EQ(c.overrides_for("wood").count("rift_chance"), v >= 11 ? 1u : 0u);
+    EXPECT_EQ(c.finish_levelling_share, v >= 10 ? 0.5 : 0.0);
+  }
   // The current version is the default settings, batch for batch.
   SynthConfig now = SynthConfig::for_version(kGeneratorVersion), plain = small_config();
   now.size = plain.size;
