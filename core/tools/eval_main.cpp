@@ -37,7 +37,7 @@ const char* kUsage = R"(usage: flashmat-eval [options]
   --seed S            procedural seed (default: the suite's own reserved seed)
   --classes C,..      keep only the drawn samples of these classes (e.g. leather): a closer
                       look at one class of a suite; the reports count the samples kept
-  --generator-version N   procedural data as generator version N drew it, 2-12 (default 12;
+  --generator-version N   procedural data as generator version N drew it, 2-13 (default 12;
                       synth.h SynthConfig::for_version), to compare on an older version's sets
                       (version 6 was the default of sessions 19-28)
   --resolution S      (default 256); above 256 (a multiple of it) the network runs at 256 and

@@ -51,7 +51,7 @@ stores it; it covers the 50 degree training field of view, so upload it with --f
 or one contact sheet DIR/materials-<class>.png per class (rows: samples; columns: input,
 normal, diffuse, roughness, specular; albedos sRGB-encoded for display); or the generators'
 parameters as Markdown tables; or 10/50/90th percentiles of normal tilt, roughness, diffuse
-and specular per class over --rows samples. --generator-version N (2-12, default 12) draws as
+and specular per class over --rows samples. --generator-version N (2-13, default 12) draws as
 that version of the generator did (synth.h SynthConfig::for_version); contact sheets and
 --stats take only its material parameters (not its finishes or camera). Classes: paint
 plastic leather metal wood fabric stone tiles ground.

@@ -22,7 +22,7 @@ const char* kUsage = R"(usage: flashmat-train [options]
                          (default runs/train); an existing checkpoint there is resumed
   --dataset DIR          train on a paper-format dataset folder (default: procedural data)
   --classes a,b,...      procedural classes (default all nine)
-  --generator-version N  procedural data as generator version N drew it, 2-12 (default 12;
+  --generator-version N  procedural data as generator version N drew it, 2-13 (default 12;
                          synth.h SynthConfig::for_version), to rerun a stage on its data
   --gloss-share X        share of finishable materials given a glossy finish in the training
                          batches, 0-1 (default: the version's own); validation keeps the version's

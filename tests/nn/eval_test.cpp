@@ -1,5 +1,6 @@
 // Evaluation: metrics against known answers, baselines, reports, the contact sheet.
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -283,6 +284,26 @@ TEST(EvalSuites, GlossChecksSeeAHoleUnderTheHighlightAndAMetallicSpecular) {
       gloss_markdown({bad[1], gloss_checks(baked, truth.slice(0, 1))[0]}, {"a", "a"});
   EXPECT_NE(both.find("| a | 2 | 50 % | 0 % | 50 % | 50 % |"), std::string::npos) << both;
   EXPECT_THROW(gloss_markdown({exact[0]}, {}), Error);
+  // A tinted centre: the diffuse under the highlight turned magenta (green down, red and blue
+  // up), its luminance nearly kept; a material whose own centre is tinted is no tint when the
+  // prediction has it too.
+  EXPECT_NEAR(exact[0].centre_tint, 0.0, 1e-6);
+  Svbrdf tinted = constant_svbrdf(1, 64, 64, 0.1, 0.3, 0.04);
+  at::Tensor centre = tinted.diffuse.narrow(2, 26, 12).narrow(3, 26, 12);
+  centre.select(1, 0).mul_(1.3);
+  centre.select(1, 1).mul_(0.8);
+  centre.select(1, 2).mul_(1.3);
+  const GlossCheck t = gloss_checks(tinted, truth.slice(0, 1))[0];
+  EXPECT_GT(t.centre_tint, kCentreTintMax);
+  EXPECT_GT(t.centre_ratio, kCentreRatioMin);
+  EXPECT_LT(t.centre_ratio, kCentreRatioMax);
+  EXPECT_NEAR(gloss_checks(tinted, tinted)[0].centre_tint, 0.0, 1e-6);
+  char tail[64];
+  std::snprintf(tail, sizeof tail, "| 50 %% | %.3f |\n", t.centre_tint);
+  const std::string tints = gloss_markdown({exact[0], t}, {"a", "a"});
+  EXPECT_NE(tints.find(std::string("| a | 2 | 100 % | 100 % | 0 % | 0 % |")), std::string::npos)
+      << tints;
+  EXPECT_NE(tints.find(tail), std::string::npos) << tints;
   // Through a method, over a set.
   EvalSet set;
   set.maps = truth;

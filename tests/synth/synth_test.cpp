@@ -278,6 +278,40 @@ TEST_F(SynthTest, FlashFalloffDarkensTowardsTheEdgesByACosinePower) {
   EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
 }
 
+TEST_F(SynthTest, SceneWhiteBalanceTintsTheLightAgainstTheMaterial) {
+  CameraEffects scene = ideal_camera();
+  scene.scene_white_balance_max = 1;
+  // A blue material and a grey one, 8 photos each: the same draws with and without the scene
+  // white balance, so the photos' ratio is each photo's gains.
+  Svbrdf blue = constant_svbrdf(8, 32, 32, 0.1, 0.8, 0.04), grey = blue;
+  blue.diffuse = at::tensor({0.05f, 0.15f, 0.4f}).view({1, 3, 1, 1}).expand({8, 3, 32, 32}) * 1;
+  for (const bool coloured : {true, false}) {
+    SCOPED_TRACE(coloured);
+    const Svbrdf& maps = coloured ? blue : grey;
+    at::Generator a = make_cpu_generator(4), b = make_cpu_generator(4);
+    at::Tensor plain = simulate_flash_photo(maps, ideal_camera(), a);
+    at::Tensor x = simulate_flash_photo(maps, scene, b);
+    at::Tensor log_gain = (x / plain).log().mean({2, 3});  // [8, 3], constant over the photo
+    EXPECT_LT(((x / plain).log() - log_gain.view({8, 3, 1, 1})).abs().max().item<double>(), 1e-4);
+    EXPECT_LT(log_gain.mean(1).abs().max().item<double>(), 1e-4);  // no exposure change
+    if (!coloured) {
+      EXPECT_LT(log_gain.abs().max().item<double>(), 1e-4);  // a grey world is left alone
+      continue;
+    }
+    // The light turns warm on the blue material, by a strength drawn per photo, within range.
+    at::Tensor warmth = log_gain.select(1, 0) - log_gain.select(1, 2);
+    EXPECT_TRUE((warmth >= 0).all().item<bool>());
+    EXPECT_GT(warmth.max().item<double>(), 0.5);
+    EXPECT_GT(warmth.max().item<double>() - warmth.min().item<double>(), 0.2);
+    EXPECT_LE(log_gain.abs().max().item<double>(), 2 * kSceneWhiteBalanceMaxLog + 1e-4);
+  }
+  EXPECT_EQ(SynthConfig::for_version(12).camera.scene_white_balance_max, 0.0);
+  EXPECT_EQ(SynthConfig::for_version(13).camera.scene_white_balance_max, 0.4);
+  SynthConfig bad = small_config();
+  bad.camera.scene_white_balance_max = 1.5;
+  EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
+}
+
 TEST_F(SynthTest, ClassWeightsSetHowOftenAClassIsDrawn) {
   SynthConfig c = small_config();
   c.size = 16;
@@ -484,10 +518,11 @@ TEST_F(SynthTest, Version10LevelsTheReliefUnderSomeClearFinishes) {
 
 TEST_F(SynthTest, OlderGeneratorVersionsDrawTheirOwnSettings) {
   // Versions 10-12's additions: each from its version on, none in versions 7-9 (which branch
-  // from version 6).
+  // from version 6); version 13's in version 13 alone.
   for (int v = kOldestGeneratorVersion; v <= kNewestGeneratorVersion; ++v) {
     SCOPED_TRACE(v);
     const SynthConfig c = SynthConfig::for_version(v);
+    EXPECT_EQ(c.camera.scene_white_balance_max, v == 13 ? 0.4 : 0.0);
     EXPECT_EQ(c.camera.flash_falloff_max, v >= 12 ? 4.0 : 0.0);
     EXPECT_EQ(c.overrides_for("wood").count("rift_chance"), v >= 11 ? 1u : 0u);
     EXPECT_EQ(c.finish_levelling_share, v >= 10 ? 0.5 : 0.0);

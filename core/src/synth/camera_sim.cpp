@@ -138,6 +138,9 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
   // Drawn only where enabled, so that older versions' streams stay as they were.
   at::Tensor falloff =
       fx.flash_falloff_max > 0 ? uniform(B, 0, fx.flash_falloff_max, gen) : at::Tensor();
+  at::Tensor scene_wb = fx.scene_white_balance_max > 0
+                            ? uniform(B, 0, fx.scene_white_balance_max, gen)
+                            : at::Tensor();
 
   FlashGeometry geometry;
   at::Tensor where = at::stack({radius * at::cos(angle), radius * at::sin(angle),
@@ -165,6 +168,13 @@ at::Tensor simulate_flash_photo(const Svbrdf& maps, const CameraEffects& fx, at:
     at::Tensor mean = x.mean({1, 2, 3}).to(at::kCPU, at::kFloat).clamp_min(1e-4);
     metered = at::pow(metering_reference() / mean, metering)
                   .clamp(1.0 / fx.max_metering_gain, fx.max_metering_gain);
+  }
+  if (scene_wb.defined()) {
+    // Grey world: the phone divides out the mean colour it sees (the flash highlight's white
+    // included), to the photo's own strength and within its range of colour temperatures.
+    at::Tensor log_mean = x.mean({2, 3}).to(at::kCPU, at::kFloat).clamp_min(1e-6).log();
+    at::Tensor pull = (log_mean - log_mean.mean(1, true)) * scene_wb.view({B, 1});
+    log_wb = log_wb - pull.clamp(-kSceneWhiteBalanceMaxLog, kSceneWhiteBalanceMaxLog);
   }
   // White balance keeps the mean log gain at zero so it does not act as exposure.
   at::Tensor gains = at::exp(log_wb - log_wb.mean(1, true)) * (exposure * metered).view({B, 1});

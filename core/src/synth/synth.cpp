@@ -161,6 +161,8 @@ void SynthConfig::validate() const {
   require(c.highlight_rolloff_probability >= 0 && c.highlight_rolloff_probability <= 1,
           "highlight_rolloff_probability not in [0, 1]");
   require(c.flash_falloff_max >= 0 && c.flash_falloff_max <= 8, "flash_falloff_max not in [0, 8]");
+  require(c.scene_white_balance_max >= 0 && c.scene_white_balance_max <= 1,
+          "scene_white_balance_max not in [0, 1]");
   require(c.sharpen_probability >= 0 && c.sharpen_probability <= 1,
           "sharpen_probability not in [0, 1]");
   require(c.jpeg_probability >= 0 && c.jpeg_probability <= 1, "jpeg_probability not in [0, 1]");
@@ -181,6 +183,7 @@ SynthConfig SynthConfig::for_version(int version) {
     c.finish_pore_depth = 0.0008;
   }
   if (version == 9) c.achromatic_share = 0.4;
+  if (version == 13) c.camera.scene_white_balance_max = 0.4;
   // The defaults are version 12's; versions 7-9 branch from version 6, not from 10.
   if (version <= 11) c.camera.flash_falloff_max = 0.0;
   if (version <= 10) c.class_overrides.erase("wood");

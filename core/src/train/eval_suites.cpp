@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <map>
 #include <sstream>
+#include <utility>
 
 #include "flashmat/base/error.h"
 #include "flashmat/maps/map_io.h"  // luminance
@@ -16,16 +17,27 @@ namespace {
 constexpr uint64_t kGlossySuiteSeed = 0x6C055EEDull;
 constexpr uint64_t kReliefSuiteSeed = 0x4E11EF5Dull;
 
-// Per-sample ratio of the mean of `x` [B,1,H,W] over the central disk to that over the ring.
-at::Tensor centre_over_ring(const at::Tensor& x) {
+// Per-sample, per-channel means of `x` [B,C,H,W] over the central disk (radius 0.15 of the
+// width, where the flash highlight is) and over the ring around it (0.25-0.4): two [B,C].
+std::pair<at::Tensor, at::Tensor> disk_and_ring_means(const at::Tensor& x) {
   const int64_t H = x.size(2), W = x.size(3);
   at::Tensor ys = (at::arange(H, at::kFloat) + 0.5 - H / 2.0) / double(W);
   at::Tensor xs = (at::arange(W, at::kFloat) + 0.5 - W / 2.0) / double(W);
   at::Tensor r = (ys.view({H, 1}).square() + xs.view({1, W}).square()).sqrt();
   at::Tensor disk = (r < 0.15).to(at::kFloat), ring = ((r >= 0.25) & (r < 0.4)).to(at::kFloat);
-  at::Tensor c = (x * disk).sum({1, 2, 3}) / disk.sum();
-  at::Tensor a = (x * ring).sum({1, 2, 3}) / ring.sum();
-  return c / a.clamp_min(1e-6);
+  return {(x * disk).sum({2, 3}) / disk.sum(), (x * ring).sum({2, 3}) / ring.sum()};
+}
+
+// Per-sample ratio of the mean of `x` [B,1,H,W] over the central disk to that over the ring.
+at::Tensor centre_over_ring(const at::Tensor& x) {
+  auto [c, a] = disk_and_ring_means(x);
+  return (c / a.clamp_min(1e-6)).squeeze(1);
+}
+
+// Per-sample chromaticity (rgb shares) of the disk's mean diffuse minus the ring's: [B,3].
+at::Tensor centre_tint_shift(const at::Tensor& diffuse) {
+  auto [c, a] = disk_and_ring_means(diffuse);
+  return c / c.sum(1, true).clamp_min(1e-6) - a / a.sum(1, true).clamp_min(1e-6);
 }
 
 double median(std::vector<double> v) {
@@ -89,9 +101,13 @@ std::vector<GlossCheck> gloss_checks(const Svbrdf& predicted, const Svbrdf& trut
   at::Tensor spec = predicted.specular.to(at::kFloat).mean({1, 2, 3});
   at::Tensor ratio = centre_over_ring(luminance(predicted.diffuse.to(at::kFloat))) /
                      centre_over_ring(luminance(truth.diffuse.to(at::kFloat))).clamp_min(1e-6);
+  at::Tensor tint = (centre_tint_shift(predicted.diffuse.to(at::kFloat)) -
+                     centre_tint_shift(truth.diffuse.to(at::kFloat)))
+                        .abs()
+                        .sum(1);
   std::vector<GlossCheck> out;
   for (int64_t b = 0; b < spec.size(0); ++b)
-    out.push_back({spec[b].item<double>(), ratio[b].item<double>()});
+    out.push_back({spec[b].item<double>(), ratio[b].item<double>(), tint[b].item<double>()});
   return out;
 }
 
@@ -136,25 +152,29 @@ std::string gloss_markdown(const std::vector<GlossCheck>& checks,
   out << "| group | samples | specular in " << kDielectricSpecularMin << "-"
       << kDielectricSpecularMax << " | centre/ring in " << kCentreRatioMin << "-" << kCentreRatioMax
       << " | hole (below " << kCentreRatioMin << ") | bright centre (above " << kCentreRatioMax
-      << ") | median specular | median centre/ring |\n|---|---|---|---|---|---|---|---|\n";
+      << ") | median specular | median centre/ring | tint shift above " << kCentreTintMax
+      << " | median tint shift |\n|---|---|---|---|---|---|---|---|---|---|\n";
   auto row = [&](const std::string& name, const std::vector<GlossCheck>& v) {
-    int spec_ok = 0, ratio_ok = 0, hole = 0, bright = 0;
-    std::vector<double> specs, ratios;
+    int spec_ok = 0, ratio_ok = 0, hole = 0, bright = 0, tinted = 0;
+    std::vector<double> specs, ratios, tints;
     for (const auto& g : v) {
       spec_ok +=
           g.mean_specular >= kDielectricSpecularMin && g.mean_specular <= kDielectricSpecularMax;
       ratio_ok += g.centre_ratio >= kCentreRatioMin && g.centre_ratio <= kCentreRatioMax;
       hole += g.centre_ratio < kCentreRatioMin;
       bright += g.centre_ratio > kCentreRatioMax;
+      tinted += g.centre_tint > kCentreTintMax;
       specs.push_back(g.mean_specular);
       ratios.push_back(g.centre_ratio);
+      tints.push_back(g.centre_tint);
     }
     char buf[256];
     const double n = double(v.size());
-    std::snprintf(buf, sizeof buf,
-                  "| %s | %zu | %.0f %% | %.0f %% | %.0f %% | %.0f %% | %.4f | %.3f |\n",
-                  name.c_str(), v.size(), 100.0 * spec_ok / n, 100.0 * ratio_ok / n,
-                  100.0 * hole / n, 100.0 * bright / n, median(specs), median(ratios));
+    std::snprintf(
+        buf, sizeof buf,
+        "| %s | %zu | %.0f %% | %.0f %% | %.0f %% | %.0f %% | %.4f | %.3f | %.0f %% | %.3f |\n",
+        name.c_str(), v.size(), 100.0 * spec_ok / n, 100.0 * ratio_ok / n, 100.0 * hole / n,
+        100.0 * bright / n, median(specs), median(ratios), 100.0 * tinted / n, median(tints));
     out << buf;
   };
   for (const auto& [name, v] : by)

@@ -35,11 +35,14 @@ namespace flashmat {
 // can still draw, and the newest.
 constexpr int kGeneratorVersion = 12;
 constexpr int kOldestGeneratorVersion = 2;
-constexpr int kNewestGeneratorVersion = 12;
+constexpr int kNewestGeneratorVersion = 13;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
 // kNewestGeneratorVersion].
 void check_generator_version(int version);
-constexpr double kGlossBlackMeanMax = 0.05;  // near-black finishes' mean diffuse, upper bound
+constexpr double kGlossBlackMeanMax = 0.05;
+// Largest log gain the scene white balance gives one channel (a factor of 2 either way): a
+// phone's white balance covers a bounded range of colour temperatures.
+constexpr double kSceneWhiteBalanceMaxLog = 0.7;  // near-black finishes' mean diffuse, upper bound
 
 struct CameraEffects {
   double max_flash_offset = kMaxFlashOffset;  // flash offset from the lens, uniform in a disc
@@ -76,6 +79,14 @@ struct CameraEffects {
   // fall off as k ~ 1.5-4 would (models/README.md session 28); the simulation before
   // version 12 as k = 0, so a network trained on it darkens the diffuse towards the edges.
   double flash_falloff_max = 4.0;
+  // Version 13 only (0.4; 0 otherwise, not the default): a phone's automatic white balance
+  // adapts partly to the scene. Each photo's per-channel log gains are pulled by a ~ U(0,
+  // scene_white_balance_max) towards the grey world (the render's mean colour divided out),
+  // each channel's pull bounded to +-kSceneWhiteBalanceMaxLog, on top of the white_balance
+  // jitter. So the flash highlight on a strongly coloured material leans to the opposite tint
+  // (a blue wood's warmer than a red wood's), rather than one independent of the material.
+  // The two varnished woods of shared/samples suggest a ~ 0.2 (docs/materials.md).
+  double scene_white_balance_max = 0.0;
   // Phones roll highlights off instead of clipping them at once: with this probability a photo
   // goes through a shoulder, linear up to a knee ~ U(0.4, 0.9), then 1 - (1 - knee) e^-t
   // (t = (x - knee) / (1 - knee)), which widens a bright flash highlight into a plateau.
@@ -157,6 +168,8 @@ struct SynthConfig {
   // The settings of generator version `version` (kOldestGeneratorVersion..
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
+  //   13 (not the default): version 12 with a scene-adapted white balance
+  //      (CameraEffects::scene_white_balance_max 1);
   //   12: the defaults above: version 11 with a flash beam that falls off towards the
   //      photo's edges (CameraEffects::flash_falloff_max 4). The default since session 29
   //      (models/README.md): the shipped model Y was trained on it, and it is the version

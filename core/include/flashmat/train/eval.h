@@ -80,19 +80,25 @@ EvalSet suite_eval_set(EvalSuite suite, const SynthConfig& config, int64_t sampl
 // (dielectrics: 0.02-0.08), and the "hole" ratio: the predicted diffuse luminance in the
 // central disk (radius 0.15 of the width, where the flash highlight is) over the ring around
 // it (0.25-0.4 of the width), divided by the same ratio of the true diffuse (1 = no hole
-// beyond what the material has; the bar asks 0.8-1.25).
+// beyond what the material has; the bar asks 0.8-1.25); and the centre's tint: how far the
+// chromaticity (rgb shares) of the disk's mean predicted diffuse moves from the ring's, beyond
+// the truth's move (L1 over the three shares; 0 = no colour change beyond the material's), the
+// colour a highlight leaves in the diffuse when its tint is read as the material's.
 struct GlossCheck {
   double mean_specular = 0;
   double centre_ratio = 1;
+  double centre_tint = 0;
 };
 constexpr double kDielectricSpecularMin = 0.02, kDielectricSpecularMax = 0.08;
 constexpr double kCentreRatioMin = 0.8, kCentreRatioMax = 1.25;
+constexpr double kCentreTintMax = 0.05;  // a tint shift a reader sees as a coloured patch
 std::vector<GlossCheck> gloss_checks(const Svbrdf& predicted, const Svbrdf& truth);
 // Runs `method` over the set and returns gloss_checks for every sample, in set order.
 std::vector<GlossCheck> gloss_checks(const MapPredictor& method, const EvalSet& set,
                                      int64_t batch = 8);
 // A markdown table, one row per group (and "all"): samples, the share with a dielectric
-// specular, the share without a hole, the median specular and ratio.
+// specular, the shares in band, with a hole and with a bright centre, the median specular and
+// ratio, the share whose centre tint exceeds kCentreTintMax and the median tint.
 std::string gloss_markdown(const std::vector<GlossCheck>& checks,
                            const std::vector<std::string>& groups);
 // A group per sample by how dark its true diffuse is (mean luminance, linear): "near-black
