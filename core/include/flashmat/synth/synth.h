@@ -39,10 +39,10 @@ constexpr int kNewestGeneratorVersion = 13;
 // Throws Error(kInvalidArgument) for a version outside [kOldestGeneratorVersion,
 // kNewestGeneratorVersion].
 void check_generator_version(int version);
-constexpr double kGlossBlackMeanMax = 0.05;
+constexpr double kGlossBlackMeanMax = 0.05;  // near-black finishes' mean diffuse, upper bound
 // Largest log gain the scene white balance gives one channel (a factor of 2 either way): a
 // phone's white balance covers a bounded range of colour temperatures.
-constexpr double kSceneWhiteBalanceMaxLog = 0.7;  // near-black finishes' mean diffuse, upper bound
+constexpr double kSceneWhiteBalanceMaxLog = 0.7;
 
 struct CameraEffects {
   double max_flash_offset = kMaxFlashOffset;  // flash offset from the lens, uniform in a disc
@@ -169,7 +169,8 @@ struct SynthConfig {
   // kNewestGeneratorVersion), so that every stage of the model's training chain can be rerun
   // on the data it saw:
   //   13 (not the default): version 12 with a scene-adapted white balance
-  //      (CameraEffects::scene_white_balance_max 1);
+  //      (CameraEffects::scene_white_balance_max 0.4). Its stage A13 (models/README.md,
+  //      session 31) was worse than Y3 on version 12's sets;
   //   12: the defaults above: version 11 with a flash beam that falls off towards the
   //      photo's edges (CameraEffects::flash_falloff_max 4). The default since session 29
   //      (models/README.md): the shipped model Y was trained on it, and it is the version
