@@ -284,7 +284,8 @@ TEST_F(SynthTest, SceneWhiteBalanceTintsTheLightAgainstTheMaterial) {
   // A blue material and a grey one, 8 photos each: the same draws with and without the scene
   // white balance, so the photos' ratio is each photo's gains.
   Svbrdf blue = constant_svbrdf(8, 32, 32, 0.1, 0.8, 0.04), grey = blue;
-  blue.diffuse = at::tensor({0.05f, 0.15f, 0.4f}).view({1, 3, 1, 1}).expand({8, 3, 32, 32}) * 1;
+  blue.diffuse =
+      at::tensor({0.05f, 0.15f, 0.4f}).view({1, 3, 1, 1}).expand({8, 3, 32, 32}).contiguous();
   for (const bool coloured : {true, false}) {
     SCOPED_TRACE(coloured);
     const Svbrdf& maps = coloured ? blue : grey;
@@ -305,8 +306,7 @@ TEST_F(SynthTest, SceneWhiteBalanceTintsTheLightAgainstTheMaterial) {
     EXPECT_GT(warmth.max().item<double>() - warmth.min().item<double>(), 0.2);
     EXPECT_LE(log_gain.abs().max().item<double>(), 2 * kSceneWhiteBalanceMaxLog + 1e-4);
   }
-  EXPECT_EQ(SynthConfig::for_version(12).camera.scene_white_balance_max, 0.0);
-  EXPECT_EQ(SynthConfig::for_version(13).camera.scene_white_balance_max, 0.4);
+  // Which versions draw it: OlderGeneratorVersionsDrawTheirOwnSettings.
   SynthConfig bad = small_config();
   bad.camera.scene_white_balance_max = 1.5;
   EXPECT_EQ(code_of(bad), ErrorCode::kInvalidArgument);
